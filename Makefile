@@ -1,0 +1,41 @@
+# make run   -- set up .venv (if needed) and run the pipeline on the bundled dataset
+# make test  -- set up .venv (if needed) and run the test suite
+PYTHON ?= python3
+VENV   ?= .venv
+PY      = $(VENV)/bin/python
+STAMP   = $(VENV)/.installed-stamp
+CORES  ?= 2
+
+.PHONY: run test test-fast bench system-deps clean
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[test]'
+	touch $(STAMP)
+
+# open3d needs libusb-1.0 from the system (Debian: libusb-1.0-0)
+system-deps:
+	@if ! ldconfig -p | grep -q 'libusb-1.0.so.0'; then \
+	  if [ "$$(id -u)" = 0 ]; then \
+	    (apt-get update -qq && apt-get install -y -qq libusb-1.0-0) >/dev/null; \
+	  else \
+	    echo "open3d needs libusb-1.0: please run 'sudo apt-get install libusb-1.0-0'"; exit 1; \
+	  fi; \
+	fi
+
+run: system-deps $(STAMP)
+	$(VENV)/bin/snakemake --cores $(CORES)
+
+test: system-deps $(STAMP)
+	$(PY) -m pytest
+
+test-fast: system-deps $(STAMP)
+	$(PY) -m pytest -m "not slow"
+
+bench: system-deps $(STAMP)
+	$(PY) benchmarks/bench_closure.py
+	$(PY) benchmarks/bench_graph.py
+
+clean:
+	rm -rf results .snakemake report.html

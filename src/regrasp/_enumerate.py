@@ -1,0 +1,127 @@
+"""Compiled enumeration of force-closure d-subsets (private; see switching).
+
+The d-subsets of ``n`` contacts are enumerated in lexicographic order as a
+*head* (the first ``d - 2`` ids) followed by a *tail* pair ``k < l``. Heads
+are processed in parallel; each head owns a contiguous slice of the output,
+``C(n - 1 - head[-1], 2)`` entries long.
+"""
+
+import numba as nb
+import numpy as np
+
+from ._kernel import solve_grasp
+
+
+@nb.njit(cache=True, nogil=True)
+def _head_range(Wt, S, heads, offsets, h0, h1, status, depth, tol_depth, base):
+    n, D, m = Wt.shape
+    dh = heads.shape[1]
+    dg = dh + 2
+    N = dg * m
+    X = np.empty((D, N))
+    mc = np.empty(D + 1)
+    c = np.empty(D + 1)
+    y = np.empty(D + 1)
+    d = np.empty(D + 1)
+    tmp = np.empty(D)
+    r = np.empty(N)
+    s = np.empty(N)
+    active = np.empty(D, dtype=np.int64)
+    isact = np.empty(N, dtype=np.bool_)
+    Q = np.empty((D, D))
+    B = np.empty((D, D))
+    g = np.empty(dg, dtype=np.int64)
+    for h in range(h0, h1):
+        for a in range(dh):
+            g[a] = heads[h, a]
+        pos = offsets[h] - base
+        last = heads[h, dh - 1]
+        for k in range(last + 1, n):
+            g[dh] = k
+            for l in range(k + 1, n):
+                g[dh + 1] = l
+                st, t = solve_grasp(Wt, S, g, tol_depth, X, mc, c, y, r, s, d, tmp,
+                                    active, isact, Q, B)
+                status[pos] = st
+                depth[pos] = t
+                pos += 1
+
+
+@nb.njit(cache=True, parallel=True)
+def decide_heads(Wt, S, heads, offsets, base, status, depth, tol_depth):
+    """Decide every subset whose head is in ``heads``.
+
+    The subsets of head ``h`` go to ``status[offsets[h] - base:]``; heads may
+    come in any order (shuffled, so that the static split of the parallel
+    loop gives both threads the same work).
+    """
+    nh = heads.shape[0]
+    for h in nb.prange(nh):
+        _head_range(Wt, S, heads, offsets, h, h + 1, status, depth, tol_depth, base)
+
+
+@nb.njit(cache=True)
+def compact_heads(heads, offsets, n, status, depth, out, out_depth):
+    """Write the subsets with status 1, in order; returns how many."""
+    dh = heads.shape[1]
+    base = offsets[0]
+    cnt = 0
+    for h in range(heads.shape[0]):
+        pos = offsets[h] - base
+        last = heads[h, dh - 1]
+        for k in range(last + 1, n):
+            for l in range(k + 1, n):
+                if status[pos] == 1:
+                    for a in range(dh):
+                        out[cnt, a] = heads[h, a]
+                    out[cnt, dh] = k
+                    out[cnt, dh + 1] = l
+                    out_depth[cnt] = depth[pos]
+                    cnt += 1
+                pos += 1
+    return cnt
+
+
+@nb.njit(cache=True)
+def union_find_components(members, starts, k):
+    """Components of grasps joined through shared hinges.
+
+    Parameters
+    ----------
+    members : (total,) int32
+        Grasp ids grouped by hinge.
+    starts : (groups + 1,) int64
+        Group boundaries in ``members``.
+    k : int
+        Number of grasps.
+
+    Returns
+    -------
+    root : (k,) int64
+        A representative grasp of each grasp's component.
+    """
+    parent = np.arange(k)
+    for h in range(starts.shape[0] - 1):
+        a = members[starts[h]]
+        for p in range(starts[h] + 1, starts[h + 1]):
+            b = members[p]
+            # find with path halving
+            ra = a
+            while parent[ra] != ra:
+                parent[ra] = parent[parent[ra]]
+                ra = parent[ra]
+            rb = b
+            while parent[rb] != rb:
+                parent[rb] = parent[parent[rb]]
+                rb = parent[rb]
+            if ra != rb:
+                if ra < rb:
+                    parent[rb] = ra
+                else:
+                    parent[ra] = rb
+    for i in range(k):
+        r = i
+        while parent[r] != r:
+            r = parent[r]
+        parent[i] = r
+    return parent

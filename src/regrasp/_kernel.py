@@ -1,0 +1,400 @@
+"""Compiled (numba) force-closure kernel; see :mod:`regrasp.closure`.
+
+Private: call :func:`regrasp.closure.fc_batch`. The kernel solves, for each
+grasp with centred wrenches ``x_j = w_j - m`` and ``c = -m``,
+
+    gamma = max c . y  s.t.  x_j . y <= 1  (j < N),
+
+by a dense primal simplex over the ``D`` free variables ``y``, started at
+the interior point ``y = 0``. Status: 1 force closure, 0 not, -1 undecided
+(the caller asks the reference LP).
+"""
+
+import numba as nb
+import numpy as np
+
+from . import constants
+
+_PIVOT_EPS = constants.PIVOT_EPS
+_LAMBDA_EPS = constants.LAMBDA_EPS
+_BLAND_AFTER = constants.BLAND_AFTER
+_MAX_PIVOTS = constants.MAX_PIVOTS
+_INF = np.inf
+# The helpers below take many arrays and run millions of times: _nrt=False
+# drops the reference counting of their array arguments (they never allocate),
+# which otherwise costs more than the arithmetic.
+# reassociation lets the short dot products vectorise; no inf/nan assumptions
+_FM = {'reassoc', 'contract', 'nsz', 'arcp'}
+
+
+@nb.njit(cache=True, nogil=True, fastmath=_FM, _nrt=False)
+def _dots(X, N, D, v, s):
+    """s_j = x_j . v for every row j (X is (D, N), rows are columns)."""
+    # one pass over j with the direction in registers: LLVM vectorises it
+    if D == 6:
+        v0, v1, v2, v3, v4, v5 = v[0], v[1], v[2], v[3], v[4], v[5]
+        for j in range(N):
+            s[j] = (X[0, j] * v0 + X[1, j] * v1 + X[2, j] * v2
+                    + X[3, j] * v3 + X[4, j] * v4 + X[5, j] * v5)
+    elif D == 3:
+        v0, v1, v2 = v[0], v[1], v[2]
+        for j in range(N):
+            s[j] = X[0, j] * v0 + X[1, j] * v1 + X[2, j] * v2
+    else:
+        for j in range(N):
+            t = 0.0
+            for i in range(D):
+                t += X[i, j] * v[i]
+            s[j] = t
+
+
+@nb.njit(cache=True, nogil=True, _nrt=False)
+def _ratio(N, r, s, isact):
+    """Ratio test: the non-active row with s_j > 0 that blocks first."""
+    best_r = 1.0
+    best_s = 0.0
+    jin = -1
+    for j in range(N):
+        sj = s[j]
+        if sj > _PIVOT_EPS and not isact[j]:
+            rj = r[j]
+            if rj < 0.0:
+                rj = 0.0
+            # rj / sj < best_r / best_s, without dividing (ties keep the smallest j)
+            if jin < 0 or rj * best_s < best_r * sj:
+                best_r = rj
+                best_s = sj
+                jin = j
+    if jin < 0:
+        return -1, 0.0
+    return jin, best_r / best_s
+
+
+@nb.njit(cache=True, nogil=True, _nrt=False)
+def _row(X, D, j, out):
+    for i in range(D):
+        out[i] = X[i, j]
+
+
+@nb.njit(cache=True, nogil=True, _nrt=False)
+def _mdot(mc, v, D):
+    t = 0.0
+    for i in range(D):
+        t += mc[i] * v[i]
+    return t
+
+
+@nb.njit(cache=True, nogil=True, _nrt=False)
+def solve_grasp(Wt, S, g, tol_depth, X, mc, c, y, r, s, d, tmp, active, isact, Q, B):
+    """Depth LP of one grasp.
+
+    Parameters
+    ----------
+    Wt : (n, D, m) float64
+        Primitive wrenches, edges last.
+    S : (n, D) float64
+        Sum of each contact's primitive wrenches.
+    g : (dg,) int64
+        The grasp's contact ids.
+    mc, c, y, d : (D + 1,) work; tmp : (D,) work; r, s : (N,) work;
+    active : (D,) int work; isact : (N,) bool work; Q, B : (D, D) work.
+
+    Returns
+    -------
+    status : int
+        1 force closure, 0 not, -1 undecided.
+    depth : float
+        ``t*`` when status is 1, else 0.
+    """
+    D = Wt.shape[1]
+    m = Wt.shape[2]
+    dg = g.shape[0]
+    N = dg * m
+    thr = 1.0 - N * tol_depth
+    for i in range(D):
+        t = 0.0
+        for a in range(dg):
+            t += S[g[a], i]
+        mc[i] = t / N
+        c[i] = -mc[i]
+    # gather the centred wrenches: X[:, a * m + e] = w(g[a], e) - mean
+    for a in range(dg):
+        p = g[a]
+        for i in range(D):
+            mi = mc[i]
+            for e in range(m):
+                X[i, a * m + e] = Wt[p, i, e] - mi
+    for j in range(N):
+        r[j] = 1.0
+        isact[j] = False
+    for i in range(D):
+        y[i] = 0.0
+    cn2 = 0.0
+    for i in range(D):
+        cn2 += c[i] * c[i]
+
+    # ---- crash: from y = 0 to a vertex, the objective never decreasing
+    k = 0
+    while k < D:
+        for i in range(D):
+            d[i] = c[i]
+        for q in range(k):
+            dot = 0.0
+            for i in range(D):
+                dot += Q[q, i] * c[i]
+            for i in range(D):
+                d[i] -= dot * Q[q, i]
+        dn2 = 0.0
+        for i in range(D):
+            dn2 += d[i] * d[i]
+        zero_obj = dn2 <= 1e-22 * (1.0 + cn2)
+        if zero_obj:
+            # c lies in the span of the active rows: move in their null space
+            best = 0.0
+            for a in range(D):
+                for i in range(D):
+                    tmp[i] = 0.0
+                tmp[a] = 1.0
+                for q in range(k):
+                    dot = Q[q, a]
+                    for i in range(D):
+                        tmp[i] -= dot * Q[q, i]
+                n2 = 0.0
+                for i in range(D):
+                    n2 += tmp[i] * tmp[i]
+                if n2 > best:
+                    best = n2
+                    for i in range(D):
+                        d[i] = tmp[i]
+            dn2 = best
+        inv = 1.0 / np.sqrt(dn2)
+        for i in range(D):
+            d[i] *= inv
+        _dots(X, N, D, d, s)
+        jin, alpha = _ratio(N, r, s, isact)
+        if jin < 0 and zero_obj:
+            for i in range(D):
+                d[i] = -d[i]
+            for j in range(N):
+                s[j] = -s[j]
+            jin, alpha = _ratio(N, r, s, isact)
+        if jin < 0:
+            # unbounded (gamma = inf) or all rows in a proper subspace
+            # (rank deficient): not force closure either way
+            return 0, 0.0
+        obj = 0.0
+        for i in range(D):
+            y[i] += alpha * d[i]
+            obj += c[i] * y[i]
+        for j in range(N):
+            r[j] -= alpha * s[j]  # active rows have s_j = 0 up to rounding
+        for q in range(k):
+            r[active[q]] = 0.0
+        r[jin] = 0.0
+        if obj >= thr:
+            return 0, 0.0
+        # Gram-Schmidt (twice) the new row into Q
+        _row(X, D, jin, tmp)
+        for _ in range(2):
+            for q in range(k):
+                dot = 0.0
+                for i in range(D):
+                    dot += Q[q, i] * tmp[i]
+                for i in range(D):
+                    tmp[i] -= dot * Q[q, i]
+        n2 = 0.0
+        for i in range(D):
+            n2 += tmp[i] * tmp[i]
+        if n2 <= 1e-24:
+            return -1, 0.0
+        inv = 1.0 / np.sqrt(n2)
+        for i in range(D):
+            Q[k, i] = tmp[i] * inv
+        active[k] = jin
+        isact[jin] = True
+        k += 1
+
+    # ---- basis inverse: A B = I with A rows x[active]  (Gauss-Jordan)
+    # Q is reused as the working copy of A
+    for a in range(D):
+        _row(X, D, active[a], tmp)
+        for i in range(D):
+            Q[a, i] = tmp[i]
+            B[a, i] = 1.0 if a == i else 0.0
+    for col in range(D):
+        piv = col
+        pv = abs(Q[col, col])
+        for a in range(col + 1, D):
+            if abs(Q[a, col]) > pv:
+                pv = abs(Q[a, col])
+                piv = a
+        if pv < 1e-13:
+            return -1, 0.0
+        if piv != col:
+            for i in range(D):
+                t = Q[col, i]
+                Q[col, i] = Q[piv, i]
+                Q[piv, i] = t
+                t = B[col, i]
+                B[col, i] = B[piv, i]
+                B[piv, i] = t
+        f = 1.0 / Q[col, col]
+        for i in range(D):
+            Q[col, i] *= f
+            B[col, i] *= f
+        for a in range(D):
+            if a != col:
+                f = Q[a, col]
+                if f != 0.0:
+                    for i in range(D):
+                        Q[a, i] -= f * Q[col, i]
+                        B[a, i] -= f * B[col, i]
+    # B = A^{-1}: column k keeps the other active rows tight and raises
+    # row k's value x_k . y by one.
+
+    # ---- simplex
+    it = 0
+    while True:
+        bland = it >= _BLAND_AFTER
+        kout = -1
+        lmin = -_LAMBDA_EPS
+        for a in range(D):
+            lam = 0.0
+            for i in range(D):
+                lam += B[i, a] * c[i]
+            if bland:
+                if lam < -_LAMBDA_EPS and (kout < 0 or active[a] < active[kout]):
+                    kout = a
+            elif lam < lmin:
+                lmin = lam
+                kout = a
+        if kout < 0:
+            break  # optimal
+        dn2 = 0.0
+        for i in range(D):
+            d[i] = -B[i, kout]
+            dn2 += d[i] * d[i]
+        inv = 1.0 / np.sqrt(dn2)
+        for i in range(D):
+            d[i] *= inv
+        _dots(X, N, D, d, s)
+        jin, alpha = _ratio(N, r, s, isact)
+        if jin < 0:
+            return 0, 0.0  # unbounded: gamma = inf
+        obj = 0.0
+        for i in range(D):
+            y[i] += alpha * d[i]
+            obj += c[i] * y[i]
+        for j in range(N):
+            r[j] -= alpha * s[j]
+        for q in range(D):
+            r[active[q]] = 0.0
+        r[active[kout]] = alpha * inv  # x_kout . d = -inv
+        r[jin] = 0.0
+        if obj >= thr:
+            return 0, 0.0
+        # pivot: replace row kout of A by x[jin]
+        _row(X, D, jin, tmp)
+        uk = 0.0
+        for i in range(D):
+            uk += tmp[i] * B[i, kout]
+        if abs(uk) < 1e-14:
+            return -1, 0.0
+        for i in range(D):
+            B[i, kout] /= uk
+        for a in range(D):
+            if a != kout:
+                ua = 0.0
+                for i in range(D):
+                    ua += tmp[i] * B[i, a]
+                if ua != 0.0:
+                    for i in range(D):
+                        B[i, a] -= ua * B[i, kout]
+        isact[active[kout]] = False
+        active[kout] = jin
+        isact[jin] = True
+        it += 1
+        if it > _MAX_PIVOTS:
+            return -1, 0.0
+
+    # ---- optimum: recompute the vertex y = B 1 and check it exactly
+    gamma = 0.0
+    for i in range(D):
+        yi = 0.0
+        for a in range(D):
+            yi += B[i, a]
+        y[i] = yi
+        gamma += c[i] * yi
+    _dots(X, N, D, y, s)
+    for j in range(N):
+        if s[j] > 1.0 + 1e-9:
+            return -1, 0.0  # drifted off the feasible set: let the reference decide
+    if gamma < thr:
+        return 1, (1.0 - gamma) / N
+    return 0, 0.0
+
+
+@nb.njit(cache=True, nogil=True)
+def _batch_range(Wt, S, grasps, lo, hi, status, depth, tol_depth):
+    D = Wt.shape[1]
+    N = grasps.shape[1] * Wt.shape[2]
+    X = np.empty((D, N))
+    mc = np.empty(D + 1)
+    c = np.empty(D + 1)
+    y = np.empty(D + 1)
+    d = np.empty(D + 1)
+    tmp = np.empty(D)
+    r = np.empty(N)
+    s = np.empty(N)
+    active = np.empty(D, dtype=np.int64)
+    isact = np.empty(N, dtype=np.bool_)
+    Q = np.empty((D, D))
+    B = np.empty((D, D))
+    for g in range(lo, hi):
+        st, t = solve_grasp(Wt, S, grasps[g], tol_depth, X, mc, c, y, r, s, d, tmp,
+                            active, isact, Q, B)
+        status[g] = st
+        depth[g] = t
+
+
+@nb.njit(cache=True, parallel=True)
+def _batch_parallel(Wt, S, grasps, status, depth, tol_depth):
+    k = grasps.shape[0]
+    chunk = 256
+    nchunks = (k + chunk - 1) // chunk
+    for ch in nb.prange(nchunks):
+        lo = ch * chunk
+        hi = min(k, lo + chunk)
+        _batch_range(Wt, S, grasps, lo, hi, status, depth, tol_depth)
+
+
+@nb.njit(cache=True)
+def _batch_serial(Wt, S, grasps, status, depth, tol_depth):
+    _batch_range(Wt, S, grasps, 0, grasps.shape[0], status, depth, tol_depth)
+
+
+def layout(W):
+    """Kernel layout of primitive wrenches (n, m, D): ``Wt (n, D, m)``, ``S (n, D)``."""
+    W = np.asarray(W, dtype=np.float64)
+    return np.ascontiguousarray(W.transpose(0, 2, 1)), np.ascontiguousarray(W.sum(axis=1))
+
+
+def fc_batch_kernel(W, grasps, status, depth, tol_depth, parallel=True):
+    """Fill ``status`` (int8) and ``depth`` (float64) for every grasp."""
+    if len(grasps) == 0:
+        return
+    Wt, S = layout(W)
+    if parallel:
+        _batch_parallel(Wt, S, grasps, status, depth, tol_depth)
+    else:
+        _batch_serial(Wt, S, grasps, status, depth, tol_depth)
+
+
+def fc_one(W, grasp, tol_depth=constants.DEPTH_TOL):
+    """Kernel verdict of a single grasp (for debugging and tests)."""
+    g = np.ascontiguousarray(np.atleast_2d(grasp), dtype=np.int64)
+    status = np.empty(1, dtype=np.int8)
+    depth = np.empty(1)
+    Wt, S = layout(W)
+    _batch_serial(Wt, S, g, status, depth, tol_depth)
+    return int(status[0]), float(depth[0])

@@ -1,0 +1,245 @@
+"""Command line: ``regrasp graph`` and ``regrasp plan`` (DESIGN.md section 6).
+
+Bad input gets a one-line message on stderr and exit code 2, never a
+traceback.
+"""
+
+import argparse
+import os
+import sys
+import time
+
+import numpy as np
+
+from . import __version__, constants
+
+
+class UserError(Exception):
+    """A problem with the user's input; reported without a traceback."""
+
+
+def _positive_float(text):
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not np.isfinite(v) or v < 0:
+        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text}")
+    return v
+
+
+def _margin(text):
+    v = _positive_float(text)
+    if v >= 1:
+        raise argparse.ArgumentTypeError(f"must be in [0, 1), got {text}")
+    return v
+
+
+def _int_at_least(lo):
+    def parse(text):
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+        if v < lo:
+            raise argparse.ArgumentTypeError(f"must be >= {lo}, got {v}")
+        return v
+    return parse
+
+
+def _ids(text):
+    try:
+        ids = [int(t) for t in text.split(",") if t.strip() != ""]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"a grasp is comma-separated contact ids like 0,5,9,12; got {text!r}") from None
+    return ids
+
+
+def build_parser():
+    p = argparse.ArgumentParser(
+        prog="regrasp",
+        description="Regrasp planning on switching graphs of force-closure grasps.")
+    p.add_argument("--version", action="version", version=f"regrasp {__version__}")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    g = sub.add_parser("graph", help="build the discrete switching graph of a contact set",
+                       description="Enumerate every force-closure grasp of a contact set and "
+                                   "write DIR/grasps.parquet and DIR/stats.parquet.")
+    g.add_argument("contacts", help="contacts Parquet file (point, x, y[, z], nx, ny[, nz])")
+    g.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    g.add_argument("--mu", type=_positive_float, default=constants.MU,
+                   help=f"friction coefficient (default {constants.MU})")
+    g.add_argument("--cone-edges", type=_int_at_least(3), default=constants.CONE_EDGES,
+                   help=f"friction pyramid edges, 3D (default {constants.CONE_EDGES})")
+    g.add_argument("--margin", type=_margin, default=constants.MARGIN,
+                   help=f"relative friction margin (default {constants.MARGIN})")
+    g.add_argument("--dim", type=int, choices=(2, 3), default=None,
+                   help="2 or 3 (default: 3 when the table has z and nz, else 2)")
+    g.add_argument("--threads", type=_int_at_least(1), default=None,
+                   help="worker threads (default: all cores)")
+
+    q = sub.add_parser("plan", help="answer regrasp queries on a graph folder",
+                       description="Plan regrasps on the graph in DIR and write "
+                                   "DIR/queries.parquet and DIR/plans.parquet.")
+    q.add_argument("dir", metavar="DIR", help="folder written by 'regrasp graph'")
+    how = q.add_mutually_exclusive_group(required=True)
+    how.add_argument("--random", type=_int_at_least(0), metavar="N",
+                     help="N seeded random queries (half within a component)")
+    how.add_argument("--start", type=_ids, help="start grasp: contact ids a,b,c,d")
+    q.add_argument("--goal", type=_ids, help="goal grasp: contact ids e,f,g,h")
+    q.add_argument("--seed", type=int, default=0, help="seed of the random queries")
+    q.add_argument("--objective", choices=("switches", "widest"), default="switches",
+                   help="fewest switches (then strongest weakest grasp), or the widest path")
+    q.add_argument("--extra-switches", type=_int_at_least(0), default=0,
+                   help="switches beyond the minimum that may be spent for robustness")
+    return p
+
+
+def cmd_graph(args):
+    from . import switching, tables
+
+    points, normals, center, radius = tables.read_contacts(args.contacts)
+    dim = args.dim or points.shape[1]
+    if dim == 3 and points.shape[1] == 2:
+        raise UserError(f"{args.contacts}: --dim 3 needs columns z and nz")
+    points, normals = points[:, :dim], normals[:, :dim]
+    if center is not None:
+        center = center[:dim]
+    d = 4 if dim == 3 else 3
+    if len(points) < d:
+        raise UserError(f"{args.contacts}: a {dim}D grasp needs at least {d} contacts, "
+                        f"the file has {len(points)}")
+    if dim == 3 and len(points) > 50000:
+        raise UserError(f"{args.contacts}: {len(points)} contacts is beyond the discrete graph's "
+                        "reach (C(n, 4) grasps); sample fewer")
+    try:
+        from . import contact
+
+        contact.check_contacts(points, normals)
+    except ValueError as exc:
+        raise UserError(f"{args.contacts}: {exc}") from None
+    if args.threads:
+        import numba
+
+        numba.set_num_threads(min(args.threads, numba.config.NUMBA_NUM_THREADS))
+    graph = switching.SwitchingGraph.from_contacts(
+        points, normals, mu=args.mu, cone_edges=args.cone_edges, margin=args.margin,
+        center=center, radius=radius)
+    os.makedirs(args.out, exist_ok=True)
+    params = dict(graph.params, n_points=graph.n_points, source=os.path.abspath(args.contacts))
+    tables.write_table(tables.grasps_table(graph), os.path.join(args.out, "grasps.parquet"),
+                       params=params)
+    tables.write_table(tables.stats_table(graph.stats()), os.path.join(args.out, "stats.parquet"),
+                       params=params)
+    s = graph.stats()
+    print(f"{s['n_grasps']} FC grasps of {s['n_points']} contacts, {s['n_edges']} edges, "
+          f"{s['n_components']} component(s); {s['seconds']:.2f} s")
+    return 0
+
+
+def load_graph(folder):
+    """Rebuild a :class:`SwitchingGraph` from a folder written by ``regrasp graph``."""
+    import pyarrow.parquet as pq
+
+    from . import switching, tables
+
+    gpath = os.path.join(folder, "grasps.parquet")
+    spath = os.path.join(folder, "stats.parquet")
+    for path in (gpath, spath):
+        if not os.path.exists(path):
+            raise UserError(f"{path}: no such file (run 'regrasp graph' first)")
+    try:
+        gt = pq.read_table(gpath)
+        st = pq.read_table(spath)
+    except Exception as exc:
+        raise UserError(f"{folder}: unreadable graph tables ({exc})") from None
+    params = tables.read_params(gpath)
+    n = int(st["n_points"][0].as_py())
+    dim = int(params.get("dim", 3))
+    d = 4 if dim == 3 else 3
+    try:
+        grasps = tables.list_column_to_array(gt["points"], d)
+    except (KeyError, ValueError) as exc:
+        raise UserError(f"{gpath}: bad 'points' column ({exc})") from None
+    graph = switching.SwitchingGraph(
+        n, grasps, gt["score"].to_numpy(), params=params,
+        component=gt["component"].to_numpy())
+    return graph
+
+
+def cmd_plan(args):
+    import pyarrow as pa
+
+    from . import search, tables
+
+    graph = load_graph(args.dir)
+    if args.start is not None:
+        if args.goal is None:
+            raise UserError("--start needs --goal")
+        pairs = []
+        for label, ids in (("start", args.start), ("goal", args.goal)):
+            if len(ids) != graph.d:
+                raise UserError(f"{label} grasp needs {graph.d} contact ids, got {len(ids)}")
+            bad = [i for i in ids if not 0 <= i < graph.n_points]
+            if bad:
+                raise UserError(f"{label} grasp: contact id(s) {bad} out of range "
+                                f"[0, {graph.n_points})")
+            if len(set(ids)) != len(ids):
+                raise UserError(f"{label} grasp: contact ids must be distinct, got {ids}")
+            row = graph.index(ids)
+            if row < 0:
+                raise UserError(f"{label} grasp {sorted(ids)} is not force closure")
+            pairs.append(row)
+        queries = np.array([pairs], dtype=np.int64)
+    else:
+        if args.goal is not None:
+            raise UserError("--goal needs --start")
+        queries = search.random_queries(graph, args.random, seed=args.seed)
+
+    qcols = {"query": [], "start": [], "goal": [], "found": [], "switches": [], "reason": [],
+             "seconds": []}
+    pcols = {"query": [], "step": [], "action": [], "release": [], "place": [], "points": [],
+             "score": []}
+    for qi, (s, g) in enumerate(queries):
+        t0 = time.perf_counter()
+        p = search.plan_rows(graph, int(s), int(g), objective=args.objective,
+                             extra_switches=args.extra_switches)
+        qcols["seconds"].append(time.perf_counter() - t0)
+        qcols["query"].append(qi)
+        qcols["start"].append(graph.grasps[s].tolist())
+        qcols["goal"].append(graph.grasps[g].tolist())
+        qcols["found"].append(p.found)
+        qcols["switches"].append(p.switches if p.found else None)
+        qcols["reason"].append(p.reason)
+        if p.found:
+            for row in p.steps(graph):
+                pcols["query"].append(qi)
+                for k in ("step", "action", "release", "place", "points", "score"):
+                    pcols[k].append(row[k])
+    qs = tables.schema("queries").append(pa.field("seconds", pa.float64()))
+    params = dict(graph.params, objective=args.objective, extra_switches=args.extra_switches,
+                  seed=args.seed if args.random is not None else None)
+    tables.write_table(pa.table(qcols, schema=qs), os.path.join(args.dir, "queries.parquet"),
+                       params=params)
+    tables.write_table(pa.table(pcols, schema=tables.schema("plans")),
+                       os.path.join(args.dir, "plans.parquet"), params=params)
+    found = sum(qcols["found"])
+    print(f"{len(queries)} queries, {found} found")
+    return 0
+
+
+def main(argv=None):
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "graph":
+            return cmd_graph(args)
+        return cmd_plan(args)
+    except (UserError, ValueError, OSError) as exc:
+        print(f"regrasp {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,319 @@
+"""Force-closure tests: the exact LP, a compiled batch kernel, and quality.
+
+A grasp is force closure (FC) iff its primitive wrenches ``w_j`` (``N`` of
+them, in ``R^D``) positively span wrench space, i.e. the origin lies in the
+interior of their convex hull. The exact test (:func:`fc_reference`) is
+
+- the wrench matrix has full rank ``D``, and
+- the LP ``max t  s.t.  sum_j a_j w_j = 0, sum_j a_j = 1, a_j >= t``
+  has optimum ``t* > DEPTH_TOL``.
+
+``t*`` is the *LP depth*, a scale-free robustness score.
+
+The fast kernel (:func:`fc_batch`) solves the same LP in its dual form. With
+``m`` the centroid of the wrenches and ``x_j = w_j - m``,
+
+    t* = (1 - gamma) / N,   gamma = max { -m . y  :  x_j . y <= 1 for all j },
+
+``gamma`` being the gauge of ``-m`` in ``conv(x_j)``. This is a ``D``-variable
+LP whose feasible set contains ``y = 0`` in its interior, so a primal simplex
+starts without a phase 1: a crash walks from ``y = 0`` to a vertex (reaching
+one proves the wrenches have full rank), then pivots to the optimum. The
+objective only grows, so a grasp is rejected as soon as ``-m . y`` reaches 1.
+Grasps the kernel cannot settle (cycling, a singular basis) are handed to the
+reference LP, so every verdict is exact up to :data:`constants.AGREEMENT_BAND`.
+"""
+
+import numpy as np
+
+from . import constants, contact
+
+# ---------------------------------------------------------------------------
+# reference
+
+
+def wrench_rank(wrenches):
+    """Numerical rank of a stack of wrenches.
+
+    Parameters
+    ----------
+    wrenches : (N, D) float
+
+    Returns
+    -------
+    int
+    """
+    wrenches = np.asanyarray(wrenches, dtype=np.float64)
+    if wrenches.ndim != 2:
+        raise ValueError(f"wrenches must be (N, D), got {wrenches.shape}")
+    s = np.linalg.svd(wrenches, compute_uv=False)
+    if len(s) == 0 or s[0] == 0:
+        return 0
+    return int((s > constants.RANK_RTOL * s[0]).sum())
+
+
+class _LP:
+    """A reusable highspy instance for the depth LP (one per process)."""
+
+    _highs = None
+
+    @classmethod
+    def highs(cls):
+        if cls._highs is None:
+            import highspy
+
+            h = highspy.Highs()
+            h.setOptionValue("output_flag", False)
+            h.setOptionValue("primal_feasibility_tolerance", 1e-10)
+            h.setOptionValue("dual_feasibility_tolerance", 1e-10)
+            cls._highs = h
+        return cls._highs
+
+
+def lp_depth(wrenches):
+    """The LP depth ``t*`` of a stack of wrenches, solved by HiGHS.
+
+    ``max t  s.t.  sum a_j w_j = 0, sum a_j = 1, a_j - t >= 0`` with ``a`` and
+    ``t`` free.
+
+    Parameters
+    ----------
+    wrenches : (N, D) float
+
+    Returns
+    -------
+    float
+        ``t*``; ``-inf`` when the LP is infeasible (origin outside the
+        affine hull of the wrenches).
+    """
+    import highspy
+
+    w = np.asanyarray(wrenches, dtype=np.float64)
+    if w.ndim != 2 or len(w) == 0:
+        raise ValueError(f"wrenches must be (N, D) with N > 0, got {w.shape}")
+    n, dim = w.shape
+    inf = highspy.kHighsInf
+    # rows: D equality rows (W a = 0), one row sum a = 1, N rows a_j - t >= 0
+    # columns: a_1 .. a_N, t  (column-wise sparse matrix)
+    starts, index, value = [], [], []
+    row_ids = np.arange(dim)
+    pos = 0
+    for j in range(n):
+        starts.append(pos)
+        index.extend(row_ids.tolist())
+        value.extend(w[j].tolist())
+        index.append(dim)
+        value.append(1.0)
+        index.append(dim + 1 + j)
+        value.append(1.0)
+        pos += dim + 2
+    starts.append(pos)
+    index.extend(range(dim + 1, dim + 1 + n))
+    value.extend([-1.0] * n)
+    pos += n
+    starts.append(pos)
+
+    lp = highspy.HighsLp()
+    lp.num_col_ = n + 1
+    lp.num_row_ = dim + 1 + n
+    lp.sense_ = highspy.ObjSense.kMaximize
+    lp.col_cost_ = np.r_[np.zeros(n), 1.0]
+    lp.col_lower_ = np.full(n + 1, -inf)
+    lp.col_upper_ = np.full(n + 1, inf)
+    lp.row_lower_ = np.r_[np.zeros(dim), 1.0, np.zeros(n)]
+    lp.row_upper_ = np.r_[np.zeros(dim), 1.0, np.full(n, inf)]
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_ = np.asarray(starts, dtype=np.int32)
+    lp.a_matrix_.index_ = np.asarray(index, dtype=np.int32)
+    lp.a_matrix_.value_ = np.asarray(value, dtype=np.float64)
+
+    h = _LP.highs()
+    h.clearSolver()
+    h.passModel(lp)
+    h.run()
+    status = h.getModelStatus()
+    if status == highspy.HighsModelStatus.kOptimal:
+        return float(h.getInfo().objective_function_value)
+    if status == highspy.HighsModelStatus.kInfeasible:
+        return float("-inf")
+    raise RuntimeError(f"HiGHS could not solve the depth LP: {h.modelStatusToString(status)}")
+
+
+def fc_reference(wrenches):
+    """Exact force-closure test of one grasp (rank check + HiGHS LP).
+
+    Parameters
+    ----------
+    wrenches : (N, D) float
+        The grasp's primitive wrenches (see :func:`contact.grasp_wrenches`).
+
+    Returns
+    -------
+    fc : bool
+    depth : float
+        The LP depth ``t*`` (``-inf`` when the LP is infeasible).
+    """
+    w = np.asanyarray(wrenches, dtype=np.float64)
+    depth = lp_depth(w)
+    full = wrench_rank(w) == w.shape[1]
+    return bool(full and depth > constants.DEPTH_TOL), depth
+
+
+def fc_reference_batch(wrenches, grasps):
+    """:func:`fc_reference` over many grasps of one contact set.
+
+    Parameters
+    ----------
+    wrenches : (n, m, D) float
+        From :func:`contact.primitive_wrenches`.
+    grasps : (k, d) int
+
+    Returns
+    -------
+    fc : (k,) bool
+    depth : (k,) float64
+    """
+    grasps = _check_grasps(grasps, len(wrenches))
+    fc = np.zeros(len(grasps), dtype=bool)
+    depth = np.zeros(len(grasps))
+    for i, g in enumerate(grasps):
+        fc[i], depth[i] = fc_reference(contact.grasp_wrenches(wrenches, g))
+    return fc, depth
+
+
+def fc_qhull(wrenches):
+    """Force closure through qhull: is the origin inside the hull's interior?
+
+    Parameters
+    ----------
+    wrenches : (N, D) float
+
+    Returns
+    -------
+    bool
+    """
+    from scipy.spatial import ConvexHull, QhullError
+
+    w = np.asanyarray(wrenches, dtype=np.float64)
+    try:
+        hull = ConvexHull(w)
+    except QhullError:
+        return False  # flat hull: not full-dimensional
+    return bool((hull.equations[:, -1] < -constants.DEPTH_TOL).all())
+
+
+def ferrari_canny(wrenches):
+    """Ferrari-Canny epsilon quality of a grasp (qhull).
+
+    The radius of the largest origin-centred ball inside the convex hull of
+    the primitive wrenches (the L1 grasp metric); 0 when the grasp is not
+    force closure.
+
+    Parameters
+    ----------
+    wrenches : (N, D) float
+
+    Returns
+    -------
+    float
+    """
+    from scipy.spatial import ConvexHull, QhullError
+
+    w = np.asanyarray(wrenches, dtype=np.float64)
+    if w.ndim != 2 or len(w) <= w.shape[1]:
+        return 0.0
+    try:
+        hull = ConvexHull(w)
+    except QhullError:
+        return 0.0
+    # equations: unit outward normal . x + offset <= 0 inside
+    eps = float(-hull.equations[:, -1].max())
+    return max(eps, 0.0)
+
+
+# ---------------------------------------------------------------------------
+# compiled kernel
+
+
+def _check_grasps(grasps, n):
+    grasps = np.asanyarray(grasps)
+    if grasps.ndim != 2:
+        raise ValueError(f"grasps must be (k, d), got {grasps.shape}")
+    if not np.issubdtype(grasps.dtype, np.integer):
+        raise ValueError(f"grasps must be integer contact ids, got {grasps.dtype}")
+    grasps = np.ascontiguousarray(grasps, dtype=np.int64)
+    if grasps.size and (grasps.min() < 0 or grasps.max() >= n):
+        raise ValueError(f"grasp contact ids must be in [0, {n}), got "
+                         f"[{grasps.min()}, {grasps.max()}]")
+    return grasps
+
+
+_kernels = {}
+
+
+def _get_kernels():
+    """Compile (or load from cache) the numba kernels on first use."""
+    if _kernels:
+        return _kernels
+    from . import _kernel
+
+    _kernels["batch"] = _kernel.fc_batch_kernel
+    _kernels["one"] = _kernel.fc_one
+    return _kernels
+
+
+def fc_batch(wrenches, grasps, parallel=True):
+    """Decide force closure of many grasps of one contact set at once.
+
+    Parameters
+    ----------
+    wrenches : (n, m, D) float
+        Primitive wrenches of the contacts (:func:`contact.primitive_wrenches`).
+    grasps : (k, d) int
+        Contact ids of each grasp.
+    parallel : bool
+        Use every core (numba threads).
+
+    Returns
+    -------
+    fc : (k,) bool
+        Exact verdicts, up to the tolerance band
+        :data:`constants.AGREEMENT_BAND` around depth 0.
+    depth : (k,) float64
+        The LP depth ``t*`` for FC grasps, 0 for the others.
+    """
+    wrenches = np.ascontiguousarray(wrenches, dtype=np.float64)
+    if wrenches.ndim != 3:
+        raise ValueError(f"wrenches must be (n, m, D), got {wrenches.shape}")
+    grasps = _check_grasps(grasps, len(wrenches))
+    k = _get_kernels()
+    status = np.empty(len(grasps), dtype=np.int8)
+    depth = np.empty(len(grasps), dtype=np.float64)
+    k["batch"](wrenches, grasps, status, depth, constants.DEPTH_TOL, parallel)
+    undecided = np.flatnonzero(status < 0)
+    for i in undecided:  # rare: cycling or a singular basis
+        fc, t = fc_reference(contact.grasp_wrenches(wrenches, grasps[i]))
+        status[i] = fc
+        depth[i] = t if fc else 0.0
+    return status.astype(bool), depth
+
+
+def fc_contacts(points, normals, grasps, mu=constants.MU, cone_edges=constants.CONE_EDGES,
+                margin=constants.MARGIN, center=None, radius=None, parallel=True):
+    """:func:`fc_batch` from contact points and normals.
+
+    Parameters
+    ----------
+    points : (n, dim) float
+    normals : (n, dim) float
+        Inward normals.
+    grasps : (k, d) int
+
+    Returns
+    -------
+    fc : (k,) bool
+    depth : (k,) float64
+    """
+    w = contact.primitive_wrenches(points, normals, mu=mu, edges=cone_edges, margin=margin,
+                                   center=center, radius=radius)
+    return fc_batch(w, grasps, parallel=parallel)

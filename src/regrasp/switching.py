@@ -1,0 +1,396 @@
+"""The discrete switching graph of a contact set.
+
+- Node: a force-closure d-subset of the contacts (d = 4 in 3D, 3 in 2D).
+- Hinge: a (d-1)-subset ``h``; ``K(h)`` is the set of contacts ``p`` such that
+  ``h + {p}`` is FC. All nodes through one hinge form a clique (one finger
+  switch: place the spare on the new contact, lift the old one).
+- Edges are never materialised: ``|E| = sum_h C(|K(h)|, 2)`` and connected
+  components come from a union-find over the hinge groups.
+
+Memory is planned: grasps are an ``(k, d) int32`` array sorted
+lexicographically, hinges an ``(k * d,)`` grouping of grasp ids.
+"""
+
+import time
+
+import numpy as np
+
+from . import constants, contact
+
+
+def heads(n, d):
+    """Enumeration heads: the first ``d - 2`` ids of every d-subset.
+
+    Parameters
+    ----------
+    n : int
+        Contacts.
+    d : int
+        Subset size (3 or 4).
+
+    Returns
+    -------
+    heads : (H, d - 2) int64
+        Lexicographic.
+    counts : (H,) int64
+        Subsets per head, ``C(n - 1 - head[-1], 2)``.
+    """
+    if d == 3:
+        h = np.arange(n, dtype=np.int64)[:, None]
+    elif d == 4:
+        i, j = np.triu_indices(n, k=1)
+        h = np.column_stack([i, j]).astype(np.int64)
+    else:
+        raise ValueError(f"subset size must be 3 or 4, got {d}")
+    rest = n - 1 - h[:, -1]
+    return np.ascontiguousarray(h), rest * (rest - 1) // 2
+
+
+def enumerate_grasps(wrenches, d, block=1 << 22, parallel=True):
+    """Every force-closure d-subset of a contact set, decided exactly.
+
+    Parameters
+    ----------
+    wrenches : (n, m, D) float
+        Primitive wrenches (:func:`contact.primitive_wrenches`).
+    d : int
+        Fingers per grasp.
+    block : int
+        Subsets decided per parallel batch (bounds memory: 9 bytes each).
+    parallel : bool
+
+    Returns
+    -------
+    grasps : (k, d) int32
+        FC subsets, ascending ids, rows in lexicographic order.
+    depth : (k,) float64
+        LP depth of each.
+    fc_tests : int
+        Exact tests run.
+    """
+    import numba
+
+    from . import _enumerate, _kernel, closure
+
+    wrenches = np.ascontiguousarray(wrenches, dtype=np.float64)
+    n = len(wrenches)
+    if n < d:
+        return np.zeros((0, d), np.int32), np.zeros(0), 0
+    Wt, S = _kernel.layout(wrenches)
+    hd, counts = heads(n, d)
+    keep = counts > 0
+    hd, counts = hd[keep], counts[keep]
+    offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+    total = int(offsets[-1])
+    rng = np.random.default_rng(0)
+
+    out_g, out_t = [], []
+    threads = numba.get_num_threads() if parallel else 1
+    old_threads = numba.get_num_threads()
+    numba.set_num_threads(threads)
+    try:
+        h0 = 0
+        while h0 < len(hd):
+            h1 = int(np.searchsorted(offsets, offsets[h0] + block, side="right")) - 1
+            h1 = max(h1, h0 + 1)
+            h1 = min(h1, len(hd))
+            base = int(offsets[h0])
+            size = int(offsets[h1] - base)
+            status = np.empty(size, np.int8)
+            depth = np.empty(size)
+            perm = rng.permutation(h1 - h0) + h0
+            _enumerate.decide_heads(Wt, S, hd[perm], offsets[perm], base, status, depth,
+                                    constants.DEPTH_TOL)
+            for pos in np.flatnonzero(status < 0):  # undecided by the kernel: exact LP
+                g = _unrank(hd[h0:h1], offsets[h0:h1 + 1], n, int(pos) + base)
+                fc, t = closure.fc_reference(contact.grasp_wrenches(wrenches, g))
+                status[pos] = 1 if fc else 0
+                depth[pos] = t if fc else 0.0
+            kfc = int((status == 1).sum())
+            g = np.empty((kfc, d), np.int32)
+            t = np.empty(kfc)
+            _enumerate.compact_heads(hd[h0:h1], offsets[h0:h1 + 1], n, status, depth, g, t)
+            out_g.append(g)
+            out_t.append(t)
+            h0 = h1
+    finally:
+        numba.set_num_threads(old_threads)
+    return np.concatenate(out_g), np.concatenate(out_t), total
+
+
+def _unrank(hd, offsets, n, pos):
+    """The subset at flat position ``pos`` of an enumeration block."""
+    h = int(np.searchsorted(offsets, pos, side="right")) - 1
+    rest = pos - int(offsets[h])
+    last = int(hd[h, -1])
+    for k in range(last + 1, n):
+        row = n - 1 - k
+        if rest < row:
+            return np.r_[hd[h], k, k + 1 + rest].astype(np.int64)
+        rest -= row
+    raise IndexError(pos)
+
+
+def hinge_keys(grasps, n):
+    """Integer keys of the d hinges of every grasp.
+
+    Parameters
+    ----------
+    grasps : (k, d) int
+        Ascending ids.
+    n : int
+        Contacts.
+
+    Returns
+    -------
+    (k, d) int64
+        Column ``r`` encodes the grasp without its ``r``-th contact.
+    """
+    g = np.asarray(grasps, dtype=np.int64)
+    k, d = g.shape
+    keys = np.zeros((k, d), np.int64)
+    for r in range(d):
+        cols = [c for c in range(d) if c != r]
+        key = np.zeros(k, np.int64)
+        for c in cols:
+            key = key * n + g[:, c]
+        keys[:, r] = key
+    return keys
+
+
+def grasp_keys(grasps, n):
+    """Integer key of each grasp (lexicographic rank order preserved).
+
+    Parameters
+    ----------
+    grasps : (k, d) int
+    n : int
+
+    Returns
+    -------
+    (k,) int64
+    """
+    g = np.asarray(grasps, dtype=np.int64)
+    key = np.zeros(len(g), np.int64)
+    for c in range(g.shape[1]):
+        key = key * n + g[:, c]
+    return key
+
+
+class HingeGroups:
+    """Grasps grouped by hinge, as CSR arrays.
+
+    Attributes
+    ----------
+    starts : (H + 1,) int64
+        Group ``h`` is ``members[starts[h]:starts[h + 1]]``.
+    members : (k * d,) int32
+        Grasp ids, grouped by hinge (ascending within a group).
+    hinge_of : (k, d) int32
+        Group of the hinge of grasp ``i`` without its ``r``-th contact.
+    sizes : (H,) int64
+        ``|K(h)|`` of every hinge that has at least one FC completion.
+    """
+
+    def __init__(self, grasps, n):
+        grasps = np.asarray(grasps)
+        k, d = grasps.shape
+        keys = hinge_keys(grasps, n).ravel()
+        order = np.argsort(keys, kind="stable")
+        sk = keys[order]
+        new = np.ones(len(sk), bool)
+        new[1:] = sk[1:] != sk[:-1]
+        group = np.cumsum(new) - 1
+        self.starts = np.concatenate([np.flatnonzero(new), [len(sk)]]).astype(np.int64)
+        self.members = (order // d).astype(np.int32)
+        hinge_of = np.empty(k * d, np.int32)
+        hinge_of[order] = group
+        self.hinge_of = hinge_of.reshape(k, d)
+        self.sizes = np.diff(self.starts)
+
+    def n_edges(self):
+        """Edges of the switching graph: ``sum_h C(|K(h)|, 2)``."""
+        s = self.sizes
+        return int((s * (s - 1) // 2).sum())
+
+    def degrees(self):
+        """Degree of every grasp: ``sum over its hinges of (|K(h)| - 1)``.
+
+        Returns
+        -------
+        (k,) int64
+        """
+        return (self.sizes[self.hinge_of] - 1).sum(axis=1)
+
+    def neighbours(self, i):
+        """Neighbours of grasp ``i`` and the finger position each one releases.
+
+        Returns
+        -------
+        nbrs : (deg,) int32
+        released : (deg,) int8
+            Position in grasp ``i`` of the contact that is lifted.
+        """
+        out, rel = [], []
+        for r, h in enumerate(self.hinge_of[i]):
+            mem = self.members[self.starts[h]:self.starts[h + 1]]
+            mem = mem[mem != i]
+            out.append(mem)
+            rel.append(np.full(len(mem), r, np.int8))
+        return np.concatenate(out), np.concatenate(rel)
+
+
+def components(groups, k):
+    """Connected components of the switching graph.
+
+    Parameters
+    ----------
+    groups : HingeGroups
+    k : int
+        Grasps.
+
+    Returns
+    -------
+    labels : (k,) int32
+        Component of every grasp; 0 is the largest, ties broken by the
+        smallest grasp id.
+    sizes : (C,) int64
+        Grasps per component, descending.
+    """
+    from . import _enumerate
+
+    if k == 0:
+        return np.zeros(0, np.int32), np.zeros(0, np.int64)
+    root = _enumerate.union_find_components(groups.members, groups.starts, k)
+    uniq, first, inv, counts = np.unique(root, return_index=True, return_inverse=True,
+                                         return_counts=True)
+    # order components by size descending, then by smallest member
+    order = np.lexsort((first, -counts))
+    rank = np.empty(len(uniq), np.int64)
+    rank[order] = np.arange(len(uniq))
+    return rank[inv].astype(np.int32), counts[order].astype(np.int64)
+
+
+class SwitchingGraph:
+    """The discrete switching graph of a contact set (thin layer over arrays).
+
+    Attributes
+    ----------
+    n_points : int
+    dim : int
+        2 or 3.
+    grasps : (k, d) int32
+        FC grasps, ascending ids, lexicographic rows.
+    score : (k,) float64
+        LP depth of each grasp.
+    component : (k,) int32
+    groups : HingeGroups
+    params : dict
+    fc_tests : int
+    seconds : float
+    """
+
+    def __init__(self, n_points, grasps, score, params=None, fc_tests=0, seconds=0.0,
+                 component=None):
+        self.n_points = int(n_points)
+        self.grasps = np.ascontiguousarray(grasps, dtype=np.int32)
+        if self.grasps.ndim != 2 or self.grasps.shape[1] not in (3, 4):
+            raise ValueError(f"grasps must be (k, 3) or (k, 4), got {self.grasps.shape}")
+        self.d = self.grasps.shape[1]
+        self.dim = 3 if self.d == 4 else 2
+        self.score = np.asarray(score, dtype=np.float64)
+        self.params = dict(params or {})
+        self.fc_tests = int(fc_tests)
+        self.seconds = float(seconds)
+        self._keys = grasp_keys(self.grasps, self.n_points)
+        if len(self._keys) > 1 and not (np.diff(self._keys) > 0).all():
+            order = np.argsort(self._keys)
+            self.grasps, self.score, self._keys = (self.grasps[order], self.score[order],
+                                                   self._keys[order])
+            if component is not None:
+                component = np.asarray(component)[order]
+        self.groups = HingeGroups(self.grasps, self.n_points)
+        if component is None:
+            component, _ = components(self.groups, len(self.grasps))
+        self.component = np.asarray(component, dtype=np.int32)
+
+    @classmethod
+    def from_contacts(cls, points, normals, mu=constants.MU, cone_edges=constants.CONE_EDGES,
+                      margin=constants.MARGIN, center=None, radius=None, parallel=True):
+        """Build the graph of a contact set.
+
+        Parameters
+        ----------
+        points : (n, dim) float
+        normals : (n, dim) float
+            Inward normals.
+        mu, cone_edges, margin, center, radius
+            See :func:`contact.primitive_wrenches`.
+
+        Returns
+        -------
+        SwitchingGraph
+        """
+        t0 = time.perf_counter()
+        points, normals = contact.check_contacts(points, normals)
+        dim = points.shape[1]
+        d = contact.fingers(dim)
+        if len(points) < d:
+            raise ValueError(f"a {dim}D grasp needs {d} contacts, got {len(points)}")
+        w = contact.primitive_wrenches(points, normals, mu=mu, edges=cone_edges, margin=margin,
+                                       center=center, radius=radius)
+        grasps, depth, tests = enumerate_grasps(w, d, parallel=parallel)
+        params = {"dim": dim, "mu": float(mu), "cone_edges": int(cone_edges) if dim == 3 else 2,
+                  "margin": float(margin)}
+        g = cls(len(points), grasps, depth, params=params, fc_tests=tests)
+        g.seconds = time.perf_counter() - t0
+        return g
+
+    def __len__(self):
+        return len(self.grasps)
+
+    def index(self, grasp):
+        """Row of a grasp (any order of ids), or -1 when it is not FC.
+
+        Parameters
+        ----------
+        grasp : (d,) int
+
+        Returns
+        -------
+        int
+        """
+        g = np.sort(np.asarray(grasp, dtype=np.int64))
+        if g.shape != (self.d,):
+            raise ValueError(f"a grasp has {self.d} contacts, got {len(g)}")
+        if g.min() < 0 or g.max() >= self.n_points:
+            raise ValueError(f"contact ids must be in [0, {self.n_points}), got {g.tolist()}")
+        if len(np.unique(g)) != self.d:
+            raise ValueError(f"a grasp needs {self.d} distinct contacts, got {g.tolist()}")
+        key = grasp_keys(g[None], self.n_points)[0]
+        i = int(np.searchsorted(self._keys, key))
+        if i < len(self._keys) and self._keys[i] == key:
+            return i
+        return -1
+
+    def stats(self):
+        """One row of statistics (DESIGN.md section 6), as a dict."""
+        deg = self.groups.degrees() if len(self.grasps) else np.zeros(1, np.int64)
+        sizes = np.bincount(self.component) if len(self.grasps) else np.zeros(1, np.int64)
+        row = {
+            "n_points": self.n_points,
+            "n_grasps": len(self.grasps),
+            "n_edges": self.groups.n_edges(),
+            "n_hinges": len(self.groups.sizes),
+            "n_components": int(len(np.unique(self.component))),
+            "largest_component": int(sizes.max()),
+            "degree_min": int(deg.min()),
+            "degree_median": float(np.median(deg)),
+            "degree_mean": float(deg.mean()),
+            "degree_max": int(deg.max()),
+            "fc_tests": self.fc_tests,
+            "seconds": self.seconds,
+        }
+        for k, v in self.params.items():
+            row[k] = v
+        return row
