@@ -142,8 +142,6 @@ def test_read_contacts_missing_columns(tmp_path, drop, missing):
     assert missing in str(err.value)
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: a table with z but no nz is read as 2D, "
-                                       "silently dropping z, instead of reporting 'nz' missing")
 @pytest.mark.parametrize("drop", ["nz", "z"])
 def test_read_contacts_half_3d_table_reports_missing_column(tmp_path, drop):
     points, normals = shapes.sample_shape("cube", 6)
@@ -383,8 +381,6 @@ def test_write_table_creates_folders_and_replaces(tmp_path):
     assert _listing(target.parent) == ["out.parquet"]
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: write_table goes through tempfile.mkstemp, so every "
-                                       "output file is mode 0600 whatever the umask")
 def test_write_table_respects_umask(tmp_path):
     old = os.umask(0o022)
     try:

@@ -20,6 +20,7 @@ _LAMBDA_EPS = constants.LAMBDA_EPS
 _BLAND_AFTER = constants.BLAND_AFTER
 _MAX_PIVOTS = constants.MAX_PIVOTS
 _INF = np.inf
+_BIG = 1e300
 # The helpers below take many arrays and run millions of times: _nrt=False
 # drops the reference counting of their array arguments (they never allocate),
 # which otherwise costs more than the arithmetic.
@@ -48,26 +49,27 @@ def _dots(X, N, D, v, s):
             s[j] = t
 
 
-@nb.njit(cache=True, nogil=True, _nrt=False)
+@nb.njit(cache=True, nogil=True, fastmath=_FM, _nrt=False)
 def _ratio(N, r, s, isact):
-    """Ratio test: the non-active row with s_j > 0 that blocks first."""
-    best_r = 1.0
-    best_s = 0.0
-    jin = -1
+    """Ratio test: the non-active row with s_j > 0 that blocks first.
+
+    Branch-free over the rows (random data would mispredict every branch);
+    ties go to the smallest row index, which Bland's rule needs.
+    """
+    best = _BIG
     for j in range(N):
         sj = s[j]
-        if sj > _PIVOT_EPS and not isact[j]:
-            rj = r[j]
-            if rj < 0.0:
-                rj = 0.0
-            # rj / sj < best_r / best_s, without dividing (ties keep the smallest j)
-            if jin < 0 or rj * best_s < best_r * sj:
-                best_r = rj
-                best_s = sj
-                jin = j
-    if jin < 0:
+        rj = max(r[j], 0.0)
+        ok = (sj > _PIVOT_EPS) and not isact[j]
+        q = rj / sj if ok else _BIG
+        best = min(best, q)
+    if best >= _BIG:
         return -1, 0.0
-    return jin, best_r / best_s
+    for j in range(N):
+        sj = s[j]
+        if sj > _PIVOT_EPS and not isact[j] and max(r[j], 0.0) / sj == best:
+            return j, best
+    return -1, 0.0
 
 
 @nb.njit(cache=True, nogil=True, _nrt=False)

@@ -56,12 +56,19 @@ def _ids(text):
     return ids
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line (plus a hint), exit code 2."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
 def build_parser():
-    p = argparse.ArgumentParser(
+    p = _Parser(
         prog="regrasp",
         description="Regrasp planning on switching graphs of force-closure grasps.")
     p.add_argument("--version", action="version", version=f"regrasp {__version__}")
-    sub = p.add_subparsers(dest="command", required=True)
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     g = sub.add_parser("graph", help="build the discrete switching graph of a contact set",
                        description="Enumerate every force-closure grasp of a contact set and "
@@ -155,13 +162,22 @@ def load_graph(folder):
     except Exception as exc:
         raise UserError(f"{folder}: unreadable graph tables ({exc})") from None
     params = tables.read_params(gpath)
+    for path, table, cols in ((spath, st, ("n_points",)),
+                              (gpath, gt, ("points", "score", "component"))):
+        missing = [c for c in cols if c not in table.column_names]
+        if missing:
+            raise UserError(f"{path}: missing column(s) {', '.join(missing)}")
+    if st.num_rows != 1:
+        raise UserError(f"{spath}: expected one row, got {st.num_rows}")
     n = int(st["n_points"][0].as_py())
     dim = int(params.get("dim", 3))
     d = 4 if dim == 3 else 3
     try:
         grasps = tables.list_column_to_array(gt["points"], d)
-    except (KeyError, ValueError) as exc:
+    except ValueError as exc:
         raise UserError(f"{gpath}: bad 'points' column ({exc})") from None
+    if grasps.size and (grasps.min() < 0 or grasps.max() >= n):
+        raise UserError(f"{gpath}: contact ids out of range [0, {n})")
     graph = switching.SwitchingGraph(
         n, grasps, gt["score"].to_numpy(), params=params,
         component=gt["component"].to_numpy())

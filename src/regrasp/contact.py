@@ -182,7 +182,8 @@ def frame(points, center=None, radius=None):
     if radius is None:
         radius = float(np.linalg.norm(points - center, axis=1).max()) if len(points) else 0.0
     radius = float(radius)
-    if not np.isfinite(radius) or radius <= 0:
+    scale = float(np.abs(points).max()) if len(points) else 0.0
+    if not np.isfinite(radius) or radius <= 1e-12 * max(scale, 1.0):
         raise ValueError(f"radius must be finite and > 0, got {radius} "
                          "(are all contacts at one point?)")
     return center, radius

@@ -91,6 +91,9 @@ def write_table(table, path, params=None):
     os.makedirs(folder, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".parquet", dir=folder)
     os.close(fd)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; outputs get the usual mode
     try:
         pq.write_table(table, tmp)
         os.replace(tmp, path)
@@ -217,8 +220,8 @@ def read_contacts(path):
     except Exception as exc:  # pyarrow raises several types for bad files
         raise ValueError(f"{path}: not a readable Parquet file ({exc})") from None
     names = set(table.column_names)
-    if {"z", "nz"} <= names:
-        cols = ("x", "y", "z")
+    if "z" in names or "nz" in names:
+        cols = ("x", "y", "z")  # a 3D table: both z and nz are required
     else:
         cols = ("x", "y")
     need = set(cols) | {"n" + c for c in cols}
