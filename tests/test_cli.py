@@ -431,10 +431,10 @@ def assert_user_error(rc, err, *needles, usage=False):
     lines = err.strip().splitlines()
     errors = [ln for ln in lines if "error:" in ln]
     assert len(errors) == 1, err
-    if usage:  # argparse prints its usage lines first
-        assert lines[0].startswith("usage: regrasp") and lines[-1] == errors[0]
-    else:
-        assert len(lines) == 1, err
+    # argument errors too are one line, ending with a pointer to --help
+    assert len(lines) == 1, err
+    if usage:
+        assert "--help" in lines[0]
     line = errors[0]
     assert line.startswith("regrasp ")
     for needle in needles:

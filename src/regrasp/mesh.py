@@ -522,24 +522,29 @@ def decimate(mesh, target_faces):
     source = o3d.geometry.TriangleMesh(
         o3d.utility.Vector3dVector(np.asarray(mesh.vertices, dtype=np.float64)),
         o3d.utility.Vector3iVector(np.asarray(mesh.faces, dtype=np.int32)))
-    attempt = target
+    attempt, why = target, ""
     for _ in range(DECIMATE_TRIES):
         out = source.simplify_quadric_decimation(target_number_of_triangles=attempt)
         result = _clean(trimesh.Trimesh(np.asarray(out.vertices), np.asarray(out.triangles),
                                         process=False))
         if len(result.faces):
             trimesh.repair.fix_normals(result)
-        if (len(result.faces) and _is_closed(result) and result.body_count == bodies
-                and abs(result.volume - volume) <= DECIMATE_VOLUME_RTOL * abs(volume)):
+        if not (len(result.faces) and _is_closed(result)):
+            why = "not closed"
+        elif result.body_count != bodies:
+            why = f"{result.body_count} bodies instead of {bodies}"
+        elif abs(result.volume - volume) > DECIMATE_VOLUME_RTOL * abs(volume):
+            why = f"volume changed by {abs(result.volume / volume - 1):.0%}"
+        else:
             note = f"decimated {n} -> {len(result.faces)} faces"
             if attempt != target:
-                note += f" (target {target} did not stay closed; used {attempt})"
+                note += f" (target {target} failed, used {attempt})"
             return result, note
         attempt = int(np.ceil(attempt * DECIMATE_GROWTH))
         if attempt >= n:
             break
-    return mesh.copy(), (f"decimation to {target} faces did not stay closed; "
-                         f"kept the input ({n} faces)")
+    return mesh.copy(), (f"decimation to {target} faces failed ({why} at {len(result.faces)} "
+                         f"faces); kept the input ({n} faces)")
 
 
 # ------------------------------------------------------------------------ segment
@@ -806,7 +811,7 @@ def planar_facets(mesh, angle_tol_deg=FACET_ANGLE_TOL_DEG, min_area_frac=0.0):
                 ring = pts[hull.vertices]  # counter-clockwise about normal (= u x v)
                 if np.cross(ring[1] - ring[0], ring[2] - ring[0]) @ n < 0:
                     ring = ring[::-1]
-            out_normals.append(-n)
+            out_normals.append(0.0 - n)  # 0.0 - x: no negative zeros
             polygons.append(np.ascontiguousarray(ring))
             areas.append(piece_area)
             facet_faces.append(fid)
