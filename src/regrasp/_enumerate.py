@@ -8,29 +8,30 @@ are processed in parallel; each head owns a contiguous slice of the output,
 
 import numba as nb
 import numpy as np
+from numba import literally
 
 from ._kernel import solve_grasp
 
 
 @nb.njit(cache=True, nogil=True)
-def _head_range(Wt, S, heads, offsets, h0, h1, status, depth, tol_depth, base):
-    n, D, m = Wt.shape
-    dh = heads.shape[1]
-    dg = dh + 2
-    N = dg * m
+def _head_range(Wt, S, heads, offsets, h0, h1, status, depth, tol_depth, base, D, M, DG):
+    n = Wt.shape[0]
+    dh = DG - 2
+    N = DG * M
     X = np.empty((D, N))
     mc = np.empty(D + 1)
     c = np.empty(D + 1)
     y = np.empty(D + 1)
     d = np.empty(D + 1)
     tmp = np.empty(D)
+    pc = np.empty(D)
     r = np.empty(N)
     s = np.empty(N)
     active = np.empty(D, dtype=np.int64)
     isact = np.empty(N, dtype=np.bool_)
     Q = np.empty((D, D))
     B = np.empty((D, D))
-    g = np.empty(dg, dtype=np.int64)
+    g = np.empty(DG, dtype=np.int64)
     for h in range(h0, h1):
         for a in range(dh):
             g[a] = heads[h, a]
@@ -40,24 +41,27 @@ def _head_range(Wt, S, heads, offsets, h0, h1, status, depth, tol_depth, base):
             g[dh] = k
             for l in range(k + 1, n):
                 g[dh + 1] = l
-                st, t = solve_grasp(Wt, S, g, tol_depth, X, mc, c, y, r, s, d, tmp,
-                                    active, isact, Q, B)
+                st, t = solve_grasp(Wt, S, g, D, M, DG, tol_depth, X, mc, c, y, r, s, d,
+                                    tmp, pc, active, isact, Q, B)
                 status[pos] = st
                 depth[pos] = t
                 pos += 1
 
 
 @nb.njit(cache=True, parallel=True)
-def decide_heads(Wt, S, heads, offsets, base, status, depth, tol_depth):
+def decide_heads(Wt, S, heads, offsets, base, status, depth, tol_depth, D, M, DG):
     """Decide every subset whose head is in ``heads``.
 
     The subsets of head ``h`` go to ``status[offsets[h] - base:]``; heads may
     come in any order (shuffled, so that the static split of the parallel
     loop gives both threads the same work).
     """
+    literally(D)
+    literally(M)
+    literally(DG)
     nh = heads.shape[0]
     for h in nb.prange(nh):
-        _head_range(Wt, S, heads, offsets, h, h + 1, status, depth, tol_depth, base)
+        _head_range(Wt, S, heads, offsets, h, h + 1, status, depth, tol_depth, base, D, M, DG)
 
 
 @nb.njit(cache=True)

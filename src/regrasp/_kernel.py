@@ -8,10 +8,16 @@ grasp with centred wrenches ``x_j = w_j - m`` and ``c = -m``,
 by a dense primal simplex over the ``D`` free variables ``y``, started at
 the interior point ``y = 0``. Status: 1 force closure, 0 not, -1 undecided
 (the caller asks the reference LP).
+
+The sizes (wrench dimension ``D``, cone edges ``M``, fingers ``DG``) reach
+the kernels as numba literals: each combination is compiled once (and
+cached), with fixed trip counts that LLVM unrolls and vectorises; this is
+several times faster than loops over run-time sizes.
 """
 
 import numba as nb
 import numpy as np
+from numba import literally
 
 from . import constants
 
@@ -31,22 +37,11 @@ _FM = {'reassoc', 'contract', 'nsz', 'arcp'}
 @nb.njit(cache=True, nogil=True, fastmath=_FM, _nrt=False)
 def _dots(X, N, D, v, s):
     """s_j = x_j . v for every row j (X is (D, N), rows are columns)."""
-    # one pass over j with the direction in registers: LLVM vectorises it
-    if D == 6:
-        v0, v1, v2, v3, v4, v5 = v[0], v[1], v[2], v[3], v[4], v[5]
-        for j in range(N):
-            s[j] = (X[0, j] * v0 + X[1, j] * v1 + X[2, j] * v2
-                    + X[3, j] * v3 + X[4, j] * v4 + X[5, j] * v5)
-    elif D == 3:
-        v0, v1, v2 = v[0], v[1], v[2]
-        for j in range(N):
-            s[j] = X[0, j] * v0 + X[1, j] * v1 + X[2, j] * v2
-    else:
-        for j in range(N):
-            t = 0.0
-            for i in range(D):
-                t += X[i, j] * v[i]
-            s[j] = t
+    for j in range(N):
+        t = 0.0
+        for i in range(D):
+            t += X[i, j] * v[i]
+        s[j] = t
 
 
 @nb.njit(cache=True, nogil=True, fastmath=_FM, _nrt=False)
@@ -87,18 +82,22 @@ def _mdot(mc, v, D):
 
 
 @nb.njit(cache=True, nogil=True, _nrt=False)
-def solve_grasp(Wt, S, g, tol_depth, X, mc, c, y, r, s, d, tmp, active, isact, Q, B):
+def solve_grasp(Wt, S, g, D, M, DG, tol_depth, X, mc, c, y, r, s, d, tmp, pc, active, isact, Q,
+                B):
     """Depth LP of one grasp.
 
     Parameters
     ----------
     Wt : (n, D, m) float64
         Primitive wrenches, edges last.
+    D, M, DG : int
+        Wrench dimension, cone edges and fingers: compile-time constants
+        (numba literals), so every loop has a fixed trip count.
     S : (n, D) float64
         Sum of each contact's primitive wrenches.
     g : (dg,) int64
         The grasp's contact ids.
-    mc, c, y, d : (D + 1,) work; tmp : (D,) work; r, s : (N,) work;
+    mc, c, y, d : (D + 1,) work; tmp, pc : (D,) work; r, s : (N,) work;
     active : (D,) int work; isact : (N,) bool work; Q, B : (D, D) work.
 
     Returns
@@ -108,10 +107,9 @@ def solve_grasp(Wt, S, g, tol_depth, X, mc, c, y, r, s, d, tmp, active, isact, Q
     depth : float
         ``t*`` when status is 1, else 0.
     """
-    D = Wt.shape[1]
-    m = Wt.shape[2]
-    dg = g.shape[0]
-    N = dg * m
+    m = M
+    dg = DG
+    N = DG * M
     thr = 1.0 - N * tol_depth
     for i in range(D):
         t = 0.0
@@ -136,16 +134,14 @@ def solve_grasp(Wt, S, g, tol_depth, X, mc, c, y, r, s, d, tmp, active, isact, Q
         cn2 += c[i] * c[i]
 
     # ---- crash: from y = 0 to a vertex, the objective never decreasing
+    # pc: c projected on the orthogonal complement of the active rows (kept
+    # up to date as rows join Q)
+    for i in range(D):
+        pc[i] = c[i]
     k = 0
     while k < D:
         for i in range(D):
-            d[i] = c[i]
-        for q in range(k):
-            dot = 0.0
-            for i in range(D):
-                dot += Q[q, i] * c[i]
-            for i in range(D):
-                d[i] -= dot * Q[q, i]
+            d[i] = pc[i]
         dn2 = 0.0
         for i in range(D):
             dn2 += d[i] * d[i]
@@ -210,8 +206,12 @@ def solve_grasp(Wt, S, g, tol_depth, X, mc, c, y, r, s, d, tmp, active, isact, Q
         if n2 <= 1e-24:
             return -1, 0.0
         inv = 1.0 / np.sqrt(n2)
+        dot = 0.0
         for i in range(D):
             Q[k, i] = tmp[i] * inv
+            dot += Q[k, i] * pc[i]
+        for i in range(D):
+            pc[i] -= dot * Q[k, i]
         active[k] = jin
         isact[jin] = True
         k += 1
@@ -337,15 +337,15 @@ def solve_grasp(Wt, S, g, tol_depth, X, mc, c, y, r, s, d, tmp, active, isact, Q
 
 
 @nb.njit(cache=True, nogil=True)
-def _batch_range(Wt, S, grasps, lo, hi, status, depth, tol_depth):
-    D = Wt.shape[1]
-    N = grasps.shape[1] * Wt.shape[2]
+def _batch_range(Wt, S, grasps, lo, hi, status, depth, tol_depth, D, M, DG):
+    N = DG * M
     X = np.empty((D, N))
     mc = np.empty(D + 1)
     c = np.empty(D + 1)
     y = np.empty(D + 1)
     d = np.empty(D + 1)
     tmp = np.empty(D)
+    pc = np.empty(D)
     r = np.empty(N)
     s = np.empty(N)
     active = np.empty(D, dtype=np.int64)
@@ -353,26 +353,32 @@ def _batch_range(Wt, S, grasps, lo, hi, status, depth, tol_depth):
     Q = np.empty((D, D))
     B = np.empty((D, D))
     for g in range(lo, hi):
-        st, t = solve_grasp(Wt, S, grasps[g], tol_depth, X, mc, c, y, r, s, d, tmp,
-                            active, isact, Q, B)
+        st, t = solve_grasp(Wt, S, grasps[g], D, M, DG, tol_depth, X, mc, c, y, r, s, d,
+                            tmp, pc, active, isact, Q, B)
         status[g] = st
         depth[g] = t
 
 
 @nb.njit(cache=True, parallel=True)
-def _batch_parallel(Wt, S, grasps, status, depth, tol_depth):
+def _batch_parallel(Wt, S, grasps, status, depth, tol_depth, D, M, DG):
+    literally(D)
+    literally(M)
+    literally(DG)
     k = grasps.shape[0]
     chunk = 256
     nchunks = (k + chunk - 1) // chunk
     for ch in nb.prange(nchunks):
         lo = ch * chunk
         hi = min(k, lo + chunk)
-        _batch_range(Wt, S, grasps, lo, hi, status, depth, tol_depth)
+        _batch_range(Wt, S, grasps, lo, hi, status, depth, tol_depth, D, M, DG)
 
 
 @nb.njit(cache=True)
-def _batch_serial(Wt, S, grasps, status, depth, tol_depth):
-    _batch_range(Wt, S, grasps, 0, grasps.shape[0], status, depth, tol_depth)
+def _batch_serial(Wt, S, grasps, status, depth, tol_depth, D, M, DG):
+    literally(D)
+    literally(M)
+    literally(DG)
+    _batch_range(Wt, S, grasps, 0, grasps.shape[0], status, depth, tol_depth, D, M, DG)
 
 
 def layout(W):
@@ -386,10 +392,11 @@ def fc_batch_kernel(W, grasps, status, depth, tol_depth, parallel=True):
     if len(grasps) == 0:
         return
     Wt, S = layout(W)
+    sizes = (Wt.shape[1], Wt.shape[2], grasps.shape[1])
     if parallel:
-        _batch_parallel(Wt, S, grasps, status, depth, tol_depth)
+        _batch_parallel(Wt, S, grasps, status, depth, tol_depth, *sizes)
     else:
-        _batch_serial(Wt, S, grasps, status, depth, tol_depth)
+        _batch_serial(Wt, S, grasps, status, depth, tol_depth, *sizes)
 
 
 def fc_one(W, grasp, tol_depth=constants.DEPTH_TOL):
@@ -398,5 +405,5 @@ def fc_one(W, grasp, tol_depth=constants.DEPTH_TOL):
     status = np.empty(1, dtype=np.int8)
     depth = np.empty(1)
     Wt, S = layout(W)
-    _batch_serial(Wt, S, g, status, depth, tol_depth)
+    _batch_serial(Wt, S, g, status, depth, tol_depth, Wt.shape[1], Wt.shape[2], g.shape[1])
     return int(status[0]), float(depth[0])

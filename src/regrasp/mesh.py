@@ -79,7 +79,7 @@ class _Rejected(Exception):
     """Internal: a reason to reject the object, without the file name."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class LoadedObject:
     """A loaded and repaired object.
 
@@ -134,8 +134,10 @@ def load_object(path, poisson_depth=POISSON_DEPTH):
 
     Meshes are read with trimesh (a glb/gltf scene is concatenated with its
     node transforms applied), then repaired: duplicate vertices merged,
-    degenerate and duplicate faces dropped, triangle and quad holes filled,
-    winding and normals fixed per connected body. Of the bodies, those that
+    degenerate and duplicate faces dropped, winding made consistent, holes of
+    3 or 4 edges filled, normals turned outward per connected body (the
+    equivalents in trimesh.repair need networkx, which is not a dependency,
+    so small versions are used here). Of the bodies, those that
     are closed (watertight, winding-consistent) and enclose a volume are
     candidates and the **largest by volume is kept**; the others are dropped
     and counted in ``bodies_dropped`` (overlapping bodies are not merged: the
@@ -213,9 +215,10 @@ def _read_mesh(path, ext):
     except Exception as exc:  # readers raise anything on a bad file
         raise _Rejected(f"unreadable ({_one_line(exc)})") from None
     if isinstance(geom, trimesh.Scene):
-        meshes = [g for g in geom.geometry.values() if isinstance(g, trimesh.Trimesh)]
-        if not meshes:
-            raise _Rejected("unreadable: the scene holds no triangle mesh")
+        if not geom.geometry:
+            raise _Rejected("unreadable: no geometry found")
+        if not any(isinstance(g, trimesh.Trimesh) for g in geom.geometry.values()):
+            raise _Rejected("no faces: the scene holds no triangle mesh")
         geom = geom.to_mesh()
     vertices = np.asanyarray(getattr(geom, "vertices", np.zeros((0, 3))), dtype=np.float64)
     faces = np.asanyarray(getattr(geom, "faces", np.zeros((0, 3))), dtype=np.int64)
@@ -266,7 +269,7 @@ def _check_finite(values, what):
 
 
 def _open_edges(mesh):
-    """Edges of a mesh not shared by exactly two faces."""
+    """Face edges of a mesh whose edge is not shared by exactly two faces."""
     import trimesh
 
     groups = trimesh.grouping.group_rows(mesh.edges_sorted, require_count=2)
@@ -283,6 +286,94 @@ def _clean(mesh):
         mesh.update_faces(mesh.unique_faces())
     mesh.remove_unreferenced_vertices()
     return mesh
+
+
+def _fix_winding(mesh):
+    """Make the winding of every connected body consistent, in place.
+
+    A breadth-first traversal of the face adjacency flips every face whose
+    shared edge runs the same way as in its already-visited neighbour (what
+    ``trimesh.repair.fix_winding`` does, without networkx).
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import breadth_first_order, connected_components
+
+    if len(mesh.faces) == 0 or mesh.is_winding_consistent:
+        return mesh
+    faces = np.asarray(mesh.faces, dtype=np.int64).copy()
+    adj = np.asarray(mesh.face_adjacency, dtype=np.int64)
+    edge = np.asarray(mesh.face_adjacency_edges, dtype=np.int64)
+    if len(adj) == 0:
+        return mesh
+
+    def forward(f):
+        # does face f run along the shared edge from edge[:, 0] to edge[:, 1]?
+        tri = faces[f]
+        nxt = np.roll(tri, -1, axis=1)
+        return ((tri == edge[:, :1]) & (nxt == edge[:, 1:])).any(axis=1)
+
+    same = forward(adj[:, 0]) == forward(adj[:, 1])  # inconsistent pair
+    n = len(faces)
+    rows = np.concatenate([adj[:, 0], adj[:, 1]])
+    cols = np.concatenate([adj[:, 1], adj[:, 0]])
+    vals = np.concatenate([same, same]).astype(np.int8) + 1
+    graph = coo_matrix((vals, (rows, cols)), shape=(n, n)).tocsr()
+    _, labels = connected_components(graph, directed=False)
+    flip = np.zeros(n, dtype=bool)
+    for root in np.unique(labels, return_index=True)[1]:
+        order, pred = breadth_first_order(graph, root, directed=False)
+        if len(order) < 2:
+            continue
+        child = order[1:]
+        parent = pred[child]
+        swap = (np.asarray(graph[parent, child]).ravel() == 2).tolist()
+        # parents come before their children in breadth-first order
+        for f, p, s in zip(child.tolist(), parent.tolist(), swap):
+            flip[f] = flip[p] ^ s
+    if flip.any():
+        faces[flip] = faces[flip][:, ::-1]
+        mesh.faces = faces
+    return mesh
+
+
+def _fill_small_holes(mesh):
+    """Close boundary loops of 3 or 4 edges with new faces, in place.
+
+    Returns the number of faces added.
+    """
+    import trimesh
+
+    edges = np.asarray(mesh.edges, dtype=np.int64)
+    single = trimesh.grouping.group_rows(mesh.edges_sorted, require_count=1)
+    if len(single) == 0:
+        return 0
+    # a hole face runs along the boundary edges in reverse
+    hole = edges[single][:, ::-1]
+    starts, counts = np.unique(hole[:, 0], return_counts=True)
+    simple = set(starts[counts == 1].tolist())
+    succ = {int(a): int(b) for a, b in hole if int(a) in simple}
+    new, done = [], set()
+    for a in list(succ):
+        if a in done:
+            continue
+        loop = [a]
+        while len(loop) <= 5 and succ.get(loop[-1]) is not None and succ[loop[-1]] != a:
+            loop.append(succ[loop[-1]])
+        if succ.get(loop[-1]) != a or len(loop) not in (3, 4):
+            continue
+        done.update(loop)
+        if len(loop) == 3:
+            new.append(loop)
+            continue
+        a, b, c, d = loop
+        v = mesh.vertices
+        if np.linalg.norm(v[a] - v[c]) <= np.linalg.norm(v[b] - v[d]):  # shorter diagonal
+            new += [[a, b, c], [a, c, d]]
+        else:
+            new += [[b, c, d], [b, d, a]]
+    if new:
+        mesh.faces = np.vstack([mesh.faces, np.array(new, dtype=np.int64)])
+    return len(new)
 
 
 def _repair(vertices, faces):
@@ -312,28 +403,31 @@ def _repair(vertices, faces):
             f"{n_f - len(mesh.faces)} degenerate/duplicate faces"
         )
     if not mesh.is_watertight:
+        _fix_winding(mesh)
         before = len(mesh.faces)
-        trimesh.repair.fill_holes(mesh)
-        _clean(mesh)
+        if _fill_small_holes(mesh):
+            _clean(mesh)
         if len(mesh.faces) > before:
-            notes.append(f"filled holes with {len(mesh.faces) - before} faces")
-    bodies = mesh.split(only_watertight=False)
+            notes.append(f"filled small holes with {len(mesh.faces) - before} faces")
+    bodies = mesh.split(only_watertight=False, repair=False)
     kept, volumes, flat, open_edges = [], [], [], 0
-    for body in bodies:
-        trimesh.repair.fix_normals(body)
-        if not (body.is_watertight and body.is_winding_consistent):
-            open_edges += _open_edges(body)
-            continue
-        volume = float(body.volume)
-        if volume < 0:
-            body.invert()
-            volume = -volume
-        diag = float(np.linalg.norm(body.extents))
-        if volume <= VOLUME_RTOL * diag**3:
-            flat.append((volume, diag))
-            continue
-        kept.append(body)
-        volumes.append(volume)
+    # the volume of a flat body comes with a 0/0 centroid: no warning for it
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for body in bodies:
+            _fix_winding(body)
+            if not (body.is_watertight and body.is_winding_consistent):
+                open_edges += _open_edges(body)
+                continue
+            volume = float(body.volume)
+            if volume < 0:
+                body.invert()
+                volume = -volume
+            diag = float(np.linalg.norm(body.extents))
+            if volume <= VOLUME_RTOL * diag**3:
+                flat.append((volume, diag))
+                continue
+            kept.append(body)
+            volumes.append(volume)
     if not kept:
         if flat:
             volume, diag = max(flat, key=lambda vd: vd[1])
@@ -369,7 +463,6 @@ def _describe(path, kind, mesh, surface, dropped, notes, points=None, normals=No
 
 def _from_cloud(path, points, normals, poisson_depth):
     """Orient a cloud's normals and reconstruct its closed surface."""
-    import trimesh
     from scipy.spatial import cKDTree
 
     points = np.asanyarray(points, dtype=np.float64)
@@ -420,11 +513,29 @@ def _from_cloud(path, points, normals, poisson_depth):
         notes += repair_notes
         surface = "poisson"
     except _Rejected as exc:
-        hull = trimesh.convex.convex_hull(points)
-        mesh, dropped, repair_notes = _repair(hull.vertices, hull.faces)
+        vertices, faces = _convex_hull(points)
+        mesh, dropped, repair_notes = _repair(vertices, faces)
         notes += [f"convex hull used: {exc}"] + repair_notes
         surface = "convex_hull"
     return _describe(path, "cloud", mesh, surface, dropped, notes, points, normals)
+
+
+def _convex_hull(points):
+    """Vertices and outward faces of the convex hull of ``(n, 3)`` points."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        hull = ConvexHull(points)
+    except QhullError:
+        raise _Rejected("encloses no volume: the points are (nearly) coplanar") from None
+    used, faces = np.unique(hull.simplices, return_inverse=True)
+    faces = faces.reshape(-1, 3)
+    vertices = points[used]
+    tri = vertices[faces]
+    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    inward = np.einsum("ij,ij->i", normal, hull.equations[:, :3]) < 0
+    faces[inward] = faces[inward][:, ::-1]
+    return vertices, faces
 
 
 def _estimate_normals(points, radius):
@@ -514,6 +625,8 @@ def decimate(mesh, target_faces):
     target = int(target_faces)
     if target < 4:
         raise ValueError(f"target_faces must be >= 4, got {target_faces}")
+    if len(mesh.faces) == 0 or not _is_closed(mesh):
+        raise ValueError("mesh must be closed (watertight) with outward normals")
     n = len(mesh.faces)
     if n <= target:
         return mesh.copy(), f"kept {n} faces (at or below the target {target})"
@@ -528,7 +641,9 @@ def decimate(mesh, target_faces):
         result = _clean(trimesh.Trimesh(np.asarray(out.vertices), np.asarray(out.triangles),
                                         process=False))
         if len(result.faces):
-            trimesh.repair.fix_normals(result)
+            _fix_winding(result)
+            if result.is_watertight and result.volume < 0:
+                result.invert()
         if not (len(result.faces) and _is_closed(result)):
             why = "not closed"
         elif result.body_count != bodies:
@@ -598,8 +713,15 @@ def convex_parts(mesh, threshold=0.05, max_convex_hull=-1, preprocess_mode="auto
         threshold=threshold, max_convex_hull=max_convex_hull,
         preprocess_mode=preprocess_mode, preprocess_resolution=int(preprocess_resolution),
         resolution=int(resolution), seed=int(seed))
-    parts = [trimesh.convex.convex_hull(v) for v, f in result if len(v) >= 4]
-    parts = [p for p in parts if p.volume > 0]
+    parts = []
+    for v, _ in result:
+        try:
+            vertices, faces = _convex_hull(np.asarray(v, dtype=np.float64))
+        except _Rejected:  # a flat part
+            continue
+        part = trimesh.Trimesh(vertices, faces, process=True)
+        if part.volume > 0:
+            parts.append(part)
     if not parts:
         raise ValueError("CoACD returned no convex part with a volume")
     order = np.argsort([-p.volume for p in parts], kind="stable")
@@ -661,7 +783,7 @@ def _face_neighbours(mesh, mask_edges=None):
     return start, pairs[:, 1]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class PlanarFacets:
     """Convex planar facets of a mesh (see :func:`planar_facets`).
 
@@ -693,13 +815,14 @@ class PlanarFacets:
         return len(self.areas)
 
 
-def planar_facets(mesh, angle_tol_deg=FACET_ANGLE_TOL_DEG, min_area_frac=0.0):
+def planar_facets(mesh, angle_tol_deg=FACET_ANGLE_TOL_DEG, plane_rtol=FACET_PLANE_RTOL,
+                  min_area_frac=0.0):
     """Groups of coplanar adjacent triangles, split into convex planar facets.
 
     Planar regions grow from the largest face not yet in a region, across
     shared edges, taking faces whose normal is within ``angle_tol_deg`` of the
-    seed's and whose vertices are within ``FACET_PLANE_RTOL`` of the diagonal
-    from the seed's plane (so a region never bends, however fine the mesh).
+    seed's and whose vertices are within ``plane_rtol`` of the diagonal from
+    the seed's plane (so a region never bends, however fine the mesh).
     A convex region is one facet; otherwise it is split by its triangles:
     greedily grown convex pieces (a triangle joins when the union stays
     convex: its area equals that of its convex hull), then adjacent pieces
@@ -711,6 +834,9 @@ def planar_facets(mesh, angle_tol_deg=FACET_ANGLE_TOL_DEG, min_area_frac=0.0):
         A closed mesh with outward normals, F faces.
     angle_tol_deg : float
         Angle between face normals still counted as coplanar, in [0, 90).
+    plane_rtol : float
+        Distance from the plane still counted as in it, as a fraction of the
+        bounding-box diagonal (>= 0). Scanned meshes need a looser value.
     min_area_frac : float
         Facets with less than this fraction of the surface area are dropped
         (their faces get -1 in ``face_facet``).
@@ -724,6 +850,9 @@ def planar_facets(mesh, angle_tol_deg=FACET_ANGLE_TOL_DEG, min_area_frac=0.0):
     angle_tol_deg = float(angle_tol_deg)
     if not 0.0 <= angle_tol_deg < 90.0:
         raise ValueError(f"angle_tol_deg must be in [0, 90), got {angle_tol_deg}")
+    plane_rtol = float(plane_rtol)
+    if not plane_rtol >= 0.0:
+        raise ValueError(f"plane_rtol must be >= 0, got {plane_rtol}")
     min_area_frac = float(min_area_frac)
     if not 0.0 <= min_area_frac < 1.0:
         raise ValueError(f"min_area_frac must be in [0, 1), got {min_area_frac}")
@@ -736,7 +865,7 @@ def planar_facets(mesh, angle_tol_deg=FACET_ANGLE_TOL_DEG, min_area_frac=0.0):
     faces = np.asarray(mesh.faces, dtype=np.int64)
     vertices = np.asarray(mesh.vertices, dtype=np.float64)
     cos_tol = np.cos(np.radians(angle_tol_deg))
-    plane_tol = FACET_PLANE_RTOL * float(np.linalg.norm(mesh.extents))
+    plane_tol = plane_rtol * float(np.linalg.norm(mesh.extents))
     # two faces within the tolerance of a seed are within twice of each other
     flat = np.asarray(mesh.face_adjacency_angles) <= np.radians(2 * angle_tol_deg) + 1e-12
     start, nbr = _face_neighbours(mesh, flat)
@@ -776,20 +905,30 @@ def planar_facets(mesh, angle_tol_deg=FACET_ANGLE_TOL_DEG, min_area_frac=0.0):
     out_normals, polygons, areas, facet_faces, facet_region = [], [], [], [], []
     total = float(area.sum())
     for r, members in enumerate(regions):
+        if len(members) == 1:  # a lone triangle: its own convex facet
+            f = members[0]
+            if area[f] >= min_area_frac * total:
+                out_normals.append(0.0 - face_normals[f])
+                polygons.append(triangles[f].copy())
+                areas.append(float(area[f]))
+                facet_faces.append(members)
+                facet_region.append(r)
+            continue
         normal = (face_normals[members] * area[members, None]).sum(axis=0)
         normal /= np.linalg.norm(normal)
         u = np.cross(normal, np.eye(3)[np.argmin(np.abs(normal))])
         u /= np.linalg.norm(u)
         v = np.cross(normal, u)
         tri2 = np.stack([triangles[members] @ u, triangles[members] @ v], axis=-1)
-        a2 = 0.5 * np.abs(np.cross(tri2[:, 1] - tri2[:, 0], tri2[:, 2] - tri2[:, 0]))
+        e1, e2 = tri2[:, 1] - tri2[:, 0], tri2[:, 2] - tri2[:, 0]
+        a2 = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
 
         def convex(local):
             pts = tri2[local].reshape(-1, 2)
             s = a2[local].sum()
             return abs(hull_area(pts) - s) <= FACET_CONVEX_RTOL * s
 
-        if len(members) == 1 or convex(np.arange(len(members))):
+        if convex(np.arange(len(members))):
             pieces = [np.arange(len(members))]
         else:
             pieces = _convex_pieces(members, start, nbr, label, a2, convex)
@@ -807,10 +946,9 @@ def planar_facets(mesh, angle_tol_deg=FACET_ANGLE_TOL_DEG, min_area_frac=0.0):
             if len(fid) == 1:
                 ring = pts[np.searchsorted(vid, faces[fid[0]])]
             else:
-                hull = ConvexHull(np.column_stack([pts @ u, pts @ v]))
-                ring = pts[hull.vertices]  # counter-clockwise about normal (= u x v)
+                ring = pts[ConvexHull(np.column_stack([pts @ u, pts @ v])).vertices]
                 if np.cross(ring[1] - ring[0], ring[2] - ring[0]) @ n < 0:
-                    ring = ring[::-1]
+                    ring = ring[::-1]  # counter-clockwise about the outward normal
             out_normals.append(0.0 - n)  # 0.0 - x: no negative zeros
             polygons.append(np.ascontiguousarray(ring))
             areas.append(piece_area)

@@ -100,7 +100,7 @@ def enumerate_grasps(wrenches, d, block=1 << 22, parallel=True):
             depth = np.empty(size)
             perm = rng.permutation(h1 - h0) + h0
             _enumerate.decide_heads(Wt, S, hd[perm], offsets[perm], base, status, depth,
-                                    constants.DEPTH_TOL)
+                                    constants.DEPTH_TOL, Wt.shape[1], Wt.shape[2], d)
             for pos in np.flatnonzero(status < 0):  # undecided by the kernel: exact LP
                 g = _unrank(hd[h0:h1], offsets[h0:h1 + 1], n, int(pos) + base)
                 fc, t = closure.fc_reference(contact.grasp_wrenches(wrenches, g))
