@@ -55,7 +55,7 @@ def _ratio(N, r, s, isact):
     for j in range(N):
         sj = s[j]
         rj = max(r[j], 0.0)
-        ok = (sj > _PIVOT_EPS) and not isact[j]
+        ok = (sj > _PIVOT_EPS) & (not isact[j])
         q = rj / sj if ok else _BIG
         best = min(best, q)
     if best >= _BIG:
@@ -191,8 +191,12 @@ def solve_grasp(Wt, S, g, D, M, DG, tol_depth, X, mc, c, y, r, s, d, tmp, pc, ac
         r[jin] = 0.0
         if obj >= thr:
             return 0, 0.0
-        # Gram-Schmidt (twice) the new row into Q
+        # Gram-Schmidt the new row into Q (again when cancellation was severe)
         _row(X, D, jin, tmp)
+        x2 = 0.0
+        for i in range(D):
+            x2 += tmp[i] * tmp[i]
+        n2 = 0.0
         for _ in range(2):
             for q in range(k):
                 dot = 0.0
@@ -200,9 +204,11 @@ def solve_grasp(Wt, S, g, D, M, DG, tol_depth, X, mc, c, y, r, s, d, tmp, pc, ac
                     dot += Q[q, i] * tmp[i]
                 for i in range(D):
                     tmp[i] -= dot * Q[q, i]
-        n2 = 0.0
-        for i in range(D):
-            n2 += tmp[i] * tmp[i]
+            n2 = 0.0
+            for i in range(D):
+                n2 += tmp[i] * tmp[i]
+            if n2 > 0.01 * x2:
+                break
         if n2 <= 1e-24:
             return -1, 0.0
         inv = 1.0 / np.sqrt(n2)

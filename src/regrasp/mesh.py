@@ -476,7 +476,8 @@ def _from_cloud(path, points, normals, poisson_depth):
     if normals is not None:
         normals = normals[index]
     if len(points) < MIN_CLOUD_POINTS:
-        raise _Rejected(f"too few points: {len(points)} distinct (need at least {MIN_CLOUD_POINTS})")
+        raise _Rejected(
+            f"too few points: {len(points)} distinct (need at least {MIN_CLOUD_POINTS})")
     diag = float(np.linalg.norm(np.ptp(points, axis=0)))
     tree = cKDTree(points)
     spacing = float(np.median(tree.query(points, k=2)[0][:, 1]))
