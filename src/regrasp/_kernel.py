@@ -62,7 +62,8 @@ def _ratio(N, r, s, isact):
         return -1, 0.0
     for j in range(N):
         sj = s[j]
-        if sj > _PIVOT_EPS and not isact[j] and max(r[j], 0.0) / sj == best:
+        hit = (sj > _PIVOT_EPS) & (not isact[j]) & (max(r[j], 0.0) / sj == best)
+        if hit:
             return j, best
     return -1, 0.0
 

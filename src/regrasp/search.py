@@ -104,54 +104,76 @@ def _check_query(graph, start, goal):
     return s, g
 
 
-def min_switches(graph, s, g):
-    """A*: the minimum number of switches from row ``s`` to row ``g``.
+def _astar(graph, s, g, threshold=-np.inf):
+    """A*: a plan with the fewest switches from row ``s`` to row ``g``.
+
+    Only grasps scoring at least ``threshold`` are used. The bound "contacts
+    of the goal not yet held" is admissible and consistent (a switch places
+    one contact), so the first time ``g`` leaves the queue its path is
+    shortest. Among equal ``f``, deeper rows go first.
 
     Returns
     -------
-    int
-        -1 when unreachable.
+    list of int or None
     """
     if s == g:
-        return 0
+        return [s]
+    score = graph.score
     mask = np.zeros(graph.n_points, bool)
     mask[graph.grasps[g]] = True
     h0 = int(graph.d - mask[graph.grasps[s]].sum())
     best = {s: 0}
-    heap = [(h0, 0, s)]  # (f, -g, row): among equal f, deeper rows first
+    parent = {s: -1}
+    heap = [(h0, 0, s)]  # (f, -depth, row)
     closed = set()
     while heap:
         f, neg_depth, u = heapq.heappop(heap)
         if u in closed:
             continue
         if u == g:
-            return -neg_depth
+            path = [g]
+            while parent[path[-1]] >= 0:
+                path.append(parent[path[-1]])
+            return path[::-1]
         closed.add(u)
         du = best[u]
         nb = _neighbours(graph, u)
+        if threshold > -np.inf:
+            nb = nb[score[nb] >= threshold]
         if len(nb) == 0:
             continue
         hv = _missing(graph, nb, mask)
+        dv = du + 1
         for v, h in zip(nb.tolist(), hv.tolist()):
-            dv = du + 1
             if v not in closed and dv < best.get(v, 1 << 60):
                 best[v] = dv
-                # prefer deeper nodes among equal f: reaches the goal sooner
+                parent[v] = u
                 heapq.heappush(heap, (dv + h, -dv, v))
-    return -1
+    return None
 
 
-def _layered_bottleneck(graph, s, g, bound):
+def min_switches(graph, s, g):
+    """The minimum number of switches from row ``s`` to row ``g`` (-1: unreachable)."""
+    path = _astar(graph, s, g)
+    return -1 if path is None else len(path) - 1
+
+
+def _layered_bottleneck(graph, s, g, bound, dedup=True):
     """Max-bottleneck walk of at most ``bound`` switches, ties to fewer switches.
 
     Dynamic programming over layers ``(steps, node)``, pruned by
-    ``steps + h(node) <= bound``. Returns the node sequence or None.
+    ``steps + h(node) <= bound``. With ``dedup`` a node lives only in the
+    first layer that reaches it (breadth-first layers): exact when ``bound``
+    is the minimum number of switches, since every node of a shortest plan
+    sits at its own distance from the start. Without it, walks revisit
+    nodes, as plans longer than the minimum need. Returns the rows or None.
     """
     mask = np.zeros(graph.n_points, bool)
     mask[graph.grasps[g]] = True
     score = graph.score
     layer = {s: (float(score[s]), None)}  # node -> (bottleneck, parent in previous layer)
     history = [layer]
+    seen = {s}
     best = None  # (bottleneck, steps)
     if s == g:
         best = (float(score[s]), 0)
@@ -166,9 +188,13 @@ def _layered_bottleneck(graph, s, g, bound):
             nb = nb[ok]
             bv = np.minimum(bu, score[nb])
             for v, b in zip(nb.tolist(), bv.tolist()):
+                if dedup and v in seen:
+                    continue
                 cur = nxt.get(v)
                 if cur is None or b > cur[0]:
                     nxt[v] = (b, u)
+        if dedup:
+            seen.update(nxt)
         history.append(nxt)
         layer = nxt
         if g in nxt and (best is None or nxt[g][0] > best[0]):
@@ -185,49 +211,13 @@ def _layered_bottleneck(graph, s, g, bound):
 
 
 def _widest(graph, s, g):
-    """Strongest weakest grasp over all plans (max-min Dijkstra); its value."""
-    score = graph.score
-    best = {s: float(score[s])}
-    heap = [(-best[s], s)]
-    done = set()
-    while heap:
-        nb_val, u = heapq.heappop(heap)
-        if u in done:
-            continue
-        if u == g:
-            return -nb_val
-        done.add(u)
-        bu = -nb_val
-        nb = _neighbours(graph, u)
-        bv = np.minimum(bu, score[nb])
-        for v, b in zip(nb.tolist(), bv.tolist()):
-            if v not in done and b > best.get(v, -np.inf):
-                best[v] = b
-                heapq.heappush(heap, (-b, v))
-    return None
+    """Strongest weakest grasp over all plans (compiled union-find sweep)."""
+    from . import _search
 
-
-def _bfs_threshold(graph, s, g, threshold):
-    """Fewest switches from s to g through grasps scoring at least ``threshold``."""
-    score = graph.score
-    parent = {s: None}
-    frontier = [s]
-    while frontier and g not in parent:
-        nxt = []
-        for u in frontier:
-            nb = _neighbours(graph, u)
-            nb = nb[score[nb] >= threshold]
-            for v in nb.tolist():
-                if v not in parent:
-                    parent[v] = u
-                    nxt.append(v)
-        frontier = nxt
-    if g not in parent:
-        return None
-    path = [g]
-    while parent[path[-1]] is not None:
-        path.append(parent[path[-1]])
-    return path[::-1]
+    gr = graph.groups
+    u = _search.widest_bottleneck(gr.hinge_of, gr.starts, gr.members, graph.score_order(),
+                                  s, g)
+    return None if u < 0 else float(graph.score[u])
 
 
 def plan(graph, start, goal, objective="switches", extra_switches=0):
@@ -269,12 +259,12 @@ def plan_rows(graph, s, g, objective="switches", extra_switches=0):
         return Plan(False, reason=f"different components (start in {cs}, goal in {cg})")
     if objective == "widest":
         b = _widest(graph, s, g)
-        path = _bfs_threshold(graph, s, g, b)
+        path = _astar(graph, s, g, threshold=b)
         return Plan(True, path)
     dmin = min_switches(graph, s, g)
     if dmin < 0:  # cannot happen within one component; kept as a guard
         return Plan(False, reason="no path within the component")
-    path = _layered_bottleneck(graph, s, g, dmin + extra_switches)
+    path = _layered_bottleneck(graph, s, g, dmin + extra_switches, dedup=extra_switches == 0)
     return Plan(True, path)
 
 

@@ -349,6 +349,12 @@ class SwitchingGraph:
     def __len__(self):
         return len(self.grasps)
 
+    def score_order(self):
+        """Rows by descending score (ties: ascending row), computed once."""
+        if getattr(self, "_score_order", None) is None:
+            self._score_order = np.lexsort((np.arange(len(self.score)), -self.score))
+        return self._score_order
+
     def index(self, grasp):
         """Row of a grasp (any order of ids), or -1 when it is not FC.
 
