@@ -1,0 +1,28 @@
+# regrasp: switching graphs and regrasp plans over a folder of objects.
+# Run:  snakemake --cores 2        Report:  snakemake --report report.html
+from snakemake.utils import min_version
+
+min_version("9.0")
+
+
+configfile: "config.yaml"
+
+
+include: "workflow/rules/common.smk"
+include: "workflow/rules/objects.smk"
+include: "workflow/rules/graph.smk"
+include: "workflow/rules/report.smk"
+
+
+report: "workflow/report/workflow.rst"
+
+
+rule all:
+    input:
+        summary=f"{RESULTS}/summary.parquet",
+        overview=f"{RESULTS}/report/overview.png",
+        pictures=expand(f"{RESULTS}/report/objects/{{name}}.png", name=OBJECTS),
+
+
+onsuccess:
+    report_rejected()

@@ -1,0 +1,43 @@
+# regrasp workflow configuration (validated against workflow/schemas/config.schema.yaml)
+
+# folder scanned for objects (obj, stl, ply, off, glb meshes; ply, pcd, xyz point clouds)
+dataset: data/objects
+# everything the workflow writes goes here
+results: results
+# one seed for CoACD, contact sampling and random queries
+seed: 0
+
+mesh:
+  # quadric decimation target (open3d)
+  target_faces: 2000
+
+segment:
+  # CoACD concavity threshold in (0, 1]: smaller gives more, tighter parts
+  threshold: 0.1
+  # at most this many convex parts (-1: no limit)
+  max_parts: 8
+  # CoACD sampling and pre-processing resolutions
+  resolution: 1000
+  preprocess_resolution: 30
+  # planar facets: normals within this angle (degrees) are coplanar
+  facet_angle_deg: 1.0
+  # facets smaller than this share of the surface area are dropped
+  facet_min_area: 0.0
+
+contacts:
+  # contacts sampled per object (the discrete graph tests C(count, 4) grasps)
+  count: 60
+
+friction:
+  mu: 0.5
+  cone_edges: 8
+  # relative friction margin: the cone used is mu * (1 - margin)
+  margin: 0.01
+
+plans:
+  # random regrasp queries per object (half within one component, half across)
+  queries: 20
+  # switches: fewest switches, then strongest weakest grasp; widest: strongest weakest grasp
+  objective: switches
+  # switches beyond the minimum that may be spent for a stronger weakest grasp
+  extra_switches: 0

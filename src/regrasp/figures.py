@@ -1,0 +1,131 @@
+"""Figures for the workflow report (matplotlib, no screen needed).
+
+- :func:`object_figure`: an object with its contacts, and one regrasp plan
+  drawn step by step (the grasp after each step; the placed finger green,
+  the released one red);
+- :func:`overview_figure`: graph size, components and plan lengths across
+  the objects of a run.
+"""
+
+import numpy as np
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _surface(ax, mesh, alpha=0.15):
+    tri = mesh.triangles
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    ax.add_collection3d(Poly3DCollection(tri, facecolor=(0.6, 0.65, 0.75, alpha),
+                                         edgecolor=(0.4, 0.45, 0.55, 0.05), linewidths=0.2))
+    lo, hi = mesh.bounds
+    c = (lo + hi) / 2
+    r = (hi - lo).max() / 2
+    for set_lim, k in ((ax.set_xlim, 0), (ax.set_ylim, 1), (ax.set_zlim, 2)):
+        set_lim(c[k] - r, c[k] + r)
+    ax.set_box_aspect((1, 1, 1))
+    ax.set_axis_off()
+
+
+def object_figure(name, mesh_path, contacts_path, plans_path, status, out_png, max_steps=5):
+    """Picture of one object, its contacts and one plan, step by step.
+
+    Parameters
+    ----------
+    name : str
+    mesh_path, contacts_path, plans_path : str
+        The decimated mesh, the ``contacts`` and ``plans`` tables.
+    status : dict
+        The object's last stage status (rejected objects get their reason).
+    out_png : str
+    max_steps : int
+        Steps of the plan drawn (the longest plan found is chosen).
+    """
+    import pyarrow.parquet as pq
+    import trimesh
+
+    plt = _plt()
+    if status.get("status") != "ok":
+        fig = plt.figure(figsize=(6, 2))
+        fig.text(0.5, 0.5, f"{name}: rejected\n{status.get('reason', '')}", ha="center",
+                 va="center", wrap=True)
+        fig.savefig(out_png, dpi=80)
+        plt.close(fig)
+        return
+    mesh = trimesh.load(mesh_path, force="mesh", process=False)
+    ct = pq.read_table(contacts_path).to_pandas()
+    pts = ct[["x", "y", "z"]].to_numpy()
+    plans = pq.read_table(plans_path).to_pandas()
+    steps = []
+    if len(plans):
+        lengths = plans.groupby("query")["step"].max()
+        q = int(lengths.idxmax())
+        steps = plans[plans["query"] == q].sort_values("step").to_dict("records")[:max_steps + 1]
+    panels = 1 + len(steps)
+    fig = plt.figure(figsize=(3.2 * panels, 3.8))
+    ax = fig.add_subplot(1, panels, 1, projection="3d")
+    _surface(ax, mesh)
+    ax.scatter(*pts.T, s=6, c="k")
+    ax.set_title(f"{name}\n{len(pts)} contacts", fontsize=9)
+    for i, st in enumerate(steps):
+        ax = fig.add_subplot(1, panels, i + 2, projection="3d")
+        _surface(ax, mesh, alpha=0.08)
+        ax.scatter(*pts.T, s=3, c="0.6")
+        held = np.asarray(st["points"], dtype=np.int64)
+        ax.scatter(*pts[held].T, s=40, c="tab:blue", depthshade=False)
+        if st["action"] == "switch":
+            ax.scatter(*pts[[int(st["place"])]].T, s=70, c="tab:green", depthshade=False)
+            ax.scatter(*pts[[int(st["release"])]].T, s=70, c="tab:red", marker="x",
+                       depthshade=False)
+            title = f"step {st['step']}: place {int(st['place'])}, release {int(st['release'])}"
+        else:
+            title = "start"
+        ax.set_title(f"{title}\nscore {st['score']:.4f}", fontsize=8)
+    fig.tight_layout(rect=(0, 0, 1, 0.94))
+    fig.savefig(out_png, dpi=80)
+    plt.close(fig)
+
+
+def overview_figure(summary_path, queries_paths, out_png):
+    """Graph size, components and plan lengths across the objects of a run.
+
+    Parameters
+    ----------
+    summary_path : str
+    queries_paths : list of str
+        The ``queries`` tables of the objects.
+    out_png : str
+    """
+    import pandas as pd
+    import pyarrow.parquet as pq
+
+    plt = _plt()
+    summary = pq.read_table(summary_path).to_pandas()
+    okd = summary[summary["status"] == "ok"]
+    qs = [pq.read_table(p).to_pandas() for p in queries_paths]
+    qs = pd.concat(qs) if qs else pd.DataFrame({"found": [], "switches": []})
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
+    names = okd["object"].tolist()
+    axes[0].barh(names, okd["n_grasps"].fillna(0))
+    axes[0].set_xlabel("FC grasps (graph nodes)")
+    axes[0].set_xscale("log")
+    axes[1].barh(names, okd["n_components"].fillna(0))
+    axes[1].set_xlabel("connected components")
+    found = qs[qs["found"] == True]  # noqa: E712 (pandas column)
+    if len(found):
+        sw = found["switches"].astype(int)
+        axes[2].hist(sw, bins=np.arange(sw.min(), sw.max() + 2) - 0.5)
+    axes[2].set_xlabel("finger switches per plan")
+    axes[2].set_ylabel("plans")
+    rej = summary[summary["status"] != "ok"]
+    fig.suptitle(f"{len(okd)} objects processed, {len(rej)} rejected", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(out_png, dpi=80)
+    plt.close(fig)

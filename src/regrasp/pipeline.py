@@ -1,0 +1,570 @@
+"""The per-object stages of the Snakemake workflow (DESIGN.md section 5).
+
+Each stage is one function from input files to output files; the workflow's
+scripts only call them. Every stage writes a small JSON status next to its
+outputs. An object that cannot be processed is *rejected*: its stage writes
+``{"status": "rejected", "reason": ...}``, empty (but valid) outputs, and the
+later stages pass the rejection on, so the run finishes, the summary lists
+the object with its one-line reason, and the other objects are untouched.
+Every file is written to a temporary name and renamed into place.
+"""
+
+import json
+import os
+import re
+import tempfile
+import time
+
+import numpy as np
+
+#: File extensions of objects in a dataset folder.
+MESH_EXTENSIONS = ("obj", "stl", "ply", "off", "glb")
+CLOUD_EXTENSIONS = ("pcd", "xyz")
+EXTENSIONS = MESH_EXTENSIONS + CLOUD_EXTENSIONS
+#: Object names become hive partition values: keep them plain.
+NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._+-]*$")
+#: Suffix of a user's query file beside an object: ``<name>.queries.csv``.
+QUERY_SUFFIX = ".queries.csv"
+
+
+class Rejected(Exception):
+    """An object that cannot go on through the pipeline (one-line reason)."""
+
+
+# --------------------------------------------------------------------------- files
+
+
+def _atomic(path, write):
+    """Call ``write(tmp_path)`` and rename the result to ``path``."""
+    path = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(path)) or "."
+    os.makedirs(folder, exist_ok=True)
+    base = os.path.basename(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".tmp-{base}-", suffix=os.path.splitext(base)[1],
+                               dir=folder)
+    os.close(fd)
+    try:
+        write(tmp)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def write_json(path, data):
+    """Write JSON atomically (sorted keys, so reruns give identical files)."""
+    def write(tmp):
+        with open(tmp, "w") as f:
+            json.dump(data, f, indent=1, sort_keys=True, default=_json_default)
+            f.write("\n")
+    _atomic(path, write)
+
+
+def read_json(path):
+    with open(path) as f:
+        return json.load(f)
+
+
+def _json_default(value):
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"cannot write {type(value).__name__} as JSON")
+
+
+def write_mesh(path, mesh):
+    """Write a mesh as binary PLY atomically (an empty mesh for rejected objects)."""
+    import trimesh
+
+    if mesh is None:
+        mesh = trimesh.Trimesh(np.zeros((0, 3)), np.zeros((0, 3), np.int64), process=False)
+
+    def write(tmp):
+        data = trimesh.exchange.ply.export_ply(mesh, encoding="binary")
+        with open(tmp, "wb") as f:
+            f.write(data)
+    _atomic(path, write)
+
+
+def read_mesh(path):
+    import trimesh
+
+    return trimesh.load(path, force="mesh", process=False)
+
+
+def ok(status):
+    return status.get("status") == "ok"
+
+
+def rejected(reason, **extra):
+    return dict(extra, status="rejected", reason=str(reason).splitlines()[0] if reason else "")
+
+
+def _guard(stage, status, work, write_empty, out_json):
+    """Run ``work()`` for an accepted object; reject it on any failure.
+
+    ``work`` writes the stage's outputs and returns the new status. When the
+    object was rejected upstream, or ``work`` raises, ``write_empty()``
+    writes valid empty outputs and the rejection goes on downstream. An
+    unexpected error is logged with its traceback (the job's log) and
+    becomes the object's reason, so one bad object never stops the run.
+    """
+    import sys
+    import traceback
+
+    if ok(status):
+        try:
+            write_json(out_json, work())
+            return
+        except Rejected as exc:
+            status = rejected(str(exc), source=status.get("source"))
+        except Exception as exc:  # noqa: BLE001 - any failure rejects this object only
+            traceback.print_exc(file=sys.stderr)
+            status = rejected(f"{stage} failed: {type(exc).__name__}: {exc}",
+                              source=status.get("source"))
+    write_empty()
+    write_json(out_json, status)
+
+
+# --------------------------------------------------------------------------- discovery
+
+
+def discover(dataset):
+    """Objects of a dataset folder.
+
+    Every file with a supported extension (case-insensitive) is an object
+    named by its stem. Two files with one stem, and names that cannot be a
+    partition value, are problems, reported with both files named.
+
+    Parameters
+    ----------
+    dataset : str
+        Folder to scan (not recursive).
+
+    Returns
+    -------
+    objects : dict name -> path
+        Sorted by name.
+    problems : dict name -> reason
+    """
+    if not os.path.isdir(dataset):
+        raise ValueError(f"dataset folder {dataset!r} does not exist")
+    by_stem = {}
+    for entry in sorted(os.listdir(dataset)):
+        path = os.path.join(dataset, entry)
+        if entry.startswith(".") or not os.path.isfile(path):
+            continue
+        stem, ext = os.path.splitext(entry)
+        if ext[1:].lower() not in EXTENSIONS:
+            continue
+        by_stem.setdefault(stem, []).append(path)
+    objects, problems = {}, {}
+    for stem, paths in sorted(by_stem.items()):
+        if len(paths) > 1:
+            names = ", ".join(os.path.basename(p) for p in paths)
+            problems[stem] = f"{len(paths)} files share the name {stem!r}: {names}"
+        elif not NAME_PATTERN.match(stem):
+            problems[stem] = (f"{os.path.basename(paths[0])}: object names may only use "
+                              "letters, digits and . _ + - (rename the file)")
+        else:
+            objects[stem] = paths[0]
+    return objects, problems
+
+
+# --------------------------------------------------------------------------- stages
+
+
+def stage_load(src, out_mesh, out_json):
+    """Load and repair one object file; write its surface and a status."""
+    from . import mesh as meshmod
+
+    def work():
+        t0 = time.perf_counter()
+        try:
+            obj = meshmod.load_object(src)
+        except meshmod.ObjectError as exc:
+            raise Rejected(str(exc)) from None
+        write_mesh(out_mesh, obj.mesh)
+        return {
+            "status": "ok", "reason": "", "source": src, "kind": obj.kind,
+            "surface": obj.surface, "faces": int(len(obj.mesh.faces)),
+            "vertices": int(len(obj.mesh.vertices)), "extents": obj.extents,
+            "diagonal": obj.diagonal, "centroid": obj.centroid, "radius": obj.radius,
+            "volume": float(obj.mesh.volume), "bodies_dropped": obj.bodies_dropped,
+            "notes": list(obj.notes), "seconds": time.perf_counter() - t0,
+        }
+
+    _guard("load", {"status": "ok", "source": src}, work, lambda: write_mesh(out_mesh, None),
+           out_json)
+
+
+def stage_decimate(in_mesh, in_json, target_faces, out_mesh, out_json):
+    """Quadric decimation (open3d) to ``target_faces``."""
+    from . import mesh as meshmod
+
+    status = read_json(in_json)
+
+    def work():
+        t0 = time.perf_counter()
+        surface = read_mesh(in_mesh)
+        faces_in = len(surface.faces)
+        if faces_in > target_faces:
+            out, note = meshmod.decimate(surface, int(target_faces))
+        else:
+            out, note = surface, f"kept all {faces_in} faces (at most the target {target_faces})"
+        write_mesh(out_mesh, out)
+        return dict(status, faces_in=faces_in, faces=int(len(out.faces)),
+                    vertices=int(len(out.vertices)), decimate_note=note,
+                    seconds=time.perf_counter() - t0)
+
+    _guard("decimate", status, work, lambda: write_mesh(out_mesh, None), out_json)
+
+
+def stage_segment(in_mesh, in_json, params, out_parts, out_labels, out_facets, out_json):
+    """CoACD convex parts and planar convex facets of the decimated mesh.
+
+    Writes the parts (one PLY; ``out_labels`` holds the part and facet of
+    every face and the face count of every part), the ``facets`` table and a
+    status.
+    """
+    from . import mesh as meshmod
+    from . import tables
+
+    status = read_json(in_json)
+
+    def save_labels(face_part, face_facet, part_faces):
+        _atomic(out_labels, lambda tmp: np.savez(tmp, face_part=face_part, face_facet=face_facet,
+                                                 part_faces=part_faces))
+
+    def empty():
+        write_mesh(out_parts, None)
+        save_labels(np.zeros(0, np.int32), np.zeros(0, np.int32), np.zeros(0, np.int64))
+        tables.write_table(facets_table(None), out_facets, params={"status": "rejected"})
+
+    def work():
+        import trimesh
+
+        t0 = time.perf_counter()
+        surface = read_mesh(in_mesh)
+        parts = meshmod.convex_parts(
+            surface, threshold=params["threshold"], max_convex_hull=params["max_parts"],
+            resolution=params["resolution"],
+            preprocess_resolution=params["preprocess_resolution"], seed=params["seed"])
+        t1 = time.perf_counter()
+        face_part = meshmod.part_of_faces(surface, parts)
+        facets = meshmod.planar_facets(surface, angle_tol_deg=params["facet_angle_deg"],
+                                       min_area_frac=params["facet_min_area"])
+        t2 = time.perf_counter()
+        write_mesh(out_parts, trimesh.util.concatenate(parts) if parts else None)
+        save_labels(face_part.astype(np.int32), facets.face_facet.astype(np.int32),
+                    np.array([len(p.faces) for p in parts], np.int64))
+        tables.write_table(facets_table(facets), out_facets, params=params)
+        return dict(status, parts=len(parts), facets=len(facets),
+                    part_volumes=[float(p.volume) for p in parts], coacd_seconds=t1 - t0,
+                    facet_seconds=t2 - t1, seconds=time.perf_counter() - t0)
+
+    _guard("segment", status, work, empty, out_json)
+
+
+def facets_table(facets):
+    """The ``facets`` table: facet int32, inward normal, area, vertices (list of xyz)."""
+    import pyarrow as pa
+
+    schema = pa.schema([("facet", pa.int32()), ("nx", pa.float64()), ("ny", pa.float64()),
+                        ("nz", pa.float64()), ("area", pa.float64()),
+                        ("vertices", pa.list_(pa.float64()))])
+    if facets is None or len(facets) == 0:
+        return schema.empty_table()
+    n = np.asarray(facets.normals, dtype=np.float64)
+    return pa.table({
+        "facet": pa.array(np.arange(len(n), dtype=np.int32)),
+        "nx": n[:, 0], "ny": n[:, 1], "nz": n[:, 2],
+        "area": np.asarray(facets.areas, dtype=np.float64),
+        "vertices": pa.array([np.asarray(p, dtype=np.float64).ravel().tolist()
+                              for p in facets.polygons], type=pa.list_(pa.float64())),
+    }, schema=schema)
+
+
+def stage_sample(in_mesh, in_labels, in_json, count, seed, out_contacts, out_json):
+    """``count`` contacts with inward normals, spread over the surface and parts."""
+    from . import mesh as meshmod
+    from . import tables
+
+    status = read_json(in_json)
+
+    def empty():
+        table = tables.contacts_table(np.zeros((0, 3)), np.zeros((0, 3)), extra={
+            "face": np.zeros(0, np.int64), "part": np.zeros(0, np.int32),
+            "facet": np.zeros(0, np.int32)})
+        tables.write_table(table, out_contacts, params={"status": "rejected"})
+
+    def work():
+        t0 = time.perf_counter()
+        surface = read_mesh(in_mesh)
+        labels = np.load(in_labels)
+        if len(surface.faces) < 4:
+            raise Rejected(f"the decimated surface has only {len(surface.faces)} faces")
+        points, normals, face, part, facet = meshmod.sample_contacts(
+            surface, int(count), seed=int(seed), face_part=labels["face_part"],
+            face_facet=labels["face_facet"])
+        distinct = len(np.unique(np.round(points, 12), axis=0))
+        if distinct < 4:
+            raise Rejected(f"too few distinct contacts ({distinct}) for a 4-finger grasp")
+        center = np.asarray(status["centroid"], dtype=np.float64)
+        radius = float(np.linalg.norm(points - center, axis=1).max())
+        table = tables.contacts_table(points, normals, extra={
+            "face": face.astype(np.int64), "part": part.astype(np.int32),
+            "facet": facet.astype(np.int32)}, center=center, radius=radius)
+        tables.write_table(table, out_contacts, params={"count": int(count), "seed": int(seed)})
+        return dict(status, contacts=int(len(points)), contact_radius=radius,
+                    seconds=time.perf_counter() - t0)
+
+    _guard("sample", status, work, empty, out_json)
+
+
+def stage_graph(in_contacts, in_json, friction, out_grasps, out_stats, out_json):
+    """The discrete switching graph of the sampled contacts."""
+    from . import switching, tables
+
+    status = read_json(in_json)
+
+    def empty():
+        tables.write_table(tables.schema("grasps").empty_table(), out_grasps,
+                           params={"status": "rejected"})
+        tables.write_table(tables.schema("stats").empty_table(), out_stats,
+                           params={"status": "rejected"})
+
+    def work():
+        points, normals, center, radius = tables.read_contacts(in_contacts)
+        graph = switching.SwitchingGraph.from_contacts(
+            points, normals, mu=friction["mu"], cone_edges=friction["cone_edges"],
+            margin=friction["margin"], center=center, radius=radius)
+        params = dict(graph.params, n_points=graph.n_points)
+        st = graph.stats()
+        st["object_diagonal"] = float(status.get("diagonal", np.nan))
+        tables.write_table(tables.grasps_table(graph), out_grasps, params=params)
+        tables.write_table(tables.stats_table(st), out_stats, params=params)
+        return dict(status, n_grasps=st["n_grasps"], n_edges=st["n_edges"],
+                    n_components=st["n_components"], seconds=st["seconds"])
+
+    _guard("graph", status, work, empty, out_json)
+
+
+def read_user_queries(path, points, d):
+    """Queries a user gives beside an object: grasps as points, snapped to contacts.
+
+    The file is CSV with a header ``query,role,x,y,z``: for each query id,
+    ``d`` rows of role ``start`` and ``d`` of role ``goal``, each a point in
+    object coordinates.
+
+    Returns
+    -------
+    list of (query, start ids, goal ids, start snap, goal snap)
+        Snap: the largest distance from a given point to its contact.
+
+    Raises
+    ------
+    ValueError
+        Naming the file and what is wrong.
+    """
+    import pandas as pd
+    from scipy.spatial import cKDTree
+
+    try:
+        df = pd.read_csv(path)
+    except Exception as exc:
+        raise ValueError(f"{path}: unreadable query file ({exc})") from None
+    need = {"query", "role", "x", "y", "z"}
+    if not need <= set(df.columns):
+        raise ValueError(f"{path}: needs columns query, role, x, y, z")
+    xyz = df[["x", "y", "z"]].to_numpy(dtype=np.float64)
+    if not np.isfinite(xyz).all():
+        raise ValueError(f"{path}: non-finite coordinates")
+    tree = cKDTree(points)
+    out = []
+    for q, rows in df.groupby("query", sort=True):
+        ids = {}
+        for role in ("start", "goal"):
+            sel = rows[rows["role"] == role]
+            if len(sel) != d:
+                raise ValueError(f"{path}: query {q} needs {d} {role} points, got {len(sel)}")
+            dist, idx = tree.query(sel[["x", "y", "z"]].to_numpy(dtype=np.float64))
+            if len(set(idx.tolist())) != d:
+                raise ValueError(f"{path}: query {q}: two {role} points snap to one contact")
+            ids[role] = (sorted(int(i) for i in idx), float(dist.max()))
+        out.append((int(q), ids["start"][0], ids["goal"][0], ids["start"][1], ids["goal"][1]))
+    return out
+
+
+def _queries_schema():
+    import pyarrow as pa
+
+    from . import tables
+
+    qschema = tables.schema("queries")
+    for name, typ in (("source", pa.string()), ("start_snap", pa.float64()),
+                      ("goal_snap", pa.float64()), ("bottleneck", pa.float64()),
+                      ("epsilon", pa.float64()), ("seconds", pa.float64())):
+        qschema = qschema.append(pa.field(name, typ))
+    return qschema
+
+
+def stage_plan(in_contacts, in_grasps, in_stats, in_json, plans_cfg, seed, user_queries,
+               out_queries, out_plans, out_json):
+    """Random and user regrasp queries on the object's graph.
+
+    The ``queries`` table has the core columns plus ``source`` (``random`` or
+    ``user:<id>``), the snap distances of user queries, the plan's weakest
+    score (``bottleneck``) and the Ferrari-Canny ``epsilon`` of its weakest
+    grasp.
+    """
+    import pyarrow as pa
+
+    from . import tables
+
+    status = read_json(in_json)
+
+    def empty():
+        tables.write_table(_queries_schema().empty_table(), out_queries,
+                           params={"status": "rejected"})
+        tables.write_table(tables.schema("plans").empty_table(), out_plans,
+                           params={"status": "rejected"})
+
+    def work():
+        t0 = time.perf_counter()
+        qcols, pcols, user_note = answer_queries(in_contacts, in_grasps, in_stats, plans_cfg,
+                                                 seed, user_queries)
+        meta = dict(plans_cfg, seed=seed)
+        tables.write_table(pa.table(qcols, schema=_queries_schema()), out_queries, params=meta)
+        tables.write_table(pa.table(pcols, schema=tables.schema("plans")), out_plans,
+                           params=meta)
+        switches = [v for v in qcols["switches"] if v is not None]
+        return dict(status, queries=len(qcols["query"]), found=int(sum(qcols["found"])),
+                    switches_median=float(np.median(switches)) if switches else None,
+                    user_query_error=user_note, seconds=time.perf_counter() - t0)
+
+    _guard("plan", status, work, empty, out_json)
+
+
+def answer_queries(in_contacts, in_grasps, in_stats, plans_cfg, seed, user_queries):
+    """The columns of the ``queries`` and ``plans`` tables of one object."""
+    import pyarrow.parquet as pq
+
+    from . import closure, contact, search, switching, tables
+
+    gt = pq.read_table(in_grasps)
+    n = int(pq.read_table(in_stats)["n_points"][0].as_py())
+    params = tables.read_params(in_grasps)
+    graph = switching.SwitchingGraph(n, tables.list_column_to_array(gt["points"], 4),
+                                     gt["score"].to_numpy(), params=params,
+                                     component=gt["component"].to_numpy())
+    points, normals, center, radius = tables.read_contacts(in_contacts)
+    jobs = []  # (source, start row, goal row, start ids, goal ids, snaps, reason)
+    for s, g in search.random_queries(graph, plans_cfg["queries"], seed=seed):
+        jobs.append(("random", int(s), int(g), graph.grasps[s].tolist(),
+                     graph.grasps[g].tolist(), (0.0, 0.0), ""))
+    user_note = ""
+    if user_queries and os.path.exists(user_queries):
+        try:
+            for q, sids, gids, ssnap, gsnap in read_user_queries(user_queries, points, 4):
+                rows, reason = [], ""
+                for label, ids in (("start", sids), ("goal", gids)):
+                    r = graph.index(ids)
+                    if r < 0 and not reason:
+                        reason = f"{label} grasp {ids} (snapped) is not force closure"
+                    rows.append(r)
+                jobs.append((f"user:{q}", rows[0], rows[1], sids, gids, (ssnap, gsnap), reason))
+        except ValueError as exc:
+            user_note = str(exc)
+    w = contact.primitive_wrenches(points, normals, mu=params["mu"],
+                                   edges=params["cone_edges"], margin=params["margin"],
+                                   center=center, radius=radius)
+    qcols = {f.name: [] for f in _queries_schema()}
+    pcols = {f.name: [] for f in tables.schema("plans")}
+    for qi, (source, s, g, sids, gids, snaps, reason) in enumerate(jobs):
+        tq = time.perf_counter()
+        found, switches, bottleneck, eps = False, None, None, None
+        if not reason:
+            p = search.plan_rows(graph, s, g, objective=plans_cfg["objective"],
+                                 extra_switches=plans_cfg["extra_switches"])
+            found, reason = p.found, p.reason
+            if p.found:
+                switches = p.switches
+                bottleneck = p.bottleneck(graph)
+                # Ferrari-Canny epsilon of the plan's weakest grasp (qhull, where it pays)
+                weakest = p.nodes[np.argmin(graph.score[p.nodes])]
+                eps = closure.ferrari_canny(contact.grasp_wrenches(w, graph.grasps[weakest]))
+                for row in p.steps(graph):
+                    pcols["query"].append(qi)
+                    for k in ("step", "action", "release", "place", "points", "score"):
+                        pcols[k].append(row[k])
+        for k, v in (("query", qi), ("start", sids), ("goal", gids), ("found", found),
+                     ("switches", switches), ("reason", reason), ("source", source),
+                     ("start_snap", snaps[0]), ("goal_snap", snaps[1]),
+                     ("bottleneck", bottleneck), ("epsilon", eps),
+                     ("seconds", time.perf_counter() - tq)):
+            qcols[k].append(v)
+    return qcols, pcols, user_note
+
+
+# --------------------------------------------------------------------------- summary
+
+
+SUMMARY_COLUMNS = [
+    ("object", "string"), ("status", "string"), ("reason", "string"), ("source", "string"),
+    ("kind", "string"), ("surface", "string"), ("faces_in", "int64"), ("faces", "int64"),
+    ("extent_x", "float64"), ("extent_y", "float64"), ("extent_z", "float64"),
+    ("diagonal", "float64"), ("volume", "float64"), ("parts", "int64"), ("facets", "int64"),
+    ("contacts", "int64"), ("n_grasps", "int64"), ("n_edges", "int64"),
+    ("n_components", "int64"), ("queries", "int64"), ("found", "int64"),
+    ("switches_median", "float64"),
+]
+
+
+def summarise(statuses, problems, out_path, config=None):
+    """``summary.parquet``: one row per object, rejected ones with their reason.
+
+    Parameters
+    ----------
+    statuses : dict name -> path of the object's last stage status (JSON)
+    problems : dict name -> reason
+        Objects rejected before any stage ran (name clashes).
+    out_path : str
+
+    Returns
+    -------
+    list of (name, reason)
+        The rejected objects.
+    """
+    import pyarrow as pa
+
+    from . import tables
+
+    rows = []
+    for name, path in sorted(statuses.items()):
+        st = read_json(path)
+        ext = st.get("extents") or [None, None, None]
+        rows.append({
+            "object": name, "status": st.get("status"), "reason": st.get("reason", ""),
+            "source": st.get("source"), "kind": st.get("kind"), "surface": st.get("surface"),
+            "faces_in": st.get("faces_in"), "faces": st.get("faces"),
+            "extent_x": ext[0], "extent_y": ext[1], "extent_z": ext[2],
+            "diagonal": st.get("diagonal"), "volume": st.get("volume"),
+            "parts": st.get("parts"), "facets": st.get("facets"),
+            "contacts": st.get("contacts"), "n_grasps": st.get("n_grasps"),
+            "n_edges": st.get("n_edges"), "n_components": st.get("n_components"),
+            "queries": st.get("queries"), "found": st.get("found"),
+            "switches_median": st.get("switches_median"),
+        })
+    for name, reason in sorted(problems.items()):
+        rows.append({"object": name, "status": "rejected", "reason": reason})
+    rows.sort(key=lambda r: r["object"])
+    schema = pa.schema([(n, getattr(pa, t)()) for n, t in SUMMARY_COLUMNS])
+    cols = {n: [r.get(n) for r in rows] for n, _ in SUMMARY_COLUMNS}
+    tables.write_table(pa.table(cols, schema=schema), out_path, params=config)
+    return [(r["object"], r["reason"]) for r in rows if r["status"] != "ok"]

@@ -1,0 +1,65 @@
+# Config validation, object discovery and small helpers shared by the rules.
+import os
+import sys
+
+import jsonschema
+from snakemake.exceptions import WorkflowError
+from snakemake.utils import validate
+
+from regrasp import pipeline
+
+
+def _validate_config():
+    schema = os.path.join(workflow.basedir, "workflow", "schemas", "config.schema.yaml")
+    try:
+        validate(config, schema, set_default=True)
+    except WorkflowError as exc:
+        # name the key: re-run jsonschema for the deepest, most relevant error
+        import yaml
+
+        with open(schema) as f:
+            errors = list(jsonschema.Draft202012Validator(yaml.safe_load(f)).iter_errors(config))
+        if not errors:
+            raise
+        err = jsonschema.exceptions.best_match(errors)
+        key = ".".join(str(p) for p in err.absolute_path) or "(top level)"
+        raise WorkflowError(f"config.yaml: bad value for '{key}': {err.message}") from None
+
+
+_validate_config()
+
+RESULTS = config["results"].rstrip("/")
+DATASET = config["dataset"]
+try:
+    OBJECTS, PROBLEMS = pipeline.discover(DATASET)
+except ValueError as exc:
+    raise WorkflowError(f"config.yaml: bad value for 'dataset': {exc}") from None
+
+
+wildcard_constraints:
+    name=r"[A-Za-z0-9][A-Za-z0-9._+-]*",
+
+
+def object_file(wildcards):
+    return OBJECTS[wildcards.name]
+
+
+def user_queries(wildcards):
+    """The user's query file beside the object, when there is one."""
+    path = os.path.join(DATASET, wildcards.name + pipeline.QUERY_SUFFIX)
+    return [path] if os.path.exists(path) else []
+
+
+def report_rejected():
+    """Name the rejected objects at the end of the run."""
+    import pyarrow.parquet as pq
+
+    path = f"{RESULTS}/summary.parquet"
+    if not os.path.exists(path):
+        return
+    t = pq.read_table(path, columns=["object", "status", "reason"]).to_pylist()
+    bad = [r for r in t if r["status"] != "ok"]
+    good = len(t) - len(bad)
+    print(f"regrasp: {good} object(s) processed, {len(bad)} rejected", file=sys.stderr)
+    for r in bad:
+        print(f"  rejected {r['object']}: {r['reason']}", file=sys.stderr)

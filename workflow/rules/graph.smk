@@ -1,0 +1,58 @@
+# Per-object switching graph and regrasp plans; the summary across objects.
+
+
+rule graph:
+    input:
+        contacts=rules.sample.output.contacts,
+        status=rules.sample.output.status,
+    output:
+        grasps=f"{RESULTS}/grasps/object={{name}}/part-0.parquet",
+        stats=f"{RESULTS}/stats/object={{name}}/part-0.parquet",
+        status=f"{RESULTS}/objects/{{name}}/graph.json",
+    params:
+        friction=config["friction"],
+    # the compiled FC kernel uses every thread it is given
+    threads: 2
+    log:
+        f"{RESULTS}/logs/graph/{{name}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/graph/{{name}}.tsv"
+    script:
+        "../scripts/graph.py"
+
+
+rule plan:
+    input:
+        contacts=rules.sample.output.contacts,
+        grasps=rules.graph.output.grasps,
+        stats=rules.graph.output.stats,
+        status=rules.graph.output.status,
+        user=user_queries,
+    output:
+        queries=f"{RESULTS}/queries/object={{name}}/part-0.parquet",
+        plans=f"{RESULTS}/plans/object={{name}}/part-0.parquet",
+        status=f"{RESULTS}/objects/{{name}}/plan.json",
+    params:
+        plans=config["plans"],
+        seed=config["seed"],
+    log:
+        f"{RESULTS}/logs/plan/{{name}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/plan/{{name}}.tsv"
+    script:
+        "../scripts/plan.py"
+
+
+rule summarise:
+    input:
+        expand(f"{RESULTS}/objects/{{name}}/plan.json", name=OBJECTS),
+    output:
+        f"{RESULTS}/summary.parquet",
+    params:
+        names=list(OBJECTS),
+        problems=PROBLEMS,
+        config=config,
+    log:
+        f"{RESULTS}/logs/summarise.log",
+    script:
+        "../scripts/summarise.py"

@@ -1,0 +1,70 @@
+# Per-object geometry: load and repair, decimate, segment, sample contacts.
+
+
+rule load:
+    input:
+        object_file,
+    output:
+        mesh=f"{RESULTS}/objects/{{name}}/loaded.ply",
+        status=f"{RESULTS}/objects/{{name}}/load.json",
+    log:
+        f"{RESULTS}/logs/load/{{name}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/load/{{name}}.tsv"
+    script:
+        "../scripts/load.py"
+
+
+rule decimate:
+    input:
+        mesh=rules.load.output.mesh,
+        status=rules.load.output.status,
+    output:
+        mesh=f"{RESULTS}/objects/{{name}}/decimated.ply",
+        status=f"{RESULTS}/objects/{{name}}/decimate.json",
+    params:
+        target_faces=config["mesh"]["target_faces"],
+    log:
+        f"{RESULTS}/logs/decimate/{{name}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/decimate/{{name}}.tsv"
+    script:
+        "../scripts/decimate.py"
+
+
+rule segment:
+    input:
+        mesh=rules.decimate.output.mesh,
+        status=rules.decimate.output.status,
+    output:
+        parts=f"{RESULTS}/objects/{{name}}/parts.ply",
+        labels=f"{RESULTS}/objects/{{name}}/labels.npz",
+        facets=f"{RESULTS}/facets/object={{name}}/part-0.parquet",
+        status=f"{RESULTS}/objects/{{name}}/segment.json",
+    params:
+        segment={**config["segment"], "seed": config["seed"]},
+    log:
+        f"{RESULTS}/logs/segment/{{name}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/segment/{{name}}.tsv"
+    script:
+        "../scripts/segment.py"
+
+
+rule sample:
+    input:
+        mesh=rules.decimate.output.mesh,
+        labels=rules.segment.output.labels,
+        status=rules.segment.output.status,
+    output:
+        contacts=f"{RESULTS}/contacts/object={{name}}/part-0.parquet",
+        status=f"{RESULTS}/objects/{{name}}/sample.json",
+    params:
+        n_contacts=config["contacts"]["count"],
+        seed=config["seed"],
+    log:
+        f"{RESULTS}/logs/sample/{{name}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/sample/{{name}}.tsv"
+    script:
+        "../scripts/sample.py"

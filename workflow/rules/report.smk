@@ -1,0 +1,36 @@
+# Figures for `snakemake --report report.html`.
+
+
+rule draw:
+    input:
+        mesh=rules.decimate.output.mesh,
+        contacts=rules.sample.output.contacts,
+        plans=rules.plan.output.plans,
+        status=rules.plan.output.status,
+    output:
+        report(
+            f"{RESULTS}/report/objects/{{name}}.png",
+            category="Objects",
+            subcategory="{name}",
+            caption="../report/object.rst",
+        ),
+    log:
+        f"{RESULTS}/logs/draw/{{name}}.log",
+    script:
+        "../scripts/draw.py"
+
+
+rule overview:
+    input:
+        summary=rules.summarise.output[0],
+        queries=expand(f"{RESULTS}/queries/object={{name}}/part-0.parquet", name=OBJECTS),
+    output:
+        report(
+            f"{RESULTS}/report/overview.png",
+            category="Dataset",
+            caption="../report/overview.rst",
+        ),
+    log:
+        f"{RESULTS}/logs/overview.log",
+    script:
+        "../scripts/overview.py"

@@ -1,0 +1,111 @@
+$schema: "https://json-schema.org/draft/2020-12/schema"
+description: configuration of the regrasp workflow
+type: object
+additionalProperties: false
+properties:
+  dataset:
+    type: string
+    minLength: 1
+    default: data/objects
+    description: folder scanned for objects
+  results:
+    type: string
+    minLength: 1
+    default: results
+    description: output folder
+  seed:
+    type: integer
+    minimum: 0
+    default: 0
+  mesh:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      target_faces:
+        type: integer
+        minimum: 8
+        maximum: 1000000
+        default: 2000
+  segment:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      threshold:
+        type: number
+        exclusiveMinimum: 0
+        maximum: 1
+        default: 0.1
+      max_parts:
+        type: integer
+        minimum: -1
+        not: {const: 0}
+        default: 8
+      resolution:
+        type: integer
+        minimum: 100
+        default: 1000
+      preprocess_resolution:
+        type: integer
+        minimum: 10
+        default: 30
+      facet_angle_deg:
+        type: number
+        exclusiveMinimum: 0
+        maximum: 45
+        default: 1.0
+      facet_min_area:
+        type: number
+        minimum: 0
+        exclusiveMaximum: 1
+        default: 0.0
+  contacts:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      count:
+        type: integer
+        minimum: 4
+        maximum: 400
+        default: 60
+  friction:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      mu:
+        type: number
+        minimum: 0
+        maximum: 10
+        default: 0.5
+      cone_edges:
+        type: integer
+        minimum: 3
+        maximum: 64
+        default: 8
+      margin:
+        type: number
+        minimum: 0
+        exclusiveMaximum: 1
+        default: 0.01
+  plans:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      queries:
+        type: integer
+        minimum: 0
+        maximum: 100000
+        default: 20
+      objective:
+        type: string
+        enum: [switches, widest]
+        default: switches
+      extra_switches:
+        type: integer
+        minimum: 0
+        maximum: 8
+        default: 0
