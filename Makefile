@@ -26,6 +26,7 @@ system-deps:
 
 run: system-deps $(STAMP)
 	$(VENV)/bin/snakemake --cores $(CORES)
+	$(VENV)/bin/snakemake --cores $(CORES) --report results/report.html
 
 test: system-deps $(STAMP)
 	$(PY) -m pytest

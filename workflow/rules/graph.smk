@@ -13,6 +13,8 @@ rule graph:
         friction=config["friction"],
     # the compiled FC kernel uses every thread it is given
     threads: 2
+    conda:
+        "../envs/regrasp.yaml"
     log:
         f"{RESULTS}/logs/graph/{{name}}.log",
     benchmark:
@@ -35,6 +37,8 @@ rule plan:
     params:
         plans=config["plans"],
         seed=config["seed"],
+    conda:
+        "../envs/regrasp.yaml"
     log:
         f"{RESULTS}/logs/plan/{{name}}.log",
     benchmark:
@@ -52,6 +56,8 @@ rule summarise:
         names=list(OBJECTS),
         problems=PROBLEMS,
         config=config,
+    conda:
+        "../envs/regrasp.yaml"
     log:
         f"{RESULTS}/logs/summarise.log",
     script:

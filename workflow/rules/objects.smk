@@ -7,6 +7,8 @@ rule load:
     output:
         mesh=f"{RESULTS}/objects/{{name}}/loaded.ply",
         status=f"{RESULTS}/objects/{{name}}/load.json",
+    conda:
+        "../envs/regrasp.yaml"
     log:
         f"{RESULTS}/logs/load/{{name}}.log",
     benchmark:
@@ -24,6 +26,8 @@ rule decimate:
         status=f"{RESULTS}/objects/{{name}}/decimate.json",
     params:
         target_faces=config["mesh"]["target_faces"],
+    conda:
+        "../envs/regrasp.yaml"
     log:
         f"{RESULTS}/logs/decimate/{{name}}.log",
     benchmark:
@@ -43,6 +47,8 @@ rule segment:
         status=f"{RESULTS}/objects/{{name}}/segment.json",
     params:
         segment={**config["segment"], "seed": config["seed"]},
+    conda:
+        "../envs/regrasp.yaml"
     log:
         f"{RESULTS}/logs/segment/{{name}}.log",
     benchmark:
@@ -62,6 +68,8 @@ rule sample:
     params:
         n_contacts=config["contacts"]["count"],
         seed=config["seed"],
+    conda:
+        "../envs/regrasp.yaml"
     log:
         f"{RESULTS}/logs/sample/{{name}}.log",
     benchmark:

@@ -14,6 +14,8 @@ rule draw:
             subcategory="{name}",
             caption="../report/object.rst",
         ),
+    conda:
+        "../envs/regrasp.yaml"
     log:
         f"{RESULTS}/logs/draw/{{name}}.log",
     script:
@@ -30,6 +32,8 @@ rule overview:
             category="Dataset",
             caption="../report/overview.rst",
         ),
+    conda:
+        "../envs/regrasp.yaml"
     log:
         f"{RESULTS}/logs/overview.log",
     script:
