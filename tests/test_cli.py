@@ -213,7 +213,8 @@ def test_graph_matches_brute_force(graph_dir, kind, mu, cone_edges):
     assert stats["n_edges"] == int(adj.sum()) // 2
     assert stats["n_components"] == len(sizes)
     assert stats["largest_component"] == sizes.max()
-    assert stats["fc_tests"] == len(list(itertools.combinations(range(n), d)))
+    # LP tests plus subsets pruned by the force condition cover every subset
+    assert stats["fc_tests"] + stats["pruned"] == len(list(itertools.combinations(range(n), d)))
 
     # the parameters used are recorded
     assert stats["mu"] == mu and stats["dim"] == dim

@@ -59,7 +59,10 @@ def test_graph_matches_brute_force(name, dim, n, mu):
     deg = adj.sum(1)
     assert np.array_equal(graph.groups.degrees(), deg)
     assert st["degree_max"] == deg.max() and st["degree_min"] == deg.min()
-    assert st["fc_tests"] == len(list(itertools.combinations(range(n), len(grasps[0]))))
+    subsets = len(list(itertools.combinations(range(n), len(grasps[0]))))
+    # exact tests plus subsets pruned by the force condition cover every subset
+    assert st["fc_tests"] + st["pruned"] == subsets
+    assert st["fc_tests"] >= st["n_grasps"]
 
 
 def test_some_cases_have_several_components():
@@ -128,7 +131,7 @@ def test_empty_graph_statistics():
     graph = switching.SwitchingGraph.from_contacts(p, nn, mu=0.0)
     st = graph.stats()
     assert st["n_grasps"] == 0 and st["n_edges"] == 0 and st["n_components"] == 0
-    assert st["largest_component"] == 0 and st["fc_tests"] == 70
+    assert st["largest_component"] == 0 and st["fc_tests"] + st["pruned"] == 70
 
 
 def test_unsorted_input_is_sorted_with_components():

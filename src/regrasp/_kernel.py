@@ -7,7 +7,8 @@ grasp with centred wrenches ``x_j = w_j - m`` and ``c = -m``,
 
 by a dense primal simplex over the ``D`` free variables ``y``, started at
 the interior point ``y = 0``. Status: 1 force closure, 0 not, -1 undecided
-(the caller asks the reference LP).
+(the caller asks the reference LP), 2 not force closure by the cheap
+necessary condition (force parts in an open half-space; no LP run).
 
 The sizes (wrench dimension ``D``, cone edges ``M``, fingers ``DG``) reach
 the kernels as numba literals: each combination is compiled once (and
@@ -29,12 +30,13 @@ _INF = np.inf
 _BIG = 1e300
 # The helpers below take many arrays and run millions of times: _nrt=False
 # drops the reference counting of their array arguments (they never allocate),
-# which otherwise costs more than the arithmetic.
+# which otherwise costs more than the arithmetic. error_model='numpy': a
+# division by zero gives inf instead of raising (the ratio test relies on it).
 # reassociation lets the short dot products vectorise; no inf/nan assumptions
 _FM = {'reassoc', 'contract', 'nsz', 'arcp'}
 
 
-@nb.njit(cache=True, nogil=True, fastmath=_FM, _nrt=False)
+@nb.njit(cache=True, nogil=True, fastmath=_FM, error_model="numpy", _nrt=False)
 def _dots(X, N, D, v, s):
     """s_j = x_j . v for every row j (X is (D, N), rows are columns)."""
     for j in range(N):
@@ -44,7 +46,7 @@ def _dots(X, N, D, v, s):
         s[j] = t
 
 
-@nb.njit(cache=True, nogil=True, fastmath=_FM, _nrt=False)
+@nb.njit(cache=True, nogil=True, fastmath=_FM, error_model="numpy", _nrt=False)
 def _ratio(N, r, s, isact):
     """Ratio test: the non-active row with s_j > 0 that blocks first.
 
@@ -68,13 +70,13 @@ def _ratio(N, r, s, isact):
     return -1, 0.0
 
 
-@nb.njit(cache=True, nogil=True, _nrt=False)
+@nb.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
 def _row(X, D, j, out):
     for i in range(D):
         out[i] = X[i, j]
 
 
-@nb.njit(cache=True, nogil=True, _nrt=False)
+@nb.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
 def _mdot(mc, v, D):
     t = 0.0
     for i in range(D):
@@ -82,7 +84,7 @@ def _mdot(mc, v, D):
     return t
 
 
-@nb.njit(cache=True, nogil=True, _nrt=False)
+@nb.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
 def solve_grasp(Wt, S, g, D, M, DG, tol_depth, X, mc, c, y, r, s, d, tmp, pc, active, isact, Q,
                 B):
     """Depth LP of one grasp.
@@ -104,7 +106,8 @@ def solve_grasp(Wt, S, g, D, M, DG, tol_depth, X, mc, c, y, r, s, d, tmp, pc, ac
     Returns
     -------
     status : int
-        1 force closure, 0 not, -1 undecided.
+        1 force closure, 0 not, 2 not (pruned: the forces lie in an open
+        half-space), -1 undecided.
     depth : float
         ``t*`` when status is 1, else 0.
     """
@@ -118,6 +121,25 @@ def solve_grasp(Wt, S, g, D, M, DG, tol_depth, X, mc, c, y, r, s, d, tmp, pc, ac
             t += S[g[a], i]
         mc[i] = t / N
         c[i] = -mc[i]
+    # cheap necessary condition: the force parts must positively span. When
+    # every force f_j has f_j . fbar > 0 (fbar: their mean), they lie in an
+    # open half-space and the grasp is not force closure.
+    DF = 3 if D == 6 else D - 1
+    fn = 0.0
+    for i in range(DF):
+        fn += mc[i] * mc[i]
+    if fn > 1e-24:
+        tol = 1e-12 * np.sqrt(fn)
+        inside = True
+        for a in range(dg):
+            p = g[a]
+            for e in range(m):
+                v = 0.0
+                for i in range(DF):
+                    v += Wt[p, i, e] * mc[i]
+                inside = inside & (v > tol)
+        if inside:
+            return 2, 0.0
     # gather the centred wrenches: X[:, a * m + e] = w(g[a], e) - mean
     for a in range(dg):
         p = g[a]

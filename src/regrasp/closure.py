@@ -295,7 +295,7 @@ def fc_batch(wrenches, grasps, parallel=True):
         fc, t = fc_reference(contact.grasp_wrenches(wrenches, grasps[i]))
         status[i] = fc
         depth[i] = t if fc else 0.0
-    return status.astype(bool), depth
+    return status == 1, depth
 
 
 def fc_contacts(points, normals, grasps, mu=constants.MU, cone_edges=constants.CONE_EDGES,

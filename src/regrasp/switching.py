@@ -11,6 +11,7 @@ Memory is planned: grasps are an ``(k, d) int32`` array sorted
 lexicographically, hinges an ``(k * d,)`` grouping of grasp ids.
 """
 
+import math
 import time
 
 import numpy as np
@@ -66,7 +67,7 @@ def enumerate_grasps(wrenches, d, block=1 << 22, parallel=True):
     depth : (k,) float64
         LP depth of each.
     fc_tests : int
-        Exact tests run.
+        Exact LP tests run (subsets pruned by the force condition excluded).
     """
     import numba
 
@@ -85,6 +86,7 @@ def enumerate_grasps(wrenches, d, block=1 << 22, parallel=True):
     rng = np.random.default_rng(0)
 
     out_g, out_t = [], []
+    pruned = 0
     threads = numba.get_num_threads() if parallel else 1
     old_threads = numba.get_num_threads()
     numba.set_num_threads(threads)
@@ -106,6 +108,7 @@ def enumerate_grasps(wrenches, d, block=1 << 22, parallel=True):
                 fc, t = closure.fc_reference(contact.grasp_wrenches(wrenches, g))
                 status[pos] = 1 if fc else 0
                 depth[pos] = t if fc else 0.0
+            pruned += int((status == 2).sum())
             kfc = int((status == 1).sum())
             g = np.empty((kfc, d), np.int32)
             t = np.empty(kfc)
@@ -115,7 +118,7 @@ def enumerate_grasps(wrenches, d, block=1 << 22, parallel=True):
             h0 = h1
     finally:
         numba.set_num_threads(old_threads)
-    return np.concatenate(out_g), np.concatenate(out_t), total
+    return np.concatenate(out_g), np.concatenate(out_t), total - pruned
 
 
 def _unrank(hd, offsets, n, pos):
@@ -395,6 +398,8 @@ class SwitchingGraph:
             "degree_mean": float(deg.mean()),
             "degree_max": int(deg.max()),
             "fc_tests": self.fc_tests,
+            "pruned": max(math.comb(self.n_points, self.d) - self.fc_tests, 0)
+            if self.fc_tests else 0,
             "seconds": self.seconds,
         }
         for k, v in self.params.items():
