@@ -382,9 +382,15 @@ def read_user_queries(path, points, d):
     need = {"query", "role", "x", "y", "z"}
     if not need <= set(df.columns):
         raise ValueError(f"{path}: needs columns query, role, x, y, z")
-    xyz = df[["x", "y", "z"]].to_numpy(dtype=np.float64)
+    try:
+        xyz = df[["x", "y", "z"]].to_numpy(dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{path}: coordinates must be numbers") from None
     if not np.isfinite(xyz).all():
         raise ValueError(f"{path}: non-finite coordinates")
+    if len(df) and not pd.api.types.is_integer_dtype(df["query"]):
+        # groupby would silently drop rows without an id
+        raise ValueError(f"{path}: query ids must be integers (every row needs one)")
     tree = cKDTree(points)
     out = []
     for q, rows in df.groupby("query", sort=True):

@@ -290,11 +290,14 @@ class SwitchingGraph:
     groups : HingeGroups
     params : dict
     fc_tests : int
+        Exact LP tests run.
+    pruned : int
+        Subsets rejected by the cheap force condition (no LP).
     seconds : float
     """
 
     def __init__(self, n_points, grasps, score, params=None, fc_tests=0, seconds=0.0,
-                 component=None):
+                 component=None, pruned=0):
         self.n_points = int(n_points)
         self.grasps = np.ascontiguousarray(grasps, dtype=np.int32)
         if self.grasps.ndim != 2 or self.grasps.shape[1] not in (3, 4):
@@ -304,6 +307,7 @@ class SwitchingGraph:
         self.score = np.asarray(score, dtype=np.float64)
         self.params = dict(params or {})
         self.fc_tests = int(fc_tests)
+        self.pruned = int(pruned)
         self.seconds = float(seconds)
         self._keys = grasp_keys(self.grasps, self.n_points)
         if len(self._keys) > 1 and not (np.diff(self._keys) > 0).all():
@@ -345,7 +349,8 @@ class SwitchingGraph:
         grasps, depth, tests = enumerate_grasps(w, d, parallel=parallel)
         params = {"dim": dim, "mu": float(mu), "cone_edges": int(cone_edges) if dim == 3 else 2,
                   "margin": float(margin)}
-        g = cls(len(points), grasps, depth, params=params, fc_tests=tests)
+        g = cls(len(points), grasps, depth, params=params, fc_tests=tests,
+                pruned=math.comb(len(points), d) - tests)
         g.seconds = time.perf_counter() - t0
         return g
 
@@ -398,8 +403,7 @@ class SwitchingGraph:
             "degree_mean": float(deg.mean()),
             "degree_max": int(deg.max()),
             "fc_tests": self.fc_tests,
-            "pruned": max(math.comb(self.n_points, self.d) - self.fc_tests, 0)
-            if self.fc_tests else 0,
+            "pruned": self.pruned,
             "seconds": self.seconds,
         }
         for k, v in self.params.items():

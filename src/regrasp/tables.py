@@ -89,7 +89,9 @@ def write_table(table, path, params=None):
     table = table.replace_schema_metadata(meta)
     folder = os.path.dirname(os.path.abspath(path))
     os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".parquet", dir=folder)
+    # not named *.parquet: a job killed mid-write leaves this file behind, and a
+    # glob such as results/<table>/*/*.parquet (DuckDB) must not pick it up
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".parquet.tmp", dir=folder)
     os.close(fd)
     umask = os.umask(0)
     os.umask(umask)
