@@ -214,6 +214,12 @@ def solve_grasp(Wt, S, g, D, M, DG, tol_depth, X, mc, c, y, r, s, d, tmp, pc, ac
         r[jin] = 0.0
         if obj >= thr:
             return 0, 0.0
+        if k == D - 1:
+            # a vertex: the basis inverse below needs no orthonormal basis
+            active[k] = jin
+            isact[jin] = True
+            k += 1
+            break
         # Gram-Schmidt the new row into Q (again when cancellation was severe)
         _row(X, D, jin, tmp)
         x2 = 0.0
