@@ -415,7 +415,8 @@ def _queries_schema():
     qschema = tables.schema("queries")
     for name, typ in (("source", pa.string()), ("start_snap", pa.float64()),
                       ("goal_snap", pa.float64()), ("bottleneck", pa.float64()),
-                      ("epsilon", pa.float64()), ("seconds", pa.float64())):
+                      ("epsilon", pa.float64()), ("verified", pa.bool_()),
+                      ("seconds", pa.float64())):
         qschema = qschema.append(pa.field(name, typ))
     return qschema
 
@@ -426,8 +427,9 @@ def stage_plan(in_contacts, in_grasps, in_stats, in_json, plans_cfg, seed, user_
 
     The ``queries`` table has the core columns plus ``source`` (``random`` or
     ``user:<id>``), the snap distances of user queries, the plan's weakest
-    score (``bottleneck``) and the Ferrari-Canny ``epsilon`` of its weakest
-    grasp.
+    score (``bottleneck``), the Ferrari-Canny ``epsilon`` of its weakest
+    grasp, and ``verified``: every grasp of the plan passed the exact LP test
+    (HiGHS) again.
     """
     import pyarrow as pa
 
@@ -494,7 +496,7 @@ def answer_queries(in_contacts, in_grasps, in_stats, plans_cfg, seed, user_queri
     pcols = {f.name: [] for f in tables.schema("plans")}
     for qi, (source, s, g, sids, gids, snaps, reason) in enumerate(jobs):
         tq = time.perf_counter()
-        found, switches, bottleneck, eps = False, None, None, None
+        found, switches, bottleneck, eps, verified = False, None, None, None, None
         if not reason:
             p = search.plan_rows(graph, s, g, objective=plans_cfg["objective"],
                                  extra_switches=plans_cfg["extra_switches"])
@@ -505,6 +507,11 @@ def answer_queries(in_contacts, in_grasps, in_stats, plans_cfg, seed, user_queri
                 # Ferrari-Canny epsilon of the plan's weakest grasp (qhull, where it pays)
                 weakest = p.nodes[np.argmin(graph.score[p.nodes])]
                 eps = closure.ferrari_canny(contact.grasp_wrenches(w, graph.grasps[weakest]))
+                # every grasp of the plan passes the exact test (HiGHS) too
+                verified = all(closure.fc_reference(contact.grasp_wrenches(w, graph.grasps[r]))[0]
+                               for r in p.nodes)
+                if not verified:
+                    raise RuntimeError(f"query {qi}: a plan grasp fails the exact FC test")
                 for row in p.steps(graph):
                     pcols["query"].append(qi)
                     for k in ("step", "action", "release", "place", "points", "score"):
@@ -512,7 +519,7 @@ def answer_queries(in_contacts, in_grasps, in_stats, plans_cfg, seed, user_queri
         for k, v in (("query", qi), ("start", sids), ("goal", gids), ("found", found),
                      ("switches", switches), ("reason", reason), ("source", source),
                      ("start_snap", snaps[0]), ("goal_snap", snaps[1]),
-                     ("bottleneck", bottleneck), ("epsilon", eps),
+                     ("bottleneck", bottleneck), ("epsilon", eps), ("verified", verified),
                      ("seconds", time.perf_counter() - tq)):
             qcols[k].append(v)
     return qcols, pcols, user_note
