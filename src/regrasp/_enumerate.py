@@ -86,6 +86,15 @@ def compact_heads(heads, offsets, n, status, depth, out, out_depth):
     return cnt
 
 
+@nb.njit(cache=True, nogil=True)
+def find(parent, a):
+    """Root of ``a`` in a union-find forest, halving the path on the way."""
+    while parent[a] != a:
+        parent[a] = parent[parent[a]]
+        a = parent[a]
+    return a
+
+
 @nb.njit(cache=True)
 def union_find_components(members, starts, k):
     """Components of grasps joined through shared hinges.
@@ -102,30 +111,18 @@ def union_find_components(members, starts, k):
     Returns
     -------
     root : (k,) int64
-        A representative grasp of each grasp's component.
+        A representative grasp of each grasp's component (its smallest id).
     """
     parent = np.arange(k)
     for h in range(starts.shape[0] - 1):
         a = members[starts[h]]
         for p in range(starts[h] + 1, starts[h + 1]):
-            b = members[p]
-            # find with path halving
-            ra = a
-            while parent[ra] != ra:
-                parent[ra] = parent[parent[ra]]
-                ra = parent[ra]
-            rb = b
-            while parent[rb] != rb:
-                parent[rb] = parent[parent[rb]]
-                rb = parent[rb]
-            if ra != rb:
-                if ra < rb:
-                    parent[rb] = ra
-                else:
-                    parent[ra] = rb
+            ra = find(parent, a)
+            rb = find(parent, members[p])
+            if ra < rb:
+                parent[rb] = ra
+            elif rb < ra:
+                parent[ra] = rb
     for i in range(k):
-        r = i
-        while parent[r] != r:
-            r = parent[r]
-        parent[i] = r
+        parent[i] = find(parent, i)
     return parent

@@ -373,6 +373,8 @@ def solve_grasp(Wt, S, g, D, M, DG, tol_depth, X, mc, c, y, r, s, d, tmp, pc, ac
 
 @nb.njit(cache=True, nogil=True)
 def _batch_range(Wt, S, grasps, lo, hi, status, depth, tol_depth, D, M, DG):
+    # The work arrays are spelled out (here and in _enumerate._head_range):
+    # handing them over as one tuple (*buf) measured 25% slower.
     N = DG * M
     X = np.empty((D, N))
     mc = np.empty(D + 1)

@@ -9,6 +9,8 @@ of its ``d`` groups. Nothing here allocates per edge.
 import numba as nb
 import numpy as np
 
+from ._enumerate import find
+
 
 @nb.njit(cache=True)
 def widest_bottleneck(hinge_of, starts, members, order, s, g):
@@ -34,24 +36,10 @@ def widest_bottleneck(hinge_of, starts, members, order, s, g):
             if v < 0:
                 rep[h] = u
                 continue
-            # union(u, v) with path halving
-            a = u
-            while parent[a] != a:
-                parent[a] = parent[parent[a]]
-                a = parent[a]
-            b = v
-            while parent[b] != b:
-                parent[b] = parent[parent[b]]
-                b = parent[b]
+            a = find(parent, u)
+            b = find(parent, v)
             if a != b:
                 parent[a] = b
-        if on[s] and on[g]:
-            a = s
-            while parent[a] != a:
-                a = parent[a]
-            b = g
-            while parent[b] != b:
-                b = parent[b]
-            if a == b:
-                return u
+        if on[s] and on[g] and find(parent, s) == find(parent, g):
+            return u
     return -1
