@@ -105,6 +105,11 @@ def rejected(reason, **extra):
     return dict(extra, status="rejected", reason=str(reason).splitlines()[0] if reason else "")
 
 
+def _known(status):
+    """What earlier stages found (size, faces ...), kept when a later one rejects."""
+    return {k: v for k, v in status.items() if k not in ("status", "reason")}
+
+
 def _guard(stage, status, work, write_empty, out_json):
     """Run ``work()`` for an accepted object; reject it on any failure.
 
@@ -122,11 +127,10 @@ def _guard(stage, status, work, write_empty, out_json):
             write_json(out_json, work())
             return
         except Rejected as exc:
-            status = rejected(str(exc), source=status.get("source"))
+            status = rejected(str(exc), **_known(status))
         except Exception as exc:  # noqa: BLE001 - any failure rejects this object only
             traceback.print_exc(file=sys.stderr)
-            status = rejected(f"{stage} failed: {type(exc).__name__}: {exc}",
-                              source=status.get("source"))
+            status = rejected(f"{stage} failed: {type(exc).__name__}: {exc}", **_known(status))
     write_empty()
     write_json(out_json, status)
 

@@ -1,0 +1,784 @@
+"""The Snakemake workflow, run for real on tiny datasets in temporary folders.
+
+Every run uses the repository's Snakefile with ``-d <tmp>`` and a config
+whose ``dataset`` and ``results`` are absolute paths inside the temporary
+folder, so nothing of the repository's ``data/`` or ``results/`` is touched.
+Runs are shared through module-scoped fixtures; the parameters keep each
+job small (12 contacts, 200 faces, coarse CoACD, 4 queries).
+"""
+
+import json
+import math
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+import yaml
+
+from regrasp import shapes
+
+REPO = Path(__file__).resolve().parents[1]
+SNAKEFILE = REPO / "Snakefile"
+SUBMIT = REPO / "workflow" / "scripts" / "local_submit.sh"
+SNAKEMAKE = Path(sys.executable).with_name("snakemake")
+if not SNAKEMAKE.exists():  # pragma: no cover - a venv always has it beside python
+    SNAKEMAKE = Path(shutil.which("snakemake") or "snakemake")
+TIMEOUT = 900
+
+COUNT, FACES, QUERIES = 12, 200, 4
+FAST = {
+    "seed": 0,
+    "mesh": {"target_faces": FACES},
+    "segment": {"resolution": 100, "preprocess_resolution": 10},
+    "contacts": {"count": COUNT},
+    "plans": {"queries": QUERIES},
+}
+STAGES = ("load", "decimate", "segment", "sample", "graph", "plan")
+OBJECT_RULES = STAGES + ("draw",)
+TABLES = ("contacts", "grasps", "stats", "queries", "plans", "facets")
+
+# README "Outputs" and DESIGN.md section 6, written out here
+F64, I32, I64 = pa.float64(), pa.int32(), pa.int64()
+LIST_I32 = pa.list_(pa.int32())
+TYPES = {
+    "contacts": {"point": I32, "x": F64, "y": F64, "z": F64, "nx": F64, "ny": F64, "nz": F64},
+    "grasps": {"grasp": I64, "points": LIST_I32, "component": I32, "score": F64},
+    "stats": {"n_points": I64, "n_grasps": I64, "n_edges": I64, "n_components": I64,
+              "largest_component": I64, "fc_tests": I64, "seconds": F64},
+    "queries": {"query": I32, "start": LIST_I32, "goal": LIST_I32, "found": pa.bool_(),
+                "switches": I32, "reason": pa.string(), "source": pa.string(),
+                "start_snap": F64, "goal_snap": F64, "bottleneck": F64, "epsilon": F64,
+                "seconds": F64},
+    "plans": {"query": I32, "step": I32, "action": pa.string(), "release": I32, "place": I32,
+              "points": LIST_I32, "score": F64},
+    "facets": {"facet": I32, "nx": F64, "ny": F64, "nz": F64, "area": F64,
+               "vertices": pa.list_(F64)},
+}
+# columns documented without a type
+MORE = {
+    "contacts": ("face", "part", "facet"),
+    "stats": ("n_hinges", "degree_min", "degree_median", "degree_mean", "degree_max", "mu",
+              "cone_edges", "margin", "dim", "object_diagonal"),
+}
+# the documented order where DESIGN.md gives one
+FIRST = {t: list(TYPES[t]) for t in ("contacts", "grasps", "plans", "facets")}
+FIRST["stats"] = list(TYPES["stats"])
+FIRST["queries"] = list(TYPES["queries"])[:6]
+SUMMARY = ("object", "status", "reason", "extent_x", "extent_y", "extent_z", "diagonal",
+           "volume", "faces", "parts", "facets", "contacts", "n_grasps", "n_edges",
+           "n_components", "queries", "found", "switches_median")
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _env():
+    env = dict(os.environ)
+    env.pop("SNAKEMAKE_PROFILE", None)  # a user's global profile must not change the runs
+    return env
+
+
+class Workspace:
+    """A working directory with its config; ``dataset`` and ``results`` inside it."""
+
+    def __init__(self, root, dataset=None, **config):
+        self.root = Path(root)
+        self.root.mkdir(parents=True, exist_ok=True)
+        self.dataset = Path(dataset) if dataset else self.root / "data"
+        self.dataset.mkdir(parents=True, exist_ok=True)
+        self.results = self.root / "results"
+        self.config = dict(FAST, dataset=str(self.dataset), results=str(self.results))
+        self.config.update(config)
+        self.configfile = self.root / "config.yaml"
+        self.configfile.write_text(yaml.safe_dump(self.config, sort_keys=False))
+
+    def command(self, *args):
+        return [str(SNAKEMAKE), "-s", str(SNAKEFILE), "-d", str(self.root), "--configfile",
+                str(self.configfile), "--nocolor", *map(str, args)]
+
+    def snakemake(self, *args, timeout=TIMEOUT):
+        proc = subprocess.run(self.command(*args), cwd=self.root, capture_output=True,
+                              text=True, timeout=timeout, env=_env())
+        proc.output = proc.stdout + proc.stderr
+        return proc
+
+    def run(self, *args):
+        """A real run that must succeed."""
+        proc = self.snakemake("--cores", 2, *args)
+        assert proc.returncode == 0, _tail(proc)
+        return proc
+
+    def table(self, table, name):
+        return self.results / table / f"object={name}" / "part-0.parquet"
+
+    def status(self, name, stage="plan"):
+        with open(self.results / "objects" / name / f"{stage}.json") as f:
+            return json.load(f)
+
+    def summary(self):
+        return {r["object"]: r for r in pq.read_table(self.results / "summary.parquet").to_pylist()}
+
+
+def _tail(proc, n=60):
+    lines = (proc.stdout + "\n" + proc.stderr).splitlines()
+    return f"exit {proc.returncode}:\n" + "\n".join(lines[-n:])
+
+
+def _job_counts(text):
+    """Jobs per rule from the ``Job stats`` table Snakemake prints ({} if none)."""
+    m = re.search(r"Job stats:\s*\njob\s+count\s*\n-+\s+-+\s*\n(.*?)\ntotal\s+(\d+)", text, re.S)
+    if not m:
+        return {}
+    counts = {}
+    for line in m.group(1).splitlines():
+        rule, n = line.split()
+        counts[rule] = int(n)
+    assert sum(counts.values()) == int(m.group(2))
+    return counts
+
+
+def _files(folder):
+    """Every file under a folder (hidden ones too) -> (inode, mtime_ns, size)."""
+    out = {}
+    for root, _, names in os.walk(folder):
+        for name in names:
+            path = os.path.join(root, name)
+            st = os.stat(path)
+            out[os.path.relpath(path, folder)] = (st.st_ino, st.st_mtime_ns, st.st_size)
+    return out
+
+
+def _temp_files(folder):
+    return sorted(p for p in _files(folder) if os.path.basename(p).startswith(".tmp-"))
+
+
+def _parquet_files(folder):
+    return sorted(p for p in _files(folder) if p.endswith(".parquet"))
+
+
+def _nan_safe(value):
+    if isinstance(value, float) and math.isnan(value):
+        return "NaN"
+    if isinstance(value, list):
+        return [_nan_safe(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _nan_safe(v) for k, v in value.items()}
+    return value
+
+
+def _contents(path):
+    """A table's schema (no metadata) and rows, timing columns dropped."""
+    t = pq.read_table(path)
+    t = t.drop_columns([c for c in t.column_names if c == "seconds"])
+    return t.schema.remove_metadata(), _nan_safe(t.to_pylist())
+
+
+def _params(path):
+    meta = pq.read_schema(path).metadata or {}
+    params = json.loads(meta.get(b"regrasp.params", b"{}"))
+    if isinstance(params, dict):
+        for key in ("dataset", "results"):  # where the run was, not what it computed
+            params.pop(key, None)
+    return params
+
+
+def _assert_same_tables(a, b, names=None):
+    """The per-object tables of two results folders hold identical contents."""
+    rel_a, rel_b = _parquet_files(a), _parquet_files(b)
+    if names is not None:
+        keep = {f"object={n}" for n in names}
+        rel_a = [p for p in rel_a if Path(p).parent.name in keep]
+        rel_b = [p for p in rel_b if Path(p).parent.name in keep]
+    assert rel_a == rel_b
+    assert rel_a
+    for rel in rel_a:
+        if rel == "summary.parquet":
+            continue
+        assert _contents(Path(a) / rel) == _contents(Path(b) / rel), rel
+        assert _params(Path(a) / rel) == _params(Path(b) / rel), rel
+
+
+def _summary_without_source(results, names):
+    rows = {r["object"]: r for r in pq.read_table(Path(results) / "summary.parquet").to_pylist()}
+    return {n: _nan_safe({k: v for k, v in rows[n].items() if k != "source"}) for n in names}
+
+
+# --------------------------------------------------------------------------- datasets
+
+
+def write_box(path):
+    shapes.mesh("box").export(str(path))
+
+
+def write_tetrahedron(path):
+    shapes.mesh("tetrahedron").export(str(path))
+
+
+def write_ball(path, n=400, radius=0.5):
+    """A Fibonacci sphere cloud with outward normals, as ``x y z nx ny nz`` text."""
+    i = np.arange(n) + 0.5
+    phi = np.arccos(1.0 - 2.0 * i / n)
+    theta = np.pi * (1.0 + 5.0**0.5) * i
+    normals = np.column_stack([np.cos(theta) * np.sin(phi), np.sin(theta) * np.sin(phi),
+                               np.cos(phi)])
+    np.savetxt(path, np.hstack([radius * normals, normals]))
+
+
+def write_box_queries(path):
+    """One user query on the box: tetrahedral corners to the other four corners."""
+    ext = np.array([1.0, 0.6, 0.4])
+    start = [(1, 1, 1), (-1, -1, 1), (1, -1, -1), (-1, 1, -1)]
+    goal = [(-1, -1, -1), (1, 1, -1), (1, -1, 1), (-1, 1, 1)]
+    with open(path, "w") as f:
+        f.write("query,role,x,y,z\n")
+        for role, corners in (("start", start), ("goal", goal)):
+            for c in corners:
+                x, y, z = np.array(c) * ext * 0.98
+                f.write(f"0,{role},{x},{y},{z}\n")
+
+
+SHARED = {"box.obj": write_box, "tet.off": write_tetrahedron, "ball.xyz": write_ball,
+          "box.queries.csv": write_box_queries}
+NAMES = ("ball", "box", "tet")
+
+
+@pytest.fixture(scope="module")
+def shared_dataset(tmp_path_factory):
+    """box.obj (with a user query file), tet.off, ball.xyz (a point cloud with normals)."""
+    folder = tmp_path_factory.mktemp("dataset")
+    for name, write in SHARED.items():
+        write(folder / name)
+    return folder
+
+
+@pytest.fixture(scope="module")
+def plain(tmp_path_factory, shared_dataset):
+    """One ordinary run on the shared dataset (local executor)."""
+    ws = Workspace(tmp_path_factory.mktemp("plain"), dataset=shared_dataset)
+    t0 = time.perf_counter()
+    ws.proc = ws.run()
+    ws.seconds = time.perf_counter() - t0
+    return ws
+
+
+def _subset_dataset(root, shared_dataset, names):
+    folder = Path(root) / "data"
+    folder.mkdir(parents=True)
+    for name in names:
+        shutil.copy(shared_dataset / name, folder / name)
+    return folder
+
+
+# --------------------------------------------------------------------------- config (fast)
+
+
+@pytest.fixture
+def box_dataset(tmp_path):
+    folder = tmp_path / "data"
+    folder.mkdir()
+    write_box(folder / "box.obj")
+    return folder
+
+
+BAD_CONFIG = {
+    "contacts.count": ({"contacts": {"count": 2}}, "'contacts.count'"),
+    "friction.mu": ({"friction": {"mu": -1}}, "'friction.mu'"),
+    "plans.objective": ({"plans": {"objective": "fast", "queries": 4}}, "'plans.objective'"),
+    "unknown key": ({"bogus": 1}, "'bogus'"),
+    "unknown nested key": ({"contacts": {"count": 12, "cuont": 3}}, "'cuont'"),
+    "segment.resolution": ({"segment": {"resolution": 10}}, "'segment.resolution'"),
+    "mesh.target_faces": ({"mesh": {"target_faces": "many"}}, "'mesh.target_faces'"),
+    "seed": ({"seed": -1}, "'seed'"),
+    "dataset missing": ({"dataset": "/nonexistent/regrasp-objects"}, "'dataset'"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_CONFIG))
+def test_bad_config_stops_before_any_job(tmp_path, box_dataset, case):
+    override, key = BAD_CONFIG[case]
+    ws = Workspace(tmp_path, dataset=box_dataset)
+    ws.configfile.write_text(yaml.safe_dump({**ws.config, **override}))
+    proc = ws.snakemake("--cores", 2)
+    assert proc.returncode != 0
+    assert "bad value for" in proc.stderr and key in proc.stderr, _tail(proc)
+    assert not ws.results.exists()
+    assert "rule load" not in proc.output and "Job stats" not in proc.output
+
+
+def test_bad_config_on_the_command_line_names_the_key(tmp_path, box_dataset):
+    ws = Workspace(tmp_path, dataset=box_dataset)
+    proc = ws.snakemake("--cores", 2, "--config", "plans={'queries': -3}")
+    assert proc.returncode != 0
+    assert "bad value for 'plans.queries'" in proc.stderr, _tail(proc)
+    assert not ws.results.exists()
+
+
+def test_lint_is_clean(tmp_path, box_dataset):
+    ws = Workspace(tmp_path, dataset=box_dataset)
+    proc = ws.snakemake("--lint")
+    assert proc.returncode == 0, _tail(proc)
+    assert "good condition" in proc.output, _tail(proc)
+    assert not ws.results.exists()
+
+
+def test_dry_run_plans_every_job_of_every_object(tmp_path, shared_dataset):
+    ws = Workspace(tmp_path, dataset=shared_dataset)
+    proc = ws.snakemake("--dry-run")
+    assert proc.returncode == 0, _tail(proc)
+    counts = _job_counts(proc.output)
+    assert counts == {**{r: len(NAMES) for r in OBJECT_RULES}, "summarise": 1, "overview": 1,
+                      "all": 1}
+    assert not ws.results.exists()
+
+
+def test_local_cluster_profile_names_the_submit_script():
+    profile = yaml.safe_load((REPO / "profiles" / "local-cluster" / "config.yaml").read_text())
+    assert profile["executor"] == "cluster-generic"
+    submit = REPO / profile["cluster-generic-submit-cmd"]
+    assert submit == SUBMIT and os.access(submit, os.X_OK)
+
+
+# --------------------------------------------------------------------------- full run
+
+
+@pytest.mark.slow
+def test_full_run_succeeds_and_names_no_rejection(plain):
+    assert "3 object(s) processed, 0 rejected" in plain.proc.stderr, _tail(plain.proc)
+    assert _job_counts(plain.proc.output) == {
+        **{r: len(NAMES) for r in OBJECT_RULES}, "summarise": 1, "overview": 1, "all": 1}
+    assert _temp_files(plain.results) == []
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("table", TABLES)
+def test_tables_have_the_documented_columns_and_types(plain, table):
+    for name in NAMES:
+        path = plain.table(table, name)
+        assert path.exists(), path
+        schema = pq.read_schema(path)
+        assert schema.names[: len(FIRST[table])] == FIRST[table], (name, schema.names)
+        for col, typ in TYPES[table].items():
+            assert schema.field(col).type == typ, (table, name, col)
+        for col in MORE.get(table, ()):
+            assert col in schema.names, (table, name, col)
+        meta = schema.metadata
+        assert b"regrasp.params" in meta and b"regrasp.versions" in meta
+        assert json.loads(meta[b"regrasp.versions"])["regrasp"]
+        assert len(os.listdir(path.parent)) == 1  # one file per partition
+        assert pq.read_table(path).num_rows > 0, (table, name)
+    # the hive layout reads as one dataset with the object as a column
+    import pandas as pd
+
+    df = pd.read_parquet(plain.results / table)
+    assert sorted(df["object"].astype(str).unique()) == list(NAMES)
+
+
+@pytest.mark.slow
+def test_summary_has_one_row_per_object_matching_the_tables(plain):
+    table = pq.read_table(plain.results / "summary.parquet")
+    assert set(SUMMARY) <= set(table.schema.names)
+    rows = plain.summary()
+    assert sorted(rows) == list(NAMES) and table.num_rows == len(NAMES)
+    for name, r in rows.items():
+        assert r["status"] == "ok" and r["reason"] == "", r
+        stats = pq.read_table(plain.table("stats", name)).to_pylist()
+        assert len(stats) == 1
+        st = stats[0]
+        grasps = pq.read_table(plain.table("grasps", name)).to_pylist()
+        queries = pq.read_table(plain.table("queries", name)).to_pylist()
+        facets = pq.read_table(plain.table("facets", name))
+        contacts = pq.read_table(plain.table("contacts", name))
+        assert r["contacts"] == contacts.num_rows == st["n_points"] == COUNT
+        assert r["n_grasps"] == st["n_grasps"] == len(grasps)
+        assert r["n_edges"] == st["n_edges"]
+        assert r["n_components"] == st["n_components"] == len({g["component"] for g in grasps})
+        assert st["largest_component"] == max(np.bincount([g["component"] for g in grasps]))
+        assert st["n_grasps"] <= st["fc_tests"] <= math.comb(COUNT, 4)
+        assert (st["mu"], st["cone_edges"], st["margin"], st["dim"]) == (0.5, 8, 0.01, 3)
+        assert st["object_diagonal"] == pytest.approx(r["diagonal"])
+        assert r["queries"] == len(queries) >= QUERIES
+        assert r["found"] == sum(q["found"] for q in queries)
+        found = [q["switches"] for q in queries if q["found"]]
+        if found:
+            assert r["switches_median"] == pytest.approx(float(np.median(found)))
+        assert r["facets"] == facets.num_rows
+        assert r["diagonal"] == pytest.approx(
+            math.hypot(r["extent_x"], r["extent_y"], r["extent_z"]))
+        assert r["volume"] > 0 and 4 <= r["faces"] <= r["faces_in"]
+        assert r["source"] == str(plain.dataset / {"box": "box.obj", "tet": "tet.off",
+                                                   "ball": "ball.xyz"}[name])
+    box = rows["box"]
+    assert (box["extent_x"], box["extent_y"], box["extent_z"]) == pytest.approx((2.0, 1.2, 0.8))
+    assert box["volume"] == pytest.approx(1.92) and box["kind"] == "mesh"
+    assert rows["ball"]["kind"] == "cloud"
+
+
+@pytest.mark.slow
+def test_contacts_lie_on_the_surface_with_inward_unit_normals(plain):
+    import trimesh
+
+    for name in NAMES:
+        c = pq.read_table(plain.table("contacts", name)).to_pandas()
+        surface = trimesh.load(plain.results / "objects" / name / "decimated.ply", process=False)
+        assert c["point"].tolist() == list(range(COUNT))
+        p = c[["x", "y", "z"]].to_numpy()
+        n = c[["nx", "ny", "nz"]].to_numpy()
+        assert np.allclose(np.linalg.norm(n, axis=1), 1.0)
+        assert len(np.unique(p, axis=0)) == COUNT
+        face = c["face"].to_numpy()
+        assert ((face >= 0) & (face < len(surface.faces))).all()
+        # the inward normal of the contact's face, and the contact is on the surface
+        assert np.allclose(n, -surface.face_normals[face], atol=1e-9)
+        _, dist, _ = trimesh.proximity.closest_point(surface, p)
+        assert dist.max() < 1e-6 * surface.scale
+        # the objects are convex: inward normals point to the centroid
+        centroid = np.asarray(plain.status(name, "load")["centroid"])
+        assert (np.einsum("ij,ij->i", n, centroid - p) > 0).all(), name
+        parts = plain.status(name, "segment")["parts"]
+        assert c["part"].between(0, parts - 1).all()
+        n_facets = pq.read_table(plain.table("facets", name)).num_rows
+        assert c["facet"].between(-1, n_facets - 1).all()
+    box = pq.read_table(plain.table("contacts", "box")).to_pandas()
+    p = box[["x", "y", "z"]].to_numpy() / np.array([1.0, 0.6, 0.4])
+    assert np.allclose(np.abs(p).max(axis=1), 1.0)  # on the box's sides
+
+
+@pytest.mark.slow
+def test_grasps_are_ascending_distinct_contact_sets(plain):
+    for name in NAMES:
+        g = pq.read_table(plain.table("grasps", name)).to_pylist()
+        assert [r["grasp"] for r in g] == list(range(len(g)))
+        points = [tuple(r["points"]) for r in g]
+        assert len(set(points)) == len(points)
+        for pts in points:
+            assert len(pts) == 4 and list(pts) == sorted(set(pts))
+            assert 0 <= pts[0] and pts[-1] < COUNT
+        assert all(r["score"] > 0 for r in g)  # LP depth of a force-closure grasp
+
+
+@pytest.mark.slow
+def test_plans_are_valid_switch_sequences_of_listed_grasps(plain):
+    checked = 0
+    for name in NAMES:
+        grasps = pq.read_table(plain.table("grasps", name)).to_pylist()
+        grasps = {tuple(r["points"]): r for r in grasps}
+        queries = pq.read_table(plain.table("queries", name)).to_pylist()
+        plans = pq.read_table(plain.table("plans", name)).to_pylist()
+        by_query = {}
+        for row in plans:
+            by_query.setdefault(row["query"], []).append(row)
+        assert set(by_query) <= {q["query"] for q in queries}
+        assert [q["query"] for q in queries] == list(range(len(queries)))
+        for q in queries:
+            steps = sorted(by_query.get(q["query"], []), key=lambda r: r["step"])
+            start, goal = tuple(q["start"]), tuple(q["goal"])
+            if q["source"] == "random":
+                assert start in grasps and goal in grasps
+            if not q["found"]:
+                assert steps == [] and q["reason"] and q["switches"] is None, q
+                if q["source"] == "random":  # a single switch graph: only components part them
+                    assert grasps[start]["component"] != grasps[goal]["component"], q
+                continue
+            assert q["reason"] == "" and steps, q
+            assert [s["step"] for s in steps] == list(range(len(steps)))
+            first = steps[0]
+            assert first["action"] == "start" and first["release"] is None
+            assert first["place"] is None and tuple(first["points"]) == start
+            for prev, cur in zip(steps, steps[1:]):
+                assert cur["action"] == "switch", cur
+                before = set(prev["points"])
+                assert cur["release"] in before and cur["place"] not in before, cur
+                assert cur["points"] == sorted(before - {cur["release"]} | {cur["place"]}), cur
+            assert tuple(steps[-1]["points"]) == goal
+            assert q["switches"] == len(steps) - 1
+            comps = set()
+            for s in steps:
+                g = grasps.get(tuple(s["points"]))
+                assert g is not None, (name, s)  # every grasp on the way is FC
+                assert s["score"] == pytest.approx(g["score"], rel=1e-12)
+                comps.add(g["component"])
+            assert len(comps) == 1
+            assert q["bottleneck"] == pytest.approx(min(s["score"] for s in steps), rel=1e-12)
+            assert q["epsilon"] > 0
+            checked += 1
+    assert checked >= 6  # most queries are answered
+
+
+@pytest.mark.slow
+def test_user_query_file_beside_an_object_is_answered(plain):
+    assert plain.status("box")["user_query_error"] == ""
+    queries = pq.read_table(plain.table("queries", "box")).to_pylist()
+    assert [q["source"] for q in queries] == ["random"] * QUERIES + ["user:0"]
+    mine = queries[-1]
+    assert len(set(mine["start"])) == 4 and mine["start"] == sorted(mine["start"])
+    assert len(set(mine["goal"])) == 4 and mine["goal"] == sorted(mine["goal"])
+    assert 0 <= mine["start_snap"] < 1.2 and 0 <= mine["goal_snap"] < 1.2
+    assert mine["found"] or mine["reason"]
+    for name in ("ball", "tet"):
+        assert {q["source"] for q in pq.read_table(plain.table("queries", name)).to_pylist()} \
+            == {"random"}
+
+
+@pytest.mark.slow
+def test_facets_are_planar_convex_pieces_covering_the_surface(plain):
+    import trimesh
+
+    for name in NAMES:
+        rows = pq.read_table(plain.table("facets", name)).to_pylist()
+        surface = trimesh.load(plain.results / "objects" / name / "decimated.ply", process=False)
+        assert [r["facet"] for r in rows] == list(range(len(rows)))
+        assert sum(r["area"] for r in rows) == pytest.approx(surface.area, rel=1e-9)
+        for r in rows:
+            n = np.array([r["nx"], r["ny"], r["nz"]])
+            assert np.linalg.norm(n) == pytest.approx(1.0) and r["area"] > 0
+            corners = np.array(r["vertices"]).reshape(-1, 3)
+            assert len(r["vertices"]) % 3 == 0 and len(corners) >= 3
+            offsets = (corners - corners[0]) @ n
+            assert np.abs(offsets).max() < 1e-6 * surface.scale  # planar
+            _, dist, _ = trimesh.proximity.closest_point(surface, corners)
+            assert dist.max() < 1e-6 * surface.scale
+    assert len(pq.read_table(plain.table("facets", "box"))) == 6
+    assert len(pq.read_table(plain.table("facets", "tet"))) == 4
+
+
+@pytest.mark.slow
+def test_side_outputs_logs_benchmarks_and_pictures(plain):
+    r = plain.results
+    for name in NAMES:
+        for stage in STAGES:
+            assert (r / "objects" / name / f"{stage}.json").exists()
+            assert (r / "logs" / stage / f"{name}.log").exists()
+            bench = r / "benchmarks" / stage / f"{name}.tsv"
+            assert bench.read_text().startswith("s\t"), bench
+        for art in ("loaded.ply", "decimated.ply", "parts.ply", "labels.npz"):
+            assert (r / "objects" / name / art).stat().st_size > 0
+        png = r / "report" / "objects" / f"{name}.png"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", png
+    assert (r / "report" / "overview.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.slow
+def test_report_is_written(plain):
+    report = plain.root / "report.html"
+    proc = plain.snakemake("--report", report)
+    assert proc.returncode == 0, _tail(proc)
+    text = report.read_text(errors="replace")
+    assert len(text) > 10_000 and "overview" in text
+
+
+@pytest.mark.slow
+def test_rerun_does_nothing(plain):
+    before = _files(plain.results)
+    dry = plain.snakemake("--dry-run")
+    assert dry.returncode == 0, _tail(dry)
+    assert "Nothing to be done" in dry.output, _tail(dry)
+    assert _job_counts(dry.output) == {}
+    again = plain.run()
+    assert "Nothing to be done" in again.output
+    assert _files(plain.results) == before  # not a single file rewritten
+
+
+# --------------------------------------------------------------------------- new object
+
+
+@pytest.mark.slow
+def test_adding_an_object_runs_only_its_jobs(tmp_path, shared_dataset):
+    data = _subset_dataset(tmp_path, shared_dataset, ["box.obj", "tet.off"])
+    ws = Workspace(tmp_path, dataset=data)
+    ws.run()
+    before = _files(ws.results)
+    shared = {"summary.parquet", "report/overview.png", "logs/summarise.log", "logs/overview.log"}
+
+    shapes.mesh("capsule").export(str(data / "capsule.glb"))
+    dry = ws.snakemake("--dry-run")
+    assert dry.returncode == 0, _tail(dry)
+    assert _job_counts(dry.output) == {**{r: 1 for r in OBJECT_RULES}, "summarise": 1,
+                                       "overview": 1, "all": 1}, _tail(dry)
+    assert set(re.findall(r"wildcards: name=(\S+)", dry.output)) == {"capsule"}
+
+    ws.run()
+    after = _files(ws.results)
+    for rel, stat in before.items():
+        if rel not in shared:
+            assert after.get(rel) == stat, f"{rel} was rewritten"
+    rows = ws.summary()
+    assert sorted(rows) == ["box", "capsule", "tet"]
+    assert all(r["status"] == "ok" for r in rows.values())
+    for table in TABLES:
+        assert pq.read_table(ws.table(table, "capsule")).num_rows > 0, table
+    assert ws.snakemake("--dry-run").output.count("Nothing to be done") == 1
+
+
+# --------------------------------------------------------------------------- bad inputs
+
+
+def _write_corpus(folder):
+    write_box(folder / "good.ply")
+    (folder / "good.queries.csv").write_text("query,role,x\n0,start,1\n")  # malformed
+    (folder / "empty.obj").write_bytes(b"")
+    rng = np.random.default_rng(7)
+    (folder / "garbage.stl").write_bytes(rng.integers(0, 256, 3000, dtype=np.uint8).tobytes())
+    (folder / "nanvert.obj").write_text(
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv nan 0 1\nf 1 2 3\nf 1 4 2\nf 1 3 4\nf 2 4 3\n")
+    (folder / "open.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    np.savetxt(folder / "three.xyz", rng.normal(size=(3, 3)))
+    np.savetxt(folder / "sparse.xyz", rng.uniform(size=(30, 3)))  # no normals, far apart
+    write_tetrahedron(folder / "dup.obj")
+    write_box(folder / "dup.stl")
+    write_box(folder / "bad name.obj")
+
+
+# object -> (file, words of its reason)
+CORPUS = {
+    "empty": ("empty.obj", "empty file"),
+    "garbage": ("garbage.stl", "unreadable"),
+    "nanvert": ("nanvert.obj", "non-finite"),
+    "open": ("open.obj", "encloses no volume"),
+    "three": ("three.xyz", "too few points"),
+    "sparse": ("sparse.xyz", "too sparse"),
+}
+PROBLEMS = {"dup": ("dup.obj", "dup.stl"), "bad name": ("bad name.obj",)}
+
+
+@pytest.fixture(scope="module")
+def corpus(tmp_path_factory):
+    ws = Workspace(tmp_path_factory.mktemp("corpus"))
+    _write_corpus(ws.dataset)
+    ws.proc = ws.run()
+    return ws
+
+
+@pytest.mark.slow
+def test_bad_inputs_are_rejected_with_their_reason(corpus):
+    rows = corpus.summary()
+    assert sorted(rows) == sorted(["good", *CORPUS, *PROBLEMS])
+    assert rows["good"]["status"] == "ok" and rows["good"]["reason"] == ""
+    for name, (file, words) in CORPUS.items():
+        r = rows[name]
+        assert r["status"] == "rejected", r
+        assert words in r["reason"] and file in r["reason"], r
+        assert "\n" not in r["reason"]
+        assert r["n_grasps"] is None and r["contacts"] is None
+    for name, files in PROBLEMS.items():
+        r = rows[name]
+        assert r["status"] == "rejected" and all(f in r["reason"] for f in files), r
+    assert "share the name" in rows["dup"]["reason"]
+
+
+@pytest.mark.slow
+def test_bad_inputs_are_named_at_the_end_of_the_run(corpus):
+    err = corpus.proc.stderr
+    n_bad = len(CORPUS) + len(PROBLEMS)
+    assert f"1 object(s) processed, {n_bad} rejected" in err, _tail(corpus.proc)
+    for name in [*CORPUS, *PROBLEMS]:
+        assert f"rejected {name}: " in err, name
+
+
+@pytest.mark.slow
+def test_bad_inputs_leave_the_good_object_complete(corpus):
+    for table in TABLES:
+        assert pq.read_table(corpus.table(table, "good")).num_rows > 0, table
+    assert pq.read_table(corpus.table("contacts", "good")).num_rows == COUNT
+    # the malformed query file is noted; the random queries are answered
+    status = corpus.status("good")
+    assert status["status"] == "ok"
+    assert status["user_query_error"].startswith(str(corpus.dataset / "good.queries.csv"))
+    sources = [q["source"] for q in pq.read_table(corpus.table("queries", "good")).to_pylist()]
+    assert sources == ["random"] * QUERIES
+
+
+@pytest.mark.slow
+def test_rejected_objects_have_empty_valid_tables_and_no_temp_files(corpus):
+    for name in CORPUS:
+        for table in TABLES:
+            t = pq.read_table(corpus.table(table, name))
+            assert t.num_rows == 0, (name, table)
+            for col, typ in TYPES[table].items():
+                if table == "stats" and col not in t.schema.names:
+                    continue
+                assert t.schema.field(col).type == typ, (name, table, col)
+        assert corpus.status(name)["status"] == "rejected"
+        assert (corpus.results / "report" / "objects" / f"{name}.png").exists()
+    for name in PROBLEMS:  # no job runs for a name clash or a bad name
+        assert not (corpus.results / "objects" / name).exists()
+    assert _temp_files(corpus.results) == []
+    for rel in _parquet_files(corpus.results):
+        pq.read_table(corpus.results / rel)
+
+
+# --------------------------------------------------------------------------- executors
+
+
+@pytest.mark.slow
+def test_cluster_generic_executor_gives_identical_tables(tmp_path, shared_dataset, plain):
+    """Every job as its own detached process (sharing only files), same tables.
+
+    The plain run and this one use the same data and config, so this also
+    checks that the results are reproducible (timing columns aside).
+    """
+    ws = Workspace(tmp_path, dataset=shared_dataset)
+    proc = ws.snakemake("--executor", "cluster-generic", "--cluster-generic-submit-cmd", SUBMIT,
+                        "--jobs", 2, "--seconds-between-status-checks", 1)
+    assert proc.returncode == 0, _tail(proc)
+    total = sum(_job_counts(proc.output).values())
+    submitted = re.findall(r"external jobid '(local-\d+)'", proc.output)
+    assert len(set(submitted)) == total - 1  # all but the target rule went through the script
+    _assert_same_tables(plain.results, ws.results)
+    assert _contents(ws.results / "summary.parquet") == _contents(plain.results / "summary.parquet")
+    assert _temp_files(ws.results) == []
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM], ids=["SIGKILL", "SIGTERM"])
+def test_killed_run_resumes_and_completes(tmp_path, shared_dataset, plain, sig):
+    names = ["ball", "box"]
+    data = _subset_dataset(tmp_path, shared_dataset, ["ball.xyz", "box.obj", "box.queries.csv"])
+    ws = Workspace(tmp_path, dataset=data)
+    log = open(tmp_path / "killed.log", "w")
+    proc = subprocess.Popen(ws.command("--cores", 2), cwd=ws.root, stdout=log,
+                            stderr=subprocess.STDOUT, env=_env(), start_new_session=True)
+    try:
+        deadline = time.monotonic() + 300
+        while not list(ws.results.glob("contacts/object=*/part-0.parquet")):
+            assert proc.poll() is None, (tmp_path / "killed.log").read_text()[-3000:]
+            assert time.monotonic() < deadline, "no contacts table after 300 s"
+            time.sleep(0.05)
+        os.killpg(proc.pid, sig)  # snakemake and every job it started
+        proc.wait(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+        log.close()
+    assert proc.returncode != 0
+    assert not (ws.results / "summary.parquet").exists()  # killed midway
+
+    if sig == signal.SIGKILL:
+        # nothing could release the lock: Snakemake's documented recovery
+        assert ws.snakemake("--unlock").returncode == 0
+    ws.run()
+    rows = ws.summary()
+    assert sorted(rows) == names and all(r["status"] == "ok" for r in rows.values())
+    parquet = _parquet_files(ws.results)
+    assert len(parquet) == 1 + len(names) * len(TABLES)
+    for rel in parquet:  # every file named *.parquet is a complete table
+        pq.read_table(ws.results / rel)
+    _assert_same_tables(plain.results, ws.results, names=names)
+    assert _summary_without_source(ws.results, names) == \
+        _summary_without_source(plain.results, names)
+    duckdb = pytest.importorskip("duckdb")
+    found = duckdb.sql(
+        f"SELECT object, count(*) FROM read_parquet('{ws.results}/queries/*/*.parquet', "
+        "hive_partitioning = true) GROUP BY object ORDER BY object").fetchall()
+    assert [o for o, _ in found] == names
+    dry = ws.snakemake("--dry-run")
+    assert "Nothing to be done" in dry.output, _tail(dry)
