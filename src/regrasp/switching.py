@@ -146,18 +146,21 @@ def hinge_keys(grasps, n):
 
     Returns
     -------
-    (k, d) int64
-        Column ``r`` encodes the grasp without its ``r``-th contact.
+    (k, d) int32 or int64
+        Column ``r`` encodes the grasp without its ``r``-th contact; int32
+        whenever ``n ** (d - 1)`` fits (half the memory, faster sorting).
     """
-    g = np.asarray(grasps, dtype=np.int64)
+    g = np.asarray(grasps)
     k, d = g.shape
-    keys = np.zeros((k, d), np.int64)
+    dtype = np.int32 if n ** (d - 1) < 2 ** 31 else np.int64
+    g = g.astype(dtype, copy=False)
+    keys = np.zeros((k, d), dtype)
     for r in range(d):
-        cols = [c for c in range(d) if c != r]
-        key = np.zeros(k, np.int64)
-        for c in cols:
-            key = key * n + g[:, c]
-        keys[:, r] = key
+        key = keys[:, r]
+        for c in range(d):
+            if c != r:
+                key *= n
+                key += g[:, c]
     return keys
 
 
@@ -198,17 +201,26 @@ class HingeGroups:
     def __init__(self, grasps, n):
         grasps = np.asarray(grasps)
         k, d = grasps.shape
+        # memory is planned: about 4 + 8 + 4 + 4 bytes per (grasp, finger) at
+        # the peak, temporaries freed as soon as they are used
         keys = hinge_keys(grasps, n).ravel()
         order = np.argsort(keys, kind="stable")
-        sk = keys[order]
-        new = np.ones(len(sk), bool)
-        new[1:] = sk[1:] != sk[:-1]
-        group = np.cumsum(new) - 1
-        self.starts = np.concatenate([np.flatnonzero(new), [len(sk)]]).astype(np.int64)
-        self.members = (order // d).astype(np.int32)
+        keys = keys[order]  # sorted keys
+        new = np.empty(len(keys), bool)
+        new[:1] = True
+        np.not_equal(keys[1:], keys[:-1], out=new[1:])
+        del keys
+        self.starts = np.append(np.flatnonzero(new), len(new)).astype(np.int64)
+        group = np.cumsum(new, dtype=np.int32)
+        group -= 1
+        del new
         hinge_of = np.empty(k * d, np.int32)
         hinge_of[order] = group
+        del group
         self.hinge_of = hinge_of.reshape(k, d)
+        order //= d
+        self.members = order.astype(np.int32)
+        del order
         self.sizes = np.diff(self.starts)
 
     def n_edges(self):
