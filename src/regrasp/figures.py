@@ -115,7 +115,6 @@ def overview_figure(summary_path, queries_paths, out_png):
     names = okd["object"].tolist()
     axes[0].barh(names, okd["n_grasps"].fillna(0))
     axes[0].set_xlabel("FC grasps (graph nodes)")
-    axes[0].set_xscale("log")
     axes[1].barh(names, okd["n_components"].fillna(0))
     axes[1].set_xlabel("connected components")
     found = qs[qs["found"] == True]  # noqa: E712 (pandas column)
