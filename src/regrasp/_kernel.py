@@ -26,7 +26,6 @@ _PIVOT_EPS = constants.PIVOT_EPS
 _LAMBDA_EPS = constants.LAMBDA_EPS
 _BLAND_AFTER = constants.BLAND_AFTER
 _MAX_PIVOTS = constants.MAX_PIVOTS
-_INF = np.inf
 _BIG = 1e300
 # The helpers below take many arrays and run millions of times: _nrt=False
 # drops the reference counting of their array arguments (they never allocate),
@@ -74,14 +73,6 @@ def _ratio(N, r, s, isact):
 def _row(X, D, j, out):
     for i in range(D):
         out[i] = X[i, j]
-
-
-@nb.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
-def _mdot(mc, v, D):
-    t = 0.0
-    for i in range(D):
-        t += mc[i] * v[i]
-    return t
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
@@ -434,13 +425,3 @@ def fc_batch_kernel(W, grasps, status, depth, tol_depth, parallel=True):
         _batch_parallel(Wt, S, grasps, status, depth, tol_depth, *sizes)
     else:
         _batch_serial(Wt, S, grasps, status, depth, tol_depth, *sizes)
-
-
-def fc_one(W, grasp, tol_depth=constants.DEPTH_TOL):
-    """Kernel verdict of a single grasp (for debugging and tests)."""
-    g = np.ascontiguousarray(np.atleast_2d(grasp), dtype=np.int64)
-    status = np.empty(1, dtype=np.int8)
-    depth = np.empty(1)
-    Wt, S = layout(W)
-    _batch_serial(Wt, S, g, status, depth, tol_depth, Wt.shape[1], Wt.shape[2], g.shape[1])
-    return int(status[0]), float(depth[0])

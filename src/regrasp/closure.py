@@ -248,20 +248,6 @@ def _check_grasps(grasps, n):
     return grasps
 
 
-_kernels = {}
-
-
-def _get_kernels():
-    """Compile (or load from cache) the numba kernels on first use."""
-    if _kernels:
-        return _kernels
-    from . import _kernel
-
-    _kernels["batch"] = _kernel.fc_batch_kernel
-    _kernels["one"] = _kernel.fc_one
-    return _kernels
-
-
 def fc_batch(wrenches, grasps, parallel=True):
     """Decide force closure of many grasps of one contact set at once.
 
@@ -286,10 +272,11 @@ def fc_batch(wrenches, grasps, parallel=True):
     if wrenches.ndim != 3:
         raise ValueError(f"wrenches must be (n, m, D), got {wrenches.shape}")
     grasps = _check_grasps(grasps, len(wrenches))
-    k = _get_kernels()
+    from . import _kernel  # numba compiles (or loads its cache) on first use
+
     status = np.empty(len(grasps), dtype=np.int8)
     depth = np.empty(len(grasps), dtype=np.float64)
-    k["batch"](wrenches, grasps, status, depth, constants.DEPTH_TOL, parallel)
+    _kernel.fc_batch_kernel(wrenches, grasps, status, depth, constants.DEPTH_TOL, parallel)
     undecided = np.flatnonzero(status < 0)
     for i in undecided:  # rare: cycling or a singular basis
         fc, t = fc_reference(contact.grasp_wrenches(wrenches, grasps[i]))

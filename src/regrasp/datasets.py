@@ -51,7 +51,7 @@ def add_ycb(name, folder, target_faces=2000, overwrite=False):
         The path written.
     """
     from . import mesh as meshmod
-    from . import pipeline
+    from .tables import atomic_write
 
     src = ycb_path(name)
     stem = os.path.splitext(os.path.basename(src))[0]
@@ -61,7 +61,7 @@ def add_ycb(name, folder, target_faces=2000, overwrite=False):
     obj = meshmod.load_object(src)
     small, _ = meshmod.decimate(obj.mesh, int(target_faces))
     os.makedirs(folder, exist_ok=True)
-    pipeline._atomic(out, lambda tmp: small.export(tmp, file_type="stl"))
+    atomic_write(out, lambda tmp: small.export(tmp, file_type="stl"))
     return out
 
 

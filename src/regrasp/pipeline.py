@@ -12,10 +12,11 @@ Every file is written to a temporary name and renamed into place.
 import json
 import os
 import re
-import tempfile
 import time
 
 import numpy as np
+
+from .tables import atomic_write
 
 #: File extensions of objects in a dataset folder.
 MESH_EXTENSIONS = ("obj", "stl", "ply", "off", "glb")
@@ -34,34 +35,13 @@ class Rejected(Exception):
 # --------------------------------------------------------------------------- files
 
 
-def _atomic(path, write):
-    """Call ``write(tmp_path)`` and rename the result to ``path``."""
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path)) or "."
-    os.makedirs(folder, exist_ok=True)
-    base = os.path.basename(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".tmp-{base}-", suffix=os.path.splitext(base)[1],
-                               dir=folder)
-    os.close(fd)
-    try:
-        write(tmp)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def write_json(path, data):
     """Write JSON atomically (sorted keys, so reruns give identical files)."""
     def write(tmp):
         with open(tmp, "w") as f:
             json.dump(data, f, indent=1, sort_keys=True, default=_json_default)
             f.write("\n")
-    _atomic(path, write)
+    atomic_write(path, write)
 
 
 def read_json(path):
@@ -88,7 +68,7 @@ def write_mesh(path, mesh):
         data = trimesh.exchange.ply.export_ply(mesh, encoding="binary")
         with open(tmp, "wb") as f:
             f.write(data)
-    _atomic(path, write)
+    atomic_write(path, write)
 
 
 def read_mesh(path):
@@ -242,8 +222,10 @@ def stage_segment(in_mesh, in_json, params, out_parts, out_labels, out_facets, o
     status = read_json(in_json)
 
     def save_labels(face_part, face_facet, part_faces):
-        _atomic(out_labels, lambda tmp: np.savez(tmp, face_part=face_part, face_facet=face_facet,
-                                                 part_faces=part_faces))
+        def write(tmp):
+            with open(tmp, "wb") as f:  # a file object: savez adds no .npz suffix
+                np.savez(f, face_part=face_part, face_facet=face_facet, part_faces=part_faces)
+        atomic_write(out_labels, write)
 
     def empty():
         write_mesh(out_parts, None)

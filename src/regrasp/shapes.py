@@ -144,15 +144,14 @@ def sample_polygon(vertices, count, seed=0):
     v = np.asanyarray(vertices, dtype=np.float64)
     if v.ndim != 2 or v.shape[1] != 2 or len(v) < 3:
         raise ValueError(f"vertices must be (v >= 3, 2), got {v.shape}")
+    from .polygon import edges as polygon_edges
+
     rng = np.random.default_rng(seed)
-    seg = np.roll(v, -1, axis=0) - v
-    length = np.linalg.norm(seg, axis=1)
+    start, direction, length, normal = polygon_edges(v)
     edges = rng.choice(len(v), size=count, p=length / length.sum())
-    u = rng.random(count)[:, None]
-    points = v[edges] + u * seg[edges]
-    # counter-clockwise: the inward normal is the edge turned left
-    t = seg[edges] / length[edges, None]
-    normals = np.column_stack([-t[:, 1], t[:, 0]])
+    u = rng.random(count)[:, None] * length[edges, None]
+    points = start[edges] + u * direction[edges]
+    normals = normal[edges]
     return points, normals, edges
 
 

@@ -87,17 +87,29 @@ def write_table(table, path, params=None):
     if params is not None:
         meta[b"regrasp.params"] = json.dumps(params, sort_keys=True, default=_json_default).encode()
     table = table.replace_schema_metadata(meta)
+    atomic_write(path, lambda tmp: pq.write_table(table, tmp))
+
+
+def atomic_write(path, write):
+    """Call ``write(tmp)`` on a temporary file beside ``path``, then rename it to ``path``.
+
+    The temporary name starts with ``.tmp-`` and ends with ``.tmp`` (never
+    ``.parquet``: a job killed mid-write leaves it behind, and a glob such as
+    ``results/<table>/*/*.parquet`` must not pick it up). On any failure it is
+    removed and an existing ``path`` is left untouched. The result gets the
+    usual mode for the umask (mkstemp makes 0600).
+    """
+    path = os.fspath(path)
     folder = os.path.dirname(os.path.abspath(path))
     os.makedirs(folder, exist_ok=True)
-    # not named *.parquet: a job killed mid-write leaves this file behind, and a
-    # glob such as results/<table>/*/*.parquet (DuckDB) must not pick it up
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".parquet.tmp", dir=folder)
+    fd, tmp = tempfile.mkstemp(prefix=f".tmp-{os.path.basename(path)}-", suffix=".tmp",
+                               dir=folder)
     os.close(fd)
     umask = os.umask(0)
     os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; outputs get the usual mode
+    os.chmod(tmp, 0o666 & ~umask)
     try:
-        pq.write_table(table, tmp)
+        write(tmp)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
