@@ -1,0 +1,304 @@
+"""Compiled (numba) solver for many small dense LPs; see :mod:`regrasp.lp`.
+
+Private: call :func:`regrasp.lp.chebyshev_batch`. Each problem is
+
+    max c . x   s.t.   A x <= b,   x free,   with b > 0,
+
+so ``x = 0`` is strictly feasible and a primal simplex needs no phase 1: a
+crash walks from the origin to a vertex (the objective never decreasing),
+then the simplex pivots between vertices (Dantzig's rule, Bland's after
+:data:`constants.BLAND_AFTER` pivots). The problems must have a vertex (a
+feasible set without lines) and a bounded objective; a problem without one
+comes back with status 0, a numerical failure with status -1 (the caller
+asks HiGHS). This is the continuous switching graph's workhorse: thousands
+of LPs of 10 to 20 variables, where HiGHS' per-call cost would dominate.
+"""
+
+import numba as nb
+import numpy as np
+
+from . import constants
+
+_PIVOT_EPS = constants.PIVOT_EPS
+_LAMBDA_EPS = constants.LAMBDA_EPS
+_BLAND_AFTER = constants.BLAND_AFTER
+_MAX_PIVOTS = constants.MAX_PIVOTS
+_BIG = 1e300
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy")
+def _ratio(A, m, n, d, r, s, isact):
+    """Ratio test along ``d``: s = A d; the first blocking non-active row."""
+    best = _BIG
+    jin = -1
+    for j in range(m):
+        t = 0.0
+        for i in range(n):
+            t += A[j, i] * d[i]
+        s[j] = t
+        if t > _PIVOT_EPS and not isact[j]:
+            q = max(r[j], 0.0) / t
+            if q < best:
+                best = q
+                jin = j
+    return jin, best
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy")
+def solve_max(A, b, c, m, n, x, r, s, d, tmp, pc, active, isact, Q, B):
+    """One LP ``max c.x  s.t.  A[:m, :n] x <= b[:m]`` with ``b > 0``.
+
+    Work arrays: x, d, tmp, pc (n,); r, s (m,); active (n,) int; isact (m,)
+    bool; Q, B (n, n). On return ``x`` holds the optimal vertex.
+
+    Returns
+    -------
+    status : int
+        1 optimal, 0 unbounded or no vertex, -1 numerical failure.
+    value : float
+    """
+    for j in range(m):
+        r[j] = b[j]
+        isact[j] = False
+    cn2 = 0.0
+    for i in range(n):
+        x[i] = 0.0
+        pc[i] = c[i]
+        cn2 += c[i] * c[i]
+    # ---- crash: from the origin to a vertex
+    k = 0
+    while k < n:
+        dn2 = 0.0
+        for i in range(n):
+            d[i] = pc[i]
+            dn2 += d[i] * d[i]
+        zero_obj = dn2 <= 1e-22 * (1.0 + cn2)
+        if zero_obj:
+            # c lies in the span of the active rows: move in their null space
+            best = 0.0
+            for a in range(n):
+                for i in range(n):
+                    tmp[i] = 0.0
+                tmp[a] = 1.0
+                for q in range(k):
+                    dot = Q[q, a]
+                    for i in range(n):
+                        tmp[i] -= dot * Q[q, i]
+                n2 = 0.0
+                for i in range(n):
+                    n2 += tmp[i] * tmp[i]
+                if n2 > best:
+                    best = n2
+                    for i in range(n):
+                        d[i] = tmp[i]
+            dn2 = best
+        inv = 1.0 / np.sqrt(dn2)
+        for i in range(n):
+            d[i] *= inv
+        jin, alpha = _ratio(A, m, n, d, r, s, isact)
+        if jin < 0 and zero_obj:
+            for i in range(n):
+                d[i] = -d[i]
+            jin, alpha = _ratio(A, m, n, d, r, s, isact)
+        if jin < 0:
+            return 0, 0.0  # unbounded, or a line in the feasible set
+        for i in range(n):
+            x[i] += alpha * d[i]
+        for j in range(m):
+            r[j] -= alpha * s[j]
+        for q in range(k):
+            r[active[q]] = 0.0
+        r[jin] = 0.0
+        if k == n - 1:
+            active[k] = jin
+            isact[jin] = True
+            k += 1
+            break
+        for i in range(n):
+            tmp[i] = A[jin, i]
+        x2 = 0.0
+        for i in range(n):
+            x2 += tmp[i] * tmp[i]
+        n2 = 0.0
+        for _ in range(2):
+            for q in range(k):
+                dot = 0.0
+                for i in range(n):
+                    dot += Q[q, i] * tmp[i]
+                for i in range(n):
+                    tmp[i] -= dot * Q[q, i]
+            n2 = 0.0
+            for i in range(n):
+                n2 += tmp[i] * tmp[i]
+            if n2 > 0.01 * x2:
+                break
+        if n2 <= 1e-24 * (1.0 + x2):
+            return -1, 0.0
+        inv = 1.0 / np.sqrt(n2)
+        dot = 0.0
+        for i in range(n):
+            Q[k, i] = tmp[i] * inv
+            dot += Q[k, i] * pc[i]
+        for i in range(n):
+            pc[i] -= dot * Q[k, i]
+        active[k] = jin
+        isact[jin] = True
+        k += 1
+    # ---- basis inverse: A_act B = I (Gauss-Jordan with partial pivoting)
+    for a in range(n):
+        for i in range(n):
+            Q[a, i] = A[active[a], i]
+            B[a, i] = 1.0 if a == i else 0.0
+    for col in range(n):
+        piv = col
+        pv = abs(Q[col, col])
+        for a in range(col + 1, n):
+            if abs(Q[a, col]) > pv:
+                pv = abs(Q[a, col])
+                piv = a
+        if pv < 1e-13:
+            return -1, 0.0
+        if piv != col:
+            for i in range(n):
+                t = Q[col, i]
+                Q[col, i] = Q[piv, i]
+                Q[piv, i] = t
+                t = B[col, i]
+                B[col, i] = B[piv, i]
+                B[piv, i] = t
+        f = 1.0 / Q[col, col]
+        for i in range(n):
+            Q[col, i] *= f
+            B[col, i] *= f
+        for a in range(n):
+            if a != col:
+                f = Q[a, col]
+                if f != 0.0:
+                    for i in range(n):
+                        Q[a, i] -= f * Q[col, i]
+                        B[a, i] -= f * B[col, i]
+    # B = A_act^{-1}: column a keeps the other active rows tight and raises
+    # row a's value by one.
+    # ---- simplex
+    it = 0
+    while True:
+        bland = it >= _BLAND_AFTER
+        kout = -1
+        lmin = -_LAMBDA_EPS
+        for a in range(n):
+            lam = 0.0
+            for i in range(n):
+                lam += B[i, a] * c[i]
+            if bland:
+                if lam < -_LAMBDA_EPS and (kout < 0 or active[a] < active[kout]):
+                    kout = a
+            elif lam < lmin:
+                lmin = lam
+                kout = a
+        if kout < 0:
+            break  # optimal
+        dn2 = 0.0
+        for i in range(n):
+            d[i] = -B[i, kout]
+            dn2 += d[i] * d[i]
+        inv = 1.0 / np.sqrt(dn2)
+        for i in range(n):
+            d[i] *= inv
+        jin, alpha = _ratio(A, m, n, d, r, s, isact)
+        if jin < 0:
+            return 0, 0.0  # unbounded
+        for i in range(n):
+            x[i] += alpha * d[i]
+        for j in range(m):
+            r[j] -= alpha * s[j]
+        for q in range(n):
+            r[active[q]] = 0.0
+        r[active[kout]] = alpha * inv
+        r[jin] = 0.0
+        uk = 0.0
+        for i in range(n):
+            uk += A[jin, i] * B[i, kout]
+        if abs(uk) < 1e-14:
+            return -1, 0.0
+        for i in range(n):
+            B[i, kout] /= uk
+        for a in range(n):
+            if a != kout:
+                ua = 0.0
+                for i in range(n):
+                    ua += A[jin, i] * B[i, a]
+                if ua != 0.0:
+                    for i in range(n):
+                        B[i, a] -= ua * B[i, kout]
+        isact[active[kout]] = False
+        active[kout] = jin
+        isact[jin] = True
+        it += 1
+        if it > _MAX_PIVOTS:
+            return -1, 0.0
+    # ---- optimum: the vertex x = B b_act, checked against every row
+    val = 0.0
+    scale = 0.0
+    for i in range(n):
+        xi = 0.0
+        for a in range(n):
+            xi += B[i, a] * b[active[a]]
+        x[i] = xi
+        val += c[i] * xi
+    for j in range(m):
+        t = 0.0
+        for i in range(n):
+            t += A[j, i] * x[i]
+        scale = max(scale, abs(b[j]))
+        if t > b[j] + 1e-9 * (1.0 + scale):
+            return -1, 0.0
+    return 1, val
+
+
+@nb.njit(cache=True, nogil=True)
+def _range(A, b, c, m, n, lo, hi, status, value, xs):
+    M = A.shape[1]
+    N = A.shape[2]
+    x = np.empty(N)
+    d = np.empty(N)
+    tmp = np.empty(N)
+    pc = np.empty(N)
+    r = np.empty(M)
+    s = np.empty(M)
+    active = np.empty(N, dtype=np.int64)
+    isact = np.empty(M, dtype=np.bool_)
+    Q = np.empty((N, N))
+    B = np.empty((N, N))
+    for p in range(lo, hi):
+        st, v = solve_max(A[p], b[p], c[p], m[p], n[p], x, r, s, d, tmp, pc, active, isact, Q,
+                          B)
+        status[p] = st
+        value[p] = v
+        for i in range(n[p]):
+            xs[p, i] = x[i]
+
+
+@nb.njit(cache=True, parallel=True)
+def _batch(A, b, c, m, n, status, value, xs):
+    k = A.shape[0]
+    chunk = 64
+    nchunks = (k + chunk - 1) // chunk
+    for ch in nb.prange(nchunks):
+        lo = ch * chunk
+        _range(A, b, c, m, n, lo, min(k, lo + chunk), status, value, xs)
+
+
+def solve_batch(A, b, c, m, n):
+    """Solve padded problems: A (P, M, N), b (P, M), c (P, N), sizes m, n (P,).
+
+    Returns status (P,) int8, value (P,), x (P, N).
+    """
+    P, _, N = A.shape
+    status = np.zeros(P, dtype=np.int8)
+    value = np.zeros(P)
+    xs = np.zeros((P, N))
+    if P:
+        _batch(np.ascontiguousarray(A, dtype=np.float64), np.ascontiguousarray(b, dtype=np.float64),
+               np.ascontiguousarray(c, dtype=np.float64), np.asarray(m, dtype=np.int64),
+               np.asarray(n, dtype=np.int64), status, value, xs)
+    return status, value, xs
