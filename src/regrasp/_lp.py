@@ -302,3 +302,97 @@ def solve_batch(A, b, c, m, n):
                np.ascontiguousarray(c, dtype=np.float64), np.asarray(m, dtype=np.int64),
                np.asarray(n, dtype=np.int64), status, value, xs)
     return status, value, xs
+
+
+# ---------------------------------------------------------------------------
+# sub-cone choices (see regrasp.continuous.tuple_cones)
+
+
+@nb.njit(cache=True, nogil=True)
+def _cover3(ax):
+    """Covering radius of 4 unit vectors in R^3 (pi when they do not positively span)."""
+    m = np.empty(4)
+    big = 0.0
+    for j in range(4):
+        r = [i for i in range(4) if i != j]
+        a, b, c = ax[r[0]], ax[r[1]], ax[r[2]]
+        det = (a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0])
+               + a[2] * (b[0] * c[1] - b[1] * c[0]))
+        m[j] = det if j % 2 == 0 else -det
+        big = max(big, abs(m[j]))
+    pos = True
+    neg = True
+    small = _BIG
+    for j in range(4):
+        pos = pos and m[j] > 0
+        neg = neg and m[j] < 0
+        small = min(small, abs(m[j]))
+    if not (pos or neg) or small <= 1e-9 * max(big, 1e-300):
+        return np.pi
+    worst = 0.0
+    for j in range(4):
+        r = [i for i in range(4) if i != j]
+        p, q, s = ax[r[0]], ax[r[1]], ax[r[2]]
+        w0 = (q[1] - p[1]) * (s[2] - p[2]) - (q[2] - p[2]) * (s[1] - p[1])
+        w1 = (q[2] - p[2]) * (s[0] - p[0]) - (q[0] - p[0]) * (s[2] - p[2])
+        w2 = (q[0] - p[0]) * (s[1] - p[1]) - (q[1] - p[1]) * (s[0] - p[0])
+        side = w0 * (ax[j, 0] - p[0]) + w1 * (ax[j, 1] - p[1]) + w2 * (ax[j, 2] - p[2])
+        if side > 0:
+            w0, w1, w2 = -w0, -w1, -w2
+        nw = np.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+        if nw <= 1e-12:
+            return np.pi
+        cosang = (w0 * p[0] + w1 * p[1] + w2 * p[2]) / nw
+        if cosang <= 1e-12:
+            return np.pi
+        worst = max(worst, np.arccos(min(cosang, 1.0)))
+    return worst
+
+
+@nb.njit(cache=True, nogil=True)
+def _cover2(ax):
+    """Covering radius of 3 unit vectors in R^2: half the largest angular gap."""
+    ang = np.empty(3)
+    for i in range(3):
+        ang[i] = np.arctan2(ax[i, 1], ax[i, 0])
+    ang.sort()
+    g = max(ang[1] - ang[0], ang[2] - ang[1], ang[0] + 2 * np.pi - ang[2])
+    return g / 2
+
+
+@nb.njit(cache=True, parallel=True)
+def tuple_choices(axis, theta, tuples, combos, contains, limit, slack, out):
+    """For every tuple, up to ``limit`` passing, non-dominated sub-cone choices.
+
+    axis (E, O, D), theta (O,), tuples (T, k), combos (C, k) in the order
+    to try, contains (C, C) bool, out (T, limit) int64 filled with combo ids
+    or -1.
+    """
+    T, k = tuples.shape
+    C = combos.shape[0]
+    D = axis.shape[2]
+    for t in nb.prange(T):
+        ax = np.empty((k, D))
+        nk = 0
+        for c in range(C):
+            if nk >= limit:
+                break
+            dominated = False
+            for j in range(nk):
+                if contains[out[t, j], c]:
+                    dominated = True
+                    break
+            if dominated:
+                continue
+            tm = 0.0
+            for i in range(k):
+                o = combos[c, i]
+                tm = max(tm, theta[o])
+                for d in range(D):
+                    ax[i, d] = axis[tuples[t, i], o, d]
+            R = _cover3(ax) if D == 3 else _cover2(ax)
+            if R < np.pi / 2 - tm - slack:
+                out[t, nk] = c
+                nk += 1
+        for j in range(nk, limit):
+            out[t, j] = -1

@@ -167,3 +167,65 @@ def chebyshev_reference(A, b, cap=CAP):
     if status == highspy.HighsModelStatus.kInfeasible:
         return float("-inf"), np.zeros(N)
     raise RuntimeError(f"HiGHS could not solve the Chebyshev LP: {h.modelStatusToString(status)}")
+
+
+def maximize_batch(A, b, c, n=None):
+    """``max c[p] . z  s.t.  A[p] z <= b[p]`` for problems whose origin is
+    strictly feasible (``b > 0``) and whose feasible sets are bounded.
+
+    Parameters
+    ----------
+    A : (P, M, N) float
+    b : (P, M) float, > 0
+    c : (P, N) float
+    n : (P,) int or None
+        Variables used (the rest of the columns zero).
+
+    Returns
+    -------
+    value : (P,) float64
+    x : (P, N) float64
+    """
+    A = np.ascontiguousarray(A, dtype=np.float64)
+    b = np.ascontiguousarray(b, dtype=np.float64)
+    c = np.ascontiguousarray(c, dtype=np.float64)
+    P, M, N = A.shape
+    n = np.full(P, N, dtype=np.int64) if n is None else np.asarray(n, dtype=np.int64)
+    status, value, x = _lp.solve_batch(A, b, c, np.full(P, M), n)
+    for p in np.flatnonzero(status != 1):
+        value[p], x[p] = _maximize_reference(A[p, :, :n[p]], b[p], c[p, :n[p]], N)
+    return value, x
+
+
+def _maximize_reference(A, b, c, N):
+    import highspy
+
+    from .closure import _LP
+
+    M, k = A.shape
+    inf = highspy.kHighsInf
+    lp = highspy.HighsLp()
+    lp.num_col_ = k
+    lp.num_row_ = M
+    lp.sense_ = highspy.ObjSense.kMaximize
+    lp.col_cost_ = np.asarray(c, dtype=np.float64)
+    lp.col_lower_ = np.full(k, -inf)
+    lp.col_upper_ = np.full(k, inf)
+    lp.row_lower_ = np.full(M, -inf)
+    lp.row_upper_ = np.asarray(b, dtype=np.float64)
+    cols = A.T
+    nz = cols != 0
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_ = np.r_[0, np.cumsum(nz.sum(axis=1))].astype(np.int32)
+    lp.a_matrix_.index_ = np.nonzero(nz)[1].astype(np.int32)
+    lp.a_matrix_.value_ = cols[nz].astype(np.float64)
+    h = _LP.highs()
+    h.clearSolver()
+    h.passModel(lp)
+    h.run()
+    status = h.getModelStatus()
+    if status != highspy.HighsModelStatus.kOptimal:
+        raise RuntimeError(f"HiGHS could not solve an LP: {h.modelStatusToString(status)}")
+    x = np.zeros(N)
+    x[:k] = np.asarray(h.getSolution().col_value, dtype=np.float64)
+    return float(h.getInfo().objective_function_value), x

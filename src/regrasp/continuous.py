@@ -1,0 +1,998 @@
+"""Continuous switching graphs of polygons (2D) and polyhedra (3D).
+
+DESIGN.md section 4. A grasp puts ``k = D + 1`` fingers on a tuple of
+distinct *elements* (polygon edges in 2D, convex planar facets in 3D); finger
+``i`` sits at ``x_i = o_i + B_i u_i`` with local coordinates ``u_i`` inside
+the element. The grasping set of a tuple is approximated from inside by a
+union of convex *pieces*, each a polytope in a lifted space, from linear
+sufficient conditions:
+
+**Concurrent pieces.** Pick for every finger a sub-cone ``K_i`` of its
+friction cone and a side ``s_i = +-1``; the piece is
+
+    { (u, q) : s_i (q - x_i(u_i)) in K_i  for every finger i }
+
+(``q`` is where the force lines meet). Its grasps are force closure when
+*every* choice of one vector from each ``K_i`` positively spans ``R^D``:
+then the finger forces along the lines ``x_i -> q`` lie in the sub-cones
+(so, strictly inside the friction cones), meet at ``q`` and positively span
+the forces with no torque about ``q``; tilting them inside the cones gives
+torque of either sign, so the primitive wrenches positively span wrench
+space. That "every choice" condition is what makes the positive span
+linear: it depends only on the sub-cones, not on ``(u, q)``. It is checked
+once per tuple and choice of sub-cones with circular cones: all choices
+positively span iff the spherical caps of radius ``pi/2 - theta`` around the
+cone axes cover the sphere (``theta`` the widest half-angle), i.e. the
+covering radius of the axes is below ``pi/2 - theta``. The sub-cones are
+the whole (shrunk) cone and, where that fails, cones of half the width
+tilted to each side; a choice is kept only when no choice with more whole
+cones passes (it would contain it).
+
+**Pair pieces (2D).** Two fingers whose joining segment lies inside both
+(shrunk) cones are force closure on their own (Nguyen); the third finger is
+free on its edge. These are polytopes in ``u`` alone.
+
+The cones of the pieces are inscribed in the exact test's cones, shrunk by
+:data:`SHRINK` on ``mu``, so every grasp of a closed piece is force closure
+with a margin. Each piece's Chebyshev centre (:mod:`regrasp.lp`) decides
+whether it has an interior and gives a point deep inside it.
+
+A **node** is a connected part of one tuple's set: pieces join when their
+projections on ``u`` meet (one LP over both lifted polytopes with ``u``
+tied). An **edge** joins nodes on tuples that share ``k - 1`` elements
+when some piece of one and some piece of the other have a common grasp of
+the shared fingers (one LP over both lifted polytopes with the shared
+coordinates tied); its solution is the witness switching grasp (the ``k -
+1`` shared fingers, the released one and the placed one). A slide inside a
+piece is a straight segment in the lifted space, so it stays in the piece:
+plans are exact, and are still checked by the exact test at dense samples.
+
+All geometry is normalised: coordinates are ``(x - centre) / radius`` with
+the object's centre and radius, so tolerances are relative to its size.
+"""
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import closure, constants, contact, lp
+
+#: Sub-cones use ``mu * (1 - margin) * SHRINK``: strictly inside the exact cone.
+SHRINK = 0.97
+#: Fingers stay this far (a fraction of the element's size) from element borders.
+INSET = 0.02
+#: A piece needs a Chebyshev radius above this (normalised units) to count.
+MIN_RADIUS = 1e-6
+#: Two closed pieces meet when their joint Chebyshev radius is above -TOUCH.
+TOUCH = 1e-9
+#: Facets of the sub-cone pyramids in 3D.
+PYRAMID_SIDES = 6
+#: LPs per compiled batch (bounds memory).
+BATCH = 8192
+
+KIND_CONCURRENT = 0
+KIND_PAIR = 1
+KIND_NAMES = {KIND_CONCURRENT: "concurrent", KIND_PAIR: "pair"}
+
+
+# ---------------------------------------------------------------------------
+# elements
+
+
+@dataclass
+class Elements:
+    """The edges (2D) or convex facets (3D) of an object, normalised.
+
+    Attributes
+    ----------
+    dim : int
+        2 or 3.
+    origin : (E, D) float64
+        A point of each element (normalised coordinates).
+    basis : (E, D, D - 1) float64
+        Orthonormal directions spanning each element.
+    normal : (E, D) float64
+        Inward unit normals.
+    region_A, region_b : (E, R, D - 1), (E, R) float64
+        The element's (inset) extent in local coordinates, ``A u <= b``;
+        zero rows with ``b = 1`` pad.
+    center : (D,) float64
+    radius : float
+        Normalisation: ``x_world = center + radius * x``.
+    vertices : list of (v, D) float64
+        Each element's vertices in world coordinates (an edge's two ends).
+    """
+
+    dim: int
+    origin: np.ndarray
+    basis: np.ndarray
+    normal: np.ndarray
+    region_A: np.ndarray
+    region_b: np.ndarray
+    center: np.ndarray
+    radius: float
+    vertices: list = field(default_factory=list)
+
+    def __len__(self):
+        return len(self.origin)
+
+    @property
+    def fingers(self):
+        return self.dim + 1
+
+    def world(self, elements, u):
+        """World positions of fingers ``u (..., D - 1)`` on ``elements (...)``."""
+        elements = np.asarray(elements)
+        x = self.origin[elements] + np.einsum("...ij,...j->...i", self.basis[elements], u)
+        return self.center + self.radius * x
+
+    def local(self, elements, points):
+        """Local coordinates of world points projected on their elements."""
+        elements = np.asarray(elements)
+        y = (np.asarray(points, dtype=np.float64) - self.center) / self.radius
+        return np.einsum("...ij,...i->...j", self.basis[elements], y - self.origin[elements])
+
+    def inside(self, elements, u, tol=1e-9):
+        """Whether local coordinates lie in their elements' (inset) regions."""
+        elements = np.asarray(elements)
+        v = np.einsum("...rj,...j->...r", self.region_A[elements], u) - self.region_b[elements]
+        return (v <= tol).all(axis=-1)
+
+    def distance(self, points):
+        """World distance of every point (P, D) to every element: (P, E)."""
+        points = np.asarray(points, dtype=np.float64)
+        out = np.empty((len(points), len(self)))
+        for e, verts in enumerate(self.vertices):
+            out[:, e] = _distance_to_element(points, verts, self.dim)
+        return out
+
+
+def _distance_to_element(points, verts, dim):
+    if dim == 2:
+        a, b = verts
+        ab = b - a
+        t = np.clip(((points - a) @ ab) / (ab @ ab), 0.0, 1.0)
+        return np.linalg.norm(points - (a + t[:, None] * ab), axis=1)
+    import trimesh
+
+    c = verts.mean(axis=0)
+    tris = np.array([[c, verts[i], verts[(i + 1) % len(verts)]] for i in range(len(verts))])
+    best = np.full(len(points), np.inf)
+    for tri in tris:
+        p = trimesh.triangles.closest_point(np.repeat(tri[None], len(points), axis=0), points)
+        best = np.minimum(best, np.linalg.norm(points - p, axis=1))
+    return best
+
+
+def polygon_elements(vertices, inset=INSET):
+    """The edges of a counter-clockwise simple polygon (:func:`polygon.check_polygon`).
+
+    Parameters
+    ----------
+    vertices : (v, 2) float
+    inset : float
+        Fingers keep this fraction of the edge length from its ends.
+
+    Returns
+    -------
+    Elements
+    """
+    from . import polygon as polymod
+
+    v = np.asarray(vertices, dtype=np.float64)
+    start, direction, length, normal = polymod.edges(v)
+    center = v.mean(axis=0)
+    radius = float(np.linalg.norm(v - center, axis=1).max())
+    L = length / radius
+    E = len(v)
+    region_A = np.zeros((E, 2, 1))
+    region_A[:, 0, 0] = -1.0
+    region_A[:, 1, 0] = 1.0
+    region_b = np.column_stack([-inset * L, (1.0 - inset) * L])
+    verts = [np.array([v[i], v[(i + 1) % E]]) for i in range(E)]
+    return Elements(2, (start - center) / radius, direction[:, :, None].copy(), normal,
+                    region_A, region_b, center, radius, verts)
+
+
+def facet_elements(normals, polygons, inset=INSET, center=None, radius=None):
+    """Convex planar facets of a polyhedral model.
+
+    Parameters
+    ----------
+    normals : (E, 3) float
+        Inward unit normals.
+    polygons : list of (v, 3) float
+        Each facet's vertices (a convex planar polygon, any order).
+    inset : float
+        Fingers keep this fraction of the facet's size (square root of its
+        area) from its border.
+    center, radius
+        Normalisation; the vertices' mean and largest distance when None.
+
+    Returns
+    -------
+    Elements
+    """
+    from scipy.spatial import ConvexHull, QhullError
+
+    normals = np.asarray(normals, dtype=np.float64)
+    normals = normals / np.linalg.norm(normals, axis=1, keepdims=True)
+    polygons = [np.asarray(p, dtype=np.float64).reshape(-1, 3) for p in polygons]
+    allv = np.concatenate(polygons) if polygons else np.zeros((0, 3))
+    if center is None:
+        center = allv.mean(axis=0)
+    if radius is None:
+        radius = float(np.linalg.norm(allv - center, axis=1).max())
+    u, v = contact.tangent_basis(normals)
+    basis = np.stack([u, v], axis=2)
+    origin, rows = [], []
+    for e, poly in enumerate(polygons):
+        y = (poly - center) / radius
+        o = y.mean(axis=0)
+        loc = (y - o) @ basis[e]
+        try:
+            hull = ConvexHull(loc)
+        except QhullError:
+            hull = None
+        origin.append(o)
+        if hull is None:
+            rows.append(np.array([[1.0, 0.0, -1.0], [-1.0, 0.0, -1.0]]))  # empty
+            continue
+        eq = hull.equations  # n . p + off <= 0, n unit
+        size = math.sqrt(max(hull.volume, 0.0))
+        eq = eq.copy()
+        eq[:, 2] += inset * size
+        rows.append(eq)
+    R = max((len(r) for r in rows), default=1)
+    E = len(polygons)
+    region_A = np.zeros((E, R, 2))
+    region_b = np.ones((E, R))
+    for e, eq in enumerate(rows):
+        region_A[e, :len(eq)] = eq[:, :2]
+        region_b[e, :len(eq)] = -eq[:, 2]
+    return Elements(3, np.asarray(origin).reshape(E, 3), basis, normals, region_A, region_b,
+                    np.asarray(center, dtype=np.float64), float(radius), polygons)
+
+
+# ---------------------------------------------------------------------------
+# sub-cones
+
+
+@dataclass
+class Cones:
+    """Sub-cones of every element's friction cone.
+
+    Attributes
+    ----------
+    axis : (E, O, D) float64
+        Unit axis of option ``o`` (0: the whole shrunk cone; then tilted
+        ones).
+    theta : (O,) float64
+        Half-angles.
+    rows : (E, O, h, D) float64
+        ``f`` is in the sub-cone iff ``rows @ f >= 0``.
+    contains : (O, O) bool
+        ``contains[a, b]``: option a's cone contains option b's.
+    """
+
+    axis: np.ndarray
+    theta: np.ndarray
+    rows: np.ndarray
+    contains: np.ndarray
+    alpha: float
+
+
+#: Tilted sub-cones as (tilt, half-angle) in units of the whole cone's
+#: half-angle: a half cone touching the normal, and a narrower one clear of
+#: it (needed where the forces must all lean, like four fingers on a cube's
+#: sides).
+TILTS_2D = ((0.5, 0.5), (0.6, 0.4))
+TILTS_3D = ((0.6, 0.4),)
+
+
+def cone_options(el, mu, cone_edges=constants.CONE_EDGES, margin=constants.MARGIN,
+                 shrink=SHRINK, sides=PYRAMID_SIDES):
+    """The sub-cones of :func:`tuple_cones` for every element.
+
+    The whole cone has half-angle ``alpha = atan(shrink * mu_eff * cos(pi /
+    m))``: inside the circle inscribed in the exact test's ``m``-sided
+    pyramid (2D: ``atan(shrink * mu_eff)``). The other options are tilted
+    by ``beta`` towards either side (2D) or the four tangent directions (3D)
+    with half-angle ``theta``, ``beta + theta = alpha`` (:data:`TILTS_2D`,
+    :data:`TILTS_3D`). In 3D each circular sub-cone is replaced by an
+    inscribed ``sides``-sided pyramid, so it lies inside the circle.
+    """
+    mu_eff = float(mu) * (1.0 - float(margin))
+    n = el.normal
+    E, D = n.shape
+    if D == 2:
+        alpha = math.atan(shrink * mu_eff)
+        tangents = [np.column_stack([-n[:, 1], n[:, 0]])]
+        tangents.append(-tangents[0])
+        tilts = TILTS_2D
+    else:
+        alpha = math.atan(shrink * mu_eff * math.cos(math.pi / int(cone_edges)))
+        u, v = el.basis[:, :, 0], el.basis[:, :, 1]
+        tangents = [u, v, -u, -v]
+        tilts = TILTS_3D
+    opts = [(-1, 0.0, alpha)]
+    for bt, th in tilts:
+        for d in range(len(tangents)):
+            opts.append((d, bt * alpha, th * alpha))
+    O = len(opts)
+    theta = np.array([o[2] for o in opts])
+    axis = np.empty((E, O, D))
+    for o, (d, beta, _) in enumerate(opts):
+        axis[:, o] = n if d < 0 else math.cos(beta) * n + math.sin(beta) * tangents[d]
+    # containment, from the angles between axes (the same for every element)
+    contains = np.zeros((O, O), dtype=bool)
+    a0 = axis[0] if E else np.zeros((O, D))
+    for i in range(O):
+        for j in range(O):
+            ang = float(np.arccos(np.clip(a0[i] @ a0[j], -1.0, 1.0)))
+            contains[i, j] = ang + theta[j] <= theta[i] + 1e-9
+    if D == 2:
+        rows = np.zeros((E, O, 2, 2))
+        for o in range(O):
+            a = axis[:, o]
+            at = np.column_stack([-a[:, 1], a[:, 0]])
+            g1 = math.cos(theta[o]) * a - math.sin(theta[o]) * at
+            g2 = math.cos(theta[o]) * a + math.sin(theta[o]) * at
+            rows[:, o, 0] = np.column_stack([-g1[:, 1], g1[:, 0]])   # cross(g1, f) >= 0
+            rows[:, o, 1] = np.column_stack([g2[:, 1], -g2[:, 0]])   # cross(f, g2) >= 0
+        return Cones(axis, theta, rows, contains, alpha)
+    rows = np.zeros((E, O, sides, 3))
+    phi = 2 * np.pi * np.arange(sides) / sides
+    for o in range(O):
+        a = axis[:, o]
+        e1, e2 = contact.tangent_basis(a)
+        tan = math.tan(theta[o])
+        g = a[:, None, :] + tan * (np.cos(phi)[None, :, None] * e1[:, None, :]
+                                   + np.sin(phi)[None, :, None] * e2[:, None, :])
+        h = np.cross(g, np.roll(g, -1, axis=1))
+        h *= np.sign(np.einsum("ekd,ed->ek", h, a))[:, :, None]
+        rows[:, o] = h / np.linalg.norm(h, axis=2, keepdims=True)
+    return Cones(axis, theta, rows, contains, alpha)
+
+
+def covering_radius(axes):
+    """Covering radius of ``k = D + 1`` unit vectors on the sphere ``S^(D-1)``.
+
+    Parameters
+    ----------
+    axes : (..., k, D) float, unit rows
+
+    Returns
+    -------
+    (...,) float64
+        The largest angle from any direction to its nearest axis; ``pi`` (or
+        more than ``pi / 2``) when the axes do not positively span.
+    """
+    axes = np.asarray(axes, dtype=np.float64)
+    D = axes.shape[-1]
+    if D == 2:
+        ang = np.sort(np.arctan2(axes[..., 1], axes[..., 0]), axis=-1)
+        gaps = np.diff(np.concatenate([ang, ang[..., :1] + 2 * np.pi], axis=-1), axis=-1)
+        return gaps.max(axis=-1) / 2
+    k = axes.shape[-2]
+    # positive span first: the null vector of the 3 x 4 matrix of axes
+    # (signed 3 x 3 minors) must have entries of one strict sign; a flat or
+    # one-sided set of axes makes the face orientations below meaningless
+    minors = np.stack([(-1) ** j * np.linalg.det(np.delete(axes, j, axis=-2))
+                       for j in range(k)], axis=-1)
+    big = np.abs(minors).max(axis=-1)
+    spans = (((minors > 0).all(axis=-1) | (minors < 0).all(axis=-1))
+             & (np.abs(minors).min(axis=-1) > 1e-9 * np.maximum(big, 1e-300)))
+    worst = np.where(spans, 0.0, np.pi)
+    for j in range(k):
+        others = [i for i in range(k) if i != j]
+        p, q, r = (axes[..., i, :] for i in others)
+        w = np.cross(q - p, r - p)
+        # outward: away from the omitted axis
+        side = np.einsum("...d,...d->...", w, axes[..., j, :] - p)
+        w = np.where((side > 0)[..., None], -w, w)
+        nw = np.linalg.norm(w, axis=-1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cosang = np.einsum("...d,...d->...", w, p) / nw
+        ang = np.where((nw > 1e-12) & (cosang > 1e-12), np.arccos(np.clip(cosang, -1, 1)), np.pi)
+        worst = np.maximum(worst, ang)
+    return worst
+
+
+def tuple_cones(cones, tuples, limit=None, slack=1e-9):
+    """Sub-cone choices of every tuple whose every selection positively spans.
+
+    Parameters
+    ----------
+    cones : Cones
+    tuples : (T, k) int
+    limit : int or None
+        At most this many choices per tuple (the widest first); all when None.
+    slack : float
+        Angle kept in hand on the covering condition.
+
+    Returns
+    -------
+    which : (C,) int64
+        Tuple of each kept choice.
+    choice : (C, k) int8
+        Option of each finger. Choices are tried widest first, and one is
+        dropped when a kept choice contains it (each of its cones contains
+        the other's).
+    """
+    from . import _lp
+
+    tuples = np.asarray(tuples, dtype=np.int64)
+    T, k = tuples.shape
+    O = cones.axis.shape[1]
+    combos = np.array(np.meshgrid(*[np.arange(O)] * k, indexing="ij")).reshape(k, -1).T
+    # widest first, so that a choice is met after every choice containing it
+    order = np.argsort(-cones.theta[combos].sum(axis=1), kind="stable")
+    combos = np.ascontiguousarray(combos[order], dtype=np.int64)
+    Cn = len(combos)
+    contains = np.ones((Cn, Cn), dtype=bool)
+    for i in range(k):
+        contains &= cones.contains[combos[:, None, i], combos[None, :, i]]
+    np.fill_diagonal(contains, False)
+    limit = Cn if limit is None else max(1, min(int(limit), Cn))
+    out = np.empty((T, limit), dtype=np.int64)
+    if T:
+        _lp.tuple_choices(np.ascontiguousarray(cones.axis), np.ascontiguousarray(cones.theta),
+                          tuples, combos, contains, limit, float(slack), out)
+    ti, j = np.nonzero(out >= 0)
+    return ti.astype(np.int64), combos[out[ti, j]].astype(np.int8)
+
+
+def tuple_cones_reference(cones, tuples, slack=1e-9):
+    """Every passing choice of every tuple, by numpy (for tests): a (T, C) bool
+    over the combos of :func:`tuple_cones`' order, and those combos."""
+    tuples = np.asarray(tuples, dtype=np.int64)
+    T, k = tuples.shape
+    O = cones.axis.shape[1]
+    combos = np.array(np.meshgrid(*[np.arange(O)] * k, indexing="ij")).reshape(k, -1).T
+    order = np.argsort(-cones.theta[combos].sum(axis=1), kind="stable")
+    combos = combos[order]
+    theta_max = cones.theta[combos].max(axis=1)
+    ax = cones.axis[tuples[:, None, :], combos[None, :, :]]
+    return covering_radius(ax) < (np.pi / 2 - theta_max - slack)[None, :], combos
+
+
+# ---------------------------------------------------------------------------
+# pieces
+
+
+@dataclass
+class Pieces:
+    """Convex pieces of the grasping sets.
+
+    Attributes
+    ----------
+    tuple : (P,) int64
+        Tuple index.
+    kind : (P,) int8
+        ``KIND_CONCURRENT`` or ``KIND_PAIR``.
+    choice : (P, k) int8
+        Sub-cone options (concurrent).
+    sides : (P, k) int8
+        ``+1`` when the lines meet ahead of the finger, ``-1`` behind (concurrent).
+    pair : (P, 2) int8
+        The two fingers of a pair piece (``-1`` otherwise).
+    radius : (P,) float64
+        Chebyshev radius.
+    centre : (P, V) float64
+        Chebyshev centre ``(u, q)``.
+    """
+
+    tuple: np.ndarray
+    kind: np.ndarray
+    choice: np.ndarray
+    sides: np.ndarray
+    pair: np.ndarray
+    radius: np.ndarray = None
+    centre: np.ndarray = None
+
+    def __len__(self):
+        return len(self.tuple)
+
+    def take(self, idx):
+        f = {name: getattr(self, name) for name in
+             ("tuple", "kind", "choice", "sides", "pair", "radius", "centre")}
+        return Pieces(**{k: (None if v is None else v[idx]) for k, v in f.items()})
+
+
+def _candidate_pieces(el, cones, tuples, max_choices=None):
+    """Every candidate piece (before its LP)."""
+    k = el.fingers
+    which, choice = tuple_cones(cones, tuples, max_choices)
+    signs = np.array(np.meshgrid(*[[1, -1]] * k, indexing="ij")).reshape(k, -1).T.astype(np.int8)
+    S = len(signs)
+    C = len(which)
+    parts = [Pieces(np.repeat(which, S), np.full(C * S, KIND_CONCURRENT, np.int8),
+                    np.repeat(choice, S, axis=0), np.tile(signs, (C, 1)),
+                    np.full((C * S, 2), -1, np.int8))]
+    if el.dim == 2:
+        T = len(tuples)
+        pairs = np.array([(i, j) for i in range(k) for j in range(i + 1, k)], dtype=np.int8)
+        parts.append(Pieces(np.repeat(np.arange(T), len(pairs)),
+                            np.full(T * len(pairs), KIND_PAIR, np.int8),
+                            np.zeros((T * len(pairs), k), np.int8),
+                            np.zeros((T * len(pairs), k), np.int8), np.tile(pairs, (T, 1))))
+    return Pieces(*[np.concatenate([getattr(p, f) for p in parts]) for f in
+                    ("tuple", "kind", "choice", "sides", "pair")])
+
+
+def lifted_dim(el):
+    """Variables of a piece: ``k (D - 1)`` positions, then ``D`` for ``q``."""
+    return el.fingers * (el.dim - 1) + el.dim
+
+
+def piece_rows(el, cones, tuples, pieces):
+    """The inequalities of pieces over ``z = (u_1 .. u_k, q)``.
+
+    Returns
+    -------
+    A : (P, M, V) float64, b : (P, M) float64
+        Zero rows pad. Pair pieces leave the ``q`` columns zero.
+    """
+    k, D = el.fingers, el.dim
+    d1 = D - 1
+    R = el.region_A.shape[1]
+    h = cones.rows.shape[2]
+    P = len(pieces)
+    V = lifted_dim(el)
+    M = k * (R + h)
+    A = np.zeros((P, M, V))
+    b = np.zeros((P, M))
+    tup = np.asarray(tuples)[pieces.tuple]  # (P, k)
+    qs = slice(k * d1, k * d1 + D)
+    for i in range(k):
+        e = tup[:, i]
+        r0 = i * (R + h)
+        A[:, r0:r0 + R, i * d1:(i + 1) * d1] = el.region_A[e]
+        b[:, r0:r0 + R] = el.region_b[e]
+        conc = pieces.kind == KIND_CONCURRENT
+        if conc.any():
+            idx = np.flatnonzero(conc)
+            ec = e[idx]
+            H = cones.rows[ec, pieces.choice[idx, i]]  # (p, h, D)
+            s = pieces.sides[idx, i].astype(np.float64)[:, None, None]
+            HB = np.einsum("phd,pdj->phj", H, el.basis[ec])
+            A[idx, r0 + R:r0 + R + h, i * d1:(i + 1) * d1] = s * HB
+            A[idx, r0 + R:r0 + R + h, qs] = -s * H
+            b[idx, r0 + R:r0 + R + h] = -s[:, :, 0] * np.einsum("phd,pd->ph", H, el.origin[ec])
+    pair = np.flatnonzero(pieces.kind == KIND_PAIR)
+    if len(pair):
+        # rows of finger a's block hold "x_b - x_a in K_a" (b's block the reverse)
+        for a_col, b_col in ((0, 1), (1, 0)):
+            fa = pieces.pair[pair, a_col].astype(np.int64)
+            fb = pieces.pair[pair, b_col].astype(np.int64)
+            ea = tup[pair, fa]
+            eb = tup[pair, fb]
+            H = cones.rows[ea, 0]  # (p, h, D)
+            HBa = np.einsum("phd,pdj->phj", H, el.basis[ea])
+            HBb = np.einsum("phd,pdj->phj", H, el.basis[eb])
+            rows = (fa * (R + h) + R)[:, None] + np.arange(h)[None, :]
+            pp = pair[:, None]
+            for j in range(d1):
+                A[pp, rows, (fa * d1 + j)[:, None]] = HBa[:, :, j]
+                A[pp, rows, (fb * d1 + j)[:, None]] = -HBb[:, :, j]
+            b[pp, rows] = np.einsum("phd,pd->ph", H, el.origin[eb] - el.origin[ea])
+    # padding rows: b = 1
+    zero = ~A.any(axis=2)
+    b[zero] = np.maximum(b[zero], 1.0)
+    return A, b
+
+
+def _solve(A, b, reference=False):
+    """Chebyshev LPs in batches, zero columns moved last. Returns radius, centre, fallback."""
+    P, M, V = A.shape
+    radius = np.empty(P)
+    centre = np.zeros((P, V))
+    fallback = 0
+    for lo in range(0, P, BATCH):
+        a = A[lo:lo + BATCH]
+        used = a.any(axis=1)  # (p, V)
+        order = np.argsort(~used, axis=1, kind="stable")
+        ap = np.take_along_axis(a, order[:, None, :], axis=2)
+        r, c, fb = lp.chebyshev_batch(ap, b[lo:lo + BATCH], used.sum(axis=1), cap=lp.CAP,
+                                      reference=reference)
+        out = np.zeros_like(c)
+        np.put_along_axis(out, order, c, axis=1)
+        radius[lo:lo + BATCH] = r
+        centre[lo:lo + BATCH] = out
+        fallback += fb
+    return radius, centre, fallback
+
+
+# ---------------------------------------------------------------------------
+# the graph
+
+
+@dataclass
+class ContinuousGraph:
+    """Nodes, edges and components of an object's continuous switching graph.
+
+    Attributes
+    ----------
+    elements : Elements
+    cones : Cones
+    mu, cone_edges, margin : float, int, float
+    tuples : (T, k) int32
+        Every tuple of distinct elements, ascending.
+    pieces : Pieces
+        Pieces with an interior, grouped by tuple, with ``node`` ids.
+    piece_node : (P,) int64
+    node_tuple : (N,) int64
+    node_piece : (N,) int64
+        The node's widest piece (its witness is that piece's centre).
+    node_component : (N,) int64
+    edges : (G, 2) int64
+        ``node_a < node_b``.
+    edge_witness : (G, k + 1, D - 1) float64 and edge_elements (G, k + 1)
+        The switching grasp: the ``k - 1`` shared fingers, then node a's own
+        finger, then node b's.
+    edge_pieces : (G, 2) int64
+        The two pieces the witness lies in.
+    joins : list of (piece_a, piece_b, z) per node-internal join
+        ``z = (u, q_a, q_b)``.
+    stats : dict
+    """
+
+    elements: Elements
+    cones: Cones
+    mu: float
+    cone_edges: int
+    margin: float
+    tuples: np.ndarray
+    pieces: Pieces
+    piece_node: np.ndarray
+    node_tuple: np.ndarray
+    node_piece: np.ndarray
+    node_component: np.ndarray
+    edges: np.ndarray
+    edge_elements: np.ndarray
+    edge_witness: np.ndarray
+    edge_pieces: np.ndarray
+    joins: dict
+    stats: dict
+
+    @property
+    def n_nodes(self):
+        return len(self.node_tuple)
+
+    def node_witness(self, node):
+        """Local coordinates (k, D - 1) of a node's witness grasp."""
+        el = self.elements
+        z = self.pieces.centre[self.node_piece[node]]
+        return z[:el.fingers * (el.dim - 1)].reshape(el.fingers, el.dim - 1)
+
+    def positions(self, elements, u):
+        """World positions (..., 3) of fingers (zero z in 2D)."""
+        x = self.elements.world(elements, u)
+        if self.elements.dim == 2:
+            x = np.concatenate([x, np.zeros(x.shape[:-1] + (1,))], axis=-1)
+        return x
+
+
+def _find(parent, i):
+    while parent[i] != i:
+        parent[i] = parent[parent[i]]
+        i = parent[i]
+    return i
+
+
+def _union(parent, a, b):
+    ra, rb = _find(parent, a), _find(parent, b)
+    if ra != rb:
+        parent[max(ra, rb)] = min(ra, rb)
+        return True
+    return False
+
+
+def _joint_rows(el, cones, tuples, pieces, pa, pb, map_a, map_b, width):
+    """Rows of pieces ``pa`` and ``pb`` over a joint variable vector.
+
+    ``map_a (p, V)`` gives, for every variable of piece a's own layout, its
+    column in the joint vector (width ``width``); likewise ``map_b``.
+    """
+    Aa, ba = piece_rows(el, cones, tuples, pieces.take(pa))
+    Ab, bb = piece_rows(el, cones, tuples, pieces.take(pb))
+    P, Ma, V = Aa.shape
+    Mb = Ab.shape[1]
+    A = np.zeros((P, Ma + Mb, width))
+    rows = np.arange(P)[:, None, None]
+    A[rows, np.arange(Ma)[None, :, None], map_a[:, None, :]] += Aa
+    A[rows, (Ma + np.arange(Mb))[None, :, None], map_b[:, None, :]] += Ab
+    return A, np.concatenate([ba, bb], axis=1)
+
+
+def _boxes(el, cones, tuples, pieces):
+    """Bounding box of every piece's projection on ``u``: (P, U, 2)."""
+    U = el.fingers * (el.dim - 1)
+    P = len(pieces)
+    box = np.zeros((P, U, 2))
+    for lo in range(0, P, max(1, BATCH // (2 * U))):
+        idx = np.arange(lo, min(P, lo + max(1, BATCH // (2 * U))))
+        sub = pieces.take(idx)
+        A, b = piece_rows(el, cones, tuples, sub)
+        z0 = sub.centre
+        # shift to the Chebyshev centre: the origin becomes strictly feasible
+        b = b - np.einsum("pmv,pv->pm", A, z0)
+        used = A.any(axis=1)
+        order = np.argsort(~used, axis=1, kind="stable")
+        A = np.take_along_axis(A, order[:, None, :], axis=2)
+        nv = used.sum(axis=1)
+        p, V = len(idx), A.shape[2]
+        # objectives +-e_j for j < U (u columns come first in every layout)
+        c = np.zeros((p, 2 * U, V))
+        for j in range(U):
+            c[:, 2 * j, j] = -1.0
+            c[:, 2 * j + 1, j] = 1.0
+        val, _ = lp.maximize_batch(np.repeat(A, 2 * U, axis=0), np.repeat(b, 2 * U, axis=0),
+                                   c.reshape(p * 2 * U, V), np.repeat(nv, 2 * U))
+        val = val.reshape(p, U, 2)
+        box[idx, :, 0] = z0[:, :U] - val[:, :, 0]
+        box[idx, :, 1] = z0[:, :U] + val[:, :, 1]
+    return box
+
+
+def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=constants.MARGIN,
+                shrink=SHRINK, max_choices=4, max_pieces=4, reference=False, max_tuples=None):
+    """Pieces, nodes, edges and components of an object's continuous graph.
+
+    Parameters
+    ----------
+    el : Elements
+    mu, cone_edges, margin
+        The friction model of the exact test (:func:`contact.cone_edges`).
+    shrink : float
+        Sub-cones use ``shrink`` times the exact cone's friction.
+    max_choices : int
+        Sub-cone choices tried per tuple (widest first), each with every
+        choice of sides.
+    max_pieces : int
+        Pieces kept per tuple (the widest, by Chebyshev radius).
+    reference : bool
+        Solve every Chebyshev LP with HiGHS (slow; for tests and benchmarks).
+    max_tuples : int or None
+        Refuse objects with more tuples than this (ValueError).
+
+    Returns
+    -------
+    ContinuousGraph
+    """
+    from itertools import combinations
+
+    t0 = time.perf_counter()
+    k, D = el.fingers, el.dim
+    d1 = D - 1
+    E = len(el)
+    if E < k:
+        raise ValueError(f"{k} fingers need at least {k} elements, got {E}")
+    T = math.comb(E, k)
+    if max_tuples is not None and T > max_tuples:
+        raise ValueError(f"{E} elements give {T} tuples, more than max_tuples={max_tuples}")
+    tuples = np.fromiter((e for c in combinations(range(E), k) for e in c), dtype=np.int64,
+                         count=T * k).reshape(T, k)
+    cones = cone_options(el, mu, cone_edges, margin, shrink)
+    cand = _candidate_pieces(el, cones, tuples, max_choices)
+    lps = 0
+    fallback = 0
+    radius = np.empty(len(cand))
+    centre = np.zeros((len(cand), lifted_dim(el)))
+    for lo in range(0, len(cand), BATCH):
+        sub = cand.take(np.arange(lo, min(len(cand), lo + BATCH)))
+        A, b = piece_rows(el, cones, tuples, sub)
+        r, c, fb = _solve(A, b, reference)
+        radius[lo:lo + len(sub)] = r
+        centre[lo:lo + len(sub)] = c
+        lps += len(sub)
+        fallback += fb
+    keep = np.flatnonzero(radius > MIN_RADIUS)
+    keep = keep[np.lexsort((-radius[keep], cand.tuple[keep]))]
+    # the widest max_pieces of every tuple
+    tk = cand.tuple[keep]
+    first = np.r_[0, np.flatnonzero(np.diff(tk)) + 1] if len(tk) else np.zeros(0, int)
+    rank = np.arange(len(tk)) - np.repeat(first, np.diff(np.r_[first, len(tk)]))
+    keep = keep[rank < max_pieces]
+    pieces = cand.take(keep)
+    pieces.radius = radius[keep]
+    pieces.centre = centre[keep]
+    P = len(pieces)
+    t1 = time.perf_counter()
+
+    # ---- nodes: pieces of one tuple that meet
+    V = lifted_dim(el)
+    U = k * d1
+    starts = np.r_[0, np.flatnonzero(np.diff(pieces.tuple)) + 1, P] if P else np.zeros(1, int)
+    pa_list, pb_list = [], []
+    for s, e in zip(starts[:-1], starts[1:]):
+        for a in range(s, e):
+            for b2 in range(a + 1, e):
+                pa_list.append(a)
+                pb_list.append(b2)
+    parent = np.arange(P)
+    joins = {}
+    if pa_list:
+        pa_all = np.asarray(pa_list)
+        pb_all = np.asarray(pb_list)
+        base = np.arange(V)
+        map_a = base  # u then q_a
+        map_b = np.where(base < U, base, base + D)  # u then q_b
+        for lo in range(0, len(pa_all), BATCH):
+            pa = pa_all[lo:lo + BATCH]
+            pb = pb_all[lo:lo + BATCH]
+            A, b = _joint_rows(el, cones, tuples, pieces, pa, pb,
+                               np.repeat(map_a[None], len(pa), 0),
+                               np.repeat(map_b[None], len(pa), 0), U + 2 * D)
+            r, c, fb = _solve(A, b, reference)
+            lps += len(pa)
+            fallback += fb
+            for i in np.flatnonzero(r > -TOUCH):
+                _union(parent, pa[i], pb[i])
+                joins[(int(pa[i]), int(pb[i]))] = c[i]
+    roots = np.array([_find(parent, i) for i in range(P)], dtype=np.int64)
+    uniq, piece_node = np.unique(roots, return_inverse=True)
+    node_piece = uniq  # the smallest piece id: the widest of its group
+    node_tuple = pieces.tuple[node_piece]
+    N = len(uniq)
+    t2 = time.perf_counter()
+
+    # ---- edges: nodes on tuples sharing k - 1 elements
+    box = _boxes(el, cones, tuples, pieces) if P else np.zeros((0, U, 2))
+    lps += 2 * U * P
+    hk, hn, hdrop = [], [], []
+    for drop in range(k):
+        rest = np.delete(tuples[node_tuple], drop, axis=1)
+        key = np.zeros(N, dtype=np.int64)
+        for j in range(k - 1):
+            key = key * E + rest[:, j]
+        hk.append(key)
+        hn.append(np.arange(N))
+        hdrop.append(np.full(N, drop))
+    hk, hn, hdrop = np.concatenate(hk), np.concatenate(hn), np.concatenate(hdrop)
+    order = np.lexsort((hn, hk))
+    hk, hn, hdrop = hk[order], hn[order], hdrop[order]
+    bounds = np.r_[0, np.flatnonzero(np.diff(hk)) + 1, len(hk)] if len(hk) else np.zeros(1, int)
+    ca, cb = [], []
+    for s, e in zip(bounds[:-1], bounds[1:]):
+        if e - s > 1:
+            i, j = np.triu_indices(e - s, k=1)
+            ca.append(s + i)
+            cb.append(s + j)
+    ca = np.concatenate(ca) if ca else np.zeros(0, int)
+    cb = np.concatenate(cb) if cb else np.zeros(0, int)
+    cand_a, cand_b, drop_a, drop_b = hn[ca], hn[cb], hdrop[ca], hdrop[cb]
+    # nodes of one tuple never share a hinge with each other (one tuple each)
+    ok = node_tuple[cand_a] != node_tuple[cand_b]
+    cand_a, cand_b, drop_a, drop_b = cand_a[ok], cand_b[ok], drop_a[ok], drop_b[ok]
+    # pieces of every node, padded
+    npc = np.bincount(piece_node, minlength=N) if P else np.zeros(0, int)
+    maxp = int(npc.max()) if N else 0
+    node_pieces = np.full((N, max(maxp, 1)), -1, dtype=np.int64)
+    if P:
+        ordp = np.argsort(piece_node, kind="stable")
+        firstp = np.r_[0, np.cumsum(npc)[:-1]]
+        node_pieces[piece_node[ordp], np.arange(P) - firstp[piece_node[ordp]]] = ordp
+    # hinge coordinates of finger slots: columns of fingers != drop, in order
+    cols = np.array([[i * d1 + j for i in range(k) if i != drop for j in range(d1)]
+                     for drop in range(k)], dtype=np.int64).reshape(k, (k - 1) * d1)
+    G0 = len(cand_a)
+    owner = np.repeat(np.arange(G0), maxp * maxp)
+    p1 = node_pieces[cand_a][:, :, None].repeat(maxp, axis=2).reshape(-1)
+    p2 = node_pieces[cand_b][:, None, :].repeat(maxp, axis=1).reshape(-1)
+    valid = (p1 >= 0) & (p2 >= 0)
+    owner, p1, p2 = owner[valid], p1[valid], p2[valid]
+    if len(owner):
+        ba = box[p1[:, None], cols[drop_a[owner]]]  # (L, (k-1) d1, 2)
+        bb = box[p2[:, None], cols[drop_b[owner]]]
+        tol = 1e-9
+        overlap = ((ba[..., 0] <= bb[..., 1] + tol) & (bb[..., 0] <= ba[..., 1] + tol)).all(axis=1)
+        owner, p1, p2 = owner[overlap], p1[overlap], p2[overlap]
+        gap = np.minimum(ba[overlap][..., 1], bb[overlap][..., 1]) - np.maximum(
+            ba[overlap][..., 0], bb[overlap][..., 0])
+        # most overlapping first within every node pair
+        o = np.lexsort((-gap.min(axis=1), owner))
+        owner, p1, p2 = owner[o], p1[o], p2[o]
+    firsto = np.r_[0, np.flatnonzero(np.diff(owner)) + 1] if len(owner) else np.zeros(0, int)
+    rnk = np.arange(len(owner)) - np.repeat(firsto, np.diff(np.r_[firsto, len(owner)]))
+    W = (k + 1) * d1 + 2 * D  # shared u, own u_a, own u_b, q_a, q_b
+    own_a, own_b = (k - 1) * d1, k * d1
+    found = np.zeros(G0, dtype=bool)
+    wit = np.zeros((G0, W))
+    wp = np.full((G0, 2), -1)
+    candidate_pairs = len(owner)
+    for rk in range(int(rnk.max()) + 1 if len(rnk) else 0):
+        sel = np.flatnonzero((rnk == rk) & ~found[owner])
+        for lo in range(0, len(sel), BATCH):
+            s_ = sel[lo:lo + BATCH]
+            o, q1, q2 = owner[s_], p1[s_], p2[s_]
+            m = len(o)
+            maps = []
+            for drop, own in ((drop_a[o], own_a), (drop_b[o], own_b)):
+                mp = np.empty((m, V), dtype=np.int64)
+                for i in range(k):
+                    slot = np.where(i < drop, i, i - 1)
+                    for j in range(d1):
+                        mp[:, i * d1 + j] = np.where(i == drop, own + j, slot * d1 + j)
+                maps.append(mp)
+            maps[0][:, U:] = (k + 1) * d1 + np.arange(D)[None, :]
+            maps[1][:, U:] = (k + 1) * d1 + D + np.arange(D)[None, :]
+            A, b = _joint_rows(el, cones, tuples, pieces, q1, q2, maps[0], maps[1], W)
+            r, cz, fb = _solve(A, b, reference)
+            lps += m
+            fallback += fb
+            hit = np.flatnonzero(r > -TOUCH)
+            found[o[hit]] = True
+            wit[o[hit]] = cz[hit]
+            wp[o[hit], 0] = q1[hit]
+            wp[o[hit], 1] = q2[hit]
+    fi = np.flatnonzero(found)
+    ta, tb = tuples[node_tuple[cand_a[fi]]], tuples[node_tuple[cand_b[fi]]]
+    G = len(fi)
+    shared = ta[np.arange(k)[None, :] != drop_a[fi][:, None]].reshape(G, k - 1)
+    edges = np.column_stack([cand_a[fi], cand_b[fi]]).astype(np.int64).reshape(G, 2)
+    edge_elements = np.column_stack([shared, ta[np.arange(G), drop_a[fi]],
+                                     tb[np.arange(G), drop_b[fi]]]).astype(np.int64)
+    edge_witness = wit[fi, :(k + 1) * d1].reshape(G, k + 1, d1)
+    edge_pieces = wp[fi].astype(np.int64).reshape(G, 2)
+    # ---- components
+    parent = np.arange(N)
+    for a, b2 in edges:
+        _union(parent, a, b2)
+    comp_root = np.array([_find(parent, i) for i in range(N)], dtype=np.int64)
+    _, node_component = np.unique(comp_root, return_inverse=True)
+    t3 = time.perf_counter()
+    sizes = np.bincount(node_component) if N else np.zeros(0, int)
+    stats = {
+        "elements": E, "tuples": T, "tuples_with_pieces": int(len(np.unique(pieces.tuple))),
+        "candidate_pieces": len(cand), "pieces": P,
+        "nodes": N, "edges": G, "components": int(len(sizes)),
+        "largest_component": int(sizes.max()) if N else 0,
+        "candidate_pairs": int(G0), "pair_lps": int(candidate_pairs),
+        "lps": int(lps), "lp_fallback": int(fallback),
+        "seconds_pieces": t1 - t0, "seconds_nodes": t2 - t1,
+        "seconds_edges": t3 - t2, "seconds": t3 - t0,
+    }
+    return ContinuousGraph(el, cones, float(mu), int(cone_edges), float(margin),
+                           tuples.astype(np.int32), pieces, piece_node.astype(np.int64),
+                           node_tuple, node_piece, node_component.astype(np.int64), edges,
+                           edge_elements, edge_witness, edge_pieces, joins, stats)
+
+
+# ---------------------------------------------------------------------------
+# exact checks
+
+
+def exact_fc(graph, elements, u, reference=False):
+    """The exact wrench-space test of grasps given by elements and local positions.
+
+    Parameters
+    ----------
+    elements : (G, f) int
+    u : (G, f, D - 1) float
+    reference : bool
+        HiGHS for every grasp (else the compiled kernel, HiGHS where it is
+        undecided).
+
+    Returns
+    -------
+    fc : (G,) bool
+    depth : (G,) float64
+    """
+    el = graph.elements
+    elements = np.asarray(elements, dtype=np.int64)
+    G, f = elements.shape
+    if G == 0:
+        return np.zeros(0, bool), np.zeros(0)
+    pts = el.world(elements, u).reshape(G * f, el.dim)
+    nrm = el.normal[elements].reshape(G * f, el.dim)
+    w = contact.primitive_wrenches(pts, nrm, mu=graph.mu, edges=graph.cone_edges,
+                                   margin=graph.margin, center=el.center, radius=el.radius)
+    grasps = np.arange(G * f, dtype=np.int64).reshape(G, f)
+    if reference:
+        out = [closure.fc_reference(contact.grasp_wrenches(w, g)) for g in grasps]
+        return np.array([o[0] for o in out]), np.array([o[1] for o in out])
+    return closure.fc_batch(w, grasps)
