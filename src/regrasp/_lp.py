@@ -361,20 +361,38 @@ def _cover2(ax):
 
 
 @nb.njit(cache=True, parallel=True)
-def tuple_choices(axis, theta, tuples, combos, contains, limit, slack, out):
+def tuple_choices(axis, theta, tuples, combos, contains, limit, slack, dirs, lean, out):
     """For every tuple, up to ``limit`` passing, non-dominated sub-cone choices.
 
     axis (E, O, D), theta (O,), tuples (T, k), combos (C, k) in the order
     to try, contains (C, C) bool, out (T, limit) int64 filled with combo ids
-    or -1.
+    or -1. A tuple is skipped when one of ``dirs`` (unit rows) makes an
+    angle of at least ``pi/2 + lean`` with every normal (``lean``: the most
+    any option's cone leans past its normal), which no choice survives.
     """
     T, k = tuples.shape
     C = combos.shape[0]
     D = axis.shape[2]
+    thr = -np.sin(lean)
     for t in nb.prange(T):
         ax = np.empty((k, D))
         nk = 0
+        hopeless = False
+        for y in range(dirs.shape[0]):
+            allbelow = True
+            for i in range(k):
+                v = 0.0
+                for dd in range(D):
+                    v += dirs[y, dd] * axis[tuples[t, i], 0, dd]
+                if v > thr:
+                    allbelow = False
+                    break
+            if allbelow:
+                hopeless = True
+                break
         for c in range(C):
+            if hopeless:
+                break
             if nk >= limit:
                 break
             dominated = False
@@ -396,3 +414,146 @@ def tuple_choices(axis, theta, tuples, combos, contains, limit, slack, out):
                 nk += 1
         for j in range(nk, limit):
             out[t, j] = -1
+
+
+# ---------------------------------------------------------------------------
+# Chebyshev LPs, assembled in place
+
+
+@nb.njit(cache=True, nogil=True)
+def _cheb_range(A, b, cap, lo, hi, status, radius, centre):
+    M = A.shape[1]
+    N = A.shape[2]
+    W = np.zeros((M + 1, N + 1))
+    bw = np.empty(M + 1)
+    cw = np.zeros(N + 1)
+    x = np.empty(N + 1)
+    d = np.empty(N + 1)
+    tmp = np.empty(N + 1)
+    pc = np.empty(N + 1)
+    r = np.empty(M + 1)
+    s = np.empty(M + 1)
+    active = np.empty(N + 1, dtype=np.int64)
+    isact = np.empty(M + 1, dtype=np.bool_)
+    Q = np.empty((N + 1, N + 1))
+    B = np.empty((N + 1, N + 1))
+    cols = np.empty(N, dtype=np.int64)
+    rows = np.empty(M, dtype=np.int64)
+    norm = np.empty(M)
+    for p in range(lo, hi):
+        # used columns and real rows
+        n = 0
+        for j in range(N):
+            used = False
+            for i in range(M):
+                if A[p, i, j] != 0.0:
+                    used = True
+                    break
+            if used:
+                cols[n] = j
+                n += 1
+        m = 0
+        empty = False
+        r0 = cap
+        for i in range(M):
+            t = 0.0
+            for j in range(n):
+                v = A[p, i, cols[j]]
+                t += v * v
+            t = np.sqrt(t)
+            if t > 0.0:
+                rows[m] = i
+                norm[m] = t
+                r0 = min(r0, b[p, i] / t)
+                m += 1
+            elif b[p, i] < 0.0:
+                empty = True
+        for j in range(N):
+            centre[p, j] = 0.0
+        if empty:
+            status[p] = 1
+            radius[p] = -np.inf
+            continue
+        r0 -= 1.0
+        for a in range(m):
+            i = rows[a]
+            for j in range(n):
+                W[a, j] = A[p, i, cols[j]]
+            W[a, n] = norm[a]
+            bw[a] = b[p, i] - norm[a] * r0
+        for j in range(n):
+            W[m, j] = 0.0
+            cw[j] = 0.0
+        W[m, n] = 1.0
+        bw[m] = cap - r0
+        cw[n] = 1.0
+        st, v = solve_max(W, bw, cw, m + 1, n + 1, x, r, s, d, tmp, pc, active, isact, Q, B)
+        cw[n] = 0.0
+        status[p] = st
+        if st == 1:
+            radius[p] = r0 + v
+            for j in range(n):
+                centre[p, cols[j]] = x[j]
+
+
+@nb.njit(cache=True, parallel=True)
+def cheb_batch(A, b, cap, status, radius, centre):
+    """Chebyshev LPs of padded problems (zero rows and columns ignored).
+
+    status 1: solved (radius -inf when a zero row has b < 0); else the
+    caller asks HiGHS.
+    """
+    k = A.shape[0]
+    chunk = 32
+    nchunks = (k + chunk - 1) // chunk
+    for ch in nb.prange(nchunks):
+        lo = ch * chunk
+        _cheb_range(A, b, cap, lo, min(k, lo + chunk), status, radius, centre)
+
+
+@nb.njit(cache=True, nogil=True)
+def _pair_range(Ar, br, start, pa, pb, map_a, map_b, width, cap, lo, hi, status, radius,
+                centre):
+    """Joint Chebyshev LPs of piece pairs: rows of pa and pb (ragged storage
+    ``Ar[start[p]:start[p+1]]``) placed on joint columns by the maps."""
+    maxrows = 0
+    for p in range(start.shape[0] - 1):
+        maxrows = max(maxrows, start[p + 1] - start[p])
+    M = 2 * maxrows
+    V = Ar.shape[1]
+    A = np.zeros((1, M, width))
+    b = np.ones((1, M))
+    st = np.zeros(1, dtype=np.int8)
+    rad = np.zeros(1)
+    cen = np.zeros((1, width))
+    for t in range(lo, hi):
+        for i in range(M):
+            b[0, i] = 1.0
+            for j in range(width):
+                A[0, i, j] = 0.0
+        row = 0
+        for side in range(2):
+            p = pa[t] if side == 0 else pb[t]
+            for rr in range(start[p], start[p + 1]):
+                for v in range(V):
+                    c = map_a[t, v] if side == 0 else map_b[t, v]
+                    if c >= 0:
+                        A[0, row, c] += Ar[rr, v]
+                b[0, row] = br[rr]
+                row += 1
+        _cheb_range(A, b, cap, 0, 1, st, rad, cen)
+        status[t] = st[0]
+        radius[t] = rad[0]
+        for j in range(width):
+            centre[t, j] = cen[0, j]
+
+
+@nb.njit(cache=True, parallel=True)
+def cheb_pairs(Ar, br, start, pa, pb, map_a, map_b, width, cap, status, radius, centre):
+    k = pa.shape[0]
+    chunk = 32
+    nchunks = (k + chunk - 1) // chunk
+    for ch in nb.prange(nchunks):
+        lo = ch * chunk
+        _pair_range(Ar, br, start, pa, pb, map_a, map_b, width, cap, lo, min(k, lo + chunk),
+                    status, radius, centre)

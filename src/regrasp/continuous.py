@@ -71,10 +71,34 @@ TOUCH = 1e-9
 PYRAMID_SIDES = 6
 #: LPs per compiled batch (bounds memory).
 BATCH = 8192
+#: Candidate node pairs handled at once when finding edges (bounds memory).
+EDGE_CHUNK = 50000
 
 KIND_CONCURRENT = 0
 KIND_PAIR = 1
-KIND_NAMES = {KIND_CONCURRENT: "concurrent", KIND_PAIR: "pair"}
+KIND_BALANCED = 2
+KIND_NAMES = {KIND_CONCURRENT: "concurrent", KIND_PAIR: "pair", KIND_BALANCED: "balanced"}
+#: Balanced pieces: a finger's force must have at least this normal part
+#: (normalised units), so no finger's force vanishes (a marginal grasp).
+MIN_PUSH = 1e-3
+
+
+def balance_weights(k):
+    """Affine weights ``w`` (rows sum to 1) of balanced pieces: ``q = sum w_i x_i``.
+
+    The barycentre, each finger heavier, and each finger on the far side
+    (one negative weight: ``q`` outside the contacts' simplex).
+    """
+    rows = [np.full(k, 1.0 / k)]
+    for i in range(k):
+        w = np.full(k, 0.5 / (k - 1) if k == 3 else 0.2)
+        w[i] = 1.0 - w.sum() + w[i]
+        rows.append(w)
+    for i in range(k):
+        w = np.full(k, 1.25 / (k - 1))
+        w[i] = 1.0 - 1.25
+        rows.append(w)
+    return np.array(rows)
 
 
 # ---------------------------------------------------------------------------
@@ -439,10 +463,26 @@ def tuple_cones(cones, tuples, limit=None, slack=1e-9):
     limit = Cn if limit is None else max(1, min(int(limit), Cn))
     out = np.empty((T, limit), dtype=np.int64)
     if T:
+        # how far past pi/2 from its normal a passing choice can reach
+        beta = np.arccos(np.clip(cones.axis[0] @ cones.axis[0, 0], -1.0, 1.0))
+        lean = float((beta - cones.theta).max())
         _lp.tuple_choices(np.ascontiguousarray(cones.axis), np.ascontiguousarray(cones.theta),
-                          tuples, combos, contains, limit, float(slack), out)
+                          tuples, combos, contains, limit, float(slack),
+                          _directions(cones.axis.shape[2]), lean, out)
     ti, j = np.nonzero(out >= 0)
     return ti.astype(np.int64), combos[out[ti, j]].astype(np.int8)
+
+
+def _directions(D, count=400):
+    """Well-spread unit directions (a Fibonacci sphere in 3D, a circle in 2D)."""
+    i = np.arange(count) + 0.5
+    if D == 2:
+        a = 2 * np.pi * i / count
+        return np.column_stack([np.cos(a), np.sin(a)])
+    z = 1 - 2 * i / count
+    phi = np.pi * (1 + 5 ** 0.5) * i
+    rr = np.sqrt(1 - z * z)
+    return np.column_stack([rr * np.cos(phi), rr * np.sin(phi), z])
 
 
 def tuple_cones_reference(cones, tuples, slack=1e-9):
@@ -479,6 +519,9 @@ class Pieces:
         ``+1`` when the lines meet ahead of the finger, ``-1`` behind (concurrent).
     pair : (P, 2) int8
         The two fingers of a pair piece (``-1`` otherwise).
+    weight : (P,) int16
+        Row of :func:`balance_weights` of a balanced piece (``-1`` otherwise);
+        its global sign is ``sides[:, 0]``.
     radius : (P,) float64
         Chebyshev radius.
     centre : (P, V) float64
@@ -490,6 +533,7 @@ class Pieces:
     choice: np.ndarray
     sides: np.ndarray
     pair: np.ndarray
+    weight: np.ndarray
     radius: np.ndarray = None
     centre: np.ndarray = None
 
@@ -498,8 +542,22 @@ class Pieces:
 
     def take(self, idx):
         f = {name: getattr(self, name) for name in
-             ("tuple", "kind", "choice", "sides", "pair", "radius", "centre")}
+             ("tuple", "kind", "choice", "sides", "pair", "weight", "radius", "centre")}
         return Pieces(**{k: (None if v is None else v[idx]) for k, v in f.items()})
+
+
+def _hopeless(normals, lean):
+    """Tuples (T, k, D) whose cones, leaning at most ``lean`` past their
+    normals, cannot balance: some direction is at least ``pi/2 + lean`` from
+    every normal (a sound test: it only rejects with a witness direction)."""
+    T, k, D = normals.shape
+    dirs = _directions(D)
+    out = np.zeros(T, dtype=bool)
+    thr = -math.sin(lean)
+    for lo in range(0, T, 4096):
+        dots = np.einsum("tkd,yd->tyk", normals[lo:lo + 4096], dirs)
+        out[lo:lo + 4096] = (dots <= thr).all(axis=2).any(axis=1)
+    return out
 
 
 def _candidate_pieces(el, cones, tuples, max_choices=None):
@@ -511,16 +569,25 @@ def _candidate_pieces(el, cones, tuples, max_choices=None):
     C = len(which)
     parts = [Pieces(np.repeat(which, S), np.full(C * S, KIND_CONCURRENT, np.int8),
                     np.repeat(choice, S, axis=0), np.tile(signs, (C, 1)),
-                    np.full((C * S, 2), -1, np.int8))]
+                    np.full((C * S, 2), -1, np.int8), np.full(C * S, -1, np.int16))]
+    T = len(tuples)
+    live = np.flatnonzero(~_hopeless(cones.axis[tuples, 0], cones.alpha)) if T else \
+        np.zeros(0, np.int64)
+    nw = len(balance_weights(k))
+    L = len(live) * nw * 2
+    bsides = np.zeros((L, k), np.int8)
+    bsides[:, 0] = np.tile(np.repeat(np.array([1, -1], np.int8), nw), len(live))
+    parts.append(Pieces(np.repeat(live, 2 * nw), np.full(L, KIND_BALANCED, np.int8),
+                        np.zeros((L, k), np.int8), bsides, np.full((L, 2), -1, np.int8),
+                        np.tile(np.arange(nw, dtype=np.int16), 2 * len(live))))
     if el.dim == 2:
-        T = len(tuples)
         pairs = np.array([(i, j) for i in range(k) for j in range(i + 1, k)], dtype=np.int8)
-        parts.append(Pieces(np.repeat(np.arange(T), len(pairs)),
-                            np.full(T * len(pairs), KIND_PAIR, np.int8),
-                            np.zeros((T * len(pairs), k), np.int8),
-                            np.zeros((T * len(pairs), k), np.int8), np.tile(pairs, (T, 1))))
+        n = T * len(pairs)
+        parts.append(Pieces(np.repeat(np.arange(T), len(pairs)), np.full(n, KIND_PAIR, np.int8),
+                            np.zeros((n, k), np.int8), np.zeros((n, k), np.int8),
+                            np.tile(pairs, (T, 1)), np.full(n, -1, np.int16)))
     return Pieces(*[np.concatenate([getattr(p, f) for p in parts]) for f in
-                    ("tuple", "kind", "choice", "sides", "pair")])
+                    ("tuple", "kind", "choice", "sides", "pair", "weight")])
 
 
 def lifted_dim(el):
@@ -542,14 +609,15 @@ def piece_rows(el, cones, tuples, pieces):
     h = cones.rows.shape[2]
     P = len(pieces)
     V = lifted_dim(el)
-    M = k * (R + h)
+    h1 = h + 1  # cone rows, and the push row of balanced pieces
+    M = k * (R + h1)
     A = np.zeros((P, M, V))
     b = np.zeros((P, M))
     tup = np.asarray(tuples)[pieces.tuple]  # (P, k)
     qs = slice(k * d1, k * d1 + D)
     for i in range(k):
         e = tup[:, i]
-        r0 = i * (R + h)
+        r0 = i * (R + h1)
         A[:, r0:r0 + R, i * d1:(i + 1) * d1] = el.region_A[e]
         b[:, r0:r0 + R] = el.region_b[e]
         conc = pieces.kind == KIND_CONCURRENT
@@ -573,12 +641,33 @@ def piece_rows(el, cones, tuples, pieces):
             H = cones.rows[ea, 0]  # (p, h, D)
             HBa = np.einsum("phd,pdj->phj", H, el.basis[ea])
             HBb = np.einsum("phd,pdj->phj", H, el.basis[eb])
-            rows = (fa * (R + h) + R)[:, None] + np.arange(h)[None, :]
+            rows = (fa * (R + h1) + R)[:, None] + np.arange(h)[None, :]
             pp = pair[:, None]
             for j in range(d1):
                 A[pp, rows, (fa * d1 + j)[:, None]] = HBa[:, :, j]
                 A[pp, rows, (fb * d1 + j)[:, None]] = -HBb[:, :, j]
             b[pp, rows] = np.einsum("phd,pd->ph", H, el.origin[eb] - el.origin[ea])
+    bal = np.flatnonzero(pieces.kind == KIND_BALANCED)
+    if len(bal):
+        # q = sum_j w_j x_j; finger i: g_i = s sign(w_i) (q - x_i) in K_i, n_i . g_i >= push
+        w = balance_weights(k)[pieces.weight[bal]]  # (p, k)
+        sg = pieces.sides[bal, 0].astype(np.float64)
+        ee = tup[bal]  # (p, k)
+        qo = np.einsum("pj,pjd->pd", w, el.origin[ee])
+        pp = bal[:, None]
+        for i in range(k):
+            e = ee[:, i]
+            sig = sg * np.sign(w[:, i])  # (p,)
+            H = np.concatenate([cones.rows[e, 0], el.normal[e][:, None, :]], axis=1)  # (p, h1, D)
+            rows = (i * (R + h1) + R + np.arange(h1))[None, :]
+            for j in range(k):
+                coef = w[:, j] - (1.0 if j == i else 0.0)  # d(q - x_i)/d x_j
+                HB = np.einsum("phd,pdc->phc", H, el.basis[ee[:, j]])
+                for c in range(d1):
+                    A[pp, rows, j * d1 + c] = -(sig * coef)[:, None] * HB[:, :, c]
+            rhs = np.einsum("phd,pd->ph", H, qo - el.origin[e]) * sig[:, None]
+            rhs[:, h] -= MIN_PUSH
+            b[pp, rows] = rhs
     # padding rows: b = 1
     zero = ~A.any(axis=2)
     b[zero] = np.maximum(b[zero], 1.0)
@@ -586,24 +675,32 @@ def piece_rows(el, cones, tuples, pieces):
 
 
 def _solve(A, b, reference=False):
-    """Chebyshev LPs in batches, zero columns moved last. Returns radius, centre, fallback."""
+    """Chebyshev LPs (zero rows and columns ignored). Returns radius, centre, fallback."""
+    from . import _lp
+
+    A = np.ascontiguousarray(A, dtype=np.float64)
+    b = np.ascontiguousarray(b, dtype=np.float64)
     P, M, V = A.shape
-    radius = np.empty(P)
+    radius = np.zeros(P)
     centre = np.zeros((P, V))
-    fallback = 0
-    for lo in range(0, P, BATCH):
-        a = A[lo:lo + BATCH]
-        used = a.any(axis=1)  # (p, V)
-        order = np.argsort(~used, axis=1, kind="stable")
-        ap = np.take_along_axis(a, order[:, None, :], axis=2)
-        r, c, fb = lp.chebyshev_batch(ap, b[lo:lo + BATCH], used.sum(axis=1), cap=lp.CAP,
-                                      reference=reference)
-        out = np.zeros_like(c)
-        np.put_along_axis(out, order, c, axis=1)
-        radius[lo:lo + BATCH] = r
-        centre[lo:lo + BATCH] = out
-        fallback += fb
-    return radius, centre, fallback
+    if P == 0:
+        return radius, centre, 0
+    if reference:
+        todo = np.arange(P)
+    else:
+        status = np.zeros(P, dtype=np.int8)
+        _lp.cheb_batch(A, b, lp.CAP, status, radius, centre)
+        todo = np.flatnonzero(status != 1)
+    for p in todo:
+        used = np.flatnonzero(A[p].any(axis=0))
+        real = A[p][:, used].any(axis=1)
+        if (b[p][~real] < 0).any():
+            radius[p], centre[p] = -np.inf, 0.0
+            continue
+        radius[p], c = lp.chebyshev_reference(A[p][real][:, used], b[p][real], lp.CAP)
+        centre[p] = 0.0
+        centre[p, used] = c
+    return radius, centre, 0 if reference else len(todo)
 
 
 # ---------------------------------------------------------------------------
@@ -635,6 +732,9 @@ class ContinuousGraph:
         finger, then node b's.
     edge_pieces : (G, 2) int64
         The two pieces the witness lies in.
+    edge_z : (G, (k + 1) (D - 1) + 2 D) float64
+        The whole LP solution: shared, own a, own b positions, then ``q_a``
+        and ``q_b``.
     joins : list of (piece_a, piece_b, z) per node-internal join
         ``z = (u, q_a, q_b)``.
     stats : dict
@@ -655,6 +755,7 @@ class ContinuousGraph:
     edge_elements: np.ndarray
     edge_witness: np.ndarray
     edge_pieces: np.ndarray
+    edge_z: np.ndarray
     joins: dict
     stats: dict
 
@@ -691,21 +792,61 @@ def _union(parent, a, b):
     return False
 
 
-def _joint_rows(el, cones, tuples, pieces, pa, pb, map_a, map_b, width):
-    """Rows of pieces ``pa`` and ``pb`` over a joint variable vector.
+def _ragged_rows(el, cones, tuples, pieces):
+    """Every piece's rows without padding: (rows (R, V), b (R,), start (P + 1,))."""
+    Ar, br, counts = [], [], []
+    for lo in range(0, len(pieces), BATCH):
+        A, b = piece_rows(el, cones, tuples, pieces.take(np.arange(lo, min(len(pieces),
+                                                                               lo + BATCH))))
+        real = A.any(axis=2)
+        Ar.append(A[real])
+        br.append(b[real])
+        counts.append(real.sum(axis=1))
+    V = lifted_dim(el)
+    if not Ar:
+        return np.zeros((0, V)), np.zeros(0), np.zeros(1, np.int64)
+    counts = np.concatenate(counts)
+    return (np.ascontiguousarray(np.concatenate(Ar)), np.concatenate(br),
+            np.r_[0, np.cumsum(counts)].astype(np.int64))
 
-    ``map_a (p, V)`` gives, for every variable of piece a's own layout, its
-    column in the joint vector (width ``width``); likewise ``map_b``.
+
+def _joint_solve(ctx, pa, pb, map_a, map_b, width):
+    """Joint Chebyshev LPs of piece pairs (rows of both, columns by the maps).
+
+    Returns radius, centre (m, width), fallback.
     """
-    Aa, ba = piece_rows(el, cones, tuples, pieces.take(pa))
-    Ab, bb = piece_rows(el, cones, tuples, pieces.take(pb))
-    P, Ma, V = Aa.shape
-    Mb = Ab.shape[1]
-    A = np.zeros((P, Ma + Mb, width))
-    rows = np.arange(P)[:, None, None]
-    A[rows, np.arange(Ma)[None, :, None], map_a[:, None, :]] += Aa
-    A[rows, (Ma + np.arange(Mb))[None, :, None], map_b[:, None, :]] += Ab
-    return A, np.concatenate([ba, bb], axis=1)
+    from . import _lp
+
+    el, cones, tuples, pieces, ragged, reference = ctx
+    Ar, br, start = ragged
+    m = len(pa)
+    radius = np.zeros(m)
+    centre = np.zeros((m, width))
+    if m == 0:
+        return radius, centre, 0
+    pa = np.ascontiguousarray(pa, dtype=np.int64)
+    pb = np.ascontiguousarray(pb, dtype=np.int64)
+    map_a = np.ascontiguousarray(map_a, dtype=np.int64)
+    map_b = np.ascontiguousarray(map_b, dtype=np.int64)
+    if reference:
+        todo = np.arange(m)
+    else:
+        status = np.zeros(m, dtype=np.int8)
+        _lp.cheb_pairs(Ar, br, start, pa, pb, map_a, map_b, int(width), lp.CAP, status, radius,
+                       centre)
+        todo = np.flatnonzero(status != 1)
+    for t in todo:
+        rows = []
+        for p, mp in ((pa[t], map_a[t]), (pb[t], map_b[t])):
+            blk = np.zeros((start[p + 1] - start[p], width))
+            keep = mp >= 0
+            blk[:, mp[keep]] = Ar[start[p]:start[p + 1]][:, keep]
+            rows.append((blk, br[start[p]:start[p + 1]]))
+        A = np.vstack([r[0] for r in rows])
+        b = np.concatenate([r[1] for r in rows])
+        r_, c_, _ = _solve(A[None], b[None], reference=True)
+        radius[t], centre[t] = r_[0], c_[0]
+    return radius, centre, 0 if reference else len(todo)
 
 
 def _boxes(el, cones, tuples, pieces):
@@ -736,6 +877,72 @@ def _boxes(el, cones, tuples, pieces):
         box[idx, :, 0] = z0[:, :U] - val[:, :, 0]
         box[idx, :, 1] = z0[:, :U] + val[:, :, 1]
     return box
+
+
+def _edge_chunk(ctx, cand_a, cand_b, drop_a, drop_b):
+    """Edges among candidate node pairs: box prefilter, then joint LPs in rounds.
+
+    Returns the found pairs (cand_a, cand_b, drop_a, drop_b, witness z,
+    pieces), the LPs solved and the HiGHS fallbacks.
+    """
+    el, cones, tuples, pieces, box, node_pieces, node_tuple, cols, reference, ragged = ctx
+    k, D = el.fingers, el.dim
+    d1 = D - 1
+    U = k * d1
+    V = lifted_dim(el)
+    maxp = node_pieces.shape[1]
+    G0 = len(cand_a)
+    owner = np.repeat(np.arange(G0), maxp * maxp)
+    p1 = node_pieces[cand_a][:, :, None].repeat(maxp, axis=2).reshape(-1)
+    p2 = node_pieces[cand_b][:, None, :].repeat(maxp, axis=1).reshape(-1)
+    valid = (p1 >= 0) & (p2 >= 0)
+    owner, p1, p2 = owner[valid], p1[valid], p2[valid]
+    if len(owner):
+        ba = box[p1[:, None], cols[drop_a[owner]]]  # (L, (k-1) d1, 2)
+        bb = box[p2[:, None], cols[drop_b[owner]]]
+        lo_ = np.maximum(ba[..., 0], bb[..., 0])
+        hi_ = np.minimum(ba[..., 1], bb[..., 1])
+        gap = (hi_ - lo_).min(axis=1)
+        keep = gap >= -1e-9
+        owner, p1, p2, gap = owner[keep], p1[keep], p2[keep], gap[keep]
+        # most overlapping first within every node pair
+        o = np.lexsort((-gap, owner))
+        owner, p1, p2 = owner[o], p1[o], p2[o]
+    firsto = np.r_[0, np.flatnonzero(np.diff(owner)) + 1] if len(owner) else np.zeros(0, int)
+    rnk = np.arange(len(owner)) - np.repeat(firsto, np.diff(np.r_[firsto, len(owner)]))
+    W = (k + 1) * d1 + 2 * D  # shared u, own u_a, own u_b, q_a, q_b
+    own_a, own_b = (k - 1) * d1, k * d1
+    found = np.zeros(G0, dtype=bool)
+    wit = np.zeros((G0, W))
+    wp = np.full((G0, 2), -1, dtype=np.int64)
+    lps = fallback = 0
+    for rk in range(int(rnk.max()) + 1 if len(rnk) else 0):
+        sel = np.flatnonzero((rnk == rk) & ~found[owner])
+        for lo in range(0, len(sel), BATCH):
+            s_ = sel[lo:lo + BATCH]
+            o, q1, q2 = owner[s_], p1[s_], p2[s_]
+            m = len(o)
+            maps = []
+            for drop, own in ((drop_a[o], own_a), (drop_b[o], own_b)):
+                mp = np.empty((m, V), dtype=np.int64)
+                for i in range(k):
+                    slot = np.where(i < drop, i, i - 1)
+                    for j in range(d1):
+                        mp[:, i * d1 + j] = np.where(i == drop, own + j, slot * d1 + j)
+                maps.append(mp)
+            maps[0][:, U:] = (k + 1) * d1 + np.arange(D)[None, :]
+            maps[1][:, U:] = (k + 1) * d1 + D + np.arange(D)[None, :]
+            r, cz, fb = _joint_solve((el, cones, tuples, pieces, ragged, reference), q1, q2,
+                                     maps[0], maps[1], W)
+            lps += m
+            fallback += fb
+            hit = np.flatnonzero(r > -TOUCH)
+            found[o[hit]] = True
+            wit[o[hit]] = cz[hit]
+            wp[o[hit], 0] = q1[hit]
+            wp[o[hit], 1] = q2[hit]
+    f = np.flatnonzero(found)
+    return (cand_a[f], cand_b[f], drop_a[f], drop_b[f], wit[f], wp[f]), lps, fallback
 
 
 def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=constants.MARGIN,
@@ -815,24 +1022,21 @@ def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=con
                 pb_list.append(b2)
     parent = np.arange(P)
     joins = {}
+    ragged = _ragged_rows(el, cones, tuples, pieces)
     if pa_list:
         pa_all = np.asarray(pa_list)
         pb_all = np.asarray(pb_list)
         base = np.arange(V)
         map_a = base  # u then q_a
         map_b = np.where(base < U, base, base + D)  # u then q_b
-        for lo in range(0, len(pa_all), BATCH):
-            pa = pa_all[lo:lo + BATCH]
-            pb = pb_all[lo:lo + BATCH]
-            A, b = _joint_rows(el, cones, tuples, pieces, pa, pb,
-                               np.repeat(map_a[None], len(pa), 0),
-                               np.repeat(map_b[None], len(pa), 0), U + 2 * D)
-            r, c, fb = _solve(A, b, reference)
-            lps += len(pa)
-            fallback += fb
-            for i in np.flatnonzero(r > -TOUCH):
-                _union(parent, pa[i], pb[i])
-                joins[(int(pa[i]), int(pb[i]))] = c[i]
+        r, c, fb = _joint_solve((el, cones, tuples, pieces, ragged, reference), pa_all, pb_all,
+                                np.repeat(map_a[None], len(pa_all), 0),
+                                np.repeat(map_b[None], len(pa_all), 0), U + 2 * D)
+        lps += len(pa_all)
+        fallback += fb
+        for i in np.flatnonzero(r > -TOUCH):
+            _union(parent, pa_all[i], pb_all[i])
+            joins[(int(pa_all[i]), int(pb_all[i]))] = c[i]
     roots = np.array([_find(parent, i) for i in range(P)], dtype=np.int64)
     uniq, piece_node = np.unique(roots, return_inverse=True)
     node_piece = uniq  # the smallest piece id: the widest of its group
@@ -856,18 +1060,6 @@ def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=con
     order = np.lexsort((hn, hk))
     hk, hn, hdrop = hk[order], hn[order], hdrop[order]
     bounds = np.r_[0, np.flatnonzero(np.diff(hk)) + 1, len(hk)] if len(hk) else np.zeros(1, int)
-    ca, cb = [], []
-    for s, e in zip(bounds[:-1], bounds[1:]):
-        if e - s > 1:
-            i, j = np.triu_indices(e - s, k=1)
-            ca.append(s + i)
-            cb.append(s + j)
-    ca = np.concatenate(ca) if ca else np.zeros(0, int)
-    cb = np.concatenate(cb) if cb else np.zeros(0, int)
-    cand_a, cand_b, drop_a, drop_b = hn[ca], hn[cb], hdrop[ca], hdrop[cb]
-    # nodes of one tuple never share a hinge with each other (one tuple each)
-    ok = node_tuple[cand_a] != node_tuple[cand_b]
-    cand_a, cand_b, drop_a, drop_b = cand_a[ok], cand_b[ok], drop_a[ok], drop_b[ok]
     # pieces of every node, padded
     npc = np.bincount(piece_node, minlength=N) if P else np.zeros(0, int)
     maxp = int(npc.max()) if N else 0
@@ -876,59 +1068,40 @@ def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=con
         ordp = np.argsort(piece_node, kind="stable")
         firstp = np.r_[0, np.cumsum(npc)[:-1]]
         node_pieces[piece_node[ordp], np.arange(P) - firstp[piece_node[ordp]]] = ordp
-    # hinge coordinates of finger slots: columns of fingers != drop, in order
     cols = np.array([[i * d1 + j for i in range(k) if i != drop for j in range(d1)]
                      for drop in range(k)], dtype=np.int64).reshape(k, (k - 1) * d1)
-    G0 = len(cand_a)
-    owner = np.repeat(np.arange(G0), maxp * maxp)
-    p1 = node_pieces[cand_a][:, :, None].repeat(maxp, axis=2).reshape(-1)
-    p2 = node_pieces[cand_b][:, None, :].repeat(maxp, axis=1).reshape(-1)
-    valid = (p1 >= 0) & (p2 >= 0)
-    owner, p1, p2 = owner[valid], p1[valid], p2[valid]
-    if len(owner):
-        ba = box[p1[:, None], cols[drop_a[owner]]]  # (L, (k-1) d1, 2)
-        bb = box[p2[:, None], cols[drop_b[owner]]]
-        tol = 1e-9
-        overlap = ((ba[..., 0] <= bb[..., 1] + tol) & (bb[..., 0] <= ba[..., 1] + tol)).all(axis=1)
-        owner, p1, p2 = owner[overlap], p1[overlap], p2[overlap]
-        gap = np.minimum(ba[overlap][..., 1], bb[overlap][..., 1]) - np.maximum(
-            ba[overlap][..., 0], bb[overlap][..., 0])
-        # most overlapping first within every node pair
-        o = np.lexsort((-gap.min(axis=1), owner))
-        owner, p1, p2 = owner[o], p1[o], p2[o]
-    firsto = np.r_[0, np.flatnonzero(np.diff(owner)) + 1] if len(owner) else np.zeros(0, int)
-    rnk = np.arange(len(owner)) - np.repeat(firsto, np.diff(np.r_[firsto, len(owner)]))
-    W = (k + 1) * d1 + 2 * D  # shared u, own u_a, own u_b, q_a, q_b
-    own_a, own_b = (k - 1) * d1, k * d1
-    found = np.zeros(G0, dtype=bool)
-    wit = np.zeros((G0, W))
-    wp = np.full((G0, 2), -1)
-    candidate_pairs = len(owner)
-    for rk in range(int(rnk.max()) + 1 if len(rnk) else 0):
-        sel = np.flatnonzero((rnk == rk) & ~found[owner])
-        for lo in range(0, len(sel), BATCH):
-            s_ = sel[lo:lo + BATCH]
-            o, q1, q2 = owner[s_], p1[s_], p2[s_]
-            m = len(o)
-            maps = []
-            for drop, own in ((drop_a[o], own_a), (drop_b[o], own_b)):
-                mp = np.empty((m, V), dtype=np.int64)
-                for i in range(k):
-                    slot = np.where(i < drop, i, i - 1)
-                    for j in range(d1):
-                        mp[:, i * d1 + j] = np.where(i == drop, own + j, slot * d1 + j)
-                maps.append(mp)
-            maps[0][:, U:] = (k + 1) * d1 + np.arange(D)[None, :]
-            maps[1][:, U:] = (k + 1) * d1 + D + np.arange(D)[None, :]
-            A, b = _joint_rows(el, cones, tuples, pieces, q1, q2, maps[0], maps[1], W)
-            r, cz, fb = _solve(A, b, reference)
-            lps += m
+    ctx = (el, cones, tuples, pieces, box, node_pieces, node_tuple, cols, reference, ragged)
+    # node pairs through every hinge, in chunks (memory stays bounded)
+    found_parts = []
+    pending = []
+    npend = 0
+    candidate_pairs = 0
+    pair_lps = 0
+    for s_, e_ in zip(bounds[:-1], bounds[1:]):
+        if e_ - s_ > 1:
+            i, j = np.triu_indices(e_ - s_, k=1)
+            pending.append((s_ + i, s_ + j))
+            npend += len(i)
+        if npend >= EDGE_CHUNK or (e_ == bounds[-1] and npend):
+            ca = np.concatenate([x[0] for x in pending])
+            cb = np.concatenate([x[1] for x in pending])
+            pending, npend = [], 0
+            ok = node_tuple[hn[ca]] != node_tuple[hn[cb]]
+            ca, cb = ca[ok], cb[ok]
+            res, nl, fb = _edge_chunk(ctx, hn[ca], hn[cb], hdrop[ca], hdrop[cb])
+            candidate_pairs += len(ca)
+            pair_lps += nl
+            lps += nl
             fallback += fb
-            hit = np.flatnonzero(r > -TOUCH)
-            found[o[hit]] = True
-            wit[o[hit]] = cz[hit]
-            wp[o[hit], 0] = q1[hit]
-            wp[o[hit], 1] = q2[hit]
+            found_parts.append(res)
+    if found_parts:
+        cand_a, cand_b, drop_a, drop_b, wit, wp = (np.concatenate(x) for x in zip(*found_parts))
+    else:
+        W = (k + 1) * d1 + 2 * D
+        cand_a = cand_b = drop_a = drop_b = np.zeros(0, np.int64)
+        wit, wp = np.zeros((0, W)), np.zeros((0, 2), np.int64)
+    found = np.ones(len(cand_a), dtype=bool)
+    G0 = candidate_pairs
     fi = np.flatnonzero(found)
     ta, tb = tuples[node_tuple[cand_a[fi]]], tuples[node_tuple[cand_b[fi]]]
     G = len(fi)
@@ -937,6 +1110,7 @@ def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=con
     edge_elements = np.column_stack([shared, ta[np.arange(G), drop_a[fi]],
                                      tb[np.arange(G), drop_b[fi]]]).astype(np.int64)
     edge_witness = wit[fi, :(k + 1) * d1].reshape(G, k + 1, d1)
+    edge_z = wit[fi]
     edge_pieces = wp[fi].astype(np.int64).reshape(G, 2)
     # ---- components
     parent = np.arange(N)
@@ -951,7 +1125,7 @@ def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=con
         "candidate_pieces": len(cand), "pieces": P,
         "nodes": N, "edges": G, "components": int(len(sizes)),
         "largest_component": int(sizes.max()) if N else 0,
-        "candidate_pairs": int(G0), "pair_lps": int(candidate_pairs),
+        "candidate_pairs": int(G0), "pair_lps": int(pair_lps),
         "lps": int(lps), "lp_fallback": int(fallback),
         "seconds_pieces": t1 - t0, "seconds_nodes": t2 - t1,
         "seconds_edges": t3 - t2, "seconds": t3 - t0,
@@ -959,7 +1133,7 @@ def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=con
     return ContinuousGraph(el, cones, float(mu), int(cone_edges), float(margin),
                            tuples.astype(np.int32), pieces, piece_node.astype(np.int64),
                            node_tuple, node_piece, node_component.astype(np.int64), edges,
-                           edge_elements, edge_witness, edge_pieces, joins, stats)
+                           edge_elements, edge_witness, edge_pieces, edge_z, joins, stats)
 
 
 # ---------------------------------------------------------------------------
@@ -996,3 +1170,95 @@ def exact_fc(graph, elements, u, reference=False):
         out = [closure.fc_reference(contact.grasp_wrenches(w, g)) for g in grasps]
         return np.array([o[0] for o in out]), np.array([o[1] for o in out])
     return closure.fc_batch(w, grasps)
+
+
+# ---------------------------------------------------------------------------
+# membership, coverage
+
+
+def contains(graph, pieces_idx, u):
+    """Whether grasps lie in pieces: ``u (G, k, D - 1)`` on the pieces' tuples.
+
+    Returns
+    -------
+    inside : (G,) bool
+    q : (G, D) float64
+        A concurrency point that proves it (Chebyshev centre over ``q``).
+    """
+    el = graph.elements
+    k, d1 = el.fingers, el.dim - 1
+    U = k * d1
+    pieces_idx = np.asarray(pieces_idx, dtype=np.int64)
+    G = len(pieces_idx)
+    inside = np.zeros(G, dtype=bool)
+    q = np.zeros((G, el.dim))
+    for lo in range(0, G, BATCH):
+        sl = slice(lo, lo + BATCH)
+        A, b = piece_rows(el, graph.cones, graph.tuples, graph.pieces.take(pieces_idx[sl]))
+        b = b - np.einsum("pmu,pu->pm", A[:, :, :U], np.asarray(u[sl]).reshape(-1, U))
+        A[:, :, :U] = 0.0
+        r, c, _ = _solve(A, b)
+        inside[sl] = r > -TOUCH
+        q[sl] = c[:, U:]
+    return inside, q
+
+
+def _sample_region(el, elements, rng):
+    """Uniform local positions inside the (inset) regions of ``elements (n,)``."""
+    d1 = el.dim - 1
+    n = len(elements)
+    out = np.zeros((n, d1))
+    todo = np.arange(n)
+    # bounding boxes of the regions from their vertices
+    lo = np.zeros((len(el), d1))
+    hi = np.zeros((len(el), d1))
+    for e in range(len(el)):
+        loc = el.local(np.full(len(el.vertices[e]), e), el.vertices[e])
+        lo[e], hi[e] = loc.min(axis=0), loc.max(axis=0)
+    while len(todo):
+        e = elements[todo]
+        cand = lo[e] + rng.random((len(todo), d1)) * (hi[e] - lo[e])
+        ok = el.inside(e, cand)
+        out[todo[ok]] = cand[ok]
+        todo = todo[~ok]
+    return out
+
+
+def coverage(graph, samples=2000, seed=0):
+    """How much of the force-closure grasps the computed sets contain.
+
+    Samples uniform random tuples and uniform positions on their elements
+    (inside the inset regions), runs the exact test, and asks which sampled
+    grasps some piece of the graph contains.
+
+    Returns
+    -------
+    dict
+        ``samples``, ``fc`` (exact test says force closure), ``claimed`` (in
+        some piece), ``covered`` (both), ``false_claims`` (claimed, exact test
+        says no: must be 0), ``coverage`` = covered / fc (NaN without FC
+        samples).
+    """
+    el = graph.elements
+    rng = np.random.default_rng(seed)
+    T = len(graph.tuples)
+    ti = rng.integers(0, T, size=samples)
+    elements = graph.tuples[ti].astype(np.int64)
+    u = _sample_region(el, elements.reshape(-1), rng).reshape(samples, el.fingers, el.dim - 1)
+    fc, _ = exact_fc(graph, elements, u)
+    claimed = np.zeros(samples, dtype=bool)
+    # pieces of each sampled tuple
+    pt = graph.pieces.tuple
+    starts = np.searchsorted(pt, ti)
+    ends = np.searchsorted(pt, ti, side="right")
+    owner = np.repeat(np.arange(samples), ends - starts)
+    pidx = np.concatenate([np.arange(s, e) for s, e in zip(starts, ends)]) if len(owner) else \
+        np.zeros(0, np.int64)
+    if len(owner):
+        inside, _ = contains(graph, pidx, u[owner])
+        np.logical_or.at(claimed, owner, inside)
+    n_fc = int(fc.sum())
+    covered = int((claimed & fc).sum())
+    return {"samples": int(samples), "fc": n_fc, "claimed": int(claimed.sum()),
+            "covered": covered, "false_claims": int((claimed & ~fc).sum()),
+            "coverage": covered / n_fc if n_fc else float("nan")}

@@ -1,0 +1,332 @@
+"""Switch-and-slide plans on a continuous switching graph.
+
+A query gives a start and a goal grasp as finger positions on the object.
+Each is snapped to its nearest elements (edges or facets) and located in a
+piece of the graph. The node path with the fewest switches comes from a
+breadth-first search over the graph's edges; it becomes steps:
+
+- ``slide``: the fingers move along a straight segment in the lifted space
+  of one convex piece (positions and concurrency point), from the current
+  grasp to the next waypoint: a point shared with the next piece of the
+  same node, or the switching grasp of the next edge. Both ends lie in the
+  closed convex piece, so the whole segment does.
+- ``switch``: at an edge's witness grasp the spare finger is placed on the
+  new element, then the old finger is lifted.
+
+Every grasp a plan outputs passes the exact wrench-space test (HiGHS), and
+every slide is also checked at dense samples along it (the compiled
+kernel, HiGHS where it is undecided).
+"""
+
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import continuous as C
+
+#: Samples per slide checked by the exact test.
+SLIDE_SAMPLES = 16
+
+
+@dataclass
+class Step:
+    """One plan step: the grasp after it (elements ascending, positions in that order)."""
+
+    action: str
+    elements: np.ndarray
+    positions: np.ndarray  # (f, 3) world
+    release: int = -1
+    place: int = -1
+    depth: float = float("nan")
+
+
+@dataclass
+class SlidePlan:
+    found: bool
+    reason: str = ""
+    steps: list = field(default_factory=list)
+    start_elements: np.ndarray = None
+    goal_elements: np.ndarray = None
+    verified: bool = False
+    switches: int = 0
+    slides: int = 0
+
+
+def snap(graph, points):
+    """Nearest distinct elements of finger points and the local coordinates there.
+
+    Parameters
+    ----------
+    points : (k, D) or (k, 3) float
+        World positions (a zero third coordinate is dropped in 2D).
+
+    Returns
+    -------
+    elements : (k,) int64 ascending
+    u : (k, D - 1) float64 in that order
+    distance : float
+        The largest distance of a finger from its element.
+    """
+    el = graph.elements
+    pts = np.asarray(points, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[0] != el.fingers or pts.shape[1] not in (el.dim, 3):
+        raise ValueError(f"a grasp needs {el.fingers} points with {el.dim} coordinates, "
+                         f"got shape {pts.shape}")
+    if not np.isfinite(pts).all():
+        raise ValueError("grasp positions must be finite")
+    pts = pts[:, :el.dim]
+    dist = el.distance(pts)
+    # greedy distinct assignment, closest pairs first
+    order = np.dstack(np.unravel_index(np.argsort(dist, axis=None), dist.shape))[0]
+    chosen = np.full(len(pts), -1)
+    used = set()
+    for f, e in order:
+        if chosen[f] < 0 and e not in used:
+            chosen[f] = e
+            used.add(e)
+    srt = np.argsort(chosen)
+    elements = chosen[srt].astype(np.int64)
+    u = el.local(elements, pts[srt])
+    return elements, u, float(dist[np.arange(len(pts)), chosen].max())
+
+
+def locate(graph, elements, u):
+    """The pieces of the graph that contain a grasp.
+
+    Returns
+    -------
+    list of (piece, z)
+        ``z`` the lifted point (positions and a concurrency point).
+    """
+    ti = _tuple_index(graph, elements)
+    if ti < 0:
+        return []
+    pt = graph.pieces.tuple
+    idx = np.arange(np.searchsorted(pt, ti), np.searchsorted(pt, ti, side="right"))
+    if not len(idx):
+        return []
+    inside, q = C.contains(graph, idx, np.repeat(u[None], len(idx), axis=0))
+    out = []
+    for p, ok, qq in zip(idx, inside, q):
+        if ok:
+            out.append((int(p), np.r_[u.reshape(-1), qq]))
+    return out
+
+
+def _tuple_index(graph, elements):
+    t = graph.tuples
+    key = np.asarray(elements, dtype=np.int64)
+    E = len(graph.elements)
+    enc = np.zeros(len(t), dtype=np.int64)
+    for j in range(t.shape[1]):
+        enc = enc * E + t[:, j]
+    want = 0
+    for e in key:
+        want = want * E + int(e)
+    i = np.searchsorted(enc, want)
+    return int(i) if i < len(enc) and enc[i] == want else -1
+
+
+def _adjacency(graph):
+    N = graph.n_nodes
+    nbr = [[] for _ in range(N)]
+    for g, (a, b) in enumerate(graph.edges):
+        nbr[a].append((b, g))
+        nbr[b].append((a, g))
+    return nbr
+
+
+def _node_path(graph, start, goal, nbr):
+    prev = {start: (-1, -1)}
+    dq = deque([start])
+    while dq:
+        n = dq.popleft()
+        if n == goal:
+            break
+        for m, g in nbr[n]:
+            if m not in prev:
+                prev[m] = (n, g)
+                dq.append(m)
+    if goal not in prev:
+        return None
+    path = []
+    n = goal
+    while n != start:
+        p, g = prev[n]
+        path.append((p, n, g))
+        n = p
+    return path[::-1]
+
+
+def _piece_path(graph, a, b):
+    """Pieces of one node from a to b, through their joins: [(piece, z_in, z_out)...]."""
+    if a == b:
+        return [a]
+    nbr = {}
+    for (p, q) in graph.joins:
+        nbr.setdefault(p, []).append(q)
+        nbr.setdefault(q, []).append(p)
+    prev = {a: -1}
+    dq = deque([a])
+    while dq:
+        p = dq.popleft()
+        if p == b:
+            break
+        for q in nbr.get(p, []):
+            if q not in prev:
+                prev[q] = p
+                dq.append(q)
+    if b not in prev:
+        return None
+    path = [b]
+    while path[-1] != a:
+        path.append(prev[path[-1]])
+    return path[::-1]
+
+
+def _join_point(graph, p, q):
+    """The lifted points of a join of pieces p and q: (z in p, z in q)."""
+    el = graph.elements
+    U = el.fingers * (el.dim - 1)
+    D = el.dim
+    key = (min(p, q), max(p, q))
+    z = graph.joins[key]
+    za = np.r_[z[:U], z[U:U + D]]
+    zb = np.r_[z[:U], z[U + D:U + 2 * D]]
+    return (za, zb) if p < q else (zb, za)
+
+
+def _edge_points(graph, g, forward):
+    """Lifted points of edge g's witness in its two pieces, in travel order."""
+    el = graph.elements
+    k, d1, D = el.fingers, el.dim - 1, el.dim
+    ee = graph.edge_elements[g]
+    z = graph.edge_z[g]
+    shared, own_a, own_b = ee[:k - 1], ee[k - 1], ee[k]
+    upos = {int(e): z[i * d1:(i + 1) * d1] for i, e in enumerate(shared)}
+    qa = z[(k + 1) * d1:(k + 1) * d1 + D]
+    qb = z[(k + 1) * d1 + D:]
+
+    def lifted(own, uo, q):
+        els = np.sort(np.r_[shared, own])
+        uu = dict(upos)
+        uu[int(own)] = uo
+        return els, np.r_[np.concatenate([uu[int(e)] for e in els]), q]
+
+    ea, za = lifted(own_a, z[(k - 1) * d1:k * d1], qa)
+    eb, zb = lifted(own_b, z[k * d1:(k + 1) * d1], qb)
+    pa, pb = graph.edge_pieces[g]
+    if forward:
+        return (int(pa), ea, za), (int(pb), eb, zb), int(own_a), int(own_b)
+    return (int(pb), eb, zb), (int(pa), ea, za), int(own_b), int(own_a)
+
+
+def plan(graph, start, goal, max_snap=None):
+    """A switch-and-slide plan between two grasps given as positions.
+
+    Parameters
+    ----------
+    graph : continuous.ContinuousGraph
+    start, goal : (k, D) or (k, 3) float
+        World finger positions.
+    max_snap : float or None
+        Refuse fingers farther than this from their element (world units);
+        1 % of the object's radius when None.
+
+    Returns
+    -------
+    SlidePlan
+    """
+    el = graph.elements
+    k, d1 = el.fingers, el.dim - 1
+    U = k * d1
+    if max_snap is None:
+        max_snap = 0.01 * el.radius
+    ends = []
+    for name, pts in (("start", start), ("goal", goal)):
+        elements, u, dist = snap(graph, pts)
+        if dist > max_snap:
+            return SlidePlan(False, f"{name} grasp is {dist:.3g} from the object's boundary")
+        where = locate(graph, elements, u)
+        if not where:
+            fc, _ = C.exact_fc(graph, elements[None], u[None], reference=True)
+            why = ("force closure, but outside the computed grasping sets (the sufficient "
+                   "conditions miss it)") if fc[0] else "not force closure"
+            return SlidePlan(False, f"{name} grasp is {why}", start_elements=elements)
+        ends.append((elements, where[0][0], where[0][1]))
+    (se, sp, sz), (ge, gp, gz) = ends
+    sn, gn = int(graph.piece_node[sp]), int(graph.piece_node[gp])
+    out = SlidePlan(False, start_elements=se, goal_elements=ge)
+    if graph.node_component[sn] != graph.node_component[gn]:
+        out.reason = "start and goal are in different components"
+        return out
+    path = _node_path(graph, sn, gn, _adjacency(graph))
+    # the lifted trajectory: (piece, z) waypoints and switches
+    segments = []  # ("slide", piece, z0, z1, elements) or ("switch", elements, z, release, place)
+    cur_piece, cur_z, cur_el = sp, sz, se
+
+    def slide_to(piece_to, z_to):
+        nonlocal cur_piece, cur_z
+        chain = _piece_path(graph, cur_piece, piece_to)
+        if chain is None:
+            raise RuntimeError("pieces of one node are not joined")
+        for p, q in zip(chain[:-1], chain[1:]):
+            zp, zq = _join_point(graph, p, q)
+            segments.append(("slide", p, cur_z, zp, cur_el))
+            cur_piece, cur_z = q, zq
+        segments.append(("slide", cur_piece, cur_z, z_to, cur_el))
+        cur_z = z_to
+
+    for a, b, g in path:
+        forward = graph.edges[g][0] == a
+        (pa, ea, za), (pb, eb, zb), rel, pl = _edge_points(graph, g, forward)
+        slide_to(pa, za)
+        segments.append(("switch", eb, zb, rel, pl, za, ea))
+        cur_piece, cur_z, cur_el = pb, zb, eb
+    slide_to(gp, gz)
+    # steps, with exact checks
+    steps = [Step("start", se, graph.positions(se, sz[:U].reshape(k, d1)))]
+    checks_el, checks_u = [se], [sz[:U].reshape(k, d1)]
+    dense_el, dense_u = [], []
+    wide_el, wide_u = [], []
+    for seg in segments:
+        if seg[0] == "slide":
+            _, p, z0, z1, els = seg
+            if np.allclose(z0[:U], z1[:U], atol=1e-12):
+                continue
+            u1 = z1[:U].reshape(k, d1)
+            steps.append(Step("slide", els, graph.positions(els, u1)))
+            checks_el.append(els)
+            checks_u.append(u1)
+            for t in np.linspace(0.0, 1.0, SLIDE_SAMPLES + 2)[1:-1]:
+                dense_el.append(els)
+                dense_u.append(((1 - t) * z0[:U] + t * z1[:U]).reshape(k, d1))
+        else:
+            _, eb, zb, rel, pl, za, ea = seg
+            # the k + 1 finger grasp in between, then the grasp after the switch
+            ua = za[:U].reshape(k, d1)
+            ub = zb[:U].reshape(k, d1)
+            wide_el.append(np.r_[ea, pl])
+            wide_u.append(np.vstack([ua, ub[list(eb).index(pl)][None]]))
+            steps.append(Step("switch", eb, graph.positions(eb, ub), release=rel, place=pl))
+            checks_el.append(eb)
+            checks_u.append(ub)
+    out.switches = sum(s.action == "switch" for s in steps)
+    out.slides = sum(s.action == "slide" for s in steps)
+    fc, depth = C.exact_fc(graph, np.array(checks_el), np.array(checks_u), reference=True)
+    for s, d in zip(steps, depth):
+        s.depth = float(d)
+    ok = bool(fc.all())
+    if wide_el:
+        fcw, _ = C.exact_fc(graph, np.array(wide_el), np.array(wide_u), reference=True)
+        ok = ok and bool(fcw.all())
+    if dense_el:
+        fcd, _ = C.exact_fc(graph, np.array(dense_el), np.array(dense_u))
+        ok = ok and bool(fcd.all())
+    out.found = True
+    out.verified = ok
+    out.steps = steps
+    if not ok:
+        out.reason = "a grasp of the plan failed the exact test"
+    return out
