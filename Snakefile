@@ -21,7 +21,10 @@ rule all:
     input:
         summary=f"{RESULTS}/summary.parquet",
         overview=f"{RESULTS}/report/overview.png",
-        pictures=expand(f"{RESULTS}/report/objects/{{name}}.png", name=OBJECTS),
+        pictures=expand(f"{RESULTS}/report/objects/{{name}}.png", name=MESHES),
+        stats=expand(f"{RESULTS}/stats/object={{name}}/part-0.parquet", name=OBJECTS),
+        facet_plans=expand(f"{RESULTS}/facet_plans/object={{name}}/part-0.parquet",
+                           name=OBJECTS),
 
 
 onsuccess:

@@ -23,6 +23,8 @@ segment:
   facet_angle_deg: 1.0
   # facets smaller than this share of the surface area are dropped
   facet_min_area: 0.0
+  # facets come from a coarse model: the surface decimated to this many faces
+  facet_faces: 24
 
 contacts:
   # contacts sampled per object (the discrete graph tests C(count, 4) grasps)
@@ -41,3 +43,15 @@ plans:
   objective: switches
   # switches beyond the minimum that may be spent for a stronger weakest grasp
   extra_switches: 0
+
+continuous:
+  # the continuous switching graph over facets (3D) and polygon edges (2D)
+  # objects with more facets are rejected from it (C(40, 4) = 91,390 tuples)
+  max_facets: 40
+  # sub-cone choices tried per tuple, and convex pieces kept per tuple
+  max_choices: 4
+  max_pieces: 4
+  # random grasps sampled to measure how much of force closure the sets cover
+  coverage_samples: 2000
+  # random switch-and-slide queries per object
+  queries: 10

@@ -21,7 +21,7 @@ from .tables import atomic_write
 #: File extensions of objects in a dataset folder.
 MESH_EXTENSIONS = ("obj", "stl", "ply", "off", "glb")
 CLOUD_EXTENSIONS = ("pcd", "xyz")
-EXTENSIONS = MESH_EXTENSIONS + CLOUD_EXTENSIONS
+EXTENSIONS = MESH_EXTENSIONS + CLOUD_EXTENSIONS + ("wkt", "svg")
 #: Object names become hive partition values: keep them plain.
 NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._+-]*$")
 #: Suffix of a user's query file beside an object: ``<name>.queries.csv``.
@@ -243,8 +243,18 @@ def stage_segment(in_mesh, in_json, params, out_parts, out_labels, out_facets, o
             preprocess_resolution=params["preprocess_resolution"], seed=params["seed"])
         t1 = time.perf_counter()
         face_part = meshmod.part_of_faces(surface, parts)
-        facets = meshmod.planar_facets(surface, angle_tol_deg=params["facet_angle_deg"],
+        # facets of a coarse polyhedral model (the continuous graph's elements);
+        # every face of the surface is labelled with the facet nearest to it
+        coarse = surface
+        if len(surface.faces) > params["facet_faces"]:
+            coarse, _ = meshmod.decimate(surface, int(params["facet_faces"]))
+        facets = meshmod.planar_facets(coarse, angle_tol_deg=params["facet_angle_deg"],
                                        min_area_frac=params["facet_min_area"])
+        if coarse is not surface:
+            import trimesh.proximity
+
+            _, _, tri = trimesh.proximity.closest_point(coarse, surface.triangles_center)
+            facets.face_facet = np.asarray(facets.face_facet)[tri]
         t2 = time.perf_counter()
         write_mesh(out_parts, trimesh.util.concatenate(parts) if parts else None)
         save_labels(face_part.astype(np.int32), facets.face_facet.astype(np.int32),
@@ -313,8 +323,13 @@ def stage_sample(in_mesh, in_labels, in_json, count, seed, out_contacts, out_jso
     _guard("sample", status, work, empty, out_json)
 
 
-def stage_graph(in_contacts, in_json, friction, out_grasps, out_stats, out_json):
-    """The discrete switching graph of the sampled contacts."""
+def stage_graph(in_contacts, in_json, friction, out_grasps, out_stats, out_json,
+                in_continuous=None):
+    """The discrete switching graph of the sampled contacts.
+
+    The ``stats`` row also carries the continuous graph's statistics
+    (``facet_*`` columns, from ``in_continuous``; null where it was rejected).
+    """
     from . import switching, tables
 
     status = read_json(in_json)
@@ -333,10 +348,12 @@ def stage_graph(in_contacts, in_json, friction, out_grasps, out_stats, out_json)
         params = dict(graph.params, n_points=graph.n_points)
         st = graph.stats()
         st["object_diagonal"] = float(status.get("diagonal", np.nan))
+        fst = facet_stats(in_continuous)
+        st.update(fst)
         tables.write_table(tables.grasps_table(graph), out_grasps, params=params)
-        tables.write_table(tables.stats_table(st), out_stats, params=params)
+        tables.write_table(facet_typed(tables.stats_table(st)), out_stats, params=params)
         return dict(status, n_grasps=st["n_grasps"], n_edges=st["n_edges"],
-                    n_components=st["n_components"], seconds=st["seconds"])
+                    n_components=st["n_components"], seconds=st["seconds"], **fst)
 
     _guard("graph", status, work, empty, out_json)
 
@@ -521,7 +538,9 @@ SUMMARY_COLUMNS = [
     ("diagonal", "float64"), ("volume", "float64"), ("parts", "int64"), ("facets", "int64"),
     ("contacts", "int64"), ("n_grasps", "int64"), ("n_edges", "int64"),
     ("n_components", "int64"), ("queries", "int64"), ("found", "int64"),
-    ("switches_median", "float64"),
+    ("switches_median", "float64"), ("facet_status", "string"), ("facet_reason", "string"),
+    ("facet_nodes", "int64"), ("facet_edges", "int64"), ("facet_components", "int64"),
+    ("facet_coverage", "float64"), ("facet_false_claims", "int64"),
 ]
 
 
@@ -559,6 +578,12 @@ def summarise(statuses, problems, out_path, config=None):
             "n_edges": st.get("n_edges"), "n_components": st.get("n_components"),
             "queries": st.get("queries"), "found": st.get("found"),
             "switches_median": st.get("switches_median"),
+            "facet_status": st.get("facet_status", st.get("status") if st.get("kind") == "polygon"
+                                   else None),
+            "facet_reason": st.get("facet_reason", ""), "facet_nodes": st.get("facet_nodes"),
+            "facet_edges": st.get("facet_edges"), "facet_components": st.get("facet_components"),
+            "facet_coverage": st.get("facet_coverage"),
+            "facet_false_claims": st.get("facet_false_claims"),
         })
     for name, reason in sorted(problems.items()):
         rows.append({"object": name, "status": "rejected", "reason": reason})
@@ -567,3 +592,234 @@ def summarise(statuses, problems, out_path, config=None):
     cols = {n: [r.get(n) for r in rows] for n, _ in SUMMARY_COLUMNS}
     tables.write_table(pa.table(cols, schema=schema), out_path, params=config)
     return [(r["object"], r["reason"]) for r in rows if r["status"] != "ok"]
+
+
+# --------------------------------------------------------------------------- continuous graph
+
+#: Extensions of 2D objects (simple polygons).
+POLYGON_EXTENSIONS = ("wkt", "svg")
+
+
+def is_polygon(path):
+    """Whether an object file is a 2D polygon (WKT or SVG)."""
+    return os.path.splitext(path)[1][1:].lower() in POLYGON_EXTENSIONS
+
+
+def _facet_schemas():
+    import pyarrow as pa
+
+    ints, floats = pa.list_(pa.int32()), pa.list_(pa.float64())
+    return {
+        "facet_nodes": pa.schema([("node", pa.int32()), ("facets", ints),
+                                  ("component", pa.int32()), ("positions", floats),
+                                  ("radius", pa.float64()), ("pieces", pa.int32())]),
+        "facet_edges": pa.schema([("node_a", pa.int32()), ("node_b", pa.int32()),
+                                  ("facets", ints), ("positions", floats)]),
+        "facet_queries": pa.schema([("query", pa.int32()), ("start_facets", ints),
+                                    ("goal_facets", ints), ("found", pa.bool_()),
+                                    ("switches", pa.int32()), ("slides", pa.int32()),
+                                    ("verified", pa.bool_()), ("reason", pa.string()),
+                                    ("seconds", pa.float64())]),
+        "facet_plans": pa.schema([("query", pa.int32()), ("step", pa.int32()),
+                                  ("action", pa.string()), ("facets", ints),
+                                  ("positions", floats), ("release", pa.int32()),
+                                  ("place", pa.int32()), ("depth", pa.float64())]),
+    }
+
+
+def polygon_facets_table(vertices):
+    """The ``facets`` table of a polygon: its edges (z = 0), inward normals, ends."""
+    import pyarrow as pa
+
+    from . import polygon as polymod
+
+    start, direction, length, normal = polymod.edges(vertices)
+    end = start + direction * length[:, None]
+    z = np.zeros(len(start))
+    verts = np.column_stack([start, z, end, z])
+    return pa.table({
+        "facet": pa.array(np.arange(len(start), dtype=np.int32)),
+        "nx": normal[:, 0], "ny": normal[:, 1], "nz": z, "area": length,
+        "vertices": pa.array(verts.tolist(), type=pa.list_(pa.float64())),
+    }, schema=facets_table(None).schema)
+
+
+def continuous_elements(src, in_facets, status):
+    """The elements of an object's continuous graph: a polygon's edges, or the facets table."""
+    import pyarrow.parquet as pq
+
+    from . import continuous
+    from . import polygon as polymod
+
+    if is_polygon(src):
+        try:
+            return continuous.polygon_elements(polymod.read_polygon(src))
+        except polymod.PolygonError as exc:
+            raise Rejected(str(exc)) from None
+    t = pq.read_table(in_facets).to_pydict()
+    normals = np.column_stack([t["nx"], t["ny"], t["nz"]]).astype(np.float64).reshape(-1, 3)
+    polys = [np.asarray(v, dtype=np.float64).reshape(-1, 3) for v in t["vertices"]]
+    return continuous.facet_elements(normals, polys,
+                                     center=np.asarray(status["centroid"], dtype=np.float64)
+                                     if status.get("centroid") else None)
+
+
+def stage_continuous(src, in_facets, in_json, params, friction, seed, outs, out_json):
+    """The continuous switching graph of an object's facets (3D) or polygon edges (2D).
+
+    ``outs`` maps ``facet_nodes``, ``facet_edges``, ``facet_queries``,
+    ``facet_plans`` (and for polygons ``facets``) to paths. Random queries
+    go from one node's witness grasp to another's; every plan grasp is
+    checked by the exact test (``verified``). The status carries the
+    statistics, including the coverage of the sufficient conditions.
+    """
+    import pyarrow as pa
+
+    from . import continuous, slide, tables
+
+    status = read_json(in_json) if in_json else {"status": "ok", "source": src}
+    schemas = _facet_schemas()
+    meta = dict(params, friction=friction, seed=seed)
+
+    def empty():
+        for name, path in outs.items():
+            sch = facets_table(None).schema if name == "facets" else schemas[name]
+            tables.write_table(sch.empty_table(), path, params={"status": "rejected"})
+
+    def work():
+        t0 = time.perf_counter()
+        el = continuous_elements(src, in_facets, status)
+        if len(el) < el.fingers:
+            raise Rejected(f"{len(el)} facets: a {el.fingers}-finger grasp needs at least "
+                           f"{el.fingers}")
+        if len(el) > params["max_facets"]:
+            raise Rejected(f"{len(el)} facets, more than continuous.max_facets="
+                           f"{params['max_facets']} (coarsen the model with continuous.faces)")
+        g = continuous.build_graph(el, mu=friction["mu"], cone_edges=friction["cone_edges"],
+                                   margin=friction["margin"], max_choices=params["max_choices"],
+                                   max_pieces=params["max_pieces"])
+        cov = continuous.coverage(g, samples=params["coverage_samples"], seed=seed)
+        if cov["false_claims"]:
+            raise RuntimeError(f"{cov['false_claims']} grasps claimed by the sets fail the "
+                               "exact test")
+        k = el.fingers
+        N = g.n_nodes
+        tup = g.tuples[g.node_tuple] if N else np.zeros((0, k), np.int32)
+        wit = np.array([g.node_witness(n) for n in range(N)]).reshape(N, k, el.dim - 1)
+        pos = g.positions(tup, wit).reshape(N, 3 * k) if N else np.zeros((0, 3 * k))
+        npieces = np.bincount(g.piece_node, minlength=N)
+        tables.write_table(pa.table({
+            "node": pa.array(np.arange(N, dtype=np.int32)),
+            "facets": tables.list_array(tup),
+            "component": pa.array(g.node_component.astype(np.int32)),
+            "positions": tables.list_array(pos, np.float64),
+            "radius": g.pieces.radius[g.node_piece] if N else np.zeros(0),
+            "pieces": pa.array(npieces.astype(np.int32)),
+        }, schema=schemas["facet_nodes"]), outs["facet_nodes"], params=meta)
+        G = len(g.edges)
+        epos = (g.positions(g.edge_elements, g.edge_witness).reshape(G, 3 * (k + 1))
+                if G else np.zeros((0, 3 * (k + 1))))
+        tables.write_table(pa.table({
+            "node_a": pa.array(g.edges[:, 0].astype(np.int32)),
+            "node_b": pa.array(g.edges[:, 1].astype(np.int32)),
+            "facets": tables.list_array(g.edge_elements.reshape(G, k + 1)),
+            "positions": tables.list_array(epos, np.float64),
+        }, schema=schemas["facet_edges"]), outs["facet_edges"], params=meta)
+        # random queries between node witnesses
+        q = {f.name: [] for f in schemas["facet_queries"]}
+        pl = {f.name: [] for f in schemas["facet_plans"]}
+        rng = np.random.default_rng(seed)
+        nq = min(int(params["queries"]), N * (N - 1)) if N > 1 else 0
+        found = verified = 0
+        for qi in range(nq):
+            tq = time.perf_counter()
+            a, b = rng.choice(N, size=2, replace=False)
+            r = slide.plan(g, pos[a].reshape(k, 3), pos[b].reshape(k, 3))
+            found += r.found
+            verified += bool(r.verified)
+            if r.found and not r.verified:
+                raise RuntimeError(f"query {qi}: a plan grasp fails the exact test")
+            for key, v in (("query", qi), ("start_facets", [int(e) for e in tup[a]]),
+                           ("goal_facets", [int(e) for e in tup[b]]), ("found", r.found),
+                           ("switches", r.switches if r.found else None),
+                           ("slides", r.slides if r.found else None),
+                           ("verified", r.verified if r.found else None),
+                           ("reason", r.reason), ("seconds", time.perf_counter() - tq)):
+                q[key].append(v)
+            for si, st in enumerate(r.steps):
+                for key, v in (("query", qi), ("step", si), ("action", st.action),
+                               ("facets", [int(e) for e in st.elements]),
+                               ("positions", st.positions.ravel().tolist()),
+                               ("release", st.release if st.release >= 0 else None),
+                               ("place", st.place if st.place >= 0 else None),
+                               ("depth", st.depth)):
+                    pl[key].append(v)
+        tables.write_table(pa.table(q, schema=schemas["facet_queries"]), outs["facet_queries"],
+                           params=meta)
+        tables.write_table(pa.table(pl, schema=schemas["facet_plans"]), outs["facet_plans"],
+                           params=meta)
+        if "facets" in outs:
+            from . import polygon as polymod
+
+            tables.write_table(polygon_facets_table(polymod.read_polygon(src)), outs["facets"],
+                               params=meta)
+        s = g.stats
+        extra = {}
+        if is_polygon(src):
+            from . import polygon as polymod
+
+            v = polymod.read_polygon(src)
+            ext = np.ptp(v, axis=0)
+            extra = {"kind": "polygon", "surface": "polygon", "faces": int(len(v)),
+                     "extents": [float(ext[0]), float(ext[1]), 0.0],
+                     "diagonal": float(np.linalg.norm(ext)), "facets": int(len(v)),
+                     "volume": float(abs(0.5 * np.sum(v[:, 0] * np.roll(v[:, 1], -1)
+                                                      - np.roll(v[:, 0], -1) * v[:, 1])))}
+        return dict(status, **extra, facet_elements=len(el), facet_tuples=s["tuples"],
+                    facet_pieces=s["pieces"], facet_nodes=s["nodes"], facet_edges=s["edges"],
+                    facet_components=s["components"],
+                    facet_largest_component=s["largest_component"], facet_lps=s["lps"],
+                    facet_coverage=cov["coverage"], facet_coverage_samples=cov["samples"],
+                    facet_fc_samples=cov["fc"], facet_false_claims=cov["false_claims"],
+                    facet_queries=nq, facet_found=int(found), facet_verified=int(verified),
+                    facet_seconds=time.perf_counter() - t0, seconds=time.perf_counter() - t0)
+
+    _guard("continuous", status, work, empty, out_json)
+
+
+FACET_STATS = ("facet_elements", "facet_tuples", "facet_pieces", "facet_nodes", "facet_edges",
+               "facet_components", "facet_largest_component", "facet_coverage",
+               "facet_false_claims", "facet_seconds")
+
+
+def facet_typed(table):
+    """Cast the ``facet_*`` columns of a stats table to fixed types (null-safe)."""
+    import pyarrow as pa
+
+    types = {"facet_coverage": pa.float64(), "facet_seconds": pa.float64(),
+             "facet_status": pa.string(), "facet_reason": pa.string()}
+    for i, name in enumerate(table.column_names):
+        if name.startswith("facet_"):
+            typ = types.get(name, pa.int64())
+            table = table.set_column(i, pa.field(name, typ), table.column(i).cast(typ))
+    return table
+
+
+def stage_polygon_stats(in_json, out_stats):
+    """The ``stats`` row of a 2D object: the continuous graph's statistics only."""
+    from . import tables
+
+    row = {f.name: None for f in tables.schema("stats")}
+    row.update(facet_stats(in_json))
+    tables.write_table(facet_typed(tables.stats_table(row)), out_stats,
+                       params={"kind": "polygon"})
+
+
+def facet_stats(continuous_json):
+    """The continuous graph's statistics from its status (None where it was rejected)."""
+    st = read_json(continuous_json) if continuous_json else {}
+    good = ok(st)
+    out = {k: (st.get(k) if good else None) for k in FACET_STATS}
+    out["facet_status"] = st.get("status", "missing")
+    out["facet_reason"] = st.get("reason", "") if not good else ""
+    return out

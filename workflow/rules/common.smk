@@ -40,6 +40,28 @@ wildcard_constraints:
     name=r"[A-Za-z0-9][A-Za-z0-9._+-]*",
 
 
+# 3D objects (meshes and clouds) go through every stage; 2D objects (polygons)
+# only through the continuous graph.
+MESHES = {n: p for n, p in OBJECTS.items() if not pipeline.is_polygon(p)}
+POLYGONS = {n: p for n, p in OBJECTS.items() if pipeline.is_polygon(p)}
+
+
+def _names_regex(names):
+    import re
+
+    return "|".join(re.escape(n) for n in sorted(names)) or "(?!x)x"
+
+
+POLYGON_NAMES = _names_regex(POLYGONS)
+
+
+def last_status(name):
+    """The status that ends an object's chain (the summary reads it)."""
+    if name in POLYGONS:
+        return f"{RESULTS}/objects/{name}/continuous.json"
+    return f"{RESULTS}/objects/{name}/plan.json"
+
+
 def object_file(wildcards):
     return OBJECTS[wildcards.name]
 

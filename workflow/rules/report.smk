@@ -25,7 +25,7 @@ rule draw:
 rule overview:
     input:
         summary=rules.summarise.output[0],
-        queries=expand(f"{RESULTS}/queries/object={{name}}/part-0.parquet", name=OBJECTS),
+        queries=expand(f"{RESULTS}/queries/object={{name}}/part-0.parquet", name=MESHES),
     output:
         report(
             f"{RESULTS}/report/overview.png",

@@ -60,6 +60,11 @@ properties:
         minimum: 0
         exclusiveMaximum: 1
         default: 0.0
+      facet_faces:
+        type: integer
+        minimum: 4
+        maximum: 100000
+        default: 24
   contacts:
     type: object
     additionalProperties: false
@@ -109,3 +114,33 @@ properties:
         minimum: 0
         maximum: 8
         default: 0
+  continuous:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      max_facets:
+        type: integer
+        minimum: 3
+        maximum: 200
+        default: 40
+      max_choices:
+        type: integer
+        minimum: 1
+        maximum: 64
+        default: 4
+      max_pieces:
+        type: integer
+        minimum: 1
+        maximum: 64
+        default: 4
+      coverage_samples:
+        type: integer
+        minimum: 0
+        maximum: 1000000
+        default: 2000
+      queries:
+        type: integer
+        minimum: 0
+        maximum: 10000
+        default: 10

@@ -8,4 +8,5 @@ from regrasp import pipeline  # noqa: E402
 
 out = snakemake.output
 pipeline.stage_graph(snakemake.input.contacts, snakemake.input.status,
-                     dict(snakemake.params.friction), out.grasps, out.stats, out.status)
+                     dict(snakemake.params.friction), out.grasps, out.stats, out.status,
+                     in_continuous=snakemake.input.continuous)

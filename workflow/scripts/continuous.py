@@ -1,0 +1,16 @@
+"""Snakemake script: the continuous switching graph (regrasp.pipeline.stage_continuous)."""
+import os
+import sys
+
+sys.stderr = open(snakemake.log[0], "w", buffering=1)  # noqa: F821
+os.environ["NUMBA_NUM_THREADS"] = str(snakemake.threads)  # before numba is imported
+from regrasp import pipeline  # noqa: E402
+
+inp, out = snakemake.input, snakemake.output
+outs = {"facet_nodes": out.nodes, "facet_edges": out.edges, "facet_queries": out.queries,
+        "facet_plans": out.plans}
+if "facets" in out.keys():
+    outs["facets"] = out.facets
+pipeline.stage_continuous(snakemake.params.source, inp.get("facets"), inp.get("status"),
+                          dict(snakemake.params.continuous), dict(snakemake.params.friction),
+                          snakemake.params.seed, outs, out.status)
