@@ -1,0 +1,290 @@
+"""Continuous switching graphs of polygons and polyhedra (regrasp.continuous)."""
+
+import itertools
+
+import numpy as np
+import pytest
+import trimesh
+
+from regrasp import continuous as C
+from regrasp import mesh as meshmod
+from regrasp import polygon as polymod
+
+SQUARE = [[0, 0], [1, 0], [1, 1], [0, 1]]
+TRIANGLE = [[0, 0], [1, 0], [0.5, np.sqrt(3) / 2]]
+RECTANGLE = [[0, 0], [2, 0], [2, 1], [0, 1]]
+LSHAPE = [[0, 0], [2, 0], [2, 1], [1, 1], [1, 2], [0, 2]]
+
+
+def poly(v):
+    return C.polygon_elements(polymod.check_polygon(np.asarray(v, dtype=float)))
+
+
+def solid(m):
+    f = meshmod.planar_facets(m)
+    return C.facet_elements(f.normals, f.polygons)
+
+
+@pytest.fixture(scope="module")
+def graphs():
+    out = {name: C.build_graph(poly(v)) for name, v in
+           (("square", SQUARE), ("triangle", TRIANGLE), ("L", LSHAPE))}
+    out["cube"] = C.build_graph(solid(trimesh.creation.box((2, 2, 2))))
+    out["ico"] = C.build_graph(solid(trimesh.creation.icosphere(0)))
+    return out
+
+
+def _witnesses_fc(g, reference):
+    k = g.elements.fingers
+    U = np.array([g.node_witness(n) for n in range(g.n_nodes)]).reshape(g.n_nodes, k, -1)
+    fc_n, _ = C.exact_fc(g, g.tuples[g.node_tuple], U, reference=reference)
+    fc_e, _ = C.exact_fc(g, g.edge_elements, g.edge_witness, reference=reference)
+    return fc_n, fc_e
+
+
+# --------------------------------------------------------------------------- sub-cones
+
+
+def test_covering_radius_against_sampled_directions():
+    rng = np.random.default_rng(0)
+    dirs = C._directions(3, 20000)
+    for D, dirs in ((2, C._directions(2, 20000)), (3, dirs)):
+        axes = rng.normal(size=(300, D + 1, D))
+        axes /= np.linalg.norm(axes, axis=2, keepdims=True)
+        R = C.covering_radius(axes)
+        sampled = np.arccos(np.clip(np.einsum("pkd,yd->pyk", axes, dirs).max(axis=2),
+                                    -1, 1)).max(axis=1)
+        spans = R < np.pi / 2
+        assert spans.any() and (~spans).any()
+        # exact where the axes positively span: never below the sampled value
+        assert (R[spans] >= sampled[spans] - 1e-9).all()
+        assert (R[spans] - sampled[spans]).max() < 0.03
+        # where they do not, some direction is at least pi/2 from all of them
+        assert (sampled[~spans] > np.pi / 2 - 0.03).all()
+
+
+def test_compiled_choices_match_numpy_and_every_selection_spans():
+    el = solid(trimesh.creation.icosphere(0))
+    cones = C.cone_options(el, 0.5)
+    tuples = np.array(list(itertools.combinations(range(len(el)), 4)))[::7]
+    ok, combos = C.tuple_cones_reference(cones, tuples)
+    which, choice = C.tuple_cones(cones, tuples)
+    got = set(zip(which.tolist(), map(tuple, choice.tolist())))
+    # the compiled choices are passing, and each tuple with a passing choice has one
+    for t, c in got:
+        row = np.flatnonzero((combos == np.array(c)).all(axis=1))[0]
+        assert ok[t, row]
+    assert set(which.tolist()) == set(np.flatnonzero(ok.any(axis=1)).tolist())
+    # every choice of one vector from each sub-cone positively spans R^3
+    rng = np.random.default_rng(1)
+    for t, c in list(got)[:200]:
+        ax = cones.axis[tuples[t], list(c)]
+        th = cones.theta[list(c)]
+        for _ in range(20):
+            v = []
+            for a, h in zip(ax, th):
+                e1, e2 = (x[0] for x in meshmod_tangent(a))
+                phi, rr = rng.uniform(0, 2 * np.pi), np.tan(h) * np.sqrt(rng.random())
+                v.append(a + rr * (np.cos(phi) * e1 + np.sin(phi) * e2))
+            v = np.array(v)
+            minors = np.array([(-1) ** j * np.linalg.det(np.delete(v, j, axis=0))
+                               for j in range(4)])
+            assert (minors > 0).all() or (minors < 0).all()
+
+
+def meshmod_tangent(a):
+    from regrasp import contact
+
+    return contact.tangent_basis(a[None])
+
+
+def test_sub_cones_lie_inside_the_exact_friction_pyramid():
+    from regrasp import contact
+
+    el = solid(trimesh.creation.icosphere(0))
+    mu, edges, margin = 0.5, 8, 0.01
+    cones = C.cone_options(el, mu, edges, margin)
+    rng = np.random.default_rng(2)
+    pyr = contact.cone_edges(el.normal, mu=mu, edges=edges, margin=margin)  # (E, 8, 3)
+    for e in range(0, len(el), 3):
+        # facet normals of the exact pyramid: f inside iff all >= 0
+        g = pyr[e]
+        h = np.cross(g, np.roll(g, -1, axis=0))
+        h *= np.sign(h @ el.normal[e])[:, None]
+        for o in range(cones.axis.shape[1]):
+            rows = cones.rows[e, o]
+            f = rng.normal(size=(4000, 3))
+            f = f[(f @ rows.T >= 0).all(axis=1)]
+            assert len(f) > 5
+            assert ((f @ h.T) > -1e-12).all()
+
+
+# --------------------------------------------------------------------------- closed forms
+
+
+def test_square(graphs):
+    g = graphs["square"]
+    # four triples of edges; each holds (it contains an opposite pair) and is one node
+    assert g.stats["tuples"] == 4
+    assert g.n_nodes == 4
+    assert len(np.unique(g.node_tuple)) == 4
+    # any two triples share two edges, and the switches between them exist
+    assert len(g.edges) == 6
+    assert g.stats["components"] == 1
+    fc_n, fc_e = _witnesses_fc(g, reference=True)
+    assert fc_n.all() and fc_e.all()
+
+
+def test_equilateral_triangle_centre_grasp(graphs):
+    g = graphs["triangle"]
+    assert g.n_nodes == 1 and len(g.edges) == 0
+    # fingers at the edge midpoints push through the incentre: force closure, and
+    # inside the computed set (a concurrent grasp)
+    el = g.elements
+    mids = np.array([(el.vertices[e][0] + el.vertices[e][1]) / 2 for e in range(3)])
+    u = el.local(np.arange(3), mids)
+    inside, _ = C.contains(g, np.arange(len(g.pieces)), np.repeat(u[None], len(g.pieces), 0))
+    assert inside.any()
+    fc, _ = C.exact_fc(g, np.arange(3)[None], u[None], reference=True)
+    assert fc[0]
+
+
+def test_frictionless_rectangle_has_no_grasp():
+    # three frictionless fingers never hold a polygon, and the exact test agrees
+    g = C.build_graph(poly(RECTANGLE), mu=0.0)
+    assert g.n_nodes == 0
+    cov = C.coverage(g, samples=500, seed=0)
+    assert cov["fc"] == 0 and cov["claimed"] == 0
+
+
+def test_low_friction_rectangle():
+    # with little friction the pairs that hold are the opposite edges only
+    # (the joining segment must lie in both narrow cones), and every triple
+    # holds through its opposite pair
+    g = C.build_graph(poly(RECTANGLE), mu=0.05, max_pieces=64)
+    assert g.n_nodes == 4
+    pair = g.pieces.kind == C.KIND_PAIR
+    t = g.tuples[g.pieces.tuple[pair]]
+    pr = g.pieces.pair[pair].astype(int)
+    a, b = t[np.arange(len(t)), pr[:, 0]], t[np.arange(len(t)), pr[:, 1]]
+    assert (np.abs(a - b) == 2).all()  # edges 0-2 and 1-3 face each other
+    assert set(g.pieces.tuple[pair].tolist()) == set(range(4))
+    # adjacent edges never make a pair: the corner is too far from both cones
+    ok, = np.nonzero(pair)
+    assert len(ok) == 4
+    cov = C.coverage(g, samples=3000, seed=1)
+    assert cov["false_claims"] == 0
+
+
+# --------------------------------------------------------------------------- invariants
+
+
+@pytest.mark.parametrize("name", ["square", "triangle", "L", "cube", "ico"])
+def test_every_witness_passes_the_exact_test(graphs, name):
+    g = graphs[name]
+    fc_n, fc_e = _witnesses_fc(g, reference=False)
+    assert fc_n.all() and fc_e.all()
+    # HiGHS on a subset
+    k = g.elements.fingers
+    sel = np.arange(0, g.n_nodes, max(1, g.n_nodes // 30))
+    U = np.array([g.node_witness(n) for n in sel]).reshape(len(sel), k, -1)
+    fc, _ = C.exact_fc(g, g.tuples[g.node_tuple[sel]], U, reference=True)
+    assert fc.all()
+
+
+def test_no_false_claims_on_random_polygons_and_polyhedra():
+    rng = np.random.default_rng(5)
+    shapes = []
+    for _ in range(4):
+        # random star-shaped (often non-convex) polygons
+        n = rng.integers(5, 9)
+        ang = np.sort(rng.uniform(0, 2 * np.pi, n))
+        rad = rng.uniform(0.5, 1.5, n)
+        shapes.append(poly(np.column_stack([rad * np.cos(ang), rad * np.sin(ang)])))
+    shapes.append(solid(trimesh.creation.cylinder(1, 2, sections=8)))
+    shapes.append(solid(trimesh.convex.convex_hull(rng.normal(size=(12, 3)))))
+    for el in shapes:
+        for mu in (0.3, 0.7):
+            g = C.build_graph(el, mu=mu)
+            cov = C.coverage(g, samples=1500, seed=2)
+            assert cov["false_claims"] == 0, (len(el), mu, cov)
+
+
+def test_compiled_lps_give_the_graph_highs_gives():
+    for el in (poly(LSHAPE), solid(trimesh.creation.box((2, 2, 2)))):
+        a = C.build_graph(el)
+        b = C.build_graph(el, reference=True)
+        assert a.n_nodes == b.n_nodes
+        assert np.array_equal(a.node_tuple, b.node_tuple)
+        assert np.array_equal(a.edges, b.edges)
+        assert np.allclose(a.pieces.radius, b.pieces.radius, atol=1e-8)
+
+
+def _claimed_by_node(g, node, elements, u):
+    """Whether grasps (G, k) on the node's tuple lie in some piece of the node."""
+    pieces = np.flatnonzero(g.piece_node == node)
+    G = len(u)
+    got = np.zeros(G, dtype=bool)
+    for p in pieces:
+        inside, _ = C.contains(g, np.full(G, p), u)
+        got |= inside
+    return got
+
+
+def test_edges_against_brute_force_sampling():
+    # on the L-shape: for every pair of nodes on triples sharing two edges,
+    # sample 4-finger grasps; a sample whose two sub-grasps lie in the two
+    # nodes proves an edge, which the graph must have
+    g = C.build_graph(poly(LSHAPE))
+    el = g.elements
+    rng = np.random.default_rng(3)
+    edges = {tuple(e) for e in g.edges.tolist()}
+    for a, b in itertools.combinations(range(g.n_nodes), 2):
+        ta, tb = g.tuples[g.node_tuple[a]], g.tuples[g.node_tuple[b]]
+        if len(set(ta) & set(tb)) != 2:
+            continue
+        four = sorted(set(ta) | set(tb))
+        u4 = C._sample_region(el, np.repeat(np.array(four)[None], 3000, 0).ravel(),
+                              rng).reshape(3000, 4, 1)
+        ia = [four.index(e) for e in ta]
+        ib = [four.index(e) for e in tb]
+        both = _claimed_by_node(g, a, ta, u4[:, ia]) & _claimed_by_node(g, b, tb, u4[:, ib])
+        if both.any():
+            assert (a, b) in edges
+    # and every edge's witness lies in both nodes
+    for gi, (a, b) in enumerate(g.edges):
+        ee = g.edge_elements[gi]
+        w = g.edge_witness[gi]
+        ta, tb = g.tuples[g.node_tuple[a]], g.tuples[g.node_tuple[b]]
+        pos = {int(e): w[i] for i, e in enumerate(ee[:2])}
+        ua = np.array([pos.get(int(e), w[2]) for e in ta])[None]
+        ub = np.array([pos.get(int(e), w[3]) for e in tb])[None]
+        assert _claimed_by_node(g, a, ta, ua)[0]
+        assert _claimed_by_node(g, b, tb, ub)[0]
+
+
+def test_cube_coverage(graphs):
+    g = graphs["cube"]
+    cov = C.coverage(g, samples=3000, seed=0)
+    assert cov["false_claims"] == 0
+    assert cov["fc"] > 500
+    assert 0 < cov["coverage"] < 1
+    # two sides of a cube never balance four fingers alone: no tuple without
+    # an opposite pair of faces holds
+    for t in g.tuples[g.node_tuple]:
+        n = g.elements.normal[t]
+        assert (n @ n.T < -0.99).any()
+
+
+def test_polygon_coverage_is_high(graphs):
+    for name in ("square", "L"):
+        cov = C.coverage(graphs[name], samples=3000, seed=0)
+        assert cov["false_claims"] == 0
+        assert cov["coverage"] > 0.9
+
+
+def test_element_checks():
+    with pytest.raises(ValueError, match="at least 4 elements"):
+        C.build_graph(C.facet_elements(np.eye(3), [np.eye(3)] * 3))
+    with pytest.raises(ValueError, match="max_tuples"):
+        C.build_graph(poly(LSHAPE), max_tuples=5)
