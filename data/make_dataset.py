@@ -30,4 +30,13 @@ np.savetxt(os.path.join(OUT, "018_plum_scan.xyz"), np.hstack([pts, nrm]), fmt="%
 shapes.mesh("torus").export(os.path.join(OUT, "torus.obj"))
 shapes.mesh("capsule").export(os.path.join(OUT, "capsule.off"))
 datasets.lshape_prism().export(os.path.join(OUT, "lprism.glb"))
+
+# 2D objects (polygons, 3 fingers + 1): an L-shaped plate (WKT) and a cam (SVG)
+with open(os.path.join(OUT, "lplate.wkt"), "w") as f:
+    f.write("POLYGON ((0 0, 0.08 0, 0.08 0.03, 0.03 0.03, 0.03 0.08, 0 0.08, 0 0))\n")
+ang = np.linspace(0, 2 * np.pi, 9)[:-1]
+rad = np.array([40, 46, 50, 46, 40, 34, 30, 34.0])
+pts = " ".join(f"{r * np.cos(a):.3f},{r * np.sin(a):.3f}" for r, a in zip(rad, ang))
+with open(os.path.join(OUT, "cam.svg"), "w") as f:
+    f.write(f'<svg xmlns="http://www.w3.org/2000/svg"><polygon points="{pts}"/></svg>\n')
 print("done")

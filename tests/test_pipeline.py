@@ -676,3 +676,86 @@ def test_write_json_is_atomic_and_sorted(tmp_path):
         pipeline.write_json(path, {"bad": object()})
     assert os.listdir(tmp_path / "sub") == ["s.json"]  # the old file kept, no temp file
     assert _status(path) == {"a": [0, 1, 2], "b": 1.5}
+
+
+# --------------------------------------------------------------------------- continuous graph
+
+CONTINUOUS = {"max_facets": 40, "max_choices": 4, "max_pieces": 4, "coverage_samples": 300,
+              "queries": 3}
+FACET_TABLES = ("facet_nodes", "facet_edges", "facet_queries", "facet_plans")
+
+
+def _continuous_outs(d, polygon=False):
+    names = FACET_TABLES + (("facets",) if polygon else ())
+    return {n: str(d / f"{n}.parquet") for n in names}
+
+
+def test_stage_continuous_on_the_box_facets(box_stages, tmp_path):
+    p = box_stages
+    outs = _continuous_outs(tmp_path)
+    js = str(tmp_path / "continuous.json")
+    pipeline.stage_continuous(p["dir"] + "/box.obj", p["facets.parquet"], p["segment.json"],
+                              CONTINUOUS, FRICTION, 0, outs, js)
+    st = _status(js)
+    assert st["status"] == "ok", st
+    assert st["facet_elements"] == 6 and st["facet_nodes"] > 0
+    assert st["facet_false_claims"] == 0
+    nodes = pq.read_table(outs["facet_nodes"]).to_pydict()
+    assert all(len(f) == 4 and len(x) == 12 for f, x in zip(nodes["facets"], nodes["positions"]))
+    q = pq.read_table(outs["facet_queries"]).to_pydict()
+    assert len(q["query"]) == 3
+    assert all(v for v, f in zip(q["verified"], q["found"]) if f)
+    edges = pq.read_table(outs["facet_edges"]).to_pydict()
+    assert all(len(f) == 5 and len(x) == 15 for f, x in zip(edges["facets"], edges["positions"]))
+    # the discrete graph's stats carry the continuous graph's figures
+    stats = str(tmp_path / "stats.parquet")
+    pipeline.stage_graph(p["contacts.parquet"], p["sample.json"], FRICTION,
+                         str(tmp_path / "grasps.parquet"), stats, str(tmp_path / "g.json"),
+                         in_continuous=js)
+    row = pq.read_table(stats).to_pylist()[0]
+    assert row["facet_nodes"] == st["facet_nodes"] and row["facet_status"] == "ok"
+    _no_temp_files(str(tmp_path))
+
+
+def test_stage_continuous_on_a_polygon(tmp_path):
+    src = tmp_path / "L.wkt"
+    src.write_text("POLYGON ((0 0, 2 0, 2 1, 1 1, 1 2, 0 2, 0 0))")
+    outs = _continuous_outs(tmp_path, polygon=True)
+    js = str(tmp_path / "continuous.json")
+    pipeline.stage_continuous(str(src), None, None, CONTINUOUS, FRICTION, 0, outs, js)
+    st = _status(js)
+    assert st["status"] == "ok" and st["kind"] == "polygon"
+    assert st["facet_coverage"] > 0.8 and st["facet_false_claims"] == 0
+    assert pq.read_table(outs["facets"]).num_rows == 6
+    stats = str(tmp_path / "stats.parquet")
+    pipeline.stage_polygon_stats(js, stats)
+    row = pq.read_table(stats).to_pylist()[0]
+    assert row["n_grasps"] is None and row["facet_edges"] == st["facet_edges"]
+
+
+@pytest.mark.parametrize("text,reason", [
+    ("POLYGON ((0 0, 1 1, 1 0, 0 1, 0 0))", "not a simple polygon"),
+    ("POLYGON ((0 0, nan 0, 1 1, 0 0))", "bad.wkt"),
+    ("not wkt at all", "bad.wkt"),
+])
+def test_stage_continuous_rejects_bad_polygons_naming_the_file(tmp_path, text, reason):
+    src = tmp_path / "bad.wkt"
+    src.write_text(text)
+    outs = _continuous_outs(tmp_path, polygon=True)
+    js = str(tmp_path / "continuous.json")
+    pipeline.stage_continuous(str(src), None, None, CONTINUOUS, FRICTION, 0, outs, js)
+    st = _status(js)
+    assert st["status"] == "rejected" and reason in st["reason"]
+    for path in outs.values():
+        assert pq.read_table(path).num_rows == 0
+    _no_temp_files(str(tmp_path))
+
+
+def test_stage_continuous_too_many_facets_is_a_clear_rejection(box_stages, tmp_path):
+    p = box_stages
+    outs = _continuous_outs(tmp_path)
+    js = str(tmp_path / "continuous.json")
+    pipeline.stage_continuous(p["dir"] + "/box.obj", p["facets.parquet"], p["segment.json"],
+                              dict(CONTINUOUS, max_facets=5), FRICTION, 0, outs, js)
+    st = _status(js)
+    assert st["status"] == "rejected" and "max_facets=5" in st["reason"]

@@ -42,9 +42,10 @@ FAST = {
     "contacts": {"count": COUNT},
     "plans": {"queries": QUERIES},
 }
-STAGES = ("load", "decimate", "segment", "sample", "graph", "plan")
+STAGES = ("load", "decimate", "segment", "sample", "continuous", "graph", "plan")
 OBJECT_RULES = STAGES + ("draw",)
-TABLES = ("contacts", "grasps", "stats", "queries", "plans", "facets")
+TABLES = ("contacts", "grasps", "stats", "queries", "plans", "facets", "facet_nodes",
+          "facet_edges", "facet_queries", "facet_plans")
 
 # README "Outputs" and DESIGN.md section 6, written out here
 F64, I32, I64 = pa.float64(), pa.int32(), pa.int64()
@@ -62,6 +63,15 @@ TYPES = {
               "points": LIST_I32, "score": F64},
     "facets": {"facet": I32, "nx": F64, "ny": F64, "nz": F64, "area": F64,
                "vertices": pa.list_(F64)},
+    "facet_nodes": {"node": I32, "facets": LIST_I32, "component": I32,
+                    "positions": pa.list_(F64), "radius": F64, "pieces": I32},
+    "facet_edges": {"node_a": I32, "node_b": I32, "facets": LIST_I32,
+                    "positions": pa.list_(F64)},
+    "facet_queries": {"query": I32, "start_facets": LIST_I32, "goal_facets": LIST_I32,
+                      "found": pa.bool_(), "switches": I32, "slides": I32,
+                      "verified": pa.bool_(), "reason": pa.string(), "seconds": F64},
+    "facet_plans": {"query": I32, "step": I32, "action": pa.string(), "facets": LIST_I32,
+                    "positions": pa.list_(F64), "release": I32, "place": I32, "depth": F64},
 }
 # columns documented without a type
 MORE = {
@@ -70,7 +80,8 @@ MORE = {
               "cone_edges", "margin", "dim", "object_diagonal"),
 }
 # the documented order where DESIGN.md gives one
-FIRST = {t: list(TYPES[t]) for t in ("contacts", "grasps", "plans", "facets")}
+FIRST = {t: list(TYPES[t]) for t in ("contacts", "grasps", "plans", "facets", "facet_nodes",
+                                     "facet_edges", "facet_queries", "facet_plans")}
 FIRST["stats"] = list(TYPES["stats"])
 FIRST["queries"] = list(TYPES["queries"])[:6]
 SUMMARY = ("object", "status", "reason", "extent_x", "extent_y", "extent_z", "diagonal",
@@ -249,6 +260,8 @@ def write_box_queries(path):
 SHARED = {"box.obj": write_box, "tet.off": write_tetrahedron, "ball.xyz": write_ball,
           "box.queries.csv": write_box_queries}
 NAMES = ("ball", "box", "tet")
+# a tetrahedron's four faces make one tuple: one node, so no edges and no switches
+ONE_TUPLE = {("facet_edges", "tet")}
 
 
 @pytest.fixture(scope="module")
@@ -374,7 +387,8 @@ def test_tables_have_the_documented_columns_and_types(plain, table):
         assert b"regrasp.params" in meta and b"regrasp.versions" in meta
         assert json.loads(meta[b"regrasp.versions"])["regrasp"]
         assert len(os.listdir(path.parent)) == 1  # one file per partition
-        assert pq.read_table(path).num_rows > 0, (table, name)
+        if (table, name) not in ONE_TUPLE:
+            assert pq.read_table(path).num_rows > 0, (table, name)
     # the hive layout reads as one dataset with the object as a column
     import pandas as pd
 
@@ -534,7 +548,8 @@ def test_facets_are_planar_convex_pieces_covering_the_surface(plain):
 
     for name in NAMES:
         rows = pq.read_table(plain.table("facets", name)).to_pylist()
-        surface = trimesh.load(plain.results / "objects" / name / "decimated.ply", process=False)
+        # facets are those of the coarse model the continuous graph uses
+        surface = trimesh.load(plain.results / "objects" / name / "coarse.ply", process=False)
         assert [r["facet"] for r in rows] == list(range(len(rows)))
         assert sum(r["area"] for r in rows) == pytest.approx(surface.area, rel=1e-9)
         for r in rows:

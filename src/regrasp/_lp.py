@@ -557,3 +557,53 @@ def cheb_pairs(Ar, br, start, pa, pb, map_a, map_b, width, cap, status, radius, 
         lo = ch * chunk
         _pair_range(Ar, br, start, pa, pb, map_a, map_b, width, cap, lo, min(k, lo + chunk),
                     status, radius, centre)
+
+
+@nb.njit(cache=True, nogil=True)
+def _fixed_range(Ar, br, start, piece, fixval, freemap, width, cap, lo, hi, status, radius,
+                 centre):
+    """Chebyshev LPs of single pieces with some variables fixed: variable v
+    of the piece goes to column ``freemap[t, v]``, or is fixed at
+    ``fixval[t, v]`` where the map is -1."""
+    maxrows = 0
+    for p in range(start.shape[0] - 1):
+        maxrows = max(maxrows, start[p + 1] - start[p])
+    V = Ar.shape[1]
+    A = np.zeros((1, maxrows, width))
+    b = np.ones((1, maxrows))
+    st = np.zeros(1, dtype=np.int8)
+    rad = np.zeros(1)
+    cen = np.zeros((1, width))
+    for t in range(lo, hi):
+        for i in range(maxrows):
+            b[0, i] = 1.0
+            for j in range(width):
+                A[0, i, j] = 0.0
+        p = piece[t]
+        row = 0
+        for rr in range(start[p], start[p + 1]):
+            rhs = br[rr]
+            for v in range(V):
+                c = freemap[t, v]
+                if c >= 0:
+                    A[0, row, c] += Ar[rr, v]
+                else:
+                    rhs -= Ar[rr, v] * fixval[t, v]
+            b[0, row] = rhs
+            row += 1
+        _cheb_range(A, b, cap, 0, 1, st, rad, cen)
+        status[t] = st[0]
+        radius[t] = rad[0]
+        for j in range(width):
+            centre[t, j] = cen[0, j]
+
+
+@nb.njit(cache=True, parallel=True)
+def cheb_fixed(Ar, br, start, piece, fixval, freemap, width, cap, status, radius, centre):
+    k = piece.shape[0]
+    chunk = 32
+    nchunks = (k + chunk - 1) // chunk
+    for ch in nb.prange(nchunks):
+        lo = ch * chunk
+        _fixed_range(Ar, br, start, piece, fixval, freemap, width, cap, lo, min(k, lo + chunk),
+                     status, radius, centre)

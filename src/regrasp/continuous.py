@@ -810,6 +810,38 @@ def _ragged_rows(el, cones, tuples, pieces):
             np.r_[0, np.cumsum(counts)].astype(np.int64))
 
 
+def _fixed_solve(ragged, piece, fixval, freemap, width, reference=False):
+    """Chebyshev LPs of pieces with some variables fixed (``freemap`` -1)."""
+    from . import _lp
+
+    Ar, br, start = ragged
+    m = len(piece)
+    radius = np.zeros(m)
+    centre = np.zeros((m, width))
+    if m == 0:
+        return radius, centre, 0
+    piece = np.ascontiguousarray(piece, dtype=np.int64)
+    fixval = np.ascontiguousarray(fixval, dtype=np.float64)
+    freemap = np.ascontiguousarray(freemap, dtype=np.int64)
+    if reference:
+        todo = np.arange(m)
+    else:
+        status = np.zeros(m, dtype=np.int8)
+        _lp.cheb_fixed(Ar, br, start, piece, fixval, freemap, int(width), lp.CAP, status,
+                       radius, centre)
+        todo = np.flatnonzero(status != 1)
+    for t in todo:
+        p = piece[t]
+        rows = Ar[start[p]:start[p + 1]]
+        free = freemap[t] >= 0
+        A = np.zeros((len(rows), width))
+        A[:, freemap[t][free]] = rows[:, free]
+        b = br[start[p]:start[p + 1]] - rows[:, ~free] @ fixval[t][~free]
+        r_, c_, _ = _solve(A[None], b[None], reference=True)
+        radius[t], centre[t] = r_[0], c_[0]
+    return radius, centre, 0 if reference else len(todo)
+
+
 def _joint_solve(ctx, pa, pb, map_a, map_b, width):
     """Joint Chebyshev LPs of piece pairs (rows of both, columns by the maps).
 
@@ -916,6 +948,66 @@ def _edge_chunk(ctx, cand_a, cand_b, drop_a, drop_b):
     wit = np.zeros((G0, W))
     wp = np.full((G0, 2), -1, dtype=np.int64)
     lps = fallback = 0
+    # cheap first: a node's own witness grasp, its shared fingers held, extended
+    # into a piece of the other node (a small LP over the placed finger and q)
+    for forward in (True, False):
+        sel = np.flatnonzero(~found[owner]) if len(owner) else np.zeros(0, int)
+        if not len(sel):
+            break
+        o = owner[sel]
+        src_p = p1[sel] if forward else p2[sel]
+        dst_p = p2[sel] if forward else p1[sel]
+        # only the source node's widest piece (its witness) serves as the source
+        src_node_piece = node_pieces[cand_a[o] if forward else cand_b[o], 0]
+        keep = src_p == src_node_piece
+        sel, o, src_p, dst_p = sel[keep], o[keep], src_p[keep], dst_p[keep]
+        if not len(sel):
+            continue
+        # one destination piece per pair and round: the most overlapping first
+        _, first = np.unique(o, return_index=True)
+        sel, o, src_p, dst_p = sel[first], o[first], src_p[first], dst_p[first]
+        ds, dd = (drop_a[o], drop_b[o]) if forward else (drop_b[o], drop_a[o])
+        z_src = pieces.centre[src_p]
+        m = len(o)
+        # hinge positions from the source witness, by hinge slot
+        hinge = np.empty((m, (k - 1) * d1))
+        for i in range(k):
+            slot = np.where(i < ds, i, i - 1)
+            for j in range(d1):
+                rows_ = np.flatnonzero(i != ds)
+                hinge[rows_, slot[rows_] * d1 + j] = z_src[rows_, i * d1 + j]
+        fixval = np.zeros((m, V))
+        freemap = np.full((m, V), -1, dtype=np.int64)
+        for i in range(k):
+            slot = np.where(i < dd, i, i - 1)
+            for j in range(d1):
+                own = i == dd
+                freemap[own, i * d1 + j] = j
+                fixval[~own, i * d1 + j] = hinge[np.flatnonzero(~own), slot[~own] * d1 + j]
+        freemap[:, U:] = d1 + np.arange(D)[None, :]
+        r, cz, fb = _fixed_solve(ragged, dst_p, fixval, freemap, d1 + D, reference)
+        lps += m
+        fallback += fb
+        hit = np.flatnonzero(r > -TOUCH)
+        if not len(hit):
+            continue
+        oh = o[hit]
+        found[oh] = True
+        # witness layout: shared, own a, own b, q_a, q_b
+        zs = z_src[hit]
+        wit[oh, :(k - 1) * d1] = hinge[hit]
+        own_src = np.stack([zs[np.arange(len(hit)), ds[hit] * d1 + j] for j in range(d1)], 1)
+        own_dst = cz[hit, :d1]
+        q_src = zs[:, U:U + D]
+        q_dst = cz[hit, d1:d1 + D]
+        if forward:
+            wit[oh, own_a:own_a + d1], wit[oh, own_b:own_b + d1] = own_src, own_dst
+            wit[oh, W - 2 * D:W - D], wit[oh, W - D:] = q_src, q_dst
+            wp[oh, 0], wp[oh, 1] = src_p[hit], dst_p[hit]
+        else:
+            wit[oh, own_a:own_a + d1], wit[oh, own_b:own_b + d1] = own_dst, own_src
+            wit[oh, W - 2 * D:W - D], wit[oh, W - D:] = q_dst, q_src
+            wp[oh, 0], wp[oh, 1] = dst_p[hit], src_p[hit]
     for rk in range(int(rnk.max()) + 1 if len(rnk) else 0):
         sel = np.flatnonzero((rnk == rk) & ~found[owner])
         for lo in range(0, len(sel), BATCH):

@@ -24,6 +24,8 @@ CLOUD_EXTENSIONS = ("pcd", "xyz")
 EXTENSIONS = MESH_EXTENSIONS + CLOUD_EXTENSIONS + ("wkt", "svg")
 #: Object names become hive partition values: keep them plain.
 NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._+-]*$")
+#: Faces of the coarse model whose planar facets the continuous graph uses.
+FACET_FACES = 24
 #: Suffix of a user's query file beside an object: ``<name>.queries.csv``.
 QUERY_SUFFIX = ".queries.csv"
 
@@ -209,7 +211,8 @@ def stage_decimate(in_mesh, in_json, target_faces, out_mesh, out_json):
     _guard("decimate", status, work, lambda: write_mesh(out_mesh, None), out_json)
 
 
-def stage_segment(in_mesh, in_json, params, out_parts, out_labels, out_facets, out_json):
+def stage_segment(in_mesh, in_json, params, out_parts, out_labels, out_facets, out_json,
+                  out_coarse=None):
     """CoACD convex parts and planar convex facets of the decimated mesh.
 
     Writes the parts (one PLY; ``out_labels`` holds the part and facet of
@@ -229,6 +232,8 @@ def stage_segment(in_mesh, in_json, params, out_parts, out_labels, out_facets, o
 
     def empty():
         write_mesh(out_parts, None)
+        if out_coarse:
+            write_mesh(out_coarse, None)
         save_labels(np.zeros(0, np.int32), np.zeros(0, np.int32), np.zeros(0, np.int64))
         tables.write_table(facets_table(None), out_facets, params={"status": "rejected"})
 
@@ -246,8 +251,9 @@ def stage_segment(in_mesh, in_json, params, out_parts, out_labels, out_facets, o
         # facets of a coarse polyhedral model (the continuous graph's elements);
         # every face of the surface is labelled with the facet nearest to it
         coarse = surface
-        if len(surface.faces) > params["facet_faces"]:
-            coarse, _ = meshmod.decimate(surface, int(params["facet_faces"]))
+        facet_faces = int(params.get("facet_faces", FACET_FACES))
+        if len(surface.faces) > facet_faces:
+            coarse, _ = meshmod.decimate(surface, facet_faces)
         facets = meshmod.planar_facets(coarse, angle_tol_deg=params["facet_angle_deg"],
                                        min_area_frac=params["facet_min_area"])
         if coarse is not surface:
@@ -257,10 +263,12 @@ def stage_segment(in_mesh, in_json, params, out_parts, out_labels, out_facets, o
             facets.face_facet = np.asarray(facets.face_facet)[tri]
         t2 = time.perf_counter()
         write_mesh(out_parts, trimesh.util.concatenate(parts) if parts else None)
+        if out_coarse:
+            write_mesh(out_coarse, coarse)
         save_labels(face_part.astype(np.int32), facets.face_facet.astype(np.int32),
                     np.array([len(p.faces) for p in parts], np.int64))
         tables.write_table(facets_table(facets), out_facets, params=params)
-        return dict(status, parts=len(parts), facets=len(facets),
+        return dict(status, parts=len(parts), facets=len(facets), coarse_faces=len(coarse.faces),
                     part_volumes=[float(p.volume) for p in parts], coacd_seconds=t1 - t0,
                     facet_seconds=t2 - t1, seconds=time.perf_counter() - t0)
 

@@ -44,6 +44,7 @@ rule segment:
         parts=f"{RESULTS}/objects/{{name}}/parts.ply",
         labels=f"{RESULTS}/objects/{{name}}/labels.npz",
         facets=f"{RESULTS}/facets/object={{name}}/part-0.parquet",
+        coarse=f"{RESULTS}/objects/{{name}}/coarse.ply",
         status=f"{RESULTS}/objects/{{name}}/segment.json",
     params:
         segment={**config["segment"], "seed": config["seed"]},

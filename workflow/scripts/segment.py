@@ -6,4 +6,4 @@ from regrasp import pipeline  # noqa: E402
 
 out = snakemake.output
 pipeline.stage_segment(snakemake.input.mesh, snakemake.input.status, dict(snakemake.params.segment),
-                       out.parts, out.labels, out.facets, out.status)
+                       out.parts, out.labels, out.facets, out.status, out_coarse=out.coarse)
