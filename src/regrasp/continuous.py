@@ -67,6 +67,9 @@ INSET = 0.02
 MIN_RADIUS = 1e-6
 #: Two closed pieces meet when their joint Chebyshev radius is above -TOUCH.
 TOUCH = 1e-9
+#: A facet region has at most this many sides (bigger facets are replaced by
+#: an inscribed polygon: a little less area, fewer LP rows).
+MAX_SIDES = 8
 #: Facets of the sub-cone pyramids in 3D.
 PYRAMID_SIDES = 6
 #: LPs per compiled batch (bounds memory).
@@ -220,6 +223,21 @@ def polygon_elements(vertices, inset=INSET):
                     region_A, region_b, center, radius, verts)
 
 
+def _fewer_sides(ring, sides):
+    """Drop the vertices of a convex ring (ccw) that lose the least area, down to ``sides``."""
+    ring = list(map(tuple, ring))
+    while len(ring) > sides:
+        n = len(ring)
+        best, drop = None, 0
+        for i in range(n):
+            a, b, c = np.array(ring[i - 1]), np.array(ring[i]), np.array(ring[(i + 1) % n])
+            area = abs((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]))
+            if best is None or area < best:
+                best, drop = area, i
+        ring.pop(drop)
+    return np.array(ring)
+
+
 def facet_elements(normals, polygons, inset=INSET, center=None, radius=None):
     """Convex planar facets of a polyhedral model.
 
@@ -258,6 +276,9 @@ def facet_elements(normals, polygons, inset=INSET, center=None, radius=None):
         loc = (y - o) @ basis[e]
         try:
             hull = ConvexHull(loc)
+            if len(hull.vertices) > MAX_SIDES:
+                # an inscribed polygon with fewer sides (fewer LP rows; conservative)
+                hull = ConvexHull(_fewer_sides(loc[hull.vertices], MAX_SIDES))
         except QhullError:
             hull = None
         origin.append(o)

@@ -596,7 +596,7 @@ def _is_closed(mesh):
     return bool(mesh.is_watertight and mesh.is_winding_consistent and mesh.volume > 0)
 
 
-def decimate(mesh, target_faces):
+def decimate(mesh, target_faces, volume_rtol=None):
     """Quadric decimation to about ``target_faces`` faces, keeping the mesh closed.
 
     open3d's ``simplify_quadric_decimation`` is run on ``target_faces``; its
@@ -612,6 +612,9 @@ def decimate(mesh, target_faces):
         A closed mesh.
     target_faces : int
         Wanted face count (>= 4).
+    volume_rtol : float or None
+        Accepted relative volume change (``DECIMATE_VOLUME_RTOL`` when None);
+        coarse polyhedral models need a looser one.
 
     Returns
     -------
@@ -633,6 +636,7 @@ def decimate(mesh, target_faces):
         return mesh.copy(), f"kept {n} faces (at or below the target {target})"
     volume = float(mesh.volume)
     bodies = int(mesh.body_count)
+    rtol = DECIMATE_VOLUME_RTOL if volume_rtol is None else float(volume_rtol)
     source = o3d.geometry.TriangleMesh(
         o3d.utility.Vector3dVector(np.asarray(mesh.vertices, dtype=np.float64)),
         o3d.utility.Vector3iVector(np.asarray(mesh.faces, dtype=np.int32)))
@@ -649,7 +653,7 @@ def decimate(mesh, target_faces):
             why = "not closed"
         elif result.body_count != bodies:
             why = f"{result.body_count} bodies instead of {bodies}"
-        elif abs(result.volume - volume) > DECIMATE_VOLUME_RTOL * abs(volume):
+        elif abs(result.volume - volume) > rtol * abs(volume):
             why = f"volume changed by {abs(result.volume / volume - 1):.0%}"
         else:
             note = f"decimated {n} -> {len(result.faces)} faces"

@@ -26,6 +26,8 @@ EXTENSIONS = MESH_EXTENSIONS + CLOUD_EXTENSIONS + ("wkt", "svg")
 NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._+-]*$")
 #: Faces of the coarse model whose planar facets the continuous graph uses.
 FACET_FACES = 24
+#: Relative volume change the coarse model may have.
+COARSE_VOLUME_RTOL = 0.35
 #: Suffix of a user's query file beside an object: ``<name>.queries.csv``.
 QUERY_SUFFIX = ".queries.csv"
 
@@ -253,14 +255,17 @@ def stage_segment(in_mesh, in_json, params, out_parts, out_labels, out_facets, o
         coarse = surface
         facet_faces = int(params.get("facet_faces", FACET_FACES))
         if len(surface.faces) > facet_faces:
-            coarse, _ = meshmod.decimate(surface, facet_faces)
+            # a coarse model may lose some volume (a 24-face ball loses ~20 %)
+            coarse, _ = meshmod.decimate(surface, facet_faces, volume_rtol=COARSE_VOLUME_RTOL)
         facets = meshmod.planar_facets(coarse, angle_tol_deg=params["facet_angle_deg"],
                                        min_area_frac=params["facet_min_area"])
         if coarse is not surface:
             import trimesh.proximity
 
             _, _, tri = trimesh.proximity.closest_point(coarse, surface.triangles_center)
-            facets.face_facet = np.asarray(facets.face_facet)[tri]
+            import dataclasses
+
+            facets = dataclasses.replace(facets, face_facet=np.asarray(facets.face_facet)[tri])
         t2 = time.perf_counter()
         write_mesh(out_parts, trimesh.util.concatenate(parts) if parts else None)
         if out_coarse:
