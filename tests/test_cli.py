@@ -675,3 +675,23 @@ def test_console_script_bad_option(workdir, tmp_path):
                           "--out", str(tmp_path / "g"), "--mu", "-1"],
                          capture_output=True, text=True, timeout=120)
     assert_user_error(res.returncode, res.stderr, "--mu", usage=True)
+
+
+def test_polygon_contacts_feed_the_3_finger_graph(tmp_path):
+    src = tmp_path / "L.wkt"
+    src.write_text("POLYGON ((0 0, 2 0, 2 1, 1 1, 1 2, 0 2, 0 0))")
+    out = tmp_path / "c.parquet"
+    assert cli.main(["polygon", str(src), "--count", "24", "--out", str(out)]) == 0
+    t = pq.read_table(out)
+    assert t.num_rows == 24 and "z" not in t.schema.names and "edge" in t.schema.names
+    assert cli.main(["graph", str(out), "--out", str(tmp_path / "g")]) == 0
+    g = pq.read_table(tmp_path / "g" / "grasps.parquet").to_pydict()
+    assert g["points"] and all(len(p) == 3 for p in g["points"])
+
+
+def test_polygon_bad_file_is_one_line(tmp_path, capsys):
+    src = tmp_path / "bad.wkt"
+    src.write_text("POLYGON ((0 0, 1 1, 1 0, 0 1, 0 0))")
+    assert cli.main(["polygon", str(src), "--out", str(tmp_path / "c.parquet")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "bad.wkt" in err and "\n" not in err
