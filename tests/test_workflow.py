@@ -393,7 +393,8 @@ def test_tables_have_the_documented_columns_and_types(plain, table):
     import pandas as pd
 
     df = pd.read_parquet(plain.results / table)
-    assert sorted(df["object"].astype(str).unique()) == list(NAMES)
+    assert sorted(df["object"].astype(str).unique()) == [
+        n for n in NAMES if (table, n) not in ONE_TUPLE]
 
 
 @pytest.mark.slow

@@ -114,6 +114,39 @@ def chebyshev_batch(A, b, n=None, cap=CAP, reference=False):
     return radius, centre, 0 if reference else len(todo)
 
 
+def _highs_max(A, b, c):
+    """``max c.x  s.t.  A x <= b``, x free, by HiGHS: (model status, objective, x)."""
+    import highspy
+
+    from .closure import _LP
+
+    A = np.asarray(A, dtype=np.float64)
+    M, N = A.shape
+    inf = highspy.kHighsInf
+    lp = highspy.HighsLp()
+    lp.num_col_ = N
+    lp.num_row_ = M
+    lp.sense_ = highspy.ObjSense.kMaximize
+    lp.col_cost_ = np.asarray(c, dtype=np.float64)
+    lp.col_lower_ = np.full(N, -inf)
+    lp.col_upper_ = np.full(N, inf)
+    lp.row_lower_ = np.full(M, -inf)
+    lp.row_upper_ = np.asarray(b, dtype=np.float64)
+    cols = A.T
+    nz = cols != 0
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_ = np.r_[0, np.cumsum(nz.sum(axis=1))].astype(np.int32)
+    lp.a_matrix_.index_ = np.nonzero(nz)[1].astype(np.int32)
+    lp.a_matrix_.value_ = cols[nz].astype(np.float64)
+    h = _LP.highs()
+    h.clearSolver()
+    h.passModel(lp)
+    h.run()
+    status = h.getModelStatus()
+    x = np.asarray(h.getSolution().col_value, dtype=np.float64)
+    return status, h, x
+
+
 def chebyshev_reference(A, b, cap=CAP):
     """The Chebyshev LP of one polytope, solved by HiGHS.
 
@@ -130,39 +163,15 @@ def chebyshev_reference(A, b, cap=CAP):
     """
     import highspy
 
-    from .closure import _LP
-
     A = np.asarray(A, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
     M, N = A.shape
-    norm = np.linalg.norm(A, axis=1)
-    inf = highspy.kHighsInf
     full = np.zeros((M + 1, N + 1))
     full[:M, :N] = A
-    full[:M, N] = norm
+    full[:M, N] = np.linalg.norm(A, axis=1)
     full[M, N] = 1.0
-    lp = highspy.HighsLp()
-    lp.num_col_ = N + 1
-    lp.num_row_ = M + 1
-    lp.sense_ = highspy.ObjSense.kMaximize
-    lp.col_cost_ = np.r_[np.zeros(N), 1.0]
-    lp.col_lower_ = np.full(N + 1, -inf)
-    lp.col_upper_ = np.full(N + 1, inf)
-    lp.row_lower_ = np.full(M + 1, -inf)
-    lp.row_upper_ = np.r_[b, float(cap)]
-    cols = full.T
-    nz = cols != 0
-    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-    lp.a_matrix_.start_ = np.r_[0, np.cumsum(nz.sum(axis=1))].astype(np.int32)
-    lp.a_matrix_.index_ = np.nonzero(nz)[1].astype(np.int32)
-    lp.a_matrix_.value_ = cols[nz].astype(np.float64)
-    h = _LP.highs()
-    h.clearSolver()
-    h.passModel(lp)
-    h.run()
-    status = h.getModelStatus()
+    status, h, sol = _highs_max(full, np.r_[b, float(cap)], np.r_[np.zeros(N), 1.0])
     if status == highspy.HighsModelStatus.kOptimal:
-        sol = np.asarray(h.getSolution().col_value, dtype=np.float64)
         return float(sol[N]), sol[:N].copy()
     if status == highspy.HighsModelStatus.kInfeasible:
         return float("-inf"), np.zeros(N)
@@ -200,32 +209,9 @@ def maximize_batch(A, b, c, n=None):
 def _maximize_reference(A, b, c, N):
     import highspy
 
-    from .closure import _LP
-
-    M, k = A.shape
-    inf = highspy.kHighsInf
-    lp = highspy.HighsLp()
-    lp.num_col_ = k
-    lp.num_row_ = M
-    lp.sense_ = highspy.ObjSense.kMaximize
-    lp.col_cost_ = np.asarray(c, dtype=np.float64)
-    lp.col_lower_ = np.full(k, -inf)
-    lp.col_upper_ = np.full(k, inf)
-    lp.row_lower_ = np.full(M, -inf)
-    lp.row_upper_ = np.asarray(b, dtype=np.float64)
-    cols = A.T
-    nz = cols != 0
-    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-    lp.a_matrix_.start_ = np.r_[0, np.cumsum(nz.sum(axis=1))].astype(np.int32)
-    lp.a_matrix_.index_ = np.nonzero(nz)[1].astype(np.int32)
-    lp.a_matrix_.value_ = cols[nz].astype(np.float64)
-    h = _LP.highs()
-    h.clearSolver()
-    h.passModel(lp)
-    h.run()
-    status = h.getModelStatus()
+    status, h, sol = _highs_max(A, b, c)
     if status != highspy.HighsModelStatus.kOptimal:
         raise RuntimeError(f"HiGHS could not solve an LP: {h.modelStatusToString(status)}")
     x = np.zeros(N)
-    x[:k] = np.asarray(h.getSolution().col_value, dtype=np.float64)
+    x[:len(sol)] = sol
     return float(h.getInfo().objective_function_value), x
