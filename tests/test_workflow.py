@@ -38,7 +38,8 @@ COUNT, FACES, QUERIES = 12, 200, 4
 FAST = {
     "seed": 0,
     "mesh": {"target_faces": FACES},
-    "segment": {"resolution": 100, "preprocess_resolution": 10},
+    "segment": {"resolution": 100, "preprocess_resolution": 10, "facet_faces": 16},
+    "continuous": {"coverage_samples": 300, "queries": 3},
     "contacts": {"count": COUNT},
     "plans": {"queries": QUERIES},
 }
@@ -189,7 +190,7 @@ def _nan_safe(value):
 def _contents(path):
     """A table's schema (no metadata) and rows, timing columns dropped."""
     t = pq.read_table(path)
-    t = t.drop_columns([c for c in t.column_names if c == "seconds"])
+    t = t.drop_columns([c for c in t.column_names if c == "seconds" or c.endswith("_seconds")])
     return t.schema.remove_metadata(), _nan_safe(t.to_pylist())
 
 
@@ -552,7 +553,8 @@ def test_facets_are_planar_convex_pieces_covering_the_surface(plain):
         # facets are those of the coarse model the continuous graph uses
         surface = trimesh.load(plain.results / "objects" / name / "coarse.ply", process=False)
         assert [r["facet"] for r in rows] == list(range(len(rows)))
-        assert sum(r["area"] for r in rows) == pytest.approx(surface.area, rel=1e-9)
+        # (coarse.ply stores float32 coordinates)
+        assert sum(r["area"] for r in rows) == pytest.approx(surface.area, rel=1e-6)
         for r in rows:
             n = np.array([r["nx"], r["ny"], r["nz"]])
             assert np.linalg.norm(n) == pytest.approx(1.0) and r["area"] > 0

@@ -742,12 +742,17 @@ def stage_continuous(src, in_facets, in_json, params, friction, seed, outs, out_
         q = {f.name: [] for f in schemas["facet_queries"]}
         pl = {f.name: [] for f in schemas["facet_plans"]}
         rng = np.random.default_rng(seed)
-        nq = min(int(params["queries"]), N * (N - 1)) if N > 1 else 0
+        # from one node's witness to a grasp deep in a random piece of another
+        # node (or of the same node, when there is only one)
+        nq = int(params["queries"]) if N else 0
         found = verified = 0
         for qi in range(nq):
             tq = time.perf_counter()
-            a, b = rng.choice(N, size=2, replace=False)
-            r = slide.plan(g, pos[a].reshape(k, 3), pos[b].reshape(k, 3))
+            a, b = rng.choice(N, size=2, replace=False) if N > 1 else (0, 0)
+            pb = int(rng.choice(np.flatnonzero(g.piece_node == b)))
+            ub = g.pieces.centre[pb, :k * (el.dim - 1)].reshape(k, el.dim - 1)
+            goal = g.positions(g.tuples[g.pieces.tuple[pb]], ub)
+            r = slide.plan(g, pos[a].reshape(k, 3), goal)
             found += r.found
             verified += bool(r.verified)
             if r.found and not r.verified:
