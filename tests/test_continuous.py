@@ -184,6 +184,8 @@ def test_every_witness_passes_the_exact_test(graphs, name):
     g = graphs[name]
     fc_n, fc_e = _witnesses_fc(g, reference=False)
     assert fc_n.all() and fc_e.all()
+    # witnesses sit inside their elements' regions
+    assert g.elements.inside(g.edge_elements, g.edge_witness, tol=1e-7).all()
     # HiGHS on a subset
     k = g.elements.fingers
     sel = np.arange(0, g.n_nodes, max(1, g.n_nodes // 30))
@@ -288,3 +290,35 @@ def test_element_checks():
         C.build_graph(C.facet_elements(np.eye(3), [np.eye(3)] * 3))
     with pytest.raises(ValueError, match="max_tuples"):
         C.build_graph(poly(LSHAPE), max_tuples=5)
+
+
+def test_balanced_pieces_skip_tuples_whose_contacts_could_be_collinear():
+    alpha = 0.4
+    # normals all near the x axis (four walls crossed by one line, as through
+    # a torus' hole): collinear contacts with forces along the line are
+    # balanced but not force closure, so these tuples get no balanced pieces
+    n = np.array([[1, 0, 0], [-1, 0.1, 0], [1, 0, 0.1], [-1, -0.1, 0]], float)
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    assert C._line_prone(n[None], alpha)[0]
+    cube_sides = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0]], float)
+    assert not C._line_prone(cube_sides[None], alpha)[0]
+
+
+@pytest.mark.slow
+def test_coarse_torus_plans_pass_the_exact_test():
+    # a non-convex solid where a line crosses four facets: every witness and
+    # every plan grasp must still be force closure
+    from regrasp import slide
+
+    m = trimesh.creation.torus(1.0, 0.45, major_sections=6, minor_sections=4)
+    g = C.build_graph(solid(m))
+    assert g.n_nodes > 0
+    fc_n, fc_e = _witnesses_fc(g, reference=False)
+    assert fc_n.all() and fc_e.all()
+    assert C.coverage(g, samples=2000, seed=0)["false_claims"] == 0
+    rng = np.random.default_rng(0)
+    for _ in range(8):
+        a, b = rng.choice(g.n_nodes, size=2, replace=False)
+        r = slide.plan(g, g.positions(g.tuples[g.node_tuple[a]], g.node_witness(a)),
+                       g.positions(g.tuples[g.node_tuple[b]], g.node_witness(b)))
+        assert not r.found or r.verified

@@ -24,6 +24,9 @@ _LAMBDA_EPS = constants.LAMBDA_EPS
 _BLAND_AFTER = constants.BLAND_AFTER
 _MAX_PIVOTS = constants.MAX_PIVOTS
 _BIG = 1e300
+#: Rows whose coefficients have a norm below this are constant rows (the
+#: problems are posed in units of the object's size, coefficients O(1)).
+_ZERO_ROW = 1e-9
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
@@ -461,12 +464,13 @@ def _cheb_range(A, b, cap, lo, hi, status, radius, centre):
                 v = A[p, i, cols[j]]
                 t += v * v
             t = np.sqrt(t)
-            if t > 0.0:
+            if t > _ZERO_ROW:
                 rows[m] = i
                 norm[m] = t
                 r0 = min(r0, b[p, i] / t)
                 m += 1
-            elif b[p, i] < 0.0:
+            elif b[p, i] < -_ZERO_ROW:
+                # a constant row (rounding may leave ~1e-17 coefficients) that fails
                 empty = True
         for j in range(N):
             centre[p, j] = 0.0
@@ -489,6 +493,8 @@ def _cheb_range(A, b, cap, lo, hi, status, radius, centre):
         cw[n] = 1.0
         st, v = solve_max(W, bw, cw, m + 1, n + 1, x, r, s, d, tmp, pc, active, isact, Q, B)
         cw[n] = 0.0
+        if st == 1 and not (r0 + v <= cap + 1e-9):
+            st = -1  # numerical breakdown: let the reference decide
         status[p] = st
         if st == 1:
             radius[p] = r0 + v

@@ -81,6 +81,9 @@ KIND_CONCURRENT = 0
 KIND_PAIR = 1
 KIND_BALANCED = 2
 KIND_NAMES = {KIND_CONCURRENT: "concurrent", KIND_PAIR: "pair", KIND_BALANCED: "balanced"}
+#: Balanced pieces are not built on tuples whose normals are all within
+#: ``2 alpha + LINE_MARGIN`` of one line (where contacts could be collinear).
+LINE_MARGIN = 0.05
 #: Balanced pieces: a finger's force must have at least this normal part
 #: (normalised units), so no finger's force vanishes (a marginal grasp).
 MIN_PUSH = 1e-3
@@ -581,6 +584,23 @@ def _hopeless(normals, lean):
     return out
 
 
+def _line_prone(normals, alpha, margin=LINE_MARGIN):
+    """Tuples (T, k, D) where balanced forces could all lie on one line.
+
+    Balanced forces in equilibrium inside the cones are force closure unless
+    the contacts are collinear (3D), and then every force is along that line,
+    so every cone contains the line's direction or its opposite: every pair
+    of normals is within ``2 alpha`` of parallel or antiparallel. Tuples where
+    that holds (with ``margin`` to spare) get no balanced pieces. In 2D the
+    only degenerate case (coincident contacts) cannot happen on distinct edges.
+    """
+    T, k, D = normals.shape
+    if D == 2 or T == 0:
+        return np.zeros(T, dtype=bool)
+    dots = np.abs(np.einsum("tid,tjd->tij", normals, normals))
+    return (dots >= math.cos(min(2 * alpha + margin, np.pi / 2))).all(axis=(1, 2))
+
+
 def _candidate_pieces(el, cones, tuples, max_choices=None):
     """Every candidate piece (before its LP)."""
     k = el.fingers
@@ -592,7 +612,8 @@ def _candidate_pieces(el, cones, tuples, max_choices=None):
                     np.repeat(choice, S, axis=0), np.tile(signs, (C, 1)),
                     np.full((C * S, 2), -1, np.int8), np.full(C * S, -1, np.int16))]
     T = len(tuples)
-    live = np.flatnonzero(~_hopeless(cones.axis[tuples, 0], cones.alpha)) if T else \
+    live = np.flatnonzero(~_hopeless(cones.axis[tuples, 0], cones.alpha)
+                          & ~_line_prone(el.normal[tuples], cones.alpha)) if T else \
         np.zeros(0, np.int64)
     nw = len(balance_weights(k))
     L = len(live) * nw * 2
@@ -714,11 +735,13 @@ def _solve(A, b, reference=False):
         todo = np.flatnonzero(status != 1)
     for p in todo:
         used = np.flatnonzero(A[p].any(axis=0))
-        real = A[p][:, used].any(axis=1)
-        if (b[p][~real] < 0).any():
+        real = np.linalg.norm(A[p][:, used], axis=1) > _lp._ZERO_ROW
+        if (b[p][~real] < -_lp._ZERO_ROW).any():
             radius[p], centre[p] = -np.inf, 0.0
             continue
         radius[p], c = lp.chebyshev_reference(A[p][real][:, used], b[p][real], lp.CAP)
+        if not np.isfinite(radius[p]):
+            radius[p], c = -np.inf, np.zeros(len(used))
         centre[p] = 0.0
         centre[p, used] = c
     return radius, centre, 0 if reference else len(todo)

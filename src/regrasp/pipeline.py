@@ -25,7 +25,7 @@ EXTENSIONS = MESH_EXTENSIONS + CLOUD_EXTENSIONS + ("wkt", "svg")
 #: Object names become hive partition values: keep them plain.
 NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._+-]*$")
 #: Faces of the coarse model whose planar facets the continuous graph uses.
-FACET_FACES = 24
+FACET_FACES = 20
 #: Relative volume change the coarse model may have.
 COARSE_VOLUME_RTOL = 0.35
 #: Suffix of a user's query file beside an object: ``<name>.queries.csv``.
@@ -719,6 +719,12 @@ def stage_continuous(src, in_facets, in_json, params, friction, seed, outs, out_
         N = g.n_nodes
         tup = g.tuples[g.node_tuple] if N else np.zeros((0, k), np.int32)
         wit = np.array([g.node_witness(n) for n in range(N)]).reshape(N, k, el.dim - 1)
+        # every witness written is force closure by the exact test
+        fc_n, _ = continuous.exact_fc(g, tup, wit)
+        fc_e, _ = continuous.exact_fc(g, g.edge_elements, g.edge_witness)
+        if not (fc_n.all() and fc_e.all()):
+            raise RuntimeError(f"{int((~fc_n).sum())} node and {int((~fc_e).sum())} edge "
+                               "witnesses fail the exact test")
         pos = g.positions(tup, wit).reshape(N, 3 * k) if N else np.zeros((0, 3 * k))
         npieces = np.bincount(g.piece_node, minlength=N)
         tables.write_table(pa.table({

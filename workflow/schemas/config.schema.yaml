@@ -64,7 +64,7 @@ properties:
         type: integer
         minimum: 4
         maximum: 100000
-        default: 24
+        default: 20
   contacts:
     type: object
     additionalProperties: false
