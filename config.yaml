@@ -24,7 +24,7 @@ segment:
   # facets smaller than this share of the surface area are dropped
   facet_min_area: 0.0
   # facets come from a coarse model: the surface decimated to this many faces
-  facet_faces: 20
+  facet_faces: 24
 
 contacts:
   # contacts sampled per object (the discrete graph tests C(count, 4) grasps)

@@ -25,7 +25,7 @@ EXTENSIONS = MESH_EXTENSIONS + CLOUD_EXTENSIONS + ("wkt", "svg")
 #: Object names become hive partition values: keep them plain.
 NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._+-]*$")
 #: Faces of the coarse model whose planar facets the continuous graph uses.
-FACET_FACES = 20
+FACET_FACES = 24
 #: Relative volume change the coarse model may have.
 COARSE_VOLUME_RTOL = 0.35
 #: Suffix of a user's query file beside an object: ``<name>.queries.csv``.
@@ -255,8 +255,14 @@ def stage_segment(in_mesh, in_json, params, out_parts, out_labels, out_facets, o
         coarse = surface
         facet_faces = int(params.get("facet_faces", FACET_FACES))
         if len(surface.faces) > facet_faces:
-            # a coarse model may lose some volume (a 24-face ball loses ~20 %)
-            coarse, _ = meshmod.decimate(surface, facet_faces, volume_rtol=COARSE_VOLUME_RTOL)
+            # a coarse model may lose some volume (a 24-face ball loses ~20 %);
+            # decimation stops short of a target it cannot meet, so a few
+            # targets are tried and the coarsest result is kept
+            for target in sorted({facet_faces, max(4, facet_faces * 3 // 4),
+                                  max(4, facet_faces // 2)}, reverse=True):
+                cand, _ = meshmod.decimate(surface, target, volume_rtol=COARSE_VOLUME_RTOL)
+                if len(cand.faces) < len(coarse.faces):
+                    coarse = cand
         facets = meshmod.planar_facets(coarse, angle_tol_deg=params["facet_angle_deg"],
                                        min_area_frac=params["facet_min_area"])
         if coarse is not surface:

@@ -26,7 +26,7 @@ properties:
         type: integer
         minimum: 8
         maximum: 1000000
-        default: 2000
+        default: 2400
   segment:
     type: object
     additionalProperties: false
@@ -64,7 +64,7 @@ properties:
         type: integer
         minimum: 4
         maximum: 100000
-        default: 20
+        default: 24
   contacts:
     type: object
     additionalProperties: false
@@ -104,7 +104,7 @@ properties:
         type: integer
         minimum: 0
         maximum: 100000
-        default: 20
+        default: 24
       objective:
         type: string
         enum: [switches, widest]
@@ -138,7 +138,7 @@ properties:
         type: integer
         minimum: 0
         maximum: 1000000
-        default: 2000
+        default: 2400
       queries:
         type: integer
         minimum: 0
