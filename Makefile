@@ -37,6 +37,7 @@ test-fast: system-deps $(STAMP)
 bench: system-deps $(STAMP)
 	$(PY) benchmarks/bench_closure.py
 	$(PY) benchmarks/bench_graph.py
+	$(PY) benchmarks/bench_continuous.py
 
 clean:
 	rm -rf results .snakemake report.html

@@ -713,7 +713,7 @@ def stage_continuous(src, in_facets, in_json, params, friction, seed, outs, out_
                            f"{el.fingers}")
         if len(el) > params["max_facets"]:
             raise Rejected(f"{len(el)} facets, more than continuous.max_facets="
-                           f"{params['max_facets']} (coarsen the model with continuous.faces)")
+                           f"{params['max_facets']} (coarsen the model with segment.facet_faces)")
         g = continuous.build_graph(el, mu=friction["mu"], cone_edges=friction["cone_edges"],
                                    margin=friction["margin"], max_choices=params["max_choices"],
                                    max_pieces=params["max_pieces"])
