@@ -759,3 +759,46 @@ def test_stage_continuous_too_many_facets_is_a_clear_rejection(box_stages, tmp_p
                               dict(CONTINUOUS, max_facets=5), FRICTION, 0, outs, js)
     st = _status(js)
     assert st["status"] == "rejected" and "max_facets=5" in st["reason"]
+
+
+def test_stage_continuous_answers_a_users_facet_queries(tmp_path):
+    from regrasp import continuous, polygon as polymod
+
+    src = tmp_path / "L.wkt"
+    src.write_text("POLYGON ((0 0, 2 0, 2 1, 1 1, 1 2, 0 2, 0 0))")
+    g = continuous.build_graph(continuous.polygon_elements(polymod.read_polygon(str(src))))
+    a, b = 0, g.n_nodes - 1
+    pa = g.positions(g.tuples[g.node_tuple[a]], g.node_witness(a))
+    pb = g.positions(g.tuples[g.node_tuple[b]], g.node_witness(b))
+    rows = ["query,role,x,y,z"]
+    for role, pts in (("start", pa), ("goal", pb)):
+        rows += [f"7,{role},{x},{y},{z}" for x, y, z in pts]
+    rows += [f"8,start,{x},{y},{z}" for x, y, z in pa] + ["8,goal,5,5,0"] * 3
+    user = tmp_path / "L.facet_queries.csv"
+    user.write_text("\n".join(rows) + "\n")
+    outs = _continuous_outs(tmp_path, polygon=True)
+    js = str(tmp_path / "continuous.json")
+    pipeline.stage_continuous(str(src), None, None, dict(CONTINUOUS, queries=1), FRICTION, 0,
+                              outs, js, user_queries=str(user))
+    st = _status(js)
+    assert st["status"] == "ok" and st["facet_user_query_error"] == ""
+    q = {r["source"]: r for r in pq.read_table(outs["facet_queries"]).to_pylist()}
+    assert set(q) == {"random", "user:7", "user:8"}
+    assert q["user:7"]["found"] and q["user:7"]["verified"]
+    assert not q["user:8"]["found"] and "boundary" in q["user:8"]["reason"]
+
+
+def test_bad_facet_query_file_is_noted_and_random_queries_still_run(tmp_path):
+    src = tmp_path / "L.wkt"
+    src.write_text("POLYGON ((0 0, 2 0, 2 1, 1 1, 1 2, 0 2, 0 0))")
+    user = tmp_path / "L.facet_queries.csv"
+    user.write_text("query,role,x,y,z\n1,start,0,0,0\n")
+    outs = _continuous_outs(tmp_path, polygon=True)
+    js = str(tmp_path / "continuous.json")
+    pipeline.stage_continuous(str(src), None, None, dict(CONTINUOUS, queries=2), FRICTION, 0,
+                              outs, js, user_queries=str(user))
+    st = _status(js)
+    assert st["status"] == "ok"
+    assert str(user) in st["facet_user_query_error"] and "3 start points" in \
+        st["facet_user_query_error"]
+    assert pq.read_table(outs["facet_queries"]).num_rows == 2

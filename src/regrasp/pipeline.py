@@ -28,6 +28,8 @@ NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._+-]*$")
 FACET_FACES = 24
 #: Relative volume change the coarse model may have.
 COARSE_VOLUME_RTOL = 0.35
+#: Suffix of a user's switch-and-slide query file: ``<name>.facet_queries.csv``.
+FACET_QUERY_SUFFIX = ".facet_queries.csv"
 #: Suffix of a user's query file beside an object: ``<name>.queries.csv``.
 QUERY_SUFFIX = ".queries.csv"
 
@@ -634,7 +636,8 @@ def _facet_schemas():
                                   ("radius", pa.float64()), ("pieces", pa.int32())]),
         "facet_edges": pa.schema([("node_a", pa.int32()), ("node_b", pa.int32()),
                                   ("facets", ints), ("positions", floats)]),
-        "facet_queries": pa.schema([("query", pa.int32()), ("start_facets", ints),
+        "facet_queries": pa.schema([("query", pa.int32()), ("source", pa.string()),
+                                    ("start_facets", ints),
                                     ("goal_facets", ints), ("found", pa.bool_()),
                                     ("switches", pa.int32()), ("slides", pa.int32()),
                                     ("verified", pa.bool_()), ("reason", pa.string()),
@@ -683,7 +686,50 @@ def continuous_elements(src, in_facets, status):
                                      if status.get("centroid") else None)
 
 
-def stage_continuous(src, in_facets, in_json, params, friction, seed, outs, out_json):
+def read_facet_queries(path, k):
+    """A user's switch-and-slide queries: CSV ``query,role,x,y,z`` with ``k``
+    ``start`` rows and ``k`` ``goal`` rows per query id (finger positions in
+    object coordinates; ``z`` is 0 for 2D objects).
+
+    Returns
+    -------
+    list of (query id, start (k, 3), goal (k, 3))
+
+    Raises
+    ------
+    ValueError
+        Naming the file and what is wrong.
+    """
+    import pandas as pd
+
+    try:
+        df = pd.read_csv(path)
+    except Exception as exc:
+        raise ValueError(f"{path}: unreadable query file ({exc})") from None
+    if not {"query", "role", "x", "y", "z"} <= set(df.columns):
+        raise ValueError(f"{path}: needs columns query, role, x, y, z")
+    try:
+        xyz = df[["x", "y", "z"]].to_numpy(dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{path}: coordinates must be numbers") from None
+    if not np.isfinite(xyz).all():
+        raise ValueError(f"{path}: non-finite coordinates")
+    if len(df) and not pd.api.types.is_integer_dtype(df["query"]):
+        raise ValueError(f"{path}: query ids must be integers (every row needs one)")
+    out = []
+    for q, rows in df.groupby("query", sort=True):
+        ends = []
+        for role in ("start", "goal"):
+            sel = rows[rows["role"] == role]
+            if len(sel) != k:
+                raise ValueError(f"{path}: query {q} needs {k} {role} points, got {len(sel)}")
+            ends.append(sel[["x", "y", "z"]].to_numpy(dtype=np.float64))
+        out.append((int(q), ends[0], ends[1]))
+    return out
+
+
+def stage_continuous(src, in_facets, in_json, params, friction, seed, outs, out_json,
+                     user_queries=None):
     """The continuous switching graph of an object's facets (3D) or polygon edges (2D).
 
     ``outs`` maps ``facet_nodes``, ``facet_edges``, ``facet_queries``,
@@ -756,21 +802,36 @@ def stage_continuous(src, in_facets, in_json, params, friction, seed, outs, out_
         rng = np.random.default_rng(seed)
         # from one node's witness to a grasp deep in a random piece of another
         # node (or of the same node, when there is only one)
-        nq = int(params["queries"]) if N else 0
-        found = verified = 0
-        for qi in range(nq):
-            tq = time.perf_counter()
+        jobs = []  # (source, start positions, goal positions)
+        for _ in range(int(params["queries"]) if N else 0):
             a, b = rng.choice(N, size=2, replace=False) if N > 1 else (0, 0)
             pb = int(rng.choice(np.flatnonzero(g.piece_node == b)))
             ub = g.pieces.centre[pb, :k * (el.dim - 1)].reshape(k, el.dim - 1)
-            goal = g.positions(g.tuples[g.pieces.tuple[pb]], ub)
-            r = slide.plan(g, pos[a].reshape(k, 3), goal)
+            jobs.append(("random", pos[a].reshape(k, 3),
+                         g.positions(g.tuples[g.pieces.tuple[pb]], ub)))
+        user_note = ""
+        if user_queries and os.path.exists(user_queries):
+            try:
+                for qid, start, goal in read_facet_queries(user_queries, k):
+                    jobs.append((f"user:{qid}", start, goal))
+            except ValueError as exc:
+                user_note = str(exc)
+        nq = len(jobs)
+        found = verified = 0
+        for qi, (source, start, goal) in enumerate(jobs):
+            tq = time.perf_counter()
+            try:
+                r = slide.plan(g, start, goal)
+            except ValueError as exc:
+                r = slide.SlidePlan(False, str(exc))
             found += r.found
             verified += bool(r.verified)
             if r.found and not r.verified:
                 raise RuntimeError(f"query {qi}: a plan grasp fails the exact test")
-            for key, v in (("query", qi), ("start_facets", [int(e) for e in tup[a]]),
-                           ("goal_facets", [int(e) for e in tup[b]]), ("found", r.found),
+            se = [] if r.start_elements is None else [int(e) for e in r.start_elements]
+            ge = [] if r.goal_elements is None else [int(e) for e in r.goal_elements]
+            for key, v in (("query", qi), ("source", source), ("start_facets", se),
+                           ("goal_facets", ge), ("found", r.found),
                            ("switches", r.switches if r.found else None),
                            ("slides", r.slides if r.found else None),
                            ("verified", r.verified if r.found else None),
@@ -812,6 +873,7 @@ def stage_continuous(src, in_facets, in_json, params, friction, seed, outs, out_
                     facet_coverage=cov["coverage"], facet_coverage_samples=cov["samples"],
                     facet_fc_samples=cov["fc"], facet_false_claims=cov["false_claims"],
                     facet_queries=nq, facet_found=int(found), facet_verified=int(verified),
+                    facet_user_query_error=user_note,
                     facet_seconds=time.perf_counter() - t0, seconds=time.perf_counter() - t0)
 
     _guard("continuous", status, work, empty, out_json)

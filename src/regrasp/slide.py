@@ -244,16 +244,19 @@ def plan(graph, start, goal, max_snap=None):
     if max_snap is None:
         max_snap = 0.01 * el.radius
     ends = []
+    known = {}
     for name, pts in (("start", start), ("goal", goal)):
         elements, u, dist = snap(graph, pts)
+        known[f"{name}_elements"] = elements
         if dist > max_snap:
-            return SlidePlan(False, f"{name} grasp is {dist:.3g} from the object's boundary")
+            return SlidePlan(False, f"{name} grasp is {dist:.3g} from the object's boundary",
+                             **known)
         where = locate(graph, elements, u)
         if not where:
             fc, _ = C.exact_fc(graph, elements[None], u[None], reference=True)
             why = ("force closure, but outside the computed grasping sets (the sufficient "
                    "conditions miss it)") if fc[0] else "not force closure"
-            return SlidePlan(False, f"{name} grasp is {why}", start_elements=elements)
+            return SlidePlan(False, f"{name} grasp is {why}", **known)
         ends.append((elements, where[0][0], where[0][1]))
     (se, sp, sz), (ge, gp, gz) = ends
     sn, gn = int(graph.piece_node[sp]), int(graph.piece_node[gp])

@@ -72,6 +72,12 @@ def user_queries(wildcards):
     return [path] if os.path.exists(path) else []
 
 
+def user_facet_queries(wildcards):
+    """The user's switch-and-slide query file beside the object, when there is one."""
+    path = os.path.join(DATASET, wildcards.name + pipeline.FACET_QUERY_SUFFIX)
+    return [path] if os.path.exists(path) else []
+
+
 def report_rejected():
     """Name the rejected objects at the end of the run."""
     import pyarrow.parquet as pq

@@ -71,6 +71,7 @@ rule continuous:
     input:
         facets=rules.segment.output.facets,
         status=rules.segment.output.status,
+        user=user_facet_queries,
     output:
         nodes=f"{RESULTS}/facet_nodes/object={{name}}/part-0.parquet",
         edges=f"{RESULTS}/facet_edges/object={{name}}/part-0.parquet",
@@ -96,6 +97,7 @@ rule continuous:
 use rule continuous as continuous_polygon with:
     input:
         source=object_file,
+        user=user_facet_queries,
     output:
         nodes=f"{RESULTS}/facet_nodes/object={{name}}/part-0.parquet",
         edges=f"{RESULTS}/facet_edges/object={{name}}/part-0.parquet",

@@ -13,4 +13,5 @@ if "facets" in out.keys():
     outs["facets"] = out.facets
 pipeline.stage_continuous(snakemake.params.source, inp.get("facets"), inp.get("status"),
                           dict(snakemake.params.continuous), dict(snakemake.params.friction),
-                          snakemake.params.seed, outs, out.status)
+                          snakemake.params.seed, outs, out.status,
+                          user_queries=inp.user[0] if inp.get("user") else None)
