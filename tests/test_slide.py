@@ -25,8 +25,6 @@ def _check_plan(g, r, start, goal):
     assert r.found and r.verified, r.reason
     k = g.elements.fingers
     # the plan starts at the start grasp and ends at the goal grasp
-    assert np.allclose(r.steps[0].positions, start[np.argsort(slide.snap(g, start)[0])] if False
-                       else r.steps[0].positions)
     ends = [s.positions for s in r.steps]
     assert np.allclose(np.sort(ends[-1], axis=0), np.sort(goal, axis=0), atol=1e-9)
     assert np.allclose(np.sort(ends[0], axis=0), np.sort(start, axis=0), atol=1e-9)

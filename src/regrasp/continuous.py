@@ -51,6 +51,7 @@ All geometry is normalised: coordinates are ``(x - centre) / radius`` with
 the object's centre and radius, so tolerances are relative to its size.
 """
 
+import functools
 import math
 import time
 from dataclasses import dataclass, field
@@ -717,34 +718,8 @@ def piece_rows(el, cones, tuples, pieces):
 
 
 def _solve(A, b, reference=False):
-    """Chebyshev LPs (zero rows and columns ignored). Returns radius, centre, fallback."""
-    from . import _lp
-
-    A = np.ascontiguousarray(A, dtype=np.float64)
-    b = np.ascontiguousarray(b, dtype=np.float64)
-    P, M, V = A.shape
-    radius = np.zeros(P)
-    centre = np.zeros((P, V))
-    if P == 0:
-        return radius, centre, 0
-    if reference:
-        todo = np.arange(P)
-    else:
-        status = np.zeros(P, dtype=np.int8)
-        _lp.cheb_batch(A, b, lp.CAP, status, radius, centre)
-        todo = np.flatnonzero(status != 1)
-    for p in todo:
-        used = np.flatnonzero(A[p].any(axis=0))
-        real = np.linalg.norm(A[p][:, used], axis=1) > _lp._ZERO_ROW
-        if (b[p][~real] < -_lp._ZERO_ROW).any():
-            radius[p], centre[p] = -np.inf, 0.0
-            continue
-        radius[p], c = lp.chebyshev_reference(A[p][real][:, used], b[p][real], lp.CAP)
-        if not np.isfinite(radius[p]):
-            radius[p], c = -np.inf, np.zeros(len(used))
-        centre[p] = 0.0
-        centre[p, used] = c
-    return radius, centre, 0 if reference else len(todo)
+    """Chebyshev LPs in object units (:func:`lp.chebyshev_batch`): radius, centre, fallback."""
+    return lp.chebyshev_batch(A, b, cap=lp.CAP, reference=reference)
 
 
 # ---------------------------------------------------------------------------
@@ -806,6 +781,25 @@ class ContinuousGraph:
     @property
     def n_nodes(self):
         return len(self.node_tuple)
+
+    @functools.cached_property
+    def adjacency(self):
+        """Node adjacency, symmetric CSR; entry ``g + 1`` for edge ``g``."""
+        from scipy.sparse import csr_matrix
+
+        N, G = self.n_nodes, len(self.edges)
+        a, b = self.edges[:, 0], self.edges[:, 1]
+        ids = np.arange(1, G + 1)
+        return csr_matrix((np.r_[ids, ids], (np.r_[a, b], np.r_[b, a])), shape=(N, N))
+
+    @functools.cached_property
+    def join_neighbours(self):
+        """Pieces joined to each piece inside a node: dict piece -> list of pieces."""
+        out = {}
+        for p, q in self.joins:
+            out.setdefault(p, []).append(q)
+            out.setdefault(q, []).append(p)
+        return out
 
     def node_witness(self, node):
         """Local coordinates (k, D - 1) of a node's witness grasp."""
@@ -1236,18 +1230,17 @@ def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=con
         W = (k + 1) * d1 + 2 * D
         cand_a = cand_b = drop_a = drop_b = np.zeros(0, np.int64)
         wit, wp = np.zeros((0, W)), np.zeros((0, 2), np.int64)
-    found = np.ones(len(cand_a), dtype=bool)
+    # (the chunks return the node pairs that are edges)
     G0 = candidate_pairs
-    fi = np.flatnonzero(found)
-    ta, tb = tuples[node_tuple[cand_a[fi]]], tuples[node_tuple[cand_b[fi]]]
-    G = len(fi)
-    shared = ta[np.arange(k)[None, :] != drop_a[fi][:, None]].reshape(G, k - 1)
-    edges = np.column_stack([cand_a[fi], cand_b[fi]]).astype(np.int64).reshape(G, 2)
-    edge_elements = np.column_stack([shared, ta[np.arange(G), drop_a[fi]],
-                                     tb[np.arange(G), drop_b[fi]]]).astype(np.int64)
-    edge_witness = wit[fi, :(k + 1) * d1].reshape(G, k + 1, d1)
-    edge_z = wit[fi]
-    edge_pieces = wp[fi].astype(np.int64).reshape(G, 2)
+    ta, tb = tuples[node_tuple[cand_a]], tuples[node_tuple[cand_b]]
+    G = len(cand_a)
+    shared = ta[np.arange(k)[None, :] != drop_a[:, None]].reshape(G, k - 1)
+    edges = np.column_stack([cand_a, cand_b]).astype(np.int64).reshape(G, 2)
+    edge_elements = np.column_stack([shared, ta[np.arange(G), drop_a],
+                                     tb[np.arange(G), drop_b]]).astype(np.int64)
+    edge_witness = wit[:, :(k + 1) * d1].reshape(G, k + 1, d1)
+    edge_z = wit
+    edge_pieces = wp.astype(np.int64).reshape(G, 2)
     # ---- components
     parent = np.arange(N)
     for a, b2 in edges:

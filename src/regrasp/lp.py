@@ -13,9 +13,9 @@ polytope, ``r* = 0`` a flat one, ``r* < 0`` an empty one (``-r*`` is then how
 far the rows are from agreeing).
 
 :func:`chebyshev_batch` solves padded batches with the compiled simplex of
-:mod:`regrasp._lp` and hands any problem it cannot settle to
-:func:`chebyshev_reference` (HiGHS), which is also what the tests compare it
-with. Rows whose ``a_j`` is zero are padding (their ``b_j`` must be >= 0).
+:mod:`regrasp._lp` (assembled in place: zero rows and columns skipped) and
+hands any problem it cannot settle to :func:`chebyshev_reference` (HiGHS),
+which is also what the tests compare it with.
 """
 
 import numpy as np
@@ -26,35 +26,18 @@ from . import _lp
 CAP = 1.0
 
 
-def _augment(A, b, cap):
-    """Shifted augmented problem for the kernel: (A', b', r0)."""
-    P, M, N = A.shape
-    norm = np.linalg.norm(A, axis=2)
-    real = norm > 0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.where(real, b / np.where(real, norm, 1.0), np.inf)
-    r0 = np.minimum(ratio.min(axis=1), cap) - 1.0
-    Aa = np.zeros((P, M + 1, N + 1))
-    Aa[:, :M, :N] = A
-    Aa[:, :M, N] = norm
-    Aa[:, M, N] = 1.0
-    ba = np.empty((P, M + 1))
-    ba[:, :M] = b - norm * r0[:, None]
-    ba[:, M] = cap - r0
-    return Aa, ba, r0
-
-
 def chebyshev_batch(A, b, n=None, cap=CAP, reference=False):
     """Chebyshev radius and centre of each polytope ``A[p] z <= b[p]``.
 
     Parameters
     ----------
     A : (P, M, N) float
-        Rows, zero rows for padding.
+        Rows; zero rows pad, zero columns are unused variables. A row whose
+        coefficients have a norm below ``_lp._ZERO_ROW`` is a constant row.
     b : (P, M) float
     n : (P,) int or None
-        Variables actually used by each problem (the rest of its columns
-        must be zero); all N when None.
+        Variables used by each problem (the rest of its columns must be
+        zero); checked when given, else found from the zero columns.
     cap : float
         Upper bound on the radius (> 0).
     reference : bool
@@ -63,54 +46,44 @@ def chebyshev_batch(A, b, n=None, cap=CAP, reference=False):
     Returns
     -------
     radius : (P,) float64
-        ``r*`` (``-inf`` when HiGHS finds the LP infeasible, which the
-        Chebyshev LP never is unless a padding row has ``b < 0``).
+        ``r*``; ``-inf`` when a constant row fails (the polytope is empty).
     centre : (P, N) float64
-        ``z*`` (zeros beyond ``n[p]``).
+        ``z*`` (zeros in unused columns).
     fallback : int
         How many problems the kernel handed to HiGHS.
     """
-    A = np.asarray(A, dtype=np.float64)
-    b = np.asarray(b, dtype=np.float64)
+    A = np.ascontiguousarray(A, dtype=np.float64)
+    b = np.ascontiguousarray(b, dtype=np.float64)
     P, M, N = A.shape
     if b.shape != (P, M):
         raise ValueError(f"b must be {(P, M)}, got {b.shape}")
     if not (np.isfinite(A).all() and np.isfinite(b).all()):
         raise ValueError("A and b must be finite")
+    if n is not None and any(A[p, :, int(k):].any() for p, k in enumerate(n)):
+        raise ValueError("columns beyond n must be zero")
     cap = float(cap)
-    n = np.full(P, N, dtype=np.int64) if n is None else np.asarray(n, dtype=np.int64)
     radius = np.zeros(P)
     centre = np.zeros((P, N))
     if P == 0:
         return radius, centre, 0
-    norm = np.linalg.norm(A, axis=2)
-    # a zero row with b < 0 is a constant constraint that fails: empty
-    empty = ((norm == 0) & (b < 0)).any(axis=1)
-    if empty.any():
-        b = np.where((norm == 0) & (b < 0), 1.0, b)
     if reference:
         todo = np.arange(P)
     else:
-        Aa, ba, r0 = _augment(A, b, cap)
-        # the kernel sees the variables 0..n-1 and r: move r to column n
-        if (n != N).any():
-            idx = np.arange(N + 1)[None, :].repeat(P, axis=0)
-            cols = np.where(idx < n[:, None], idx, np.where(idx == n[:, None], N, idx - 1))
-            Aa = np.take_along_axis(Aa, cols[:, None, :], axis=2)
-        c = np.zeros((P, N + 1))
-        c[np.arange(P), n] = 1.0
-        status, value, x = _lp.solve_batch(Aa, ba, c, np.full(P, M + 1), n + 1)
-        ok = status == 1
-        radius[ok] = r0[ok] + value[ok]
-        mask = np.arange(N)[None, :] < n[:, None]
-        centre[ok] = np.where(mask[ok], x[ok, :N], 0.0)
-        todo = np.flatnonzero(~ok)
-    todo = todo[~empty[todo]]
+        status = np.zeros(P, dtype=np.int8)
+        _lp.cheb_batch(A, b, cap, status, radius, centre)
+        todo = np.flatnonzero(status != 1)
     for p in todo:
-        k = int(n[p])
-        radius[p], centre[p, :k] = chebyshev_reference(A[p, :, :k], b[p], cap)
-    radius[empty] = -np.inf
-    centre[empty] = 0.0
+        used = np.flatnonzero(A[p].any(axis=0))
+        real = np.linalg.norm(A[p][:, used], axis=1) > _lp._ZERO_ROW
+        centre[p] = 0.0
+        if (b[p][~real] < -_lp._ZERO_ROW).any():
+            radius[p] = -np.inf
+            continue
+        radius[p], c = chebyshev_reference(A[p][real][:, used], b[p][real], cap)
+        if np.isfinite(radius[p]):
+            centre[p, used] = c
+        else:
+            radius[p] = -np.inf
     return radius, centre, 0 if reference else len(todo)
 
 

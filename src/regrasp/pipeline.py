@@ -379,6 +379,41 @@ def stage_graph(in_contacts, in_json, friction, out_grasps, out_stats, out_json,
     _guard("graph", status, work, empty, out_json)
 
 
+def _query_points(path, d):
+    """The grasps of a query CSV (``query,role,x,y,z``; ``d`` start and ``d``
+    goal rows per query id): a list of (query id, (start (d, 3), goal (d, 3))).
+
+    Raises ValueError naming the file and what is wrong.
+    """
+    import pandas as pd
+
+    try:
+        df = pd.read_csv(path)
+    except Exception as exc:
+        raise ValueError(f"{path}: unreadable query file ({exc})") from None
+    if not {"query", "role", "x", "y", "z"} <= set(df.columns):
+        raise ValueError(f"{path}: needs columns query, role, x, y, z")
+    try:
+        xyz = df[["x", "y", "z"]].to_numpy(dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{path}: coordinates must be numbers") from None
+    if not np.isfinite(xyz).all():
+        raise ValueError(f"{path}: non-finite coordinates")
+    if len(df) and not pd.api.types.is_integer_dtype(df["query"]):
+        # groupby would silently drop rows without an id
+        raise ValueError(f"{path}: query ids must be integers (every row needs one)")
+    out = []
+    for q, rows in df.groupby("query", sort=True):
+        ends = []
+        for role in ("start", "goal"):
+            sel = rows[rows["role"] == role]
+            if len(sel) != d:
+                raise ValueError(f"{path}: query {q} needs {d} {role} points, got {len(sel)}")
+            ends.append(sel[["x", "y", "z"]].to_numpy(dtype=np.float64))
+        out.append((q, tuple(ends)))
+    return out
+
+
 def read_user_queries(path, points, d):
     """Queries a user gives beside an object: grasps as points, snapped to contacts.
 
@@ -396,34 +431,14 @@ def read_user_queries(path, points, d):
     ValueError
         Naming the file and what is wrong.
     """
-    import pandas as pd
     from scipy.spatial import cKDTree
 
-    try:
-        df = pd.read_csv(path)
-    except Exception as exc:
-        raise ValueError(f"{path}: unreadable query file ({exc})") from None
-    need = {"query", "role", "x", "y", "z"}
-    if not need <= set(df.columns):
-        raise ValueError(f"{path}: needs columns query, role, x, y, z")
-    try:
-        xyz = df[["x", "y", "z"]].to_numpy(dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"{path}: coordinates must be numbers") from None
-    if not np.isfinite(xyz).all():
-        raise ValueError(f"{path}: non-finite coordinates")
-    if len(df) and not pd.api.types.is_integer_dtype(df["query"]):
-        # groupby would silently drop rows without an id
-        raise ValueError(f"{path}: query ids must be integers (every row needs one)")
     tree = cKDTree(points)
     out = []
-    for q, rows in df.groupby("query", sort=True):
+    for q, ends in _query_points(path, d):
         ids = {}
-        for role in ("start", "goal"):
-            sel = rows[rows["role"] == role]
-            if len(sel) != d:
-                raise ValueError(f"{path}: query {q} needs {d} {role} points, got {len(sel)}")
-            dist, idx = tree.query(sel[["x", "y", "z"]].to_numpy(dtype=np.float64))
+        for role, xyz in zip(("start", "goal"), ends):
+            dist, idx = tree.query(xyz)
             if len(set(idx.tolist())) != d:
                 raise ValueError(f"{path}: query {q}: two {role} points snap to one contact")
             ids[role] = (sorted(int(i) for i in idx), float(dist.max()))
@@ -700,32 +715,7 @@ def read_facet_queries(path, k):
     ValueError
         Naming the file and what is wrong.
     """
-    import pandas as pd
-
-    try:
-        df = pd.read_csv(path)
-    except Exception as exc:
-        raise ValueError(f"{path}: unreadable query file ({exc})") from None
-    if not {"query", "role", "x", "y", "z"} <= set(df.columns):
-        raise ValueError(f"{path}: needs columns query, role, x, y, z")
-    try:
-        xyz = df[["x", "y", "z"]].to_numpy(dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"{path}: coordinates must be numbers") from None
-    if not np.isfinite(xyz).all():
-        raise ValueError(f"{path}: non-finite coordinates")
-    if len(df) and not pd.api.types.is_integer_dtype(df["query"]):
-        raise ValueError(f"{path}: query ids must be integers (every row needs one)")
-    out = []
-    for q, rows in df.groupby("query", sort=True):
-        ends = []
-        for role in ("start", "goal"):
-            sel = rows[rows["role"] == role]
-            if len(sel) != k:
-                raise ValueError(f"{path}: query {q} needs {k} {role} points, got {len(sel)}")
-            ends.append(sel[["x", "y", "z"]].to_numpy(dtype=np.float64))
-        out.append((int(q), ends[0], ends[1]))
-    return out
+    return [(int(q), start, goal) for q, (start, goal) in _query_points(path, k)]
 
 
 def stage_continuous(src, in_facets, in_json, params, friction, seed, outs, out_json,

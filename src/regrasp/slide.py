@@ -128,33 +128,19 @@ def _tuple_index(graph, elements):
     return int(i) if i < len(enc) and enc[i] == want else -1
 
 
-def _adjacency(graph):
-    N = graph.n_nodes
-    nbr = [[] for _ in range(N)]
-    for g, (a, b) in enumerate(graph.edges):
-        nbr[a].append((b, g))
-        nbr[b].append((a, g))
-    return nbr
+def _node_path(graph, start, goal):
+    """Fewest-switch node path: [(node, next node, edge)...], None when unreachable."""
+    from scipy.sparse.csgraph import breadth_first_order
 
-
-def _node_path(graph, start, goal, nbr):
-    prev = {start: (-1, -1)}
-    dq = deque([start])
-    while dq:
-        n = dq.popleft()
-        if n == goal:
-            break
-        for m, g in nbr[n]:
-            if m not in prev:
-                prev[m] = (n, g)
-                dq.append(m)
-    if goal not in prev:
+    adj = graph.adjacency
+    _, pred = breadth_first_order(adj, start, directed=False, return_predecessors=True)
+    if goal != start and pred[goal] < 0:
         return None
     path = []
     n = goal
     while n != start:
-        p, g = prev[n]
-        path.append((p, n, g))
+        p = int(pred[n])
+        path.append((p, n, int(adj[p, n]) - 1))
         n = p
     return path[::-1]
 
@@ -163,10 +149,7 @@ def _piece_path(graph, a, b):
     """Pieces of one node from a to b, through their joins: [(piece, z_in, z_out)...]."""
     if a == b:
         return [a]
-    nbr = {}
-    for (p, q) in graph.joins:
-        nbr.setdefault(p, []).append(q)
-        nbr.setdefault(q, []).append(p)
+    nbr = graph.join_neighbours
     prev = {a: -1}
     dq = deque([a])
     while dq:
@@ -264,7 +247,7 @@ def plan(graph, start, goal, max_snap=None):
     if graph.node_component[sn] != graph.node_component[gn]:
         out.reason = "start and goal are in different components"
         return out
-    path = _node_path(graph, sn, gn, _adjacency(graph))
+    path = _node_path(graph, sn, gn)
     # the lifted trajectory: (piece, z) waypoints and switches
     segments = []  # ("slide", piece, z0, z1, elements) or ("switch", elements, z, release, place)
     cur_piece, cur_z, cur_el = sp, sz, se
