@@ -308,198 +308,91 @@ def solve_batch(A, b, c, m, n):
 
 
 # ---------------------------------------------------------------------------
-# sub-cone choices (see regrasp.continuous.tuple_cones)
-
-
-@nb.njit(cache=True, nogil=True)
-def _cover3(ax):
-    """Covering radius of 4 unit vectors in R^3 (pi when they do not positively span)."""
-    m = np.empty(4)
-    big = 0.0
-    for j in range(4):
-        r = [i for i in range(4) if i != j]
-        a, b, c = ax[r[0]], ax[r[1]], ax[r[2]]
-        det = (a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0])
-               + a[2] * (b[0] * c[1] - b[1] * c[0]))
-        m[j] = det if j % 2 == 0 else -det
-        big = max(big, abs(m[j]))
-    pos = True
-    neg = True
-    small = _BIG
-    for j in range(4):
-        pos = pos and m[j] > 0
-        neg = neg and m[j] < 0
-        small = min(small, abs(m[j]))
-    if not (pos or neg) or small <= 1e-9 * max(big, 1e-300):
-        return np.pi
-    worst = 0.0
-    for j in range(4):
-        r = [i for i in range(4) if i != j]
-        p, q, s = ax[r[0]], ax[r[1]], ax[r[2]]
-        w0 = (q[1] - p[1]) * (s[2] - p[2]) - (q[2] - p[2]) * (s[1] - p[1])
-        w1 = (q[2] - p[2]) * (s[0] - p[0]) - (q[0] - p[0]) * (s[2] - p[2])
-        w2 = (q[0] - p[0]) * (s[1] - p[1]) - (q[1] - p[1]) * (s[0] - p[0])
-        side = w0 * (ax[j, 0] - p[0]) + w1 * (ax[j, 1] - p[1]) + w2 * (ax[j, 2] - p[2])
-        if side > 0:
-            w0, w1, w2 = -w0, -w1, -w2
-        nw = np.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
-        if nw <= 1e-12:
-            return np.pi
-        cosang = (w0 * p[0] + w1 * p[1] + w2 * p[2]) / nw
-        if cosang <= 1e-12:
-            return np.pi
-        worst = max(worst, np.arccos(min(cosang, 1.0)))
-    return worst
-
-
-@nb.njit(cache=True, nogil=True)
-def _cover2(ax):
-    """Covering radius of 3 unit vectors in R^2: half the largest angular gap."""
-    ang = np.empty(3)
-    for i in range(3):
-        ang[i] = np.arctan2(ax[i, 1], ax[i, 0])
-    ang.sort()
-    g = max(ang[1] - ang[0], ang[2] - ang[1], ang[0] + 2 * np.pi - ang[2])
-    return g / 2
-
-
-@nb.njit(cache=True, parallel=True)
-def tuple_choices(axis, theta, tuples, combos, contains, limit, slack, dirs, lean, out):
-    """For every tuple, up to ``limit`` passing, non-dominated sub-cone choices.
-
-    axis (E, O, D), theta (O,), tuples (T, k), combos (C, k) in the order
-    to try, contains (C, C) bool, out (T, limit) int64 filled with combo ids
-    or -1. A tuple is skipped when one of ``dirs`` (unit rows) makes an
-    angle of at least ``pi/2 + lean`` with every normal (``lean``: the most
-    any option's cone leans past its normal), which no choice survives.
-    """
-    T, k = tuples.shape
-    C = combos.shape[0]
-    D = axis.shape[2]
-    thr = -np.sin(lean)
-    for t in nb.prange(T):
-        ax = np.empty((k, D))
-        nk = 0
-        hopeless = False
-        for y in range(dirs.shape[0]):
-            allbelow = True
-            for i in range(k):
-                v = 0.0
-                for dd in range(D):
-                    v += dirs[y, dd] * axis[tuples[t, i], 0, dd]
-                if v > thr:
-                    allbelow = False
-                    break
-            if allbelow:
-                hopeless = True
-                break
-        for c in range(C):
-            if hopeless:
-                break
-            if nk >= limit:
-                break
-            dominated = False
-            for j in range(nk):
-                if contains[out[t, j], c]:
-                    dominated = True
-                    break
-            if dominated:
-                continue
-            tm = 0.0
-            for i in range(k):
-                o = combos[c, i]
-                tm = max(tm, theta[o])
-                for d in range(D):
-                    ax[i, d] = axis[tuples[t, i], o, d]
-            R = _cover3(ax) if D == 3 else _cover2(ax)
-            if R < np.pi / 2 - tm - slack:
-                out[t, nk] = c
-                nk += 1
-        for j in range(nk, limit):
-            out[t, j] = -1
-
-
-# ---------------------------------------------------------------------------
 # Chebyshev LPs, assembled in place
 
 
 @nb.njit(cache=True, nogil=True)
-def _cheb_range(A, b, cap, lo, hi, status, radius, centre):
-    M = A.shape[1]
-    N = A.shape[2]
-    W = np.zeros((M + 1, N + 1))
-    bw = np.empty(M + 1)
-    cw = np.zeros(N + 1)
-    x = np.empty(N + 1)
-    d = np.empty(N + 1)
-    tmp = np.empty(N + 1)
-    pc = np.empty(N + 1)
-    r = np.empty(M + 1)
-    s = np.empty(M + 1)
-    active = np.empty(N + 1, dtype=np.int64)
-    isact = np.empty(M + 1, dtype=np.bool_)
-    Q = np.empty((N + 1, N + 1))
-    B = np.empty((N + 1, N + 1))
-    cols = np.empty(N, dtype=np.int64)
-    rows = np.empty(M, dtype=np.int64)
-    norm = np.empty(M)
-    for p in range(lo, hi):
-        # used columns and real rows
-        n = 0
-        for j in range(N):
-            used = False
-            for i in range(M):
-                if A[p, i, j] != 0.0:
-                    used = True
-                    break
-            if used:
-                cols[n] = j
-                n += 1
-        m = 0
-        empty = False
-        r0 = cap
+def cheb_work(M, N):
+    """Work arrays of :func:`cheb_one` for up to M rows and N variables."""
+    return (np.zeros((M + 1, N + 1)), np.empty(M + 1), np.zeros(N + 1), np.empty(N + 1),
+            np.empty(N + 1), np.empty(N + 1), np.empty(N + 1), np.empty(M + 1),
+            np.empty(M + 1), np.empty(N + 1, dtype=np.int64), np.empty(M + 1, dtype=np.bool_),
+            np.empty((N + 1, N + 1)), np.empty((N + 1, N + 1)), np.empty(N, dtype=np.int64),
+            np.empty(M, dtype=np.int64), np.empty(M))
+
+
+@nb.njit(cache=True, nogil=True)
+def cheb_one(A, b, cap, work, centre):
+    """The Chebyshev LP of ``A (M, N) z <= b`` (zero rows and columns skipped).
+
+    Writes the centre into ``centre`` (N,) and returns (status, radius):
+    status 1 solved (radius -inf when a constant row fails), else the caller
+    asks HiGHS.
+    """
+    W, bw, cw, x, d, tmp, pc, r, s, active, isact, Q, B, cols, rows, norm = work
+    M = A.shape[0]
+    N = A.shape[1]
+    # used columns and real rows
+    n = 0
+    for j in range(N):
+        used = False
         for i in range(M):
-            t = 0.0
-            for j in range(n):
-                v = A[p, i, cols[j]]
-                t += v * v
-            t = np.sqrt(t)
-            if t > _ZERO_ROW:
-                rows[m] = i
-                norm[m] = t
-                r0 = min(r0, b[p, i] / t)
-                m += 1
-            elif b[p, i] < -_ZERO_ROW:
-                # a constant row (rounding may leave ~1e-17 coefficients) that fails
-                empty = True
-        for j in range(N):
-            centre[p, j] = 0.0
-        if empty:
-            status[p] = 1
-            radius[p] = -np.inf
-            continue
-        r0 -= 1.0
-        for a in range(m):
-            i = rows[a]
-            for j in range(n):
-                W[a, j] = A[p, i, cols[j]]
-            W[a, n] = norm[a]
-            bw[a] = b[p, i] - norm[a] * r0
+            if A[i, j] != 0.0:
+                used = True
+                break
+        if used:
+            cols[n] = j
+            n += 1
+    m = 0
+    empty = False
+    r0 = cap
+    for i in range(M):
+        t = 0.0
         for j in range(n):
-            W[m, j] = 0.0
-            cw[j] = 0.0
-        W[m, n] = 1.0
-        bw[m] = cap - r0
-        cw[n] = 1.0
-        st, v = solve_max(W, bw, cw, m + 1, n + 1, x, r, s, d, tmp, pc, active, isact, Q, B)
-        cw[n] = 0.0
-        if st == 1 and not (r0 + v <= cap + 1e-9):
-            st = -1  # numerical breakdown: let the reference decide
-        status[p] = st
-        if st == 1:
-            radius[p] = r0 + v
-            for j in range(n):
-                centre[p, cols[j]] = x[j]
+            v = A[i, cols[j]]
+            t += v * v
+        t = np.sqrt(t)
+        if t > _ZERO_ROW:
+            rows[m] = i
+            norm[m] = t
+            r0 = min(r0, b[i] / t)
+            m += 1
+        elif b[i] < -_ZERO_ROW:
+            # a constant row (rounding may leave ~1e-17 coefficients) that fails
+            empty = True
+    for j in range(N):
+        centre[j] = 0.0
+    if empty:
+        return 1, -np.inf
+    r0 -= 1.0
+    for a in range(m):
+        i = rows[a]
+        for j in range(n):
+            W[a, j] = A[i, cols[j]]
+        W[a, n] = norm[a]
+        bw[a] = b[i] - norm[a] * r0
+    for j in range(n):
+        W[m, j] = 0.0
+        cw[j] = 0.0
+    W[m, n] = 1.0
+    bw[m] = cap - r0
+    cw[n] = 1.0
+    st, v = solve_max(W, bw, cw, m + 1, n + 1, x, r, s, d, tmp, pc, active, isact, Q, B)
+    cw[n] = 0.0
+    if st == 1 and not (r0 + v <= cap + 1e-9):
+        st = -1  # numerical breakdown: let the reference decide
+    if st != 1:
+        return st, 0.0
+    for j in range(n):
+        centre[cols[j]] = x[j]
+    return 1, r0 + v
+
+
+@nb.njit(cache=True, nogil=True)
+def _cheb_range(A, b, cap, lo, hi, status, radius, centre):
+    work = cheb_work(A.shape[1], A.shape[2])
+    for p in range(lo, hi):
+        status[p], radius[p] = cheb_one(A[p], b[p], cap, work, centre[p])
 
 
 @nb.njit(cache=True, parallel=True)
@@ -517,99 +410,90 @@ def cheb_batch(A, b, cap, status, radius, centre):
         _cheb_range(A, b, cap, lo, min(k, lo + chunk), status, radius, centre)
 
 
+# ---------------------------------------------------------------------------
+# LPs over ragged rows: ``Ar[start[p]:start[p+1]], br[...]`` are problem p's rows
+
+
 @nb.njit(cache=True, nogil=True)
-def _pair_range(Ar, br, start, pa, pb, map_a, map_b, width, cap, lo, hi, status, radius,
-                centre):
-    """Joint Chebyshev LPs of piece pairs: rows of pa and pb (ragged storage
-    ``Ar[start[p]:start[p+1]]``) placed on joint columns by the maps."""
-    maxrows = 0
+def max_rows(start):
+    out = 0
     for p in range(start.shape[0] - 1):
-        maxrows = max(maxrows, start[p + 1] - start[p])
-    M = 2 * maxrows
+        out = max(out, start[p + 1] - start[p])
+    return out
+
+
+@nb.njit(cache=True, nogil=True)
+def fill_pair(Ar, br, start, pa, pb, map_a, map_b, A, b):
+    """Rows of pieces pa and pb into A (M, width), b (M,): variable v of pa
+    goes to column ``map_a[v]`` (of pb: ``map_b[v]``; -1 drops it)."""
+    for i in range(A.shape[0]):
+        b[i] = 1.0
+        for j in range(A.shape[1]):
+            A[i, j] = 0.0
     V = Ar.shape[1]
-    A = np.zeros((1, M, width))
-    b = np.ones((1, M))
-    st = np.zeros(1, dtype=np.int8)
-    rad = np.zeros(1)
-    cen = np.zeros((1, width))
-    for t in range(lo, hi):
-        for i in range(M):
-            b[0, i] = 1.0
-            for j in range(width):
-                A[0, i, j] = 0.0
-        row = 0
-        for side in range(2):
-            p = pa[t] if side == 0 else pb[t]
-            for rr in range(start[p], start[p + 1]):
-                for v in range(V):
-                    c = map_a[t, v] if side == 0 else map_b[t, v]
-                    if c >= 0:
-                        A[0, row, c] += Ar[rr, v]
-                b[0, row] = br[rr]
-                row += 1
-        _cheb_range(A, b, cap, 0, 1, st, rad, cen)
-        status[t] = st[0]
-        radius[t] = rad[0]
-        for j in range(width):
-            centre[t, j] = cen[0, j]
+    row = 0
+    for side in range(2):
+        p = pa if side == 0 else pb
+        for rr in range(start[p], start[p + 1]):
+            for v in range(V):
+                c = map_a[v] if side == 0 else map_b[v]
+                if c >= 0:
+                    A[row, c] += Ar[rr, v]
+            b[row] = br[rr]
+            row += 1
+
+
+@nb.njit(cache=True, nogil=True)
+def fill_fixed(Ar, br, start, p, fixval, freemap, A, b):
+    """Rows of piece p into A (M, width), b (M,): variable v goes to column
+    ``freemap[v]``, or is fixed at ``fixval[v]`` where the map is -1."""
+    for i in range(A.shape[0]):
+        b[i] = 1.0
+        for j in range(A.shape[1]):
+            A[i, j] = 0.0
+    V = Ar.shape[1]
+    row = 0
+    for rr in range(start[p], start[p + 1]):
+        rhs = br[rr]
+        for v in range(V):
+            c = freemap[v]
+            if c >= 0:
+                A[row, c] += Ar[rr, v]
+            else:
+                rhs -= Ar[rr, v] * fixval[v]
+        b[row] = rhs
+        row += 1
 
 
 @nb.njit(cache=True, parallel=True)
 def cheb_pairs(Ar, br, start, pa, pb, map_a, map_b, width, cap, status, radius, centre):
+    """Joint Chebyshev LPs of piece pairs (:func:`fill_pair`)."""
     k = pa.shape[0]
     chunk = 32
     nchunks = (k + chunk - 1) // chunk
+    M = 2 * max_rows(start)
     for ch in nb.prange(nchunks):
         lo = ch * chunk
-        _pair_range(Ar, br, start, pa, pb, map_a, map_b, width, cap, lo, min(k, lo + chunk),
-                    status, radius, centre)
-
-
-@nb.njit(cache=True, nogil=True)
-def _fixed_range(Ar, br, start, piece, fixval, freemap, width, cap, lo, hi, status, radius,
-                 centre):
-    """Chebyshev LPs of single pieces with some variables fixed: variable v
-    of the piece goes to column ``freemap[t, v]``, or is fixed at
-    ``fixval[t, v]`` where the map is -1."""
-    maxrows = 0
-    for p in range(start.shape[0] - 1):
-        maxrows = max(maxrows, start[p + 1] - start[p])
-    V = Ar.shape[1]
-    A = np.zeros((1, maxrows, width))
-    b = np.ones((1, maxrows))
-    st = np.zeros(1, dtype=np.int8)
-    rad = np.zeros(1)
-    cen = np.zeros((1, width))
-    for t in range(lo, hi):
-        for i in range(maxrows):
-            b[0, i] = 1.0
-            for j in range(width):
-                A[0, i, j] = 0.0
-        p = piece[t]
-        row = 0
-        for rr in range(start[p], start[p + 1]):
-            rhs = br[rr]
-            for v in range(V):
-                c = freemap[t, v]
-                if c >= 0:
-                    A[0, row, c] += Ar[rr, v]
-                else:
-                    rhs -= Ar[rr, v] * fixval[t, v]
-            b[0, row] = rhs
-            row += 1
-        _cheb_range(A, b, cap, 0, 1, st, rad, cen)
-        status[t] = st[0]
-        radius[t] = rad[0]
-        for j in range(width):
-            centre[t, j] = cen[0, j]
+        A = np.zeros((M, width))
+        b = np.ones(M)
+        work = cheb_work(M, width)
+        for t in range(lo, min(k, lo + chunk)):
+            fill_pair(Ar, br, start, pa[t], pb[t], map_a[t], map_b[t], A, b)
+            status[t], radius[t] = cheb_one(A, b, cap, work, centre[t])
 
 
 @nb.njit(cache=True, parallel=True)
 def cheb_fixed(Ar, br, start, piece, fixval, freemap, width, cap, status, radius, centre):
+    """Chebyshev LPs of single pieces with some variables fixed (:func:`fill_fixed`)."""
     k = piece.shape[0]
     chunk = 32
     nchunks = (k + chunk - 1) // chunk
+    M = max_rows(start)
     for ch in nb.prange(nchunks):
         lo = ch * chunk
-        _fixed_range(Ar, br, start, piece, fixval, freemap, width, cap, lo, min(k, lo + chunk),
-                     status, radius, centre)
+        A = np.zeros((M, width))
+        b = np.ones(M)
+        work = cheb_work(M, width)
+        for t in range(lo, min(k, lo + chunk)):
+            fill_fixed(Ar, br, start, piece[t], fixval[t], freemap[t], A, b)
+            status[t], radius[t] = cheb_one(A, b, cap, work, centre[t])

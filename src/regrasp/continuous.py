@@ -58,7 +58,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import closure, constants, contact, lp
+from . import _continuous, closure, constants, contact, lp
 
 #: Sub-cones use ``mu * (1 - margin) * SHRINK``: strictly inside the exact cone.
 SHRINK = 0.97
@@ -471,8 +471,6 @@ def tuple_cones(cones, tuples, limit=None, slack=1e-9):
         dropped when a kept choice contains it (each of its cones contains
         the other's).
     """
-    from . import _lp
-
     tuples = np.asarray(tuples, dtype=np.int64)
     T, k = tuples.shape
     O = cones.axis.shape[1]
@@ -491,7 +489,7 @@ def tuple_cones(cones, tuples, limit=None, slack=1e-9):
         # how far past pi/2 from its normal a passing choice can reach
         beta = np.arccos(np.clip(cones.axis[0] @ cones.axis[0, 0], -1.0, 1.0))
         lean = float((beta - cones.theta).max())
-        _lp.tuple_choices(np.ascontiguousarray(cones.axis), np.ascontiguousarray(cones.theta),
+        _continuous.tuple_choices(np.ascontiguousarray(cones.axis), np.ascontiguousarray(cones.theta),
                           tuples, combos, contains, limit, float(slack),
                           _directions(cones.axis.shape[2]), lean, out)
     ti, j = np.nonzero(out >= 0)
@@ -571,17 +569,16 @@ class Pieces:
         return Pieces(**{k: (None if v is None else v[idx]) for k, v in f.items()})
 
 
-def _hopeless(normals, lean):
-    """Tuples (T, k, D) whose cones, leaning at most ``lean`` past their
-    normals, cannot balance: some direction is at least ``pi/2 + lean`` from
-    every normal (a sound test: it only rejects with a witness direction)."""
-    T, k, D = normals.shape
-    dirs = _directions(D)
-    out = np.zeros(T, dtype=bool)
-    thr = -math.sin(lean)
-    for lo in range(0, T, 4096):
-        dots = np.einsum("tkd,yd->tyk", normals[lo:lo + 4096], dirs)
-        out[lo:lo + 4096] = (dots <= thr).all(axis=2).any(axis=1)
+def _hopeless(normals, tuples, lean):
+    """Tuples (T, k) of elements with ``normals (E, D)`` whose cones, leaning
+    at most ``lean`` past their normals, cannot balance: some direction is
+    at least ``pi/2 + lean`` from every normal (a sound test: it only rejects
+    with a witness direction)."""
+    tuples = np.ascontiguousarray(tuples, dtype=np.int64)
+    out = np.zeros(len(tuples), dtype=bool)
+    if len(tuples):
+        _continuous.hopeless(np.ascontiguousarray(normals, dtype=np.float64), tuples,
+                             _directions(normals.shape[1]), -math.sin(lean), out)
     return out
 
 
@@ -613,7 +610,7 @@ def _candidate_pieces(el, cones, tuples, max_choices=None):
                     np.repeat(choice, S, axis=0), np.tile(signs, (C, 1)),
                     np.full((C * S, 2), -1, np.int8), np.full(C * S, -1, np.int16))]
     T = len(tuples)
-    live = np.flatnonzero(~_hopeless(cones.axis[tuples, 0], cones.alpha)
+    live = np.flatnonzero(~_hopeless(cones.axis[:, 0], tuples, cones.alpha)
                           & ~_line_prone(el.normal[tuples], cones.alpha)) if T else \
         np.zeros(0, np.int64)
     nw = len(balance_weights(k))
@@ -638,83 +635,76 @@ def lifted_dim(el):
     return el.fingers * (el.dim - 1) + el.dim
 
 
+def _geometry(el, cones):
+    """The element and cone arrays of the compiled kernels (:mod:`regrasp._continuous`)."""
+    f = np.ascontiguousarray
+    return (f(el.region_A, dtype=np.float64), f(el.region_b, dtype=np.float64),
+            f(el.basis, dtype=np.float64), f(el.origin, dtype=np.float64),
+            f(el.normal, dtype=np.float64), f(cones.rows, dtype=np.float64),
+            f(balance_weights(el.fingers)), float(MIN_PUSH))
+
+
+def _piece_args(tuples, pieces):
+    """A piece batch as the compiled kernels take it."""
+    f = np.ascontiguousarray
+    return (f(np.asarray(tuples, dtype=np.int64)[pieces.tuple]), f(pieces.kind, dtype=np.int8),
+            f(pieces.choice, dtype=np.int8), f(pieces.sides, dtype=np.int8),
+            f(pieces.pair, dtype=np.int8), f(pieces.weight, dtype=np.int64))
+
+
+def _row_shape(el, cones):
+    """Rows and variables of a piece (padded)."""
+    R = el.region_A.shape[1]
+    h = cones.rows.shape[2]
+    return el.fingers * (R + h + 1), lifted_dim(el)
+
+
 def piece_rows(el, cones, tuples, pieces):
     """The inequalities of pieces over ``z = (u_1 .. u_k, q)``.
+
+    Finger ``i`` owns the rows ``i (R + h + 1) ..``: its element's region,
+    then (a concurrent piece) ``s_i (q - x_i) in K_i``; (a pair piece, in
+    finger a's block) ``x_b - x_a in K_a``; (a balanced piece, ``q = sum_j
+    w_j x_j``) ``g_i = s sign(w_i) (q - x_i) in K_i`` and ``n_i . g_i >=
+    MIN_PUSH``. Assembled by :func:`regrasp._continuous.fill_piece`.
 
     Returns
     -------
     A : (P, M, V) float64, b : (P, M) float64
-        Zero rows pad. Pair pieces leave the ``q`` columns zero.
+        Zero rows pad (``b >= 1``). Pair pieces leave the ``q`` columns zero.
     """
-    k, D = el.fingers, el.dim
-    d1 = D - 1
-    R = el.region_A.shape[1]
-    h = cones.rows.shape[2]
+    M, V = _row_shape(el, cones)
     P = len(pieces)
-    V = lifted_dim(el)
-    h1 = h + 1  # cone rows, and the push row of balanced pieces
-    M = k * (R + h1)
     A = np.zeros((P, M, V))
     b = np.zeros((P, M))
-    tup = np.asarray(tuples)[pieces.tuple]  # (P, k)
-    qs = slice(k * d1, k * d1 + D)
-    for i in range(k):
-        e = tup[:, i]
-        r0 = i * (R + h1)
-        A[:, r0:r0 + R, i * d1:(i + 1) * d1] = el.region_A[e]
-        b[:, r0:r0 + R] = el.region_b[e]
-        conc = pieces.kind == KIND_CONCURRENT
-        if conc.any():
-            idx = np.flatnonzero(conc)
-            ec = e[idx]
-            H = cones.rows[ec, pieces.choice[idx, i]]  # (p, h, D)
-            s = pieces.sides[idx, i].astype(np.float64)[:, None, None]
-            HB = np.einsum("phd,pdj->phj", H, el.basis[ec])
-            A[idx, r0 + R:r0 + R + h, i * d1:(i + 1) * d1] = s * HB
-            A[idx, r0 + R:r0 + R + h, qs] = -s * H
-            b[idx, r0 + R:r0 + R + h] = -s[:, :, 0] * np.einsum("phd,pd->ph", H, el.origin[ec])
-    pair = np.flatnonzero(pieces.kind == KIND_PAIR)
-    if len(pair):
-        # rows of finger a's block hold "x_b - x_a in K_a" (b's block the reverse)
-        for a_col, b_col in ((0, 1), (1, 0)):
-            fa = pieces.pair[pair, a_col].astype(np.int64)
-            fb = pieces.pair[pair, b_col].astype(np.int64)
-            ea = tup[pair, fa]
-            eb = tup[pair, fb]
-            H = cones.rows[ea, 0]  # (p, h, D)
-            HBa = np.einsum("phd,pdj->phj", H, el.basis[ea])
-            HBb = np.einsum("phd,pdj->phj", H, el.basis[eb])
-            rows = (fa * (R + h1) + R)[:, None] + np.arange(h)[None, :]
-            pp = pair[:, None]
-            for j in range(d1):
-                A[pp, rows, (fa * d1 + j)[:, None]] = HBa[:, :, j]
-                A[pp, rows, (fb * d1 + j)[:, None]] = -HBb[:, :, j]
-            b[pp, rows] = np.einsum("phd,pd->ph", H, el.origin[eb] - el.origin[ea])
-    bal = np.flatnonzero(pieces.kind == KIND_BALANCED)
-    if len(bal):
-        # q = sum_j w_j x_j; finger i: g_i = s sign(w_i) (q - x_i) in K_i, n_i . g_i >= push
-        w = balance_weights(k)[pieces.weight[bal]]  # (p, k)
-        sg = pieces.sides[bal, 0].astype(np.float64)
-        ee = tup[bal]  # (p, k)
-        qo = np.einsum("pj,pjd->pd", w, el.origin[ee])
-        pp = bal[:, None]
-        for i in range(k):
-            e = ee[:, i]
-            sig = sg * np.sign(w[:, i])  # (p,)
-            H = np.concatenate([cones.rows[e, 0], el.normal[e][:, None, :]], axis=1)  # (p, h1, D)
-            rows = (i * (R + h1) + R + np.arange(h1))[None, :]
-            for j in range(k):
-                coef = w[:, j] - (1.0 if j == i else 0.0)  # d(q - x_i)/d x_j
-                HB = np.einsum("phd,pdc->phc", H, el.basis[ee[:, j]])
-                for c in range(d1):
-                    A[pp, rows, j * d1 + c] = -(sig * coef)[:, None] * HB[:, :, c]
-            rhs = np.einsum("phd,pd->ph", H, qo - el.origin[e]) * sig[:, None]
-            rhs[:, h] -= MIN_PUSH
-            b[pp, rows] = rhs
-    # padding rows: b = 1
-    zero = ~A.any(axis=2)
-    b[zero] = np.maximum(b[zero], 1.0)
+    if P:
+        _continuous.piece_rows(_geometry(el, cones), *_piece_args(tuples, pieces), A, b)
     return A, b
+
+
+def _piece_cheb(el, cones, tuples, pieces, reference=False):
+    """Chebyshev radius and centre of every piece: (radius, centre, fallback).
+
+    Compiled with the rows assembled in place; HiGHS for any the kernel
+    cannot settle (and for all with ``reference``).
+    """
+    M, V = _row_shape(el, cones)
+    P = len(pieces)
+    radius = np.zeros(P)
+    centre = np.zeros((P, V))
+    if reference:
+        todo = np.arange(P)
+    else:
+        status = np.zeros(P, dtype=np.int8)
+        if P:
+            _continuous.cheb_pieces(_geometry(el, cones), *_piece_args(tuples, pieces), M, V,
+                                    lp.CAP, status, radius, centre)
+        todo = np.flatnonzero(status != 1)
+    for lo in range(0, len(todo), BATCH):
+        idx = todo[lo:lo + BATCH]
+        A, b = piece_rows(el, cones, tuples, pieces.take(idx))
+        radius[idx], centre[idx], _ = _solve(A, b, reference=True)
+    return radius, centre, 0 if reference else len(todo)
 
 
 def _solve(A, b, reference=False):
@@ -815,37 +805,39 @@ class ContinuousGraph:
         return x
 
 
-def _find(parent, i):
-    while parent[i] != i:
-        parent[i] = parent[parent[i]]
-        i = parent[i]
-    return i
+def _components(n, a, b):
+    """Connected components of ``n`` vertices joined by the pairs ``(a, b)``,
+    numbered in the order of their smallest vertex."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
 
-
-def _union(parent, a, b):
-    ra, rb = _find(parent, a), _find(parent, b)
-    if ra != rb:
-        parent[max(ra, rb)] = min(ra, rb)
-        return True
-    return False
+    if n == 0:
+        return np.zeros(0, dtype=np.int64)
+    a = np.asarray(a, dtype=np.int64)
+    g = coo_matrix((np.ones(len(a), dtype=np.int8), (a, np.asarray(b, dtype=np.int64))),
+                   shape=(n, n))
+    _, lab = connected_components(g, directed=False)
+    first = np.full(lab.max() + 1, n, dtype=np.int64)
+    np.minimum.at(first, lab, np.arange(n))
+    rank = np.empty(len(first), dtype=np.int64)
+    rank[np.argsort(first)] = np.arange(len(first))
+    return rank[lab]
 
 
 def _ragged_rows(el, cones, tuples, pieces):
     """Every piece's rows without padding: (rows (R, V), b (R,), start (P + 1,))."""
-    Ar, br, counts = [], [], []
-    for lo in range(0, len(pieces), BATCH):
-        A, b = piece_rows(el, cones, tuples, pieces.take(np.arange(lo, min(len(pieces),
-                                                                               lo + BATCH))))
-        real = A.any(axis=2)
-        Ar.append(A[real])
-        br.append(b[real])
-        counts.append(real.sum(axis=1))
-    V = lifted_dim(el)
-    if not Ar:
-        return np.zeros((0, V)), np.zeros(0), np.zeros(1, np.int64)
-    counts = np.concatenate(counts)
-    return (np.ascontiguousarray(np.concatenate(Ar)), np.concatenate(br),
-            np.r_[0, np.cumsum(counts)].astype(np.int64))
+    M, V = _row_shape(el, cones)
+    P = len(pieces)
+    geo, args = _geometry(el, cones), _piece_args(tuples, pieces)
+    counts = np.zeros(P, dtype=np.int64)
+    if P:
+        _continuous.ragged_counts(geo, *args, M, V, counts)
+    start = np.r_[0, np.cumsum(counts)].astype(np.int64)
+    Ar = np.zeros((int(start[-1]), V))
+    br = np.zeros(int(start[-1]))
+    if P:
+        _continuous.ragged_fill(geo, *args, M, start, Ar, br)
+    return Ar, br, start
 
 
 def _fixed_solve(ragged, piece, fixval, freemap, width, reference=False):
@@ -919,13 +911,18 @@ def _joint_solve(ctx, pa, pb, map_a, map_b, width):
     return radius, centre, 0 if reference else len(todo)
 
 
-def _boxes(el, cones, tuples, pieces):
-    """Bounding box of every piece's projection on ``u``: (P, U, 2)."""
+def _boxes(el, cones, tuples, pieces, box, done, which):
+    """Bounding boxes of pieces' projections on ``u`` into ``box (P, U, 2)``:
+    those of ``which`` not yet ``done`` (computed lazily: only pairs the
+    cheap edge test leaves need them)."""
     U = el.fingers * (el.dim - 1)
-    P = len(pieces)
-    box = np.zeros((P, U, 2))
-    for lo in range(0, P, max(1, BATCH // (2 * U))):
-        idx = np.arange(lo, min(P, lo + max(1, BATCH // (2 * U))))
+    todo = np.unique(np.asarray(which, dtype=np.int64))
+    todo = todo[(todo >= 0)]
+    todo = todo[~done[todo]]
+    done[todo] = True
+    step = max(1, BATCH // (2 * U))
+    for lo in range(0, len(todo), step):
+        idx = todo[lo:lo + step]
         sub = pieces.take(idx)
         A, b = piece_rows(el, cones, tuples, sub)
         z0 = sub.centre
@@ -946,133 +943,147 @@ def _boxes(el, cones, tuples, pieces):
         val = val.reshape(p, U, 2)
         box[idx, :, 0] = z0[:, :U] - val[:, :, 0]
         box[idx, :, 1] = z0[:, :U] + val[:, :, 1]
-    return box
+    return len(todo)
 
 
-def _edge_chunk(ctx, cand_a, cand_b, drop_a, drop_b):
-    """Edges among candidate node pairs: box prefilter, then joint LPs in rounds.
+def _hinge_maps(k, d1, D, drop_a, drop_b):
+    """Column maps of a candidate edge (witness layout: hinge u, own u of a,
+    own u of b, q_a, q_b): variable v of a's pieces goes to ``map_a[v]``, of
+    b's to ``map_b[v]``."""
+    U = k * d1
+    maps = []
+    for drop, own, q in ((drop_a, (k - 1) * d1, (k + 1) * d1),
+                         (drop_b, k * d1, (k + 1) * d1 + D)):
+        mp = np.empty(U + D, dtype=np.int64)
+        for i in range(k):
+            base = own if i == drop else (i if i < drop else i - 1) * d1
+            mp[i * d1:(i + 1) * d1] = base + np.arange(d1)
+        mp[U:] = q + np.arange(D)
+        maps.append(mp)
+    return maps
 
-    Returns the found pairs (cand_a, cand_b, drop_a, drop_b, witness z,
-    pieces), the LPs solved and the HiGHS fallbacks.
+
+def _edge_reference(ctx, na, nb, da, db):
+    """One candidate edge by HiGHS, step by step as
+    :func:`regrasp._continuous.edges_cheap` then ``edges_joint`` do it.
+
+    Returns (found, witness z, (piece a, piece b), LPs).
     """
-    el, cones, tuples, pieces, box, node_pieces, node_tuple, cols, reference, ragged = ctx
+    el, cones, tuples, pieces, boxes, node_pieces, cols, reference, ragged = ctx
     k, D = el.fingers, el.dim
     d1 = D - 1
     U = k * d1
-    V = lifted_dim(el)
-    maxp = node_pieces.shape[1]
-    G0 = len(cand_a)
-    owner = np.repeat(np.arange(G0), maxp * maxp)
-    p1 = node_pieces[cand_a][:, :, None].repeat(maxp, axis=2).reshape(-1)
-    p2 = node_pieces[cand_b][:, None, :].repeat(maxp, axis=1).reshape(-1)
-    valid = (p1 >= 0) & (p2 >= 0)
-    owner, p1, p2 = owner[valid], p1[valid], p2[valid]
-    if len(owner):
-        ba = box[p1[:, None], cols[drop_a[owner]]]  # (L, (k-1) d1, 2)
-        bb = box[p2[:, None], cols[drop_b[owner]]]
-        lo_ = np.maximum(ba[..., 0], bb[..., 0])
-        hi_ = np.minimum(ba[..., 1], bb[..., 1])
-        gap = (hi_ - lo_).min(axis=1)
-        keep = gap >= -1e-9
-        owner, p1, p2, gap = owner[keep], p1[keep], p2[keep], gap[keep]
-        # most overlapping first within every node pair
-        o = np.lexsort((-gap, owner))
-        owner, p1, p2 = owner[o], p1[o], p2[o]
-    firsto = np.r_[0, np.flatnonzero(np.diff(owner)) + 1] if len(owner) else np.zeros(0, int)
-    rnk = np.arange(len(owner)) - np.repeat(firsto, np.diff(np.r_[firsto, len(owner)]))
-    W = (k + 1) * d1 + 2 * D  # shared u, own u_a, own u_b, q_a, q_b
-    own_a, own_b = (k - 1) * d1, k * d1
-    found = np.zeros(G0, dtype=bool)
-    wit = np.zeros((G0, W))
-    wp = np.full((G0, 2), -1, dtype=np.int64)
-    lps = fallback = 0
-    # cheap first: a node's own witness grasp, its shared fingers held, extended
-    # into a piece of the other node (a small LP over the placed finger and q)
+    W = (k + 1) * d1 + 2 * D
+    map_a, map_b = _hinge_maps(k, d1, D, da, db)
+    lps = 0
     for forward in (True, False):
-        sel = np.flatnonzero(~found[owner]) if len(owner) else np.zeros(0, int)
-        if not len(sel):
-            break
-        o = owner[sel]
-        src_p = p1[sel] if forward else p2[sel]
-        dst_p = p2[sel] if forward else p1[sel]
-        # only the source node's widest piece (its witness) serves as the source
-        src_node_piece = node_pieces[cand_a[o] if forward else cand_b[o], 0]
-        keep = src_p == src_node_piece
-        sel, o, src_p, dst_p = sel[keep], o[keep], src_p[keep], dst_p[keep]
-        if not len(sel):
-            continue
-        # one destination piece per pair and round: the most overlapping first
-        _, first = np.unique(o, return_index=True)
-        sel, o, src_p, dst_p = sel[first], o[first], src_p[first], dst_p[first]
-        ds, dd = (drop_a[o], drop_b[o]) if forward else (drop_b[o], drop_a[o])
-        z_src = pieces.centre[src_p]
-        m = len(o)
-        # hinge positions from the source witness, by hinge slot
-        hinge = np.empty((m, (k - 1) * d1))
-        for i in range(k):
-            slot = np.where(i < ds, i, i - 1)
-            for j in range(d1):
-                rows_ = np.flatnonzero(i != ds)
-                hinge[rows_, slot[rows_] * d1 + j] = z_src[rows_, i * d1 + j]
-        fixval = np.zeros((m, V))
-        freemap = np.full((m, V), -1, dtype=np.int64)
-        for i in range(k):
-            slot = np.where(i < dd, i, i - 1)
-            for j in range(d1):
-                own = i == dd
-                freemap[own, i * d1 + j] = j
-                fixval[~own, i * d1 + j] = hinge[np.flatnonzero(~own), slot[~own] * d1 + j]
-        freemap[:, U:] = d1 + np.arange(D)[None, :]
-        r, cz, fb = _fixed_solve(ragged, dst_p, fixval, freemap, d1 + D, reference)
-        lps += m
-        fallback += fb
-        hit = np.flatnonzero(r > -TOUCH)
-        if not len(hit):
-            continue
-        oh = o[hit]
-        found[oh] = True
-        # witness layout: shared, own a, own b, q_a, q_b
-        zs = z_src[hit]
-        wit[oh, :(k - 1) * d1] = hinge[hit]
-        own_src = np.stack([zs[np.arange(len(hit)), ds[hit] * d1 + j] for j in range(d1)], 1)
-        own_dst = cz[hit, :d1]
-        q_src = zs[:, U:U + D]
-        q_dst = cz[hit, d1:d1 + D]
-        if forward:
-            wit[oh, own_a:own_a + d1], wit[oh, own_b:own_b + d1] = own_src, own_dst
-            wit[oh, W - 2 * D:W - D], wit[oh, W - D:] = q_src, q_dst
-            wp[oh, 0], wp[oh, 1] = src_p[hit], dst_p[hit]
-        else:
-            wit[oh, own_a:own_a + d1], wit[oh, own_b:own_b + d1] = own_dst, own_src
-            wit[oh, W - 2 * D:W - D], wit[oh, W - D:] = q_dst, q_src
-            wp[oh, 0], wp[oh, 1] = dst_p[hit], src_p[hit]
-    for rk in range(int(rnk.max()) + 1 if len(rnk) else 0):
-        sel = np.flatnonzero((rnk == rk) & ~found[owner])
-        for lo in range(0, len(sel), BATCH):
-            s_ = sel[lo:lo + BATCH]
-            o, q1, q2 = owner[s_], p1[s_], p2[s_]
-            m = len(o)
-            maps = []
-            for drop, own in ((drop_a[o], own_a), (drop_b[o], own_b)):
-                mp = np.empty((m, V), dtype=np.int64)
-                for i in range(k):
-                    slot = np.where(i < drop, i, i - 1)
-                    for j in range(d1):
-                        mp[:, i * d1 + j] = np.where(i == drop, own + j, slot * d1 + j)
-                maps.append(mp)
-            maps[0][:, U:] = (k + 1) * d1 + np.arange(D)[None, :]
-            maps[1][:, U:] = (k + 1) * d1 + D + np.arange(D)[None, :]
-            r, cz, fb = _joint_solve((el, cones, tuples, pieces, ragged, reference), q1, q2,
-                                     maps[0], maps[1], W)
-            lps += m
-            fallback += fb
-            hit = np.flatnonzero(r > -TOUCH)
-            found[o[hit]] = True
-            wit[o[hit]] = cz[hit]
-            wp[o[hit], 0] = q1[hit]
-            wp[o[hit], 1] = q2[hit]
-    f = np.flatnonzero(found)
-    return (cand_a[f], cand_b[f], drop_a[f], drop_b[f], wit[f], wp[f]), lps, fallback
+        src, dst, ds, dd = (na, nb, da, db) if forward else (nb, na, db, da)
+        src_map, dst_map = (map_a, map_b) if forward else (map_b, map_a)
+        ps = node_pieces[src, 0]
+        z = np.zeros(W)
+        z[src_map] = pieces.centre[ps]
+        fixval = np.zeros(U + D)
+        freemap = np.full(U + D, -1, dtype=np.int64)
+        own = dst_map[dd * d1:(dd + 1) * d1]
+        for v in range(U):
+            if dst_map[v] < (k - 1) * d1:
+                fixval[v] = z[dst_map[v]]
+        freemap[dd * d1:(dd + 1) * d1] = np.arange(d1)
+        freemap[U:] = d1 + np.arange(D)
+        for pd in node_pieces[dst]:
+            if pd < 0:
+                break
+            r, c, _ = _fixed_solve(ragged, np.array([pd]), fixval[None], freemap[None], d1 + D,
+                                   reference=True)
+            lps += 1
+            if r[0] > -TOUCH:
+                z[own] = c[0, :d1]
+                z[dst_map[U:]] = c[0, d1:]
+                return True, z, ((ps, pd) if forward else (pd, ps)), lps
+    pa_ = node_pieces[na][node_pieces[na] >= 0]
+    pb_ = node_pieces[nb][node_pieces[nb] >= 0]
+    box = boxes.get(np.r_[pa_, pb_])
+    pairs = []
+    for p1 in pa_:
+        for p2 in pb_:
+            lo = np.maximum(box[p1, cols[da], 0], box[p2, cols[db], 0])
+            hi = np.minimum(box[p1, cols[da], 1], box[p2, cols[db], 1])
+            gap = float((hi - lo).min())
+            if gap >= -1e-9:
+                pairs.append((gap, p1, p2))
+    pairs.sort(key=lambda t: -t[0])  # stable: most overlapping first
+    jctx = (el, cones, tuples, pieces, ragged, True)
+    for _, p1, p2 in pairs:
+        r, c, _ = _joint_solve(jctx, np.array([p1]), np.array([p2]), map_a[None], map_b[None], W)
+        lps += 1
+        if r[0] > -TOUCH:
+            return True, c[0], (p1, p2), lps
+    return False, np.zeros(W), (-1, -1), lps
+
+
+class _Boxes:
+    """Pieces' u-boxes, computed when first asked for."""
+
+    def __init__(self, el, cones, tuples, pieces):
+        self.args = (el, cones, tuples, pieces)
+        U = el.fingers * (el.dim - 1)
+        self.box = np.zeros((len(pieces), U, 2))
+        self.done = np.zeros(len(pieces), dtype=bool)
+        self.lps = 0
+
+    def get(self, which):
+        n = _boxes(*self.args, self.box, self.done, which)
+        self.lps += 2 * self.box.shape[1] * n
+        return self.box
+
+
+def _edge_search(ctx, ca, cb, da, db):
+    """Edges among candidate node pairs: the cheap witness extension, then
+    joint LPs of box-overlapping piece pairs (compiled; HiGHS for pairs
+    where an LP needs it, and for all with ``reference``).
+
+    Returns the found pairs (ca, cb, da, db, witness z, pieces), the LPs
+    solved and the pairs HiGHS redid.
+    """
+    el, cones, tuples, pieces, boxes, node_pieces, cols, reference, ragged = ctx
+    k, D = el.fingers, el.dim
+    d1 = D - 1
+    W = (k + 1) * d1 + 2 * D
+    G = len(ca)
+    f = np.ascontiguousarray
+    ca, cb, da, db = (f(x, dtype=np.int64) for x in (ca, cb, da, db))
+    status = np.zeros(G, dtype=np.int8)
+    wit = np.zeros((G, W))
+    wp = np.full((G, 2), -1, dtype=np.int64)
+    nl = np.zeros(G, dtype=np.int64)
+    Ar, br, start = ragged
+    if reference:
+        todo = np.arange(G)
+    else:
+        if G:
+            _continuous.edges_cheap(Ar, br, start, pieces.centre, node_pieces, ca, cb, da, db, k,
+                                    d1, lp.CAP, TOUCH, status, wit, wp, nl)
+        rest = np.flatnonzero(status == 0)
+        if len(rest):
+            box = boxes.get(np.r_[node_pieces[ca[rest]].ravel(), node_pieces[cb[rest]].ravel()])
+            s2 = np.zeros(len(rest), dtype=np.int8)
+            w2 = np.zeros((len(rest), W))
+            p2 = np.full((len(rest), 2), -1, dtype=np.int64)
+            n2 = np.zeros(len(rest), dtype=np.int64)
+            _continuous.edges_joint(Ar, br, start, box, node_pieces, cols, f(ca[rest]),
+                                    f(cb[rest]), f(da[rest]), f(db[rest]), k, d1, lp.CAP, TOUCH,
+                                    s2, w2, p2, n2)
+            status[rest], wit[rest], wp[rest] = s2, w2, p2
+            nl[rest] += n2
+        todo = np.flatnonzero(status < 0)
+    for g in todo:
+        found, z, pp, n = _edge_reference(ctx, ca[g], cb[g], da[g], db[g])
+        status[g] = 1 if found else 0
+        wit[g], wp[g] = z, pp
+        nl[g] += n
+    hit = np.flatnonzero(status == 1)
+    return ((ca[hit], cb[hit], da[hit], db[hit], wit[hit], wp[hit]), int(nl.sum()),
+            0 if reference else len(todo))
 
 
 def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=constants.MARGIN,
@@ -1115,18 +1126,8 @@ def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=con
                          count=T * k).reshape(T, k)
     cones = cone_options(el, mu, cone_edges, margin, shrink)
     cand = _candidate_pieces(el, cones, tuples, max_choices)
-    lps = 0
-    fallback = 0
-    radius = np.empty(len(cand))
-    centre = np.zeros((len(cand), lifted_dim(el)))
-    for lo in range(0, len(cand), BATCH):
-        sub = cand.take(np.arange(lo, min(len(cand), lo + BATCH)))
-        A, b = piece_rows(el, cones, tuples, sub)
-        r, c, fb = _solve(A, b, reference)
-        radius[lo:lo + len(sub)] = r
-        centre[lo:lo + len(sub)] = c
-        lps += len(sub)
-        fallback += fb
+    radius, centre, fallback = _piece_cheb(el, cones, tuples, cand, reference)
+    lps = len(cand)
     keep = np.flatnonzero(radius > MIN_RADIUS)
     keep = keep[np.lexsort((-radius[keep], cand.tuple[keep]))]
     # the widest max_pieces of every tuple
@@ -1136,26 +1137,24 @@ def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=con
     keep = keep[rank < max_pieces]
     pieces = cand.take(keep)
     pieces.radius = radius[keep]
-    pieces.centre = centre[keep]
+    pieces.centre = np.ascontiguousarray(centre[keep])
     P = len(pieces)
     t1 = time.perf_counter()
 
-    # ---- nodes: pieces of one tuple that meet
+    # ---- nodes: pieces of one tuple that meet (pieces are grouped by tuple)
     V = lifted_dim(el)
     U = k * d1
-    starts = np.r_[0, np.flatnonzero(np.diff(pieces.tuple)) + 1, P] if P else np.zeros(1, int)
-    pa_list, pb_list = [], []
-    for s, e in zip(starts[:-1], starts[1:]):
-        for a in range(s, e):
-            for b2 in range(a + 1, e):
-                pa_list.append(a)
-                pb_list.append(b2)
-    parent = np.arange(P)
-    joins = {}
+    ia, ib = [], []
+    for off in range(1, max(int(max_pieces), 1)):
+        same = np.flatnonzero(pieces.tuple[:-off] == pieces.tuple[off:]) if P > off else []
+        ia.append(np.asarray(same, dtype=np.int64))
+        ib.append(np.asarray(same, dtype=np.int64) + off)
+    pa_all = np.concatenate(ia) if ia else np.zeros(0, np.int64)
+    pb_all = np.concatenate(ib) if ib else np.zeros(0, np.int64)
     ragged = _ragged_rows(el, cones, tuples, pieces)
-    if pa_list:
-        pa_all = np.asarray(pa_list)
-        pb_all = np.asarray(pb_list)
+    joins = {}
+    hit = np.zeros(0, np.int64)
+    if len(pa_all):
         base = np.arange(V)
         map_a = base  # u then q_a
         map_b = np.where(base < U, base, base + D)  # u then q_b
@@ -1164,19 +1163,18 @@ def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=con
                                 np.repeat(map_b[None], len(pa_all), 0), U + 2 * D)
         lps += len(pa_all)
         fallback += fb
-        for i in np.flatnonzero(r > -TOUCH):
-            _union(parent, pa_all[i], pb_all[i])
-            joins[(int(pa_all[i]), int(pb_all[i]))] = c[i]
-    roots = np.array([_find(parent, i) for i in range(P)], dtype=np.int64)
-    uniq, piece_node = np.unique(roots, return_inverse=True)
-    node_piece = uniq  # the smallest piece id: the widest of its group
+        hit = np.flatnonzero(r > -TOUCH)
+        joins = dict(zip(zip(pa_all[hit].tolist(), pb_all[hit].tolist()), c[hit]))
+    # node ids in the order of their widest (smallest) piece
+    piece_node = _components(P, pa_all[hit], pb_all[hit])
+    N = int(piece_node.max()) + 1 if P else 0
+    node_piece = np.full(N, P, dtype=np.int64)
+    np.minimum.at(node_piece, piece_node, np.arange(P))
     node_tuple = pieces.tuple[node_piece]
-    N = len(uniq)
     t2 = time.perf_counter()
 
     # ---- edges: nodes on tuples sharing k - 1 elements
-    box = _boxes(el, cones, tuples, pieces) if P else np.zeros((0, U, 2))
-    lps += 2 * U * P
+    boxes = _Boxes(el, cones, tuples, pieces)
     hk, hn, hdrop = [], [], []
     for drop in range(k):
         rest = np.delete(tuples[node_tuple], drop, axis=1)
@@ -1190,7 +1188,7 @@ def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=con
     order = np.lexsort((hn, hk))
     hk, hn, hdrop = hk[order], hn[order], hdrop[order]
     bounds = np.r_[0, np.flatnonzero(np.diff(hk)) + 1, len(hk)] if len(hk) else np.zeros(1, int)
-    # pieces of every node, padded
+    # pieces of every node, padded, widest first
     npc = np.bincount(piece_node, minlength=N) if P else np.zeros(0, int)
     maxp = int(npc.max()) if N else 0
     node_pieces = np.full((N, max(maxp, 1)), -1, dtype=np.int64)
@@ -1200,7 +1198,7 @@ def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=con
         node_pieces[piece_node[ordp], np.arange(P) - firstp[piece_node[ordp]]] = ordp
     cols = np.array([[i * d1 + j for i in range(k) if i != drop for j in range(d1)]
                      for drop in range(k)], dtype=np.int64).reshape(k, (k - 1) * d1)
-    ctx = (el, cones, tuples, pieces, box, node_pieces, node_tuple, cols, reference, ragged)
+    ctx = (el, cones, tuples, pieces, boxes, node_pieces, cols, reference, ragged)
     # node pairs through every hinge, in chunks (memory stays bounded)
     found_parts = []
     pending = []
@@ -1218,19 +1216,18 @@ def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=con
             pending, npend = [], 0
             ok = node_tuple[hn[ca]] != node_tuple[hn[cb]]
             ca, cb = ca[ok], cb[ok]
-            res, nl, fb = _edge_chunk(ctx, hn[ca], hn[cb], hdrop[ca], hdrop[cb])
+            res, nl, fb = _edge_search(ctx, hn[ca], hn[cb], hdrop[ca], hdrop[cb])
             candidate_pairs += len(ca)
             pair_lps += nl
-            lps += nl
             fallback += fb
             found_parts.append(res)
+    lps += pair_lps + boxes.lps
     if found_parts:
         cand_a, cand_b, drop_a, drop_b, wit, wp = (np.concatenate(x) for x in zip(*found_parts))
     else:
         W = (k + 1) * d1 + 2 * D
         cand_a = cand_b = drop_a = drop_b = np.zeros(0, np.int64)
         wit, wp = np.zeros((0, W)), np.zeros((0, 2), np.int64)
-    # (the chunks return the node pairs that are edges)
     G0 = candidate_pairs
     ta, tb = tuples[node_tuple[cand_a]], tuples[node_tuple[cand_b]]
     G = len(cand_a)
@@ -1242,11 +1239,7 @@ def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=con
     edge_z = wit
     edge_pieces = wp.astype(np.int64).reshape(G, 2)
     # ---- components
-    parent = np.arange(N)
-    for a, b2 in edges:
-        _union(parent, a, b2)
-    comp_root = np.array([_find(parent, i) for i in range(N)], dtype=np.int64)
-    _, node_component = np.unique(comp_root, return_inverse=True)
+    node_component = _components(N, edges[:, 0], edges[:, 1])
     t3 = time.perf_counter()
     sizes = np.bincount(node_component) if N else np.zeros(0, int)
     stats = {
@@ -1254,7 +1247,7 @@ def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=con
         "candidate_pieces": len(cand), "pieces": P,
         "nodes": N, "edges": G, "components": int(len(sizes)),
         "largest_component": int(sizes.max()) if N else 0,
-        "candidate_pairs": int(G0), "pair_lps": int(pair_lps),
+        "candidate_pairs": int(G0), "pair_lps": int(pair_lps), "box_lps": int(boxes.lps),
         "lps": int(lps), "lp_fallback": int(fallback),
         "seconds_pieces": t1 - t0, "seconds_nodes": t2 - t1,
         "seconds_edges": t3 - t2, "seconds": t3 - t0,
