@@ -222,6 +222,120 @@ def test_compiled_lps_give_the_graph_highs_gives():
         assert np.allclose(a.pieces.radius, b.pieces.radius, atol=1e-8)
 
 
+def _numpy_piece_rows(el, cones, tuples, pieces):
+    """Piece rows by numpy, written independently of the compiled assembly."""
+    k, D = el.fingers, el.dim
+    d1 = D - 1
+    R = el.region_A.shape[1]
+    h = cones.rows.shape[2]
+    h1 = h + 1
+    P = len(pieces)
+    V = C.lifted_dim(el)
+    A = np.zeros((P, k * (R + h1), V))
+    b = np.zeros((P, k * (R + h1)))
+    tup = np.asarray(tuples)[pieces.tuple]
+    qs = slice(k * d1, k * d1 + D)
+    w_all = C.balance_weights(k)
+    for p in range(P):
+        for i in range(k):
+            e = tup[p, i]
+            r0 = i * (R + h1)
+            A[p, r0:r0 + R, i * d1:(i + 1) * d1] = el.region_A[e]
+            b[p, r0:r0 + R] = el.region_b[e]
+        kind = pieces.kind[p]
+        if kind == C.KIND_CONCURRENT:
+            for i in range(k):
+                e, s = tup[p, i], float(pieces.sides[p, i])
+                H = cones.rows[e, pieces.choice[p, i]]
+                rows = slice(i * (R + h1) + R, i * (R + h1) + R + h)
+                A[p, rows, i * d1:(i + 1) * d1] = s * H @ el.basis[e]
+                A[p, rows, qs] = -s * H
+                b[p, rows] = -s * H @ el.origin[e]
+        elif kind == C.KIND_PAIR:
+            for fa, fb in (pieces.pair[p], pieces.pair[p][::-1]):
+                ea, eb = tup[p, fa], tup[p, fb]
+                H = cones.rows[ea, 0]
+                rows = slice(fa * (R + h1) + R, fa * (R + h1) + R + h)
+                A[p, rows, fa * d1:(fa + 1) * d1] = H @ el.basis[ea]
+                A[p, rows, fb * d1:(fb + 1) * d1] = -H @ el.basis[eb]
+                b[p, rows] = H @ (el.origin[eb] - el.origin[ea])
+        else:
+            w = w_all[pieces.weight[p]]
+            qo = w @ el.origin[tup[p]]
+            for i in range(k):
+                e = tup[p, i]
+                sig = pieces.sides[p, 0] * np.sign(w[i])
+                H = np.vstack([cones.rows[e, 0], el.normal[e]])
+                rows = slice(i * (R + h1) + R, i * (R + h1) + R + h1)
+                for j in range(k):
+                    coef = w[j] - (i == j)
+                    A[p, rows, j * d1:(j + 1) * d1] = -sig * coef * H @ el.basis[tup[p, j]]
+                b[p, rows] = sig * H @ (qo - el.origin[e])
+                b[p, i * (R + h1) + R + h] -= C.MIN_PUSH
+    zero = ~A.any(axis=2)
+    b[zero] = np.maximum(b[zero], 1.0)
+    return A, b
+
+
+def test_compiled_piece_rows_match_numpy():
+    rng = np.random.default_rng(3)
+    for el in (poly(LSHAPE), solid(trimesh.convex.convex_hull(rng.normal(size=(12, 3))))):
+        cones = C.cone_options(el, 0.5)
+        tuples = np.array(list(itertools.combinations(range(len(el)), el.fingers)))
+        cand = C._candidate_pieces(el, cones, tuples, 4)
+        kinds = set(np.unique(cand.kind).tolist())
+        assert kinds == ({C.KIND_CONCURRENT, C.KIND_PAIR, C.KIND_BALANCED} if el.dim == 2 else
+                         {C.KIND_CONCURRENT, C.KIND_BALANCED})
+        idx = rng.choice(len(cand), size=min(600, len(cand)), replace=False)
+        sub = cand.take(idx)
+        A, b = C.piece_rows(el, cones, tuples, sub)
+        A0, b0 = _numpy_piece_rows(el, cones, tuples, sub)
+        assert np.allclose(A, A0, atol=1e-12) and np.allclose(b, b0, atol=1e-12)
+        # the ragged storage keeps exactly the non-zero rows, in order
+        Ar, br, start = C._ragged_rows(el, cones, tuples, sub)
+        real = A.any(axis=2)
+        assert np.array_equal(np.diff(start), real.sum(axis=1))
+        assert np.array_equal(Ar, A[real]) and np.array_equal(br, b[real])
+        # and the fused kernel gives the radii of the padded batch
+        r, c, _ = C._piece_cheb(el, cones, tuples, sub)
+        r0, c0, _ = C._solve(A, b)
+        assert np.allclose(r, r0, atol=1e-12)
+
+
+def _edge_witnesses_in_both_pieces(g):
+    """Every edge's witness z satisfies the rows of both its pieces."""
+    el = g.elements
+    k, D = el.fingers, el.dim
+    d1 = D - 1
+    bad = 0
+    for e in range(len(g.edges)):
+        ta = g.tuples[g.node_tuple[g.edges[e, 0]]]
+        tb = g.tuples[g.node_tuple[g.edges[e, 1]]]
+        da = int(np.flatnonzero(ta == g.edge_elements[e, k - 1])[0])
+        db = int(np.flatnonzero(tb == g.edge_elements[e, k])[0])
+        maps = C._hinge_maps(k, d1, D, da, db)
+        for side in range(2):
+            A, b = C.piece_rows(el, g.cones, g.tuples, g.pieces.take(g.edge_pieces[e, side:side + 1]))
+            z = g.edge_z[e][maps[side]]
+            bad += int((A[0] @ z > b[0] + 1e-7).any())
+    return bad
+
+
+@pytest.mark.slow
+def test_compiled_edge_search_gives_the_edges_highs_gives():
+    # a polyhedron with more pieces per node than the cube: the cheap and
+    # joint kernels, the lazy boxes and HiGHS must agree on every edge
+    rng = np.random.default_rng(11)
+    el = solid(trimesh.convex.convex_hull(rng.normal(size=(9, 3))))
+    a = C.build_graph(el, mu=0.7)
+    b = C.build_graph(el, mu=0.7, reference=True)
+    assert a.stats["edges"] > 100 and a.stats["box_lps"] > 0
+    assert np.array_equal(a.node_tuple, b.node_tuple)
+    assert np.array_equal(a.edges, b.edges)
+    assert _edge_witnesses_in_both_pieces(a) == 0
+    assert _edge_witnesses_in_both_pieces(b) == 0
+
+
 def _claimed_by_node(g, node, elements, u):
     """Whether grasps (G, k) on the node's tuple lie in some piece of the node."""
     pieces = np.flatnonzero(g.piece_node == node)
