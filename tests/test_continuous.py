@@ -222,62 +222,49 @@ def test_compiled_lps_give_the_graph_highs_gives():
         assert np.allclose(a.pieces.radius, b.pieces.radius, atol=1e-8)
 
 
-def _numpy_piece_rows(el, cones, tuples, pieces):
-    """Piece rows by numpy, written independently of the compiled assembly."""
+def _row_values(el, cones, tuples, pieces, z):
+    """What the rows of pieces must evaluate to at points z (P, V), written
+    from the definitions with world positions (not from the assembly):
+    region rows ``A_e u - b_e``, then per finger ``-H g`` for the force
+    direction g the piece's kind asks to be in the cone (``H g >= 0``), and
+    for balanced pieces ``push - n . g``. NaN marks padding rows."""
     k, D = el.fingers, el.dim
     d1 = D - 1
     R = el.region_A.shape[1]
     h = cones.rows.shape[2]
     h1 = h + 1
     P = len(pieces)
-    V = C.lifted_dim(el)
-    A = np.zeros((P, k * (R + h1), V))
-    b = np.zeros((P, k * (R + h1)))
+    out = np.full((P, k * (R + h1)), np.nan)
     tup = np.asarray(tuples)[pieces.tuple]
-    qs = slice(k * d1, k * d1 + D)
-    w_all = C.balance_weights(k)
+    stresses = C.balance_stresses(k)
     for p in range(P):
+        u = z[p, :k * d1].reshape(k, d1)
+        q = z[p, k * d1:]
+        x = (el.world(tup[p], u) - el.center) / el.radius  # normalised, as the rows
         for i in range(k):
             e = tup[p, i]
             r0 = i * (R + h1)
-            A[p, r0:r0 + R, i * d1:(i + 1) * d1] = el.region_A[e]
-            b[p, r0:r0 + R] = el.region_b[e]
+            real = el.region_A[e].any(axis=1)
+            out[p, r0:r0 + R][real] = (el.region_A[e] @ u[i] - el.region_b[e])[real]
         kind = pieces.kind[p]
-        if kind == C.KIND_CONCURRENT:
-            for i in range(k):
-                e, s = tup[p, i], float(pieces.sides[p, i])
-                H = cones.rows[e, pieces.choice[p, i]]
-                rows = slice(i * (R + h1) + R, i * (R + h1) + R + h)
-                A[p, rows, i * d1:(i + 1) * d1] = s * H @ el.basis[e]
-                A[p, rows, qs] = -s * H
-                b[p, rows] = -s * H @ el.origin[e]
-        elif kind == C.KIND_PAIR:
-            for fa, fb in (pieces.pair[p], pieces.pair[p][::-1]):
-                ea, eb = tup[p, fa], tup[p, fb]
-                H = cones.rows[ea, 0]
-                rows = slice(fa * (R + h1) + R, fa * (R + h1) + R + h)
-                A[p, rows, fa * d1:(fa + 1) * d1] = H @ el.basis[ea]
-                A[p, rows, fb * d1:(fb + 1) * d1] = -H @ el.basis[eb]
-                b[p, rows] = H @ (el.origin[eb] - el.origin[ea])
-        else:
-            w = w_all[pieces.weight[p]]
-            qo = w @ el.origin[tup[p]]
-            for i in range(k):
-                e = tup[p, i]
-                sig = pieces.sides[p, 0] * np.sign(w[i])
-                H = np.vstack([cones.rows[e, 0], el.normal[e]])
-                rows = slice(i * (R + h1) + R, i * (R + h1) + R + h1)
-                for j in range(k):
-                    coef = w[j] - (i == j)
-                    A[p, rows, j * d1:(j + 1) * d1] = -sig * coef * H @ el.basis[tup[p, j]]
-                b[p, rows] = sig * H @ (qo - el.origin[e])
-                b[p, i * (R + h1) + R + h] -= C.MIN_PUSH
-    zero = ~A.any(axis=2)
-    b[zero] = np.maximum(b[zero], 1.0)
-    return A, b
+        for i in range(k):
+            e = tup[p, i]
+            rows = slice(i * (R + h1) + R, i * (R + h1) + R + h)
+            if kind == C.KIND_CONCURRENT:
+                g = pieces.sides[p, i] * (q - x[i])
+                out[p, rows] = -cones.rows[e, pieces.choice[p, i]] @ g
+            elif kind == C.KIND_PAIR and i in pieces.pair[p]:
+                other = pieces.pair[p][1] if i == pieces.pair[p][0] else pieces.pair[p][0]
+                out[p, rows] = -cones.rows[e, 0] @ (x[other] - x[i])
+            elif kind == C.KIND_BALANCED:
+                S = pieces.stresses[pieces.weight[p]]
+                g = pieces.sides[p, 0] * sum(S[i, j] * (x[j] - x[i]) for j in range(k))
+                out[p, rows] = -cones.rows[e, 0] @ g
+                out[p, i * (R + h1) + R + h] = C.MIN_PUSH - el.normal[e] @ g
+    return out
 
 
-def test_compiled_piece_rows_match_numpy():
+def test_compiled_piece_rows_match_their_definition():
     rng = np.random.default_rng(3)
     for el in (poly(LSHAPE), solid(trimesh.convex.convex_hull(rng.normal(size=(12, 3))))):
         cones = C.cone_options(el, 0.5)
@@ -289,8 +276,12 @@ def test_compiled_piece_rows_match_numpy():
         idx = rng.choice(len(cand), size=min(600, len(cand)), replace=False)
         sub = cand.take(idx)
         A, b = C.piece_rows(el, cones, tuples, sub)
-        A0, b0 = _numpy_piece_rows(el, cones, tuples, sub)
-        assert np.allclose(A, A0, atol=1e-12) and np.allclose(b, b0, atol=1e-12)
+        z = rng.normal(size=(len(sub), A.shape[2]))
+        want = _row_values(el, cones, tuples, sub, z)
+        got = np.einsum("pmv,pv->pm", A, z) - b
+        pad = np.isnan(want)
+        assert np.allclose(got[~pad], want[~pad], atol=1e-10)
+        assert (~A[pad].any(axis=1)).all() and (b[pad] >= 1.0).all()
         # the ragged storage keeps exactly the non-zero rows, in order
         Ar, br, start = C._ragged_rows(el, cones, tuples, sub)
         real = A.any(axis=2)
@@ -300,6 +291,88 @@ def test_compiled_piece_rows_match_numpy():
         r, c, _ = C._piece_cheb(el, cones, tuples, sub)
         r0, c0, _ = C._solve(A, b)
         assert np.allclose(r, r0, atol=1e-12)
+
+
+def test_balance_stresses_balance():
+    # for random contacts, the directions g_i = sum_j S_ij (x_j - x_i) of every
+    # pattern have positive magnitudes that balance in force and torque
+    rng = np.random.default_rng(4)
+    for k, D in ((3, 2), (4, 3)):
+        for S in C.balance_stresses(k):
+            x = rng.normal(size=(k, D))
+            g = np.array([sum(S[i, j] * (x[j] - x[i]) for j in range(k)) for i in range(k)])
+            if D == 2:
+                tq = (x[:, 0] * g[:, 1] - x[:, 1] * g[:, 0])[None]
+            else:
+                tq = np.cross(x, g).T
+            M = np.vstack([g.T, tq])  # wrench of each unit magnitude, (3 or 6, k)
+            _, sv, vt = np.linalg.svd(M)
+            lam = vt[-1]
+            lam = lam * np.sign(lam[np.argmax(np.abs(lam))])
+            assert np.abs(M @ lam).max() < 1e-9
+            assert (lam > 1e-9).all(), S
+
+
+def test_fitted_stresses_match_highs_and_their_grasps_are_force_closure():
+    from regrasp import _continuous, lp
+
+    rng = np.random.default_rng(8)
+    el = solid(trimesh.creation.box((2, 2, 2)))
+    cones = C.cone_options(el, 0.5)
+    tuples = np.array(list(itertools.combinations(range(len(el)), 4)))
+    which = rng.integers(0, len(tuples), 300)
+    elements = tuples[which]
+    u = C._sample_region(el, elements.reshape(-1), rng).reshape(300, 4, 2)
+    x = el.origin[elements] + np.einsum("lkij,lkj->lki", el.basis[elements], u)
+    st = np.zeros(300, np.int8)
+    r = np.zeros(300)
+    cv = np.zeros((300, 6))
+    _continuous.fit_stresses(C._geometry(el, cones), np.ascontiguousarray(elements),
+                             np.ascontiguousarray(x), lp.CAP, st, r, cv)
+    assert (st == 1).all()
+    pairs = list(itertools.combinations(range(4), 2))
+    for t in range(60):
+        # the same LP written out: -H F_i(c) <= 0, -n . F_i(c) <= 0, |c| <= 1
+        rows = []
+        for i in range(4):
+            Fc = np.zeros((3, 6))
+            for p_, (a, b) in enumerate(pairs):
+                if i in (a, b):
+                    Fc[:, p_] = x[t, b if i == a else a] - x[t, i]
+            H = np.vstack([cones.rows[elements[t, i], 0], el.normal[elements[t, i]]])
+            rows.append(-H @ Fc)
+        A = np.vstack(rows + [np.eye(6), -np.eye(6)])
+        b = np.r_[np.zeros(4 * 7), np.ones(12)]
+        ref, _ = lp.chebyshev_reference(A, b)
+        assert abs(ref - r[t]) < 1e-9
+    # a stress with forces strictly inside the (shrunk) cones: force closure
+    good = r > C.FIT_MIN_RADIUS
+    assert good.sum() > 50
+    g = C.build_graph(el)
+    fc, _ = C.exact_fc(g, elements[good], u[good], reference=True)
+    assert fc.all()
+
+
+def test_compiled_boxes_match_highs():
+    from regrasp import lp
+
+    rng = np.random.default_rng(12)
+    for el in (poly(LSHAPE), solid(trimesh.convex.convex_hull(rng.normal(size=(9, 3))))):
+        g = C.build_graph(el, mu=0.7)
+        P = len(g.pieces)
+        idx = rng.choice(P, size=min(40, P), replace=False)
+        U = el.fingers * (el.dim - 1)
+        box = np.zeros((P, U, 2))
+        C._boxes(el, g.cones, g.tuples, g.pieces, box, np.zeros(P, bool), idx)
+        A, b = C.piece_rows(el, g.cones, g.tuples, g.pieces.take(idx))
+        for t in range(len(idx)):
+            used = A[t].any(axis=0)
+            for j in range(U):
+                for side, sgn in ((0, -1.0), (1, 1.0)):
+                    c = np.zeros(used.sum())
+                    c[j] = sgn
+                    v, _ = lp._maximize_reference(A[t][:, used], b[t], c, used.sum())
+                    assert abs(sgn * v - box[idx[t], j, side]) < 1e-8
 
 
 def _edge_witnesses_in_both_pieces(g):

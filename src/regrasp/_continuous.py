@@ -14,7 +14,7 @@ HiGHS references the tests compare them with. Three groups:
 
 The geometry comes as one tuple ``geo = (region_A (E, R, d1), region_b (E,
 R), basis (E, D, d1), origin (E, D), normal (E, D), cone_rows (E, O, h, D),
-weights (nw, k), min_push)``; a piece as its elements ``tup (k,)``, kind,
+stresses (n, k, k), min_push)``; a piece as its elements ``tup (k,)``, kind,
 sub-cone choice ``(k,)``, sides ``(k,)``, pair ``(2,)`` and weight row (see
 :class:`regrasp.continuous.Pieces`).
 """
@@ -22,7 +22,7 @@ sub-cone choice ``(k,)``, sides ``(k,)``, pair ``(2,)`` and weight row (see
 import numba as nb
 import numpy as np
 
-from ._lp import cheb_one, cheb_work, fill_fixed, fill_pair, max_rows
+from ._lp import cheb_one, cheb_work, fill_fixed, fill_pair, max_rows, solve_max
 
 _BIG = 1e300
 _OTHERS = np.array([[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]], dtype=np.int64)
@@ -177,7 +177,7 @@ def fill_piece(geo, tup, kind, choice, sides, pair, weight, A, b):
     sign(w_i) (q - x_i) in K_i`` and ``n_i . g_i >= push`` with ``q = sum_j
     w_j x_j``. Rows left zero get ``b = max(b, 1)`` (padding).
     """
-    region_A, region_b, basis, origin, normal, crow, wts, push = geo
+    region_A, region_b, basis, origin, normal, crow, stress, push = geo
     k = tup.shape[0]
     R = region_A.shape[1]
     d1 = region_A.shape[2]
@@ -234,42 +234,46 @@ def fill_piece(geo, tup, kind, choice, sides, pair, weight, A, b):
                     t += crow[ea, 0, r, d] * (origin[eb, d] - origin[ea, d])
                 b[row] = t
     elif kind == KIND_BALANCED:
-        qo = np.zeros(D)
-        for j in range(k):
-            for d in range(D):
-                qo[d] += wts[weight, j] * origin[tup[j], d]
         sg = float(sides[0])
         Hr = np.empty(D)
         for i in range(k):
             e = tup[i]
-            sig = sg * np.sign(wts[weight, i])
             for r in range(h1):
                 row = i * (R + h1) + R + r
                 for d in range(D):
                     Hr[d] = crow[e, 0, r, d] if r < h else normal[e, d]
+                # -H g_i <= 0 with g_i = s sum_j S_ij (o_j + B_j u_j - o_i - B_i u_i)
+                t = 0.0
                 for j in range(k):
-                    coef = wts[weight, j] - (1.0 if j == i else 0.0)
+                    if j == i or stress[weight, i, j] == 0.0:
+                        continue
+                    coef = sg * stress[weight, i, j]
                     ej = tup[j]
                     for c in range(d1):
-                        t = 0.0
+                        hb_j = 0.0
+                        hb_i = 0.0
                         for d in range(D):
-                            t += Hr[d] * basis[ej, d, c]
-                        A[row, j * d1 + c] = -(sig * coef) * t
-                t = 0.0
-                for d in range(D):
-                    t += Hr[d] * (qo[d] - origin[e, d])
-                t *= sig
+                            hb_j += Hr[d] * basis[ej, d, c]
+                            hb_i += Hr[d] * basis[e, d, c]
+                        A[row, j * d1 + c] -= coef * hb_j
+                        A[row, i * d1 + c] += coef * hb_i
+                    for d in range(D):
+                        t += coef * Hr[d] * (origin[ej, d] - origin[e, d])
                 if r == h:
                     t -= push
                 b[row] = t
-    for i in range(M):
-        zero = True
-        for j in range(V):
-            if A[i, j] != 0.0:
-                zero = False
-                break
-        if zero and b[i] < 1.0:
-            b[i] = 1.0
+    # rows the piece's kind does not use pad (b = 1); rows it uses keep their
+    # b even where the coefficients vanish (a constant row: the LP kernels
+    # treat b < 0 as infeasible)
+    for i in range(k):
+        r0 = i * (R + h1) + R
+        if kind == KIND_CONCURRENT:
+            b[r0 + h] = 1.0
+        elif kind == KIND_PAIR:
+            if i != pair[0] and i != pair[1]:
+                for r in range(h):
+                    b[r0 + r] = 1.0
+            b[r0 + h] = 1.0
 
 
 @nb.njit(cache=True, parallel=True)
@@ -533,3 +537,135 @@ def edges_joint(Ar, br, start, box, node_pieces, cols, ca, cb, da, db, k, d1, ca
                     wp[g, 1] = q2[t]
                     break
             nlps[g] = n
+
+
+# ---------------------------------------------------------------------------
+# fitted stresses
+
+
+@nb.njit(cache=True, parallel=True)
+def fit_stresses(geo, tup, x, cap, status, radius, cvec):
+    """The most robust stress of grasps: for every grasp ``x (L, k, D)``
+    (normalised positions on the elements ``tup (L, k)``), the Chebyshev
+    centre ``c`` of ``{c in [-1, 1]^pairs : F_i(c) in K_i, n_i . F_i >= 0}``
+    with ``F_i = sum_j c_ij (x_j - x_i)`` (whole sub-cones, option 0).
+
+    cvec (L, pairs) in the order (0,1), (0,2), .. (k-2,k-1); radius > 0
+    means the grasp has forces strictly inside the cones in equilibrium.
+    """
+    region_A, region_b, basis, origin, normal, crow, stress, push = geo
+    L = tup.shape[0]
+    k = tup.shape[1]
+    D = x.shape[2]
+    h = crow.shape[2]
+    npairs = k * (k - 1) // 2
+    M = k * (h + 1) + 2 * npairs
+    chunk = 64
+    for ch in nb.prange((L + chunk - 1) // chunk):
+        A = np.zeros((M, npairs))
+        b = np.zeros(M)
+        work = cheb_work(M, npairs)
+        F = np.zeros((k, D, npairs))
+        for t in range(ch * chunk, min(L, ch * chunk + chunk)):
+            for i in range(k):
+                for d in range(D):
+                    for p in range(npairs):
+                        F[i, d, p] = 0.0
+            p = 0
+            for i in range(k):
+                for j in range(i + 1, k):
+                    for d in range(D):
+                        F[i, d, p] = x[t, j, d] - x[t, i, d]
+                        F[j, d, p] = x[t, i, d] - x[t, j, d]
+                    p += 1
+            row = 0
+            for i in range(k):
+                e = tup[t, i]
+                for r in range(h + 1):
+                    for q in range(npairs):
+                        v = 0.0
+                        for d in range(D):
+                            hd = crow[e, 0, r, d] if r < h else normal[e, d]
+                            v -= hd * F[i, d, q]
+                        A[row, q] = v
+                    b[row] = 0.0
+                    row += 1
+            for q in range(npairs):
+                for q2 in range(npairs):
+                    A[row, q2] = 0.0
+                    A[row + 1, q2] = 0.0
+                A[row, q] = 1.0
+                A[row + 1, q] = -1.0
+                b[row] = 1.0
+                b[row + 1] = 1.0
+                row += 2
+            status[t], radius[t] = cheb_one(A, b, cap, work, cvec[t])
+
+
+
+@nb.njit(cache=True, parallel=True)
+def piece_boxes(geo, tup, kind, choice, sides, pair, weight, M, V, U, centre, status, box):
+    """Bounding box of every piece's projection on its first ``U`` variables
+    (the finger positions): 2U LPs per piece from its Chebyshev centre,
+    rows assembled in place. box (P, U, 2); status (P,) 1 where every LP
+    was solved (else the caller asks the reference)."""
+    P = tup.shape[0]
+    chunk = 16
+    for ch in nb.prange((P + chunk - 1) // chunk):
+        A = np.zeros((M, V))
+        b = np.zeros(M)
+        W = np.zeros((M, V))
+        c = np.zeros(V)
+        x = np.empty(V)
+        d = np.empty(V)
+        tmp = np.empty(V)
+        pc = np.empty(V)
+        r = np.empty(M)
+        s = np.empty(M)
+        active = np.empty(V, dtype=np.int64)
+        isact = np.empty(M, dtype=np.bool_)
+        Q = np.empty((V, V))
+        B = np.empty((V, V))
+        cols = np.empty(V, dtype=np.int64)
+        for p in range(ch * chunk, min(P, ch * chunk + chunk)):
+            fill_piece(geo, tup[p], kind[p], choice[p], sides[p], pair[p], weight[p], A, b)
+            n = 0
+            for j in range(V):
+                used = False
+                for i in range(M):
+                    if A[i, j] != 0.0:
+                        used = True
+                        break
+                if used:
+                    cols[n] = j
+                    n += 1
+            # shift to the centre: the origin becomes strictly feasible
+            for i in range(M):
+                t = b[i]
+                for jj in range(n):
+                    W[i, jj] = A[i, cols[jj]]
+                    t -= A[i, cols[jj]] * centre[p, cols[jj]]
+                b[i] = t
+            status[p] = 1
+            for j in range(U):
+                jj = -1
+                for q in range(n):
+                    if cols[q] == j:
+                        jj = q
+                if jj < 0:
+                    status[p] = -1
+                    break
+                for side in range(2):
+                    for q in range(n):
+                        c[q] = 0.0
+                    c[jj] = 1.0 if side == 1 else -1.0
+                    st, v = solve_max(W, b, c, M, n, x, r, s, d, tmp, pc, active, isact, Q, B)
+                    if st != 1:
+                        status[p] = st if st != 1 else -1
+                        break
+                    if side == 0:
+                        box[p, j, 0] = centre[p, j] - v
+                    else:
+                        box[p, j, 1] = centre[p, j] + v
+                if status[p] != 1:
+                    break

@@ -108,6 +108,51 @@ def balance_weights(k):
     return np.array(rows)
 
 
+#: Extra stress patterns of balanced pieces (see :func:`balance_stresses`).
+EXTRA_STRESSES = False
+
+
+def balance_stresses(k, extra=None):
+    """Stress patterns ``S (n, k, k)`` of balanced pieces.
+
+    Finger ``i`` pushes along ``g_i = s sum_j S[i, j] (x_j - x_i)``. Each
+    pattern is a symmetric "stress" ``C`` (``C[i, j]`` the push or pull along
+    the segment between contacts i and j) with its rows scaled by positive
+    factors (``S = diag(d) C``, which changes no direction): then the forces
+    ``sum_j C[i, j] (x_j - x_i)`` balance in force and, by symmetry, in
+    torque, whatever the contacts.
+
+    * The rank-one stresses ``C = w w^T`` of :func:`balance_weights`
+      (forces through the common point ``q = sum w_i x_i``).
+    * With ``extra``: two pairs squeezing (``k = 4``: each pairing of the
+      fingers, 3 patterns), and one pair squeezing hard with the others
+      braced against it (each pair, ``C`` 1 on the pair, 1/4 from the pair
+      to every other finger).
+    """
+    extra = EXTRA_STRESSES if extra is None else extra
+    out = []
+    for w in balance_weights(k):
+        S = np.sign(w)[:, None] * w[None, :]
+        np.fill_diagonal(S, 0.0)
+        out.append(S)
+    if extra:
+        pairs = [(i, j) for i in range(k) for j in range(i + 1, k)]
+        if k == 4:
+            for a, b in pairs[:3]:
+                c, d = (f for f in range(k) if f not in (a, b))
+                C = np.zeros((k, k))
+                C[a, b] = C[b, a] = C[c, d] = C[d, c] = 1.0
+                out.append(C)
+        for a, b in pairs:
+            C = np.zeros((k, k))
+            for f in range(k):
+                if f not in (a, b):
+                    C[a, f] = C[f, a] = C[b, f] = C[f, b] = 0.25
+            C[a, b] = C[b, a] = 1.0
+            out.append(C)
+    return np.array(out)
+
+
 # ---------------------------------------------------------------------------
 # elements
 
@@ -542,9 +587,12 @@ class Pieces:
         ``+1`` when the lines meet ahead of the finger, ``-1`` behind (concurrent).
     pair : (P, 2) int8
         The two fingers of a pair piece (``-1`` otherwise).
-    weight : (P,) int16
-        Row of :func:`balance_weights` of a balanced piece (``-1`` otherwise);
-        its global sign is ``sides[:, 0]``.
+    weight : (P,) int64
+        Row of ``stresses`` of a balanced piece (``-1`` otherwise); its
+        global sign is ``sides[:, 0]``.
+    stresses : (n, k, k) float64
+        Stress patterns of the balanced pieces: :func:`balance_stresses`,
+        then the stresses fitted to sampled grasps (:func:`_fitted`).
     radius : (P,) float64
         Chebyshev radius.
     centre : (P, V) float64
@@ -557,6 +605,7 @@ class Pieces:
     sides: np.ndarray
     pair: np.ndarray
     weight: np.ndarray
+    stresses: np.ndarray = None
     radius: np.ndarray = None
     centre: np.ndarray = None
 
@@ -566,7 +615,8 @@ class Pieces:
     def take(self, idx):
         f = {name: getattr(self, name) for name in
              ("tuple", "kind", "choice", "sides", "pair", "weight", "radius", "centre")}
-        return Pieces(**{k: (None if v is None else v[idx]) for k, v in f.items()})
+        return Pieces(**{k: (None if v is None else v[idx]) for k, v in f.items()},
+                      stresses=self.stresses)
 
 
 def _hopeless(normals, tuples, lean):
@@ -599,35 +649,97 @@ def _line_prone(normals, alpha, margin=LINE_MARGIN):
     return (dots >= math.cos(min(2 * alpha + margin, np.pi / 2))).all(axis=(1, 2))
 
 
-def _candidate_pieces(el, cones, tuples, max_choices=None):
+#: Grasps sampled per tuple to fit stresses to (:func:`_fitted`), in 3D (in
+#: 2D the fixed pieces already hold nearly every grasp, and fitted ones would
+#: only crowd them out of the widest few).
+FIT_SAMPLES = 8
+#: A fitted stress needs a Chebyshev radius above this (in stress space).
+FIT_MIN_RADIUS = 1e-3
+
+
+def _fitted(el, cones, tuples, live, samples, rng):
+    """Stresses fitted to sampled grasps of the ``live`` tuples.
+
+    For ``samples`` uniform random grasps of every live tuple, the most
+    robust stress that balances forces strictly inside the whole sub-cones
+    (:func:`regrasp._continuous.fit_stresses`). Every 4 contacts in general
+    position have their equilibria exactly the stresses (6 of each), so a
+    grasp with equilibrium forces inside the cones always has one, and the
+    piece of that stress holds the grasp and the grasps around it.
+
+    Returns
+    -------
+    which : (F,) int64
+        Tuple of each fitted stress.
+    stresses : (F, k, k) float64
+        Symmetric stresses (zero diagonal).
+    """
+    k, D = el.fingers, el.dim
+    L = len(live) * samples
+    if L == 0:
+        return np.zeros(0, np.int64), np.zeros((0, k, k))
+    which = np.repeat(live, samples)
+    elements = tuples[which]
+    u = _sample_region(el, elements.reshape(-1), rng).reshape(L, k, D - 1)
+    x = el.origin[elements] + np.einsum("lkij,lkj->lki", el.basis[elements], u)
+    npairs = k * (k - 1) // 2
+    status = np.zeros(L, dtype=np.int8)
+    radius = np.zeros(L)
+    cvec = np.zeros((L, npairs))
+    _continuous.fit_stresses(_geometry(el, cones), np.ascontiguousarray(elements),
+                             np.ascontiguousarray(x), lp.CAP, status, radius, cvec)
+    ok = np.flatnonzero((status == 1) & (radius > FIT_MIN_RADIUS))
+    S = np.zeros((len(ok), k, k))
+    iu, ju = np.triu_indices(k, 1)
+    S[:, iu, ju] = cvec[ok]
+    S[:, ju, iu] = cvec[ok]
+    return which[ok], S
+
+
+def _candidate_pieces(el, cones, tuples, max_choices=None, fit_samples=None, seed=0):
     """Every candidate piece (before its LP)."""
     k = el.fingers
+    if fit_samples is None:
+        fit_samples = FIT_SAMPLES if el.dim == 3 else 0
     which, choice = tuple_cones(cones, tuples, max_choices)
     signs = np.array(np.meshgrid(*[[1, -1]] * k, indexing="ij")).reshape(k, -1).T.astype(np.int8)
     S = len(signs)
     C = len(which)
     parts = [Pieces(np.repeat(which, S), np.full(C * S, KIND_CONCURRENT, np.int8),
                     np.repeat(choice, S, axis=0), np.tile(signs, (C, 1)),
-                    np.full((C * S, 2), -1, np.int8), np.full(C * S, -1, np.int16))]
+                    np.full((C * S, 2), -1, np.int8), np.full(C * S, -1, np.int64))]
     T = len(tuples)
     live = np.flatnonzero(~_hopeless(cones.axis[:, 0], tuples, cones.alpha)
                           & ~_line_prone(el.normal[tuples], cones.alpha)) if T else \
         np.zeros(0, np.int64)
-    nw = len(balance_weights(k))
-    L = len(live) * nw * 2
+    table = balance_stresses(k)
+    nw = len(table)
+    # the rank-one patterns with either global sign, the others pushing only
+    pat = np.r_[np.arange(nw), np.arange(len(balance_weights(k)))]
+    psign = np.r_[np.ones(nw, np.int8), -np.ones(len(balance_weights(k)), np.int8)]
+    L = len(live) * len(pat)
     bsides = np.zeros((L, k), np.int8)
-    bsides[:, 0] = np.tile(np.repeat(np.array([1, -1], np.int8), nw), len(live))
-    parts.append(Pieces(np.repeat(live, 2 * nw), np.full(L, KIND_BALANCED, np.int8),
+    bsides[:, 0] = np.tile(psign, len(live))
+    parts.append(Pieces(np.repeat(live, len(pat)), np.full(L, KIND_BALANCED, np.int8),
                         np.zeros((L, k), np.int8), bsides, np.full((L, 2), -1, np.int8),
-                        np.tile(np.arange(nw, dtype=np.int16), 2 * len(live))))
+                        np.tile(pat.astype(np.int64), len(live))))
+    fw, fs = _fitted(el, cones, tuples, live, fit_samples, np.random.default_rng(seed))
+    F = len(fw)
+    fsides = np.zeros((F, k), np.int8)
+    fsides[:, 0] = 1
+    parts.append(Pieces(fw, np.full(F, KIND_BALANCED, np.int8), np.zeros((F, k), np.int8),
+                        fsides, np.full((F, 2), -1, np.int8), nw + np.arange(F, dtype=np.int64)))
+    table = np.concatenate([table, fs])
     if el.dim == 2:
         pairs = np.array([(i, j) for i in range(k) for j in range(i + 1, k)], dtype=np.int8)
         n = T * len(pairs)
         parts.append(Pieces(np.repeat(np.arange(T), len(pairs)), np.full(n, KIND_PAIR, np.int8),
                             np.zeros((n, k), np.int8), np.zeros((n, k), np.int8),
-                            np.tile(pairs, (T, 1)), np.full(n, -1, np.int16)))
-    return Pieces(*[np.concatenate([getattr(p, f) for p in parts]) for f in
-                    ("tuple", "kind", "choice", "sides", "pair", "weight")])
+                            np.tile(pairs, (T, 1)), np.full(n, -1, np.int64)))
+    out = Pieces(*[np.concatenate([getattr(p, f) for p in parts]) for f in
+                   ("tuple", "kind", "choice", "sides", "pair", "weight")], stresses=table)
+    # grouped by tuple (stable: the kinds keep their order within a tuple)
+    return out.take(np.argsort(out.tuple, kind="stable"))
 
 
 def lifted_dim(el):
@@ -635,13 +747,15 @@ def lifted_dim(el):
     return el.fingers * (el.dim - 1) + el.dim
 
 
-def _geometry(el, cones):
+def _geometry(el, cones, stresses=None):
     """The element and cone arrays of the compiled kernels (:mod:`regrasp._continuous`)."""
     f = np.ascontiguousarray
+    if stresses is None:
+        stresses = balance_stresses(el.fingers)
     return (f(el.region_A, dtype=np.float64), f(el.region_b, dtype=np.float64),
             f(el.basis, dtype=np.float64), f(el.origin, dtype=np.float64),
             f(el.normal, dtype=np.float64), f(cones.rows, dtype=np.float64),
-            f(balance_weights(el.fingers)), float(MIN_PUSH))
+            f(stresses, dtype=np.float64), float(MIN_PUSH))
 
 
 def _piece_args(tuples, pieces):
@@ -664,21 +778,24 @@ def piece_rows(el, cones, tuples, pieces):
 
     Finger ``i`` owns the rows ``i (R + h + 1) ..``: its element's region,
     then (a concurrent piece) ``s_i (q - x_i) in K_i``; (a pair piece, in
-    finger a's block) ``x_b - x_a in K_a``; (a balanced piece, ``q = sum_j
-    w_j x_j``) ``g_i = s sign(w_i) (q - x_i) in K_i`` and ``n_i . g_i >=
-    MIN_PUSH``. Assembled by :func:`regrasp._continuous.fill_piece`.
+    finger a's block) ``x_b - x_a in K_a``; (a balanced piece, stress ``S``
+    of :func:`balance_stresses`) ``g_i = s sum_j S_ij (x_j - x_i) in K_i``
+    and ``n_i . g_i >= MIN_PUSH``. Assembled by
+    :func:`regrasp._continuous.fill_piece`.
 
     Returns
     -------
     A : (P, M, V) float64, b : (P, M) float64
-        Zero rows pad (``b >= 1``). Pair pieces leave the ``q`` columns zero.
+        Rows a piece's kind does not use are zero with ``b = 1``; a used row
+        whose coefficients vanish is a constant row (infeasible when ``b <
+        0``). Pair pieces leave the ``q`` columns zero.
     """
     M, V = _row_shape(el, cones)
     P = len(pieces)
     A = np.zeros((P, M, V))
     b = np.zeros((P, M))
     if P:
-        _continuous.piece_rows(_geometry(el, cones), *_piece_args(tuples, pieces), A, b)
+        _continuous.piece_rows(_geometry(el, cones, pieces.stresses), *_piece_args(tuples, pieces), A, b)
     return A, b
 
 
@@ -697,7 +814,7 @@ def _piece_cheb(el, cones, tuples, pieces, reference=False):
     else:
         status = np.zeros(P, dtype=np.int8)
         if P:
-            _continuous.cheb_pieces(_geometry(el, cones), *_piece_args(tuples, pieces), M, V,
+            _continuous.cheb_pieces(_geometry(el, cones, pieces.stresses), *_piece_args(tuples, pieces), M, V,
                                     lp.CAP, status, radius, centre)
         todo = np.flatnonzero(status != 1)
     for lo in range(0, len(todo), BATCH):
@@ -828,7 +945,7 @@ def _ragged_rows(el, cones, tuples, pieces):
     """Every piece's rows without padding: (rows (R, V), b (R,), start (P + 1,))."""
     M, V = _row_shape(el, cones)
     P = len(pieces)
-    geo, args = _geometry(el, cones), _piece_args(tuples, pieces)
+    geo, args = _geometry(el, cones, pieces.stresses), _piece_args(tuples, pieces)
     counts = np.zeros(P, dtype=np.int64)
     if P:
         _continuous.ragged_counts(geo, *args, M, V, counts)
@@ -911,18 +1028,45 @@ def _joint_solve(ctx, pa, pb, map_a, map_b, width):
     return radius, centre, 0 if reference else len(todo)
 
 
-def _boxes(el, cones, tuples, pieces, box, done, which):
+def _boxes(el, cones, tuples, pieces, box, done, which, reference=False):
     """Bounding boxes of pieces' projections on ``u`` into ``box (P, U, 2)``:
     those of ``which`` not yet ``done`` (computed lazily: only pairs the
-    cheap edge test leaves need them)."""
+    cheap edge test leaves need them). Compiled with the rows assembled in
+    place (:func:`regrasp._continuous.piece_boxes`); :func:`_boxes_reference`
+    for any piece it cannot settle, and for all with ``reference``.
+    Returns how many pieces it computed."""
     U = el.fingers * (el.dim - 1)
     todo = np.unique(np.asarray(which, dtype=np.int64))
     todo = todo[(todo >= 0)]
     todo = todo[~done[todo]]
     done[todo] = True
+    if not len(todo):
+        return 0
+    sub = pieces.take(todo)
+    if reference:
+        bad = np.arange(len(todo))
+    else:
+        M, V = _row_shape(el, cones)
+        status = np.zeros(len(todo), dtype=np.int8)
+        out = np.zeros((len(todo), U, 2))
+        _continuous.piece_boxes(_geometry(el, cones, pieces.stresses), *_piece_args(tuples, sub),
+                                M, V, U, np.ascontiguousarray(sub.centre), status, out)
+        box[todo] = out
+        bad = np.flatnonzero(status != 1)
+    if len(bad):
+        box[todo[bad]] = _boxes_reference(el, cones, tuples, sub.take(bad))
+    return len(todo)
+
+
+def _boxes_reference(el, cones, tuples, pieces):
+    """:func:`_boxes` by numpy and :func:`lp.maximize_batch` (HiGHS where
+    its kernel fails): (P, U, 2)."""
+    U = el.fingers * (el.dim - 1)
+    P = len(pieces)
+    box = np.zeros((P, U, 2))
     step = max(1, BATCH // (2 * U))
-    for lo in range(0, len(todo), step):
-        idx = todo[lo:lo + step]
+    for lo in range(0, P, step):
+        idx = np.arange(lo, min(P, lo + step))
         sub = pieces.take(idx)
         A, b = piece_rows(el, cones, tuples, sub)
         z0 = sub.centre
@@ -943,7 +1087,7 @@ def _boxes(el, cones, tuples, pieces, box, done, which):
         val = val.reshape(p, U, 2)
         box[idx, :, 0] = z0[:, :U] - val[:, :, 0]
         box[idx, :, 1] = z0[:, :U] + val[:, :, 1]
-    return len(todo)
+    return box
 
 
 def _hinge_maps(k, d1, D, drop_a, drop_b):
@@ -1024,15 +1168,17 @@ def _edge_reference(ctx, na, nb, da, db):
 class _Boxes:
     """Pieces' u-boxes, computed when first asked for."""
 
-    def __init__(self, el, cones, tuples, pieces):
+    def __init__(self, el, cones, tuples, pieces, reference=False):
         self.args = (el, cones, tuples, pieces)
+        self.reference = reference
         U = el.fingers * (el.dim - 1)
         self.box = np.zeros((len(pieces), U, 2))
         self.done = np.zeros(len(pieces), dtype=bool)
         self.lps = 0
+        self.joint_lps = 0  # (a tally for the statistics)
 
     def get(self, which):
-        n = _boxes(*self.args, self.box, self.done, which)
+        n = _boxes(*self.args, self.box, self.done, which, self.reference)
         self.lps += 2 * self.box.shape[1] * n
         return self.box
 
@@ -1075,6 +1221,7 @@ def _edge_search(ctx, ca, cb, da, db):
                                     s2, w2, p2, n2)
             status[rest], wit[rest], wp[rest] = s2, w2, p2
             nl[rest] += n2
+            boxes.joint_lps += int(n2.sum())
         todo = np.flatnonzero(status < 0)
     for g in todo:
         found, z, pp, n = _edge_reference(ctx, ca[g], cb[g], da[g], db[g])
@@ -1129,7 +1276,9 @@ def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=con
     radius, centre, fallback = _piece_cheb(el, cones, tuples, cand, reference)
     lps = len(cand)
     keep = np.flatnonzero(radius > MIN_RADIUS)
-    keep = keep[np.lexsort((-radius[keep], cand.tuple[keep]))]
+    # widest first; radii equal to 1e-9 (symmetric patterns) tie, and the
+    # first candidate wins (so rounding cannot change which pieces are kept)
+    keep = keep[np.lexsort((keep, -np.round(radius[keep], 9), cand.tuple[keep]))]
     # the widest max_pieces of every tuple
     tk = cand.tuple[keep]
     first = np.r_[0, np.flatnonzero(np.diff(tk)) + 1] if len(tk) else np.zeros(0, int)
@@ -1174,7 +1323,7 @@ def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=con
     t2 = time.perf_counter()
 
     # ---- edges: nodes on tuples sharing k - 1 elements
-    boxes = _Boxes(el, cones, tuples, pieces)
+    boxes = _Boxes(el, cones, tuples, pieces, reference)
     hk, hn, hdrop = [], [], []
     for drop in range(k):
         rest = np.delete(tuples[node_tuple], drop, axis=1)
@@ -1247,7 +1396,8 @@ def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=con
         "candidate_pieces": len(cand), "pieces": P,
         "nodes": N, "edges": G, "components": int(len(sizes)),
         "largest_component": int(sizes.max()) if N else 0,
-        "candidate_pairs": int(G0), "pair_lps": int(pair_lps), "box_lps": int(boxes.lps),
+        "candidate_pairs": int(G0), "pair_lps": int(pair_lps), "joint_lps": int(boxes.joint_lps),
+        "box_lps": int(boxes.lps),
         "lps": int(lps), "lp_fallback": int(fallback),
         "seconds_pieces": t1 - t0, "seconds_nodes": t2 - t1,
         "seconds_edges": t3 - t2, "seconds": t3 - t0,
