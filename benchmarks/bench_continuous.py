@@ -52,6 +52,9 @@ def main():
           f"candidate pairs, boxes {s['box_lps']:,}; HiGHS fallback {s['lp_fallback']})")
     print(f"wall {wall:.1f} s (target 60 s): pieces {s['seconds_pieces']:.1f} s, "
           f"nodes {s['seconds_nodes']:.1f} s, edges {s['seconds_edges']:.1f} s")
+    cov = C.coverage(g, samples=2000, seed=0)
+    print(f"coverage {100 * cov['coverage']:.1f} % of {cov['fc']} FC samples of 2000 "
+          f"(false claims {cov['false_claims']})")
 
     # the compiled piece LPs against HiGHS on the object's own candidates
     tuples = g.tuples.astype(np.int64)

@@ -751,14 +751,39 @@ def test_stage_continuous_rejects_bad_polygons_naming_the_file(tmp_path, text, r
     _no_temp_files(str(tmp_path))
 
 
-def test_stage_continuous_too_many_facets_is_a_clear_rejection(box_stages, tmp_path):
-    p = box_stages
+def test_stage_continuous_with_too_many_facets_uses_the_largest(tmp_path):
+    # a 10-facet prism (8 sides, 2 caps) with max_facets 8: the two caps and
+    # two sides go; tables name facets by their ids in the facets table
+    import trimesh
+
+    from regrasp import mesh as meshmod
+
+    m = trimesh.creation.cylinder(radius=1.0, height=6.0, sections=8)
+    f = meshmod.planar_facets(m)
+    facets = str(tmp_path / "facets.parquet")
+    tables.write_table(pipeline.facets_table(f), facets)
+    seg = str(tmp_path / "segment.json")
+    with open(seg, "w") as fh:
+        json.dump({"status": "ok", "centroid": [0.0, 0.0, 0.0]}, fh)
     outs = _continuous_outs(tmp_path)
     js = str(tmp_path / "continuous.json")
-    pipeline.stage_continuous(p["dir"] + "/box.obj", p["facets.parquet"], p["segment.json"],
-                              dict(CONTINUOUS, max_facets=5), FRICTION, 0, outs, js)
+    pipeline.stage_continuous(str(tmp_path / "prism.obj"), facets, seg,
+                              dict(CONTINUOUS, max_facets=8), FRICTION, 0, outs, js)
     st = _status(js)
-    assert st["status"] == "rejected" and "max_facets=5" in st["reason"]
+    assert st["status"] == "ok", st.get("reason")
+    assert st["facet_elements"] == 8 and st["facet_elements_total"] == 10
+    area = np.asarray(f.areas)
+    used = np.sort(np.argsort(-area, kind="stable")[:8])
+    assert st["facet_size_share"] == pytest.approx(area[used].sum() / area.sum())
+    assert "the 8 largest of 10 facets" in st["facet_note"]
+    seen = set()
+    for name in ("facet_nodes", "facet_edges", "facet_plans"):
+        for row in pq.read_table(outs[name]).column("facets").to_pylist():
+            seen.update(row)
+    assert seen and seen <= set(used.tolist())
+    # the two caps are the smallest facets: no grasp uses them
+    caps = np.flatnonzero(np.abs(np.asarray(f.normals)[:, 2]) > 0.9)
+    assert not (seen & set(caps.tolist()))
 
 
 def test_stage_continuous_answers_a_users_facet_queries(tmp_path):

@@ -216,6 +216,25 @@ class Elements:
         v = np.einsum("...rj,...j->...r", self.region_A[elements], u) - self.region_b[elements]
         return (v <= tol).all(axis=-1)
 
+    def take(self, idx):
+        """The elements ``idx`` only (same normalisation)."""
+        idx = np.asarray(idx, dtype=np.int64)
+        return Elements(self.dim, self.origin[idx], self.basis[idx], self.normal[idx],
+                        self.region_A[idx], self.region_b[idx], self.center, self.radius,
+                        [self.vertices[i] for i in idx])
+
+    def sizes(self):
+        """Length (2D) or area (3D) of every element, in world units."""
+        out = np.zeros(len(self))
+        for e, v in enumerate(self.vertices):
+            v = np.asarray(v, dtype=np.float64)
+            if self.dim == 2:
+                out[e] = float(np.linalg.norm(v[1] - v[0]))
+            else:
+                out[e] = 0.5 * float(np.linalg.norm(np.cross(v - v[0], np.roll(v, -1, axis=0)
+                                                             - v[0]).sum(axis=0)))
+        return out
+
     def distance(self, points):
         """World distance of every point (P, D) to every element: (P, E)."""
         points = np.asarray(points, dtype=np.float64)

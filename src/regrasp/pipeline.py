@@ -575,7 +575,7 @@ SUMMARY_COLUMNS = [
     ("contacts", "int64"), ("n_grasps", "int64"), ("n_edges", "int64"),
     ("n_components", "int64"), ("queries", "int64"), ("found", "int64"),
     ("switches_median", "float64"), ("facet_status", "string"), ("facet_reason", "string"),
-    ("facet_nodes", "int64"), ("facet_edges", "int64"), ("facet_components", "int64"),
+    ("facet_note", "string"), ("facet_nodes", "int64"), ("facet_edges", "int64"), ("facet_components", "int64"),
     ("facet_coverage", "float64"), ("facet_false_claims", "int64"),
 ]
 
@@ -616,7 +616,8 @@ def summarise(statuses, problems, out_path, config=None):
             "switches_median": st.get("switches_median"),
             "facet_status": st.get("facet_status", st.get("status") if st.get("kind") == "polygon"
                                    else None),
-            "facet_reason": st.get("facet_reason", ""), "facet_nodes": st.get("facet_nodes"),
+            "facet_reason": st.get("facet_reason", ""), "facet_note": st.get("facet_note") or "",
+            "facet_nodes": st.get("facet_nodes"),
             "facet_edges": st.get("facet_edges"), "facet_components": st.get("facet_components"),
             "facet_coverage": st.get("facet_coverage"),
             "facet_false_claims": st.get("facet_false_claims"),
@@ -747,9 +748,20 @@ def stage_continuous(src, in_facets, in_json, params, friction, seed, outs, out_
         if len(el) < el.fingers:
             raise Rejected(f"{len(el)} facets: a {el.fingers}-finger grasp needs at least "
                            f"{el.fingers}")
-        if len(el) > params["max_facets"]:
-            raise Rejected(f"{len(el)} facets, more than continuous.max_facets="
-                           f"{params['max_facets']} (coarsen the model with segment.facet_faces)")
+        # with more than max_facets, the largest ones are the graph's elements
+        # (fingers on the others are not planned: a smaller graph, still exact)
+        total = len(el)
+        ids = np.arange(total)
+        size = el.sizes()
+        share = 1.0
+        note = ""
+        if total > params["max_facets"]:
+            ids = np.sort(np.argsort(-size, kind="stable")[:params["max_facets"]])
+            share = float(size[ids].sum() / size.sum()) if size.sum() > 0 else 0.0
+            what = ("edges", "length") if el.dim == 2 else ("facets", "area")
+            note = (f"the {len(ids)} largest of {total} {what[0]} ({share:.0%} of the "
+                    f"{what[1]}; continuous.max_facets={params['max_facets']})")
+            el = el.take(ids)
         g = continuous.build_graph(el, mu=friction["mu"], cone_edges=friction["cone_edges"],
                                    margin=friction["margin"], max_choices=params["max_choices"],
                                    max_pieces=params["max_pieces"])
@@ -761,6 +773,8 @@ def stage_continuous(src, in_facets, in_json, params, friction, seed, outs, out_
         N = g.n_nodes
         tup = g.tuples[g.node_tuple] if N else np.zeros((0, k), np.int32)
         wit = np.array([g.node_witness(n) for n in range(N)]).reshape(N, k, el.dim - 1)
+        # tables name facets (or polygon edges) by their ids in the object
+        fid = ids.astype(np.int32)
         # every witness written is force closure by the exact test
         fc_n, _ = continuous.exact_fc(g, tup, wit)
         fc_e, _ = continuous.exact_fc(g, g.edge_elements, g.edge_witness)
@@ -771,7 +785,7 @@ def stage_continuous(src, in_facets, in_json, params, friction, seed, outs, out_
         npieces = np.bincount(g.piece_node, minlength=N)
         tables.write_table(pa.table({
             "node": pa.array(np.arange(N, dtype=np.int32)),
-            "facets": tables.list_array(tup),
+            "facets": tables.list_array(fid[tup]),
             "component": pa.array(g.node_component.astype(np.int32)),
             "positions": tables.list_array(pos, np.float64),
             "radius": g.pieces.radius[g.node_piece] if N else np.zeros(0),
@@ -783,7 +797,7 @@ def stage_continuous(src, in_facets, in_json, params, friction, seed, outs, out_
         tables.write_table(pa.table({
             "node_a": pa.array(g.edges[:, 0].astype(np.int32)),
             "node_b": pa.array(g.edges[:, 1].astype(np.int32)),
-            "facets": tables.list_array(g.edge_elements.reshape(G, k + 1)),
+            "facets": tables.list_array(fid[g.edge_elements.reshape(G, k + 1)]),
             "positions": tables.list_array(epos, np.float64),
         }, schema=schemas["facet_edges"]), outs["facet_edges"], params=meta)
         # random queries between node witnesses
@@ -818,8 +832,8 @@ def stage_continuous(src, in_facets, in_json, params, friction, seed, outs, out_
             verified += bool(r.verified)
             if r.found and not r.verified:
                 raise RuntimeError(f"query {qi}: a plan grasp fails the exact test")
-            se = [] if r.start_elements is None else [int(e) for e in r.start_elements]
-            ge = [] if r.goal_elements is None else [int(e) for e in r.goal_elements]
+            se = [] if r.start_elements is None else [int(fid[e]) for e in r.start_elements]
+            ge = [] if r.goal_elements is None else [int(fid[e]) for e in r.goal_elements]
             for key, v in (("query", qi), ("source", source), ("start_facets", se),
                            ("goal_facets", ge), ("found", r.found),
                            ("switches", r.switches if r.found else None),
@@ -829,7 +843,7 @@ def stage_continuous(src, in_facets, in_json, params, friction, seed, outs, out_
                 q[key].append(v)
             for si, st in enumerate(r.steps):
                 for key, v in (("query", qi), ("step", si), ("action", st.action),
-                               ("facets", [int(e) for e in st.elements]),
+                               ("facets", [int(fid[e]) for e in st.elements]),
                                ("positions", st.positions.ravel().tolist()),
                                ("release", st.release if st.release >= 0 else None),
                                ("place", st.place if st.place >= 0 else None),
@@ -856,7 +870,8 @@ def stage_continuous(src, in_facets, in_json, params, friction, seed, outs, out_
                      "diagonal": float(np.linalg.norm(ext)), "facets": int(len(v)),
                      "volume": float(abs(0.5 * np.sum(v[:, 0] * np.roll(v[:, 1], -1)
                                                       - np.roll(v[:, 0], -1) * v[:, 1])))}
-        return dict(status, **extra, facet_elements=len(el), facet_tuples=s["tuples"],
+        return dict(status, **extra, facet_elements=len(el), facet_elements_total=total,
+                    facet_size_share=share, facet_note=note, facet_tuples=s["tuples"],
                     facet_pieces=s["pieces"], facet_nodes=s["nodes"], facet_edges=s["edges"],
                     facet_components=s["components"],
                     facet_largest_component=s["largest_component"], facet_lps=s["lps"],
@@ -869,7 +884,8 @@ def stage_continuous(src, in_facets, in_json, params, friction, seed, outs, out_
     _guard("continuous", status, work, empty, out_json)
 
 
-FACET_STATS = ("facet_elements", "facet_tuples", "facet_pieces", "facet_nodes", "facet_edges",
+FACET_STATS = ("facet_elements", "facet_elements_total", "facet_size_share", "facet_note",
+               "facet_tuples", "facet_pieces", "facet_nodes", "facet_edges",
                "facet_components", "facet_largest_component", "facet_coverage",
                "facet_false_claims", "facet_seconds")
 
@@ -879,6 +895,7 @@ def facet_typed(table):
     import pyarrow as pa
 
     types = {"facet_coverage": pa.float64(), "facet_seconds": pa.float64(),
+             "facet_size_share": pa.float64(), "facet_note": pa.string(),
              "facet_status": pa.string(), "facet_reason": pa.string()}
     for i, name in enumerate(table.column_names):
         if name.startswith("facet_"):
