@@ -46,7 +46,8 @@ plans:
 
 continuous:
   # the continuous switching graph over facets (3D) and polygon edges (2D)
-  # objects with more facets are rejected from it (C(40, 4) = 91,390 tuples)
+  # at most this many facets (C(40, 4) = 91,390 tuples); an object with more
+  # uses its largest ones (stats facet_note says how many, facet_size_share of the area)
   max_facets: 40
   # sub-cone choices tried per tuple, and convex pieces kept per tuple
   max_choices: 4
