@@ -22,7 +22,7 @@ sub-cone choice ``(k,)``, sides ``(k,)``, pair ``(2,)`` and weight row (see
 import numba as nb
 import numpy as np
 
-from ._lp import cheb_one, cheb_work, fill_fixed, fill_pair, max_rows, solve_max
+from ._lp import cheb_one, cheb_work, fill_fixed, fill_pair, max_rows, simplex_work, solve_max, used_columns
 
 _BIG = 1e300
 _OTHERS = np.array([[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]], dtype=np.int64)
@@ -616,29 +616,11 @@ def piece_boxes(geo, tup, kind, choice, sides, pair, weight, M, V, U, centre, st
         b = np.zeros(M)
         W = np.zeros((M, V))
         c = np.zeros(V)
-        x = np.empty(V)
-        d = np.empty(V)
-        tmp = np.empty(V)
-        pc = np.empty(V)
-        r = np.empty(M)
-        s = np.empty(M)
-        active = np.empty(V, dtype=np.int64)
-        isact = np.empty(M, dtype=np.bool_)
-        Q = np.empty((V, V))
-        B = np.empty((V, V))
+        x, r, s, d, tmp, pc, active, isact, Q, B = simplex_work(M, V)
         cols = np.empty(V, dtype=np.int64)
         for p in range(ch * chunk, min(P, ch * chunk + chunk)):
             fill_piece(geo, tup[p], kind[p], choice[p], sides[p], pair[p], weight[p], A, b)
-            n = 0
-            for j in range(V):
-                used = False
-                for i in range(M):
-                    if A[i, j] != 0.0:
-                        used = True
-                        break
-                if used:
-                    cols[n] = j
-                    n += 1
+            n = used_columns(A, cols)
             # shift to the centre: the origin becomes strictly feasible
             for i in range(M):
                 t = b[i]

@@ -259,19 +259,17 @@ def solve_max(A, b, c, m, n, x, r, s, d, tmp, pc, active, isact, Q, B):
 
 
 @nb.njit(cache=True, nogil=True)
+def simplex_work(M, N):
+    """Work arrays of :func:`solve_max` for up to M rows and N variables, in
+    its order: x, r, s, d, tmp, pc, active, isact, Q, B."""
+    return (np.empty(N), np.empty(M), np.empty(M), np.empty(N), np.empty(N), np.empty(N),
+            np.empty(N, dtype=np.int64), np.empty(M, dtype=np.bool_), np.empty((N, N)),
+            np.empty((N, N)))
+
+
+@nb.njit(cache=True, nogil=True)
 def _range(A, b, c, m, n, lo, hi, status, value, xs):
-    M = A.shape[1]
-    N = A.shape[2]
-    x = np.empty(N)
-    d = np.empty(N)
-    tmp = np.empty(N)
-    pc = np.empty(N)
-    r = np.empty(M)
-    s = np.empty(M)
-    active = np.empty(N, dtype=np.int64)
-    isact = np.empty(M, dtype=np.bool_)
-    Q = np.empty((N, N))
-    B = np.empty((N, N))
+    x, r, s, d, tmp, pc, active, isact, Q, B = simplex_work(A.shape[1], A.shape[2])
     for p in range(lo, hi):
         st, v = solve_max(A[p], b[p], c[p], m[p], n[p], x, r, s, d, tmp, pc, active, isact, Q,
                           B)
@@ -314,11 +312,23 @@ def solve_batch(A, b, c, m, n):
 @nb.njit(cache=True, nogil=True)
 def cheb_work(M, N):
     """Work arrays of :func:`cheb_one` for up to M rows and N variables."""
-    return (np.zeros((M + 1, N + 1)), np.empty(M + 1), np.zeros(N + 1), np.empty(N + 1),
-            np.empty(N + 1), np.empty(N + 1), np.empty(N + 1), np.empty(M + 1),
-            np.empty(M + 1), np.empty(N + 1, dtype=np.int64), np.empty(M + 1, dtype=np.bool_),
-            np.empty((N + 1, N + 1)), np.empty((N + 1, N + 1)), np.empty(N, dtype=np.int64),
-            np.empty(M, dtype=np.int64), np.empty(M))
+    x, r, s, d, tmp, pc, active, isact, Q, B = simplex_work(M + 1, N + 1)
+    return (np.zeros((M + 1, N + 1)), np.empty(M + 1), np.zeros(N + 1), x, d, tmp, pc, r, s,
+            active, isact, Q, B, np.empty(N, dtype=np.int64), np.empty(M, dtype=np.int64),
+            np.empty(M))
+
+
+@nb.njit(cache=True, nogil=True)
+def used_columns(A, cols):
+    """The columns of A with a non-zero into ``cols``; returns how many."""
+    n = 0
+    for j in range(A.shape[1]):
+        for i in range(A.shape[0]):
+            if A[i, j] != 0.0:
+                cols[n] = j
+                n += 1
+                break
+    return n
 
 
 @nb.njit(cache=True, nogil=True)
@@ -333,16 +343,7 @@ def cheb_one(A, b, cap, work, centre):
     M = A.shape[0]
     N = A.shape[1]
     # used columns and real rows
-    n = 0
-    for j in range(N):
-        used = False
-        for i in range(M):
-            if A[i, j] != 0.0:
-                used = True
-                break
-        if used:
-            cols[n] = j
-            n += 1
+    n = used_columns(A, cols)
     m = 0
     empty = False
     r0 = cap
@@ -423,13 +424,19 @@ def max_rows(start):
 
 
 @nb.njit(cache=True, nogil=True)
-def fill_pair(Ar, br, start, pa, pb, map_a, map_b, A, b):
-    """Rows of pieces pa and pb into A (M, width), b (M,): variable v of pa
-    goes to column ``map_a[v]`` (of pb: ``map_b[v]``; -1 drops it)."""
+def _padding(A, b):
+    """Every row a padding row (zero, b = 1)."""
     for i in range(A.shape[0]):
         b[i] = 1.0
         for j in range(A.shape[1]):
             A[i, j] = 0.0
+
+
+@nb.njit(cache=True, nogil=True)
+def fill_pair(Ar, br, start, pa, pb, map_a, map_b, A, b):
+    """Rows of pieces pa and pb into A (M, width), b (M,): variable v of pa
+    goes to column ``map_a[v]`` (of pb: ``map_b[v]``; -1 drops it)."""
+    _padding(A, b)
     V = Ar.shape[1]
     row = 0
     for side in range(2):
@@ -447,10 +454,7 @@ def fill_pair(Ar, br, start, pa, pb, map_a, map_b, A, b):
 def fill_fixed(Ar, br, start, p, fixval, freemap, A, b):
     """Rows of piece p into A (M, width), b (M,): variable v goes to column
     ``freemap[v]``, or is fixed at ``fixval[v]`` where the map is -1."""
-    for i in range(A.shape[0]):
-        b[i] = 1.0
-        for j in range(A.shape[1]):
-            A[i, j] = 0.0
+    _padding(A, b)
     V = Ar.shape[1]
     row = 0
     for rr in range(start[p], start[p + 1]):
