@@ -52,6 +52,8 @@ continuous:
   # sub-cone choices tried per tuple, and convex pieces kept per tuple
   max_choices: 4
   max_pieces: 4
+  # 3D: random grasps per tuple that balanced stresses are fitted to (0: none)
+  fit_samples: 8
   # random grasps sampled to measure how much of force closure the sets cover
   coverage_samples: 2000
   # random switch-and-slide queries per object

@@ -294,6 +294,8 @@ def test_compiled_piece_rows_match_their_definition():
 
 
 def test_balance_stresses_balance():
+    from scipy.optimize import linprog
+
     # for random contacts, the directions g_i = sum_j S_ij (x_j - x_i) of every
     # pattern have positive magnitudes that balance in force and torque
     rng = np.random.default_rng(4)
@@ -306,11 +308,11 @@ def test_balance_stresses_balance():
             else:
                 tq = np.cross(x, g).T
             M = np.vstack([g.T, tq])  # wrench of each unit magnitude, (3 or 6, k)
-            _, sv, vt = np.linalg.svd(M)
-            lam = vt[-1]
-            lam = lam * np.sign(lam[np.argmax(np.abs(lam))])
-            assert np.abs(M @ lam).max() < 1e-9
-            assert (lam > 1e-9).all(), S
+            # magnitudes of at least 1 that balance them
+            res = linprog(np.zeros(k), A_eq=M, b_eq=np.zeros(len(M)), bounds=[(1, None)] * k,
+                          method="highs")
+            assert res.status == 0, S
+            assert np.abs(M @ res.x).max() < 1e-7
 
 
 def test_fitted_stresses_match_highs_and_their_grasps_are_force_closure():

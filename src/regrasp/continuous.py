@@ -28,6 +28,16 @@ the whole (shrunk) cone and, where that fails, cones of half the width
 tilted to each side; a choice is kept only when no choice with more whole
 cones passes (it would contain it).
 
+**Balanced pieces.** For a fixed symmetric "stress" ``C`` (a push or pull
+along the segment between every two contacts), the forces ``F_i = sum_j
+C_ij (x_j - x_i)`` balance in force and torque whatever the contacts; the
+piece is ``{ u : s F_i in K_i, n_i . s F_i >= MIN_PUSH }`` (linear in
+``u``). Forces strictly inside the cones in equilibrium on contacts that are
+not collinear are force closure (tuples whose cones could hold collinear
+contacts get none). The stresses are fixed patterns (:func:`balance_stresses`)
+and, in 3D, stresses fitted to random grasps of each tuple (:func:`_fitted`):
+for 4 contacts in general position every equilibrium is a stress.
+
 **Pair pieces (2D).** Two fingers whose joining segment lies inside both
 (shrunk) cones are force closure on their own (Nguyen); the third finger is
 free on its edge. These are polytopes in ``u`` alone.
@@ -108,11 +118,7 @@ def balance_weights(k):
     return np.array(rows)
 
 
-#: Extra stress patterns of balanced pieces (see :func:`balance_stresses`).
-EXTRA_STRESSES = False
-
-
-def balance_stresses(k, extra=None):
+def balance_stresses(k):
     """Stress patterns ``S (n, k, k)`` of balanced pieces.
 
     Finger ``i`` pushes along ``g_i = s sum_j S[i, j] (x_j - x_i)``. Each
@@ -124,31 +130,18 @@ def balance_stresses(k, extra=None):
 
     * The rank-one stresses ``C = w w^T`` of :func:`balance_weights`
       (forces through the common point ``q = sum w_i x_i``).
-    * With ``extra``: two pairs squeezing (``k = 4``: each pairing of the
-      fingers, 3 patterns), and one pair squeezing hard with the others
-      braced against it (each pair, ``C`` 1 on the pair, 1/4 from the pair
-      to every other finger).
+    * For 4 fingers, two pairs squeezing (each pairing of the fingers: 3
+      patterns; they hold a box between opposite faces).
     """
-    extra = EXTRA_STRESSES if extra is None else extra
     out = []
     for w in balance_weights(k):
         S = np.sign(w)[:, None] * w[None, :]
         np.fill_diagonal(S, 0.0)
         out.append(S)
-    if extra:
-        pairs = [(i, j) for i in range(k) for j in range(i + 1, k)]
-        if k == 4:
-            for a, b in pairs[:3]:
-                c, d = (f for f in range(k) if f not in (a, b))
-                C = np.zeros((k, k))
-                C[a, b] = C[b, a] = C[c, d] = C[d, c] = 1.0
-                out.append(C)
-        for a, b in pairs:
+    if k == 4:
+        for a, b, c, d in ((0, 1, 2, 3), (0, 2, 1, 3), (0, 3, 1, 2)):
             C = np.zeros((k, k))
-            for f in range(k):
-                if f not in (a, b):
-                    C[a, f] = C[f, a] = C[b, f] = C[f, b] = 0.25
-            C[a, b] = C[b, a] = 1.0
+            C[a, b] = C[b, a] = C[c, d] = C[d, c] = 1.0
             out.append(C)
     return np.array(out)
 
@@ -718,8 +711,7 @@ def _fitted(el, cones, tuples, live, samples, rng):
 def _candidate_pieces(el, cones, tuples, max_choices=None, fit_samples=None, seed=0):
     """Every candidate piece (before its LP)."""
     k = el.fingers
-    if fit_samples is None:
-        fit_samples = FIT_SAMPLES if el.dim == 3 else 0
+    fit_samples = 0 if el.dim == 2 else FIT_SAMPLES if fit_samples is None else int(fit_samples)
     which, choice = tuple_cones(cones, tuples, max_choices)
     signs = np.array(np.meshgrid(*[[1, -1]] * k, indexing="ij")).reshape(k, -1).T.astype(np.int8)
     S = len(signs)
@@ -1253,7 +1245,8 @@ def _edge_search(ctx, ca, cb, da, db):
 
 
 def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=constants.MARGIN,
-                shrink=SHRINK, max_choices=4, max_pieces=4, reference=False, max_tuples=None):
+                shrink=SHRINK, max_choices=4, max_pieces=4, reference=False, max_tuples=None,
+                fit_samples=None, seed=0):
     """Pieces, nodes, edges and components of an object's continuous graph.
 
     Parameters
@@ -1272,6 +1265,11 @@ def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=con
         Solve every Chebyshev LP with HiGHS (slow; for tests and benchmarks).
     max_tuples : int or None
         Refuse objects with more tuples than this (ValueError).
+    fit_samples : int or None
+        Random grasps per tuple that balanced stresses are fitted to (3D
+        only; :data:`FIT_SAMPLES` when None, 0 for none).
+    seed : int
+        Seed of those random grasps.
 
     Returns
     -------
@@ -1291,7 +1289,7 @@ def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=con
     tuples = np.fromiter((e for c in combinations(range(E), k) for e in c), dtype=np.int64,
                          count=T * k).reshape(T, k)
     cones = cone_options(el, mu, cone_edges, margin, shrink)
-    cand = _candidate_pieces(el, cones, tuples, max_choices)
+    cand = _candidate_pieces(el, cones, tuples, max_choices, fit_samples, seed)
     radius, centre, fallback = _piece_cheb(el, cones, tuples, cand, reference)
     lps = len(cand)
     keep = np.flatnonzero(radius > MIN_RADIUS)

@@ -764,7 +764,8 @@ def stage_continuous(src, in_facets, in_json, params, friction, seed, outs, out_
             el = el.take(ids)
         g = continuous.build_graph(el, mu=friction["mu"], cone_edges=friction["cone_edges"],
                                    margin=friction["margin"], max_choices=params["max_choices"],
-                                   max_pieces=params["max_pieces"])
+                                   max_pieces=params["max_pieces"],
+                                   fit_samples=params.get("fit_samples"), seed=seed)
         cov = continuous.coverage(g, samples=params["coverage_samples"], seed=seed)
         if cov["false_claims"]:
             raise RuntimeError(f"{cov['false_claims']} grasps claimed by the sets fail the "

@@ -134,6 +134,11 @@ properties:
         minimum: 1
         maximum: 64
         default: 4
+      fit_samples:
+        type: integer
+        minimum: 0
+        maximum: 256
+        default: 8
       coverage_samples:
         type: integer
         minimum: 0
