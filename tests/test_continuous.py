@@ -459,7 +459,9 @@ def test_cube_coverage(graphs):
     cov = C.coverage(g, samples=3000, seed=0)
     assert cov["false_claims"] == 0
     assert cov["fc"] > 500
-    assert 0 < cov["coverage"] < 1
+    # 7.5 % when written (0.8 % with concurrent and rank-one pieces only):
+    # the squeezing pairs and the fitted stresses must keep holding their share
+    assert 0.05 < cov["coverage"] < 1
     # two sides of a cube never balance four fingers alone: no tuple without
     # an opposite pair of faces holds
     for t in g.tuples[g.node_tuple]:

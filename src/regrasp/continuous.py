@@ -87,6 +87,8 @@ PYRAMID_SIDES = 6
 BATCH = 8192
 #: Candidate node pairs handled at once when finding edges (bounds memory).
 EDGE_CHUNK = 50000
+#: Grasps given to the exact test at once (bounds memory).
+EXACT_CHUNK = 100000
 
 KIND_CONCURRENT = 0
 KIND_PAIR = 1
@@ -1450,6 +1452,11 @@ def exact_fc(graph, elements, u, reference=False):
     G, f = elements.shape
     if G == 0:
         return np.zeros(0, bool), np.zeros(0)
+    if G > EXACT_CHUNK:
+        # in chunks: the primitive wrenches of millions of grasps would not fit
+        parts = [exact_fc(graph, elements[lo:lo + EXACT_CHUNK], u[lo:lo + EXACT_CHUNK], reference)
+                 for lo in range(0, G, EXACT_CHUNK)]
+        return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
     pts = el.world(elements, u).reshape(G * f, el.dim)
     nrm = el.normal[elements].reshape(G * f, el.dim)
     w = contact.primitive_wrenches(pts, nrm, mu=graph.mu, edges=graph.cone_edges,
