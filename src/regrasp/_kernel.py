@@ -20,10 +20,9 @@ import numba as nb
 import numpy as np
 from numba import literally
 
-from . import constants
+from . import _simplex, constants
 
 _PIVOT_EPS = constants.PIVOT_EPS
-_LAMBDA_EPS = constants.LAMBDA_EPS
 _BLAND_AFTER = constants.BLAND_AFTER
 _MAX_PIVOTS = constants.MAX_PIVOTS
 _BIG = 1e300
@@ -162,23 +161,7 @@ def solve_grasp(Wt, S, g, D, M, DG, tol_depth, X, mc, c, y, r, s, d, tmp, pc, ac
         zero_obj = dn2 <= 1e-22 * (1.0 + cn2)
         if zero_obj:
             # c lies in the span of the active rows: move in their null space
-            best = 0.0
-            for a in range(D):
-                for i in range(D):
-                    tmp[i] = 0.0
-                tmp[a] = 1.0
-                for q in range(k):
-                    dot = Q[q, a]
-                    for i in range(D):
-                        tmp[i] -= dot * Q[q, i]
-                n2 = 0.0
-                for i in range(D):
-                    n2 += tmp[i] * tmp[i]
-                if n2 > best:
-                    best = n2
-                    for i in range(D):
-                        d[i] = tmp[i]
-            dn2 = best
+            dn2 = _simplex.null_direction(Q, k, D, tmp, d)
         inv = 1.0 / np.sqrt(dn2)
         for i in range(D):
             d[i] *= inv
@@ -213,98 +196,32 @@ def solve_grasp(Wt, S, g, D, M, DG, tol_depth, X, mc, c, y, r, s, d, tmp, pc, ac
             break
         # Gram-Schmidt the new row into Q (again when cancellation was severe)
         _row(X, D, jin, tmp)
-        x2 = 0.0
-        for i in range(D):
-            x2 += tmp[i] * tmp[i]
-        n2 = 0.0
-        for _ in range(2):
-            for q in range(k):
-                dot = 0.0
-                for i in range(D):
-                    dot += Q[q, i] * tmp[i]
-                for i in range(D):
-                    tmp[i] -= dot * Q[q, i]
-            n2 = 0.0
-            for i in range(D):
-                n2 += tmp[i] * tmp[i]
-            if n2 > 0.01 * x2:
-                break
+        n2, _ = _simplex.orthogonalise(Q, k, D, tmp)
         if n2 <= 1e-24:
             return -1, 0.0
-        inv = 1.0 / np.sqrt(n2)
-        dot = 0.0
-        for i in range(D):
-            Q[k, i] = tmp[i] * inv
-            dot += Q[k, i] * pc[i]
-        for i in range(D):
-            pc[i] -= dot * Q[k, i]
+        _simplex.add_row(Q, k, D, tmp, n2, pc)
         active[k] = jin
         isact[jin] = True
         k += 1
 
-    # ---- basis inverse: A B = I with A rows x[active]  (Gauss-Jordan)
+    # ---- basis inverse: A B = I with A rows x[active]
     # Q is reused as the working copy of A
     for a in range(D):
         _row(X, D, active[a], tmp)
         for i in range(D):
             Q[a, i] = tmp[i]
-            B[a, i] = 1.0 if a == i else 0.0
-    for col in range(D):
-        piv = col
-        pv = abs(Q[col, col])
-        for a in range(col + 1, D):
-            if abs(Q[a, col]) > pv:
-                pv = abs(Q[a, col])
-                piv = a
-        if pv < 1e-13:
-            return -1, 0.0
-        if piv != col:
-            for i in range(D):
-                t = Q[col, i]
-                Q[col, i] = Q[piv, i]
-                Q[piv, i] = t
-                t = B[col, i]
-                B[col, i] = B[piv, i]
-                B[piv, i] = t
-        f = 1.0 / Q[col, col]
-        for i in range(D):
-            Q[col, i] *= f
-            B[col, i] *= f
-        for a in range(D):
-            if a != col:
-                f = Q[a, col]
-                if f != 0.0:
-                    for i in range(D):
-                        Q[a, i] -= f * Q[col, i]
-                        B[a, i] -= f * B[col, i]
+    if not _simplex.invert(Q, B, D):
+        return -1, 0.0
     # B = A^{-1}: column k keeps the other active rows tight and raises
     # row k's value x_k . y by one.
 
     # ---- simplex
     it = 0
     while True:
-        bland = it >= _BLAND_AFTER
-        kout = -1
-        lmin = -_LAMBDA_EPS
-        for a in range(D):
-            lam = 0.0
-            for i in range(D):
-                lam += B[i, a] * c[i]
-            if bland:
-                if lam < -_LAMBDA_EPS and (kout < 0 or active[a] < active[kout]):
-                    kout = a
-            elif lam < lmin:
-                lmin = lam
-                kout = a
+        kout = _simplex.leaving(B, c, D, active, it >= _BLAND_AFTER)
         if kout < 0:
             break  # optimal
-        dn2 = 0.0
-        for i in range(D):
-            d[i] = -B[i, kout]
-            dn2 += d[i] * d[i]
-        inv = 1.0 / np.sqrt(dn2)
-        for i in range(D):
-            d[i] *= inv
+        inv = _simplex.direction(B, kout, D, d)
         _dots(X, N, D, d, s)
         jin, alpha = _ratio(N, r, s, isact)
         if jin < 0:
@@ -323,21 +240,8 @@ def solve_grasp(Wt, S, g, D, M, DG, tol_depth, X, mc, c, y, r, s, d, tmp, pc, ac
             return 0, 0.0
         # pivot: replace row kout of A by x[jin]
         _row(X, D, jin, tmp)
-        uk = 0.0
-        for i in range(D):
-            uk += tmp[i] * B[i, kout]
-        if abs(uk) < 1e-14:
+        if not _simplex.replace(B, tmp, kout, D):
             return -1, 0.0
-        for i in range(D):
-            B[i, kout] /= uk
-        for a in range(D):
-            if a != kout:
-                ua = 0.0
-                for i in range(D):
-                    ua += tmp[i] * B[i, a]
-                if ua != 0.0:
-                    for i in range(D):
-                        B[i, a] -= ua * B[i, kout]
         isact[active[kout]] = False
         active[kout] = jin
         isact[jin] = True

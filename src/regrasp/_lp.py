@@ -17,10 +17,9 @@ of LPs of 10 to 20 variables, where HiGHS' per-call cost would dominate.
 import numba as nb
 import numpy as np
 
-from . import constants
+from . import _simplex, constants
 
 _PIVOT_EPS = constants.PIVOT_EPS
-_LAMBDA_EPS = constants.LAMBDA_EPS
 _BLAND_AFTER = constants.BLAND_AFTER
 _MAX_PIVOTS = constants.MAX_PIVOTS
 _BIG = 1e300
@@ -78,23 +77,7 @@ def solve_max(A, b, c, m, n, x, r, s, d, tmp, pc, active, isact, Q, B):
         zero_obj = dn2 <= 1e-22 * (1.0 + cn2)
         if zero_obj:
             # c lies in the span of the active rows: move in their null space
-            best = 0.0
-            for a in range(n):
-                for i in range(n):
-                    tmp[i] = 0.0
-                tmp[a] = 1.0
-                for q in range(k):
-                    dot = Q[q, a]
-                    for i in range(n):
-                        tmp[i] -= dot * Q[q, i]
-                n2 = 0.0
-                for i in range(n):
-                    n2 += tmp[i] * tmp[i]
-                if n2 > best:
-                    best = n2
-                    for i in range(n):
-                        d[i] = tmp[i]
-            dn2 = best
+            dn2 = _simplex.null_direction(Q, k, n, tmp, d)
         inv = 1.0 / np.sqrt(dn2)
         for i in range(n):
             d[i] *= inv
@@ -119,94 +102,26 @@ def solve_max(A, b, c, m, n, x, r, s, d, tmp, pc, active, isact, Q, B):
             break
         for i in range(n):
             tmp[i] = A[jin, i]
-        x2 = 0.0
-        for i in range(n):
-            x2 += tmp[i] * tmp[i]
-        n2 = 0.0
-        for _ in range(2):
-            for q in range(k):
-                dot = 0.0
-                for i in range(n):
-                    dot += Q[q, i] * tmp[i]
-                for i in range(n):
-                    tmp[i] -= dot * Q[q, i]
-            n2 = 0.0
-            for i in range(n):
-                n2 += tmp[i] * tmp[i]
-            if n2 > 0.01 * x2:
-                break
+        n2, x2 = _simplex.orthogonalise(Q, k, n, tmp)
         if n2 <= 1e-24 * (1.0 + x2):
             return -1, 0.0
-        inv = 1.0 / np.sqrt(n2)
-        dot = 0.0
-        for i in range(n):
-            Q[k, i] = tmp[i] * inv
-            dot += Q[k, i] * pc[i]
-        for i in range(n):
-            pc[i] -= dot * Q[k, i]
+        _simplex.add_row(Q, k, n, tmp, n2, pc)
         active[k] = jin
         isact[jin] = True
         k += 1
-    # ---- basis inverse: A_act B = I (Gauss-Jordan with partial pivoting)
+    # ---- basis inverse: A_act B = I
     for a in range(n):
         for i in range(n):
             Q[a, i] = A[active[a], i]
-            B[a, i] = 1.0 if a == i else 0.0
-    for col in range(n):
-        piv = col
-        pv = abs(Q[col, col])
-        for a in range(col + 1, n):
-            if abs(Q[a, col]) > pv:
-                pv = abs(Q[a, col])
-                piv = a
-        if pv < 1e-13:
-            return -1, 0.0
-        if piv != col:
-            for i in range(n):
-                t = Q[col, i]
-                Q[col, i] = Q[piv, i]
-                Q[piv, i] = t
-                t = B[col, i]
-                B[col, i] = B[piv, i]
-                B[piv, i] = t
-        f = 1.0 / Q[col, col]
-        for i in range(n):
-            Q[col, i] *= f
-            B[col, i] *= f
-        for a in range(n):
-            if a != col:
-                f = Q[a, col]
-                if f != 0.0:
-                    for i in range(n):
-                        Q[a, i] -= f * Q[col, i]
-                        B[a, i] -= f * B[col, i]
-    # B = A_act^{-1}: column a keeps the other active rows tight and raises
-    # row a's value by one.
+    if not _simplex.invert(Q, B, n):
+        return -1, 0.0
     # ---- simplex
     it = 0
     while True:
-        bland = it >= _BLAND_AFTER
-        kout = -1
-        lmin = -_LAMBDA_EPS
-        for a in range(n):
-            lam = 0.0
-            for i in range(n):
-                lam += B[i, a] * c[i]
-            if bland:
-                if lam < -_LAMBDA_EPS and (kout < 0 or active[a] < active[kout]):
-                    kout = a
-            elif lam < lmin:
-                lmin = lam
-                kout = a
+        kout = _simplex.leaving(B, c, n, active, it >= _BLAND_AFTER)
         if kout < 0:
             break  # optimal
-        dn2 = 0.0
-        for i in range(n):
-            d[i] = -B[i, kout]
-            dn2 += d[i] * d[i]
-        inv = 1.0 / np.sqrt(dn2)
-        for i in range(n):
-            d[i] *= inv
+        inv = _simplex.direction(B, kout, n, d)
         jin, alpha = _ratio(A, m, n, d, r, s, isact)
         if jin < 0:
             return 0, 0.0  # unbounded
@@ -218,21 +133,8 @@ def solve_max(A, b, c, m, n, x, r, s, d, tmp, pc, active, isact, Q, B):
             r[active[q]] = 0.0
         r[active[kout]] = alpha * inv
         r[jin] = 0.0
-        uk = 0.0
-        for i in range(n):
-            uk += A[jin, i] * B[i, kout]
-        if abs(uk) < 1e-14:
+        if not _simplex.replace(B, A[jin], kout, n):
             return -1, 0.0
-        for i in range(n):
-            B[i, kout] /= uk
-        for a in range(n):
-            if a != kout:
-                ua = 0.0
-                for i in range(n):
-                    ua += A[jin, i] * B[i, a]
-                if ua != 0.0:
-                    for i in range(n):
-                        B[i, a] -= ua * B[i, kout]
         isact[active[kout]] = False
         active[kout] = jin
         isact[jin] = True
