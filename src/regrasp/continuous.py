@@ -970,75 +970,73 @@ def _ragged_rows(el, cones, tuples, pieces):
     return Ar, br, start
 
 
+def _ragged_cheb(m, width, reference, kernel, dense):
+    """Chebyshev LPs of ``m`` problems over ragged piece rows: ``kernel(status,
+    radius, centre)`` solves them compiled, and ``dense(t)`` gives problem t
+    as (A, b) for HiGHS, which takes those the kernel cannot settle (all with
+    ``reference``). Returns radius, centre (m, width), fallback."""
+    radius = np.zeros(m)
+    centre = np.zeros((m, width))
+    if m == 0:
+        return radius, centre, 0
+    if reference:
+        todo = np.arange(m)
+    else:
+        status = np.zeros(m, dtype=np.int8)
+        kernel(status, radius, centre)
+        todo = np.flatnonzero(status != 1)
+    for t in todo:
+        A, b = dense(t)
+        r_, c_, _ = _solve(A[None], b[None], reference=True)
+        radius[t], centre[t] = r_[0], c_[0]
+    return radius, centre, 0 if reference else len(todo)
+
+
 def _fixed_solve(ragged, piece, fixval, freemap, width, reference=False):
     """Chebyshev LPs of pieces with some variables fixed (``freemap`` -1)."""
     from . import _lp
 
     Ar, br, start = ragged
-    m = len(piece)
-    radius = np.zeros(m)
-    centre = np.zeros((m, width))
-    if m == 0:
-        return radius, centre, 0
     piece = np.ascontiguousarray(piece, dtype=np.int64)
     fixval = np.ascontiguousarray(fixval, dtype=np.float64)
     freemap = np.ascontiguousarray(freemap, dtype=np.int64)
-    if reference:
-        todo = np.arange(m)
-    else:
-        status = np.zeros(m, dtype=np.int8)
-        _lp.cheb_fixed(Ar, br, start, piece, fixval, freemap, int(width), lp.CAP, status,
-                       radius, centre)
-        todo = np.flatnonzero(status != 1)
-    for t in todo:
+
+    def dense(t):
         p = piece[t]
         rows = Ar[start[p]:start[p + 1]]
         free = freemap[t] >= 0
         A = np.zeros((len(rows), width))
         A[:, freemap[t][free]] = rows[:, free]
-        b = br[start[p]:start[p + 1]] - rows[:, ~free] @ fixval[t][~free]
-        r_, c_, _ = _solve(A[None], b[None], reference=True)
-        radius[t], centre[t] = r_[0], c_[0]
-    return radius, centre, 0 if reference else len(todo)
+        return A, br[start[p]:start[p + 1]] - rows[:, ~free] @ fixval[t][~free]
+
+    return _ragged_cheb(len(piece), width, reference,
+                        lambda st, r, c: _lp.cheb_fixed(Ar, br, start, piece, fixval, freemap,
+                                                        int(width), lp.CAP, st, r, c), dense)
 
 
-def _joint_solve(ctx, pa, pb, map_a, map_b, width):
-    """Joint Chebyshev LPs of piece pairs (rows of both, columns by the maps).
-
-    Returns radius, centre (m, width), fallback.
-    """
+def _joint_solve(ragged, pa, pb, map_a, map_b, width, reference=False):
+    """Joint Chebyshev LPs of piece pairs (rows of both, columns by the maps)."""
     from . import _lp
 
-    el, cones, tuples, pieces, ragged, reference = ctx
     Ar, br, start = ragged
-    m = len(pa)
-    radius = np.zeros(m)
-    centre = np.zeros((m, width))
-    if m == 0:
-        return radius, centre, 0
     pa = np.ascontiguousarray(pa, dtype=np.int64)
     pb = np.ascontiguousarray(pb, dtype=np.int64)
     map_a = np.ascontiguousarray(map_a, dtype=np.int64)
     map_b = np.ascontiguousarray(map_b, dtype=np.int64)
-    if reference:
-        todo = np.arange(m)
-    else:
-        status = np.zeros(m, dtype=np.int8)
-        _lp.cheb_pairs(Ar, br, start, pa, pb, map_a, map_b, int(width), lp.CAP, status, radius,
-                       centre)
-        todo = np.flatnonzero(status != 1)
-    for t in todo:
-        rows = []
+
+    def dense(t):
+        blocks = []
         for p, mp in ((pa[t], map_a[t]), (pb[t], map_b[t])):
             blk = np.zeros((start[p + 1] - start[p], width))
             keep = mp >= 0
             blk[:, mp[keep]] = Ar[start[p]:start[p + 1]][:, keep]
-            rows.append((blk, br[start[p]:start[p + 1]]))
-        A = np.vstack([r[0] for r in rows])
-        b = np.concatenate([r[1] for r in rows])
-        r_, c_, _ = _solve(A[None], b[None], reference=True)
-        radius[t], centre[t] = r_[0], c_[0]
-    return radius, centre, 0 if reference else len(todo)
+            blocks.append(blk)
+        return (np.vstack(blocks),
+                np.concatenate([br[start[p]:start[p + 1]] for p in (pa[t], pb[t])]))
+
+    return _ragged_cheb(len(pa), width, reference,
+                        lambda st, r, c: _lp.cheb_pairs(Ar, br, start, pa, pb, map_a, map_b,
+                                                        int(width), lp.CAP, st, r, c), dense)
 
 
 def _boxes(el, cones, tuples, pieces, box, done, which, reference=False):
@@ -1169,9 +1167,9 @@ def _edge_reference(ctx, na, nb, da, db):
             if gap >= -1e-9:
                 pairs.append((gap, p1, p2))
     pairs.sort(key=lambda t: -t[0])  # stable: most overlapping first
-    jctx = (el, cones, tuples, pieces, ragged, True)
     for _, p1, p2 in pairs:
-        r, c, _ = _joint_solve(jctx, np.array([p1]), np.array([p2]), map_a[None], map_b[None], W)
+        r, c, _ = _joint_solve(ragged, np.array([p1]), np.array([p2]), map_a[None], map_b[None],
+                               W, reference=True)
         lps += 1
         if r[0] > -TOUCH:
             return True, c[0], (p1, p2), lps
@@ -1188,7 +1186,6 @@ class _Boxes:
         self.box = np.zeros((len(pieces), U, 2))
         self.done = np.zeros(len(pieces), dtype=bool)
         self.lps = 0
-        self.joint_lps = 0  # (a tally for the statistics)
 
     def get(self, which):
         n = _boxes(*self.args, self.box, self.done, which, self.reference)
@@ -1202,7 +1199,7 @@ def _edge_search(ctx, ca, cb, da, db):
     where an LP needs it, and for all with ``reference``).
 
     Returns the found pairs (ca, cb, da, db, witness z, pieces), the LPs
-    solved and the pairs HiGHS redid.
+    solved, the joint LPs among them and the pairs HiGHS redid.
     """
     el, cones, tuples, pieces, boxes, node_pieces, cols, reference, ragged = ctx
     k, D = el.fingers, el.dim
@@ -1215,6 +1212,7 @@ def _edge_search(ctx, ca, cb, da, db):
     wit = np.zeros((G, W))
     wp = np.full((G, 2), -1, dtype=np.int64)
     nl = np.zeros(G, dtype=np.int64)
+    joint = 0
     Ar, br, start = ragged
     if reference:
         todo = np.arange(G)
@@ -1234,7 +1232,7 @@ def _edge_search(ctx, ca, cb, da, db):
                                     s2, w2, p2, n2)
             status[rest], wit[rest], wp[rest] = s2, w2, p2
             nl[rest] += n2
-            boxes.joint_lps += int(n2.sum())
+            joint = int(n2.sum())
         todo = np.flatnonzero(status < 0)
     for g in todo:
         found, z, pp, n = _edge_reference(ctx, ca[g], cb[g], da[g], db[g])
@@ -1242,7 +1240,7 @@ def _edge_search(ctx, ca, cb, da, db):
         wit[g], wp[g] = z, pp
         nl[g] += n
     hit = np.flatnonzero(status == 1)
-    return ((ca[hit], cb[hit], da[hit], db[hit], wit[hit], wp[hit]), int(nl.sum()),
+    return ((ca[hit], cb[hit], da[hit], db[hit], wit[hit], wp[hit]), int(nl.sum()), joint,
             0 if reference else len(todo))
 
 
@@ -1326,9 +1324,8 @@ def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=con
         base = np.arange(V)
         map_a = base  # u then q_a
         map_b = np.where(base < U, base, base + D)  # u then q_b
-        r, c, fb = _joint_solve((el, cones, tuples, pieces, ragged, reference), pa_all, pb_all,
-                                np.repeat(map_a[None], len(pa_all), 0),
-                                np.repeat(map_b[None], len(pa_all), 0), U + 2 * D)
+        r, c, fb = _joint_solve(ragged, pa_all, pb_all, np.repeat(map_a[None], len(pa_all), 0),
+                                np.repeat(map_b[None], len(pa_all), 0), U + 2 * D, reference)
         lps += len(pa_all)
         fallback += fb
         hit = np.flatnonzero(r > -TOUCH)
@@ -1373,6 +1370,7 @@ def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=con
     npend = 0
     candidate_pairs = 0
     pair_lps = 0
+    joint_lps = 0
     for s_, e_ in zip(bounds[:-1], bounds[1:]):
         if e_ - s_ > 1:
             i, j = np.triu_indices(e_ - s_, k=1)
@@ -1384,9 +1382,10 @@ def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=con
             pending, npend = [], 0
             ok = node_tuple[hn[ca]] != node_tuple[hn[cb]]
             ca, cb = ca[ok], cb[ok]
-            res, nl, fb = _edge_search(ctx, hn[ca], hn[cb], hdrop[ca], hdrop[cb])
+            res, nl, nj, fb = _edge_search(ctx, hn[ca], hn[cb], hdrop[ca], hdrop[cb])
             candidate_pairs += len(ca)
             pair_lps += nl
+            joint_lps += nj
             fallback += fb
             found_parts.append(res)
     lps += pair_lps + boxes.lps
@@ -1415,7 +1414,7 @@ def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=con
         "candidate_pieces": len(cand), "pieces": P,
         "nodes": N, "edges": G, "components": int(len(sizes)),
         "largest_component": int(sizes.max()) if N else 0,
-        "candidate_pairs": int(G0), "pair_lps": int(pair_lps), "joint_lps": int(boxes.joint_lps),
+        "candidate_pairs": int(G0), "pair_lps": int(pair_lps), "joint_lps": int(joint_lps),
         "box_lps": int(boxes.lps),
         "lps": int(lps), "lp_fallback": int(fallback),
         "seconds_pieces": t1 - t0, "seconds_nodes": t2 - t1,
