@@ -29,7 +29,8 @@ def main():
 
     import numba
 
-    from regrasp import _kernel, closure, contact, shapes
+    from regrasp import closure, contact, shapes
+    from regrasp.kernels import closure as _kernel
 
     points, normals, fname = real_contacts(args.contacts, args.object)
     w = contact.primitive_wrenches(points, normals, edges=args.cone_edges)

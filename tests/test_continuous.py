@@ -316,7 +316,8 @@ def test_balance_stresses_balance():
 
 
 def test_fitted_stresses_match_highs_and_their_grasps_are_force_closure():
-    from regrasp import _continuous, lp
+    from regrasp import lp
+    from regrasp.kernels import continuous as _continuous
 
     rng = np.random.default_rng(8)
     el = solid(trimesh.creation.box((2, 2, 2)))

@@ -272,7 +272,7 @@ def fc_batch(wrenches, grasps, parallel=True):
     if wrenches.ndim != 3:
         raise ValueError(f"wrenches must be (n, m, D), got {wrenches.shape}")
     grasps = _check_grasps(grasps, len(wrenches))
-    from . import _kernel  # numba compiles (or loads its cache) on first use
+    from .kernels import closure as _kernel  # numba compiles (or loads its cache) on first use
 
     status = np.empty(len(grasps), dtype=np.int8)
     depth = np.empty(len(grasps), dtype=np.float64)

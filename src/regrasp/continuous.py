@@ -68,7 +68,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import _continuous, closure, constants, contact, lp
+from . import closure, constants, contact, lp
+from .kernels import continuous as _continuous
 
 #: Sub-cones use ``mu * (1 - margin) * SHRINK``: strictly inside the exact cone.
 SHRINK = 0.97
@@ -676,7 +677,7 @@ def _fitted(el, cones, tuples, live, samples, rng):
 
     For ``samples`` uniform random grasps of every live tuple, the most
     robust stress that balances forces strictly inside the whole sub-cones
-    (:func:`regrasp._continuous.fit_stresses`). Every 4 contacts in general
+    (:func:`regrasp.kernels.continuous.fit_stresses`). Every 4 contacts in general
     position have their equilibria exactly the stresses (6 of each), so a
     grasp with equilibrium forces inside the cones always has one, and the
     piece of that stress holds the grasp and the grasps around it.
@@ -761,7 +762,7 @@ def lifted_dim(el):
 
 
 def _geometry(el, cones, stresses=None):
-    """The element and cone arrays of the compiled kernels (:mod:`regrasp._continuous`)."""
+    """The element and cone arrays of the compiled kernels (:mod:`regrasp.kernels.continuous`)."""
     f = np.ascontiguousarray
     if stresses is None:
         stresses = balance_stresses(el.fingers)
@@ -794,7 +795,7 @@ def piece_rows(el, cones, tuples, pieces):
     finger a's block) ``x_b - x_a in K_a``; (a balanced piece, stress ``S``
     of :func:`balance_stresses`) ``g_i = s sum_j S_ij (x_j - x_i) in K_i``
     and ``n_i . g_i >= MIN_PUSH``. Assembled by
-    :func:`regrasp._continuous.fill_piece`.
+    :func:`regrasp.kernels.continuous.fill_piece`.
 
     Returns
     -------
@@ -994,7 +995,7 @@ def _ragged_cheb(m, width, reference, kernel, dense):
 
 def _fixed_solve(ragged, piece, fixval, freemap, width, reference=False):
     """Chebyshev LPs of pieces with some variables fixed (``freemap`` -1)."""
-    from . import _lp
+    from .kernels import lp as _lp
 
     Ar, br, start = ragged
     piece = np.ascontiguousarray(piece, dtype=np.int64)
@@ -1016,7 +1017,7 @@ def _fixed_solve(ragged, piece, fixval, freemap, width, reference=False):
 
 def _joint_solve(ragged, pa, pb, map_a, map_b, width, reference=False):
     """Joint Chebyshev LPs of piece pairs (rows of both, columns by the maps)."""
-    from . import _lp
+    from .kernels import lp as _lp
 
     Ar, br, start = ragged
     pa = np.ascontiguousarray(pa, dtype=np.int64)
@@ -1043,7 +1044,7 @@ def _boxes(el, cones, tuples, pieces, box, done, which, reference=False):
     """Bounding boxes of pieces' projections on ``u`` into ``box (P, U, 2)``:
     those of ``which`` not yet ``done`` (computed lazily: only pairs the
     cheap edge test leaves need them). Compiled with the rows assembled in
-    place (:func:`regrasp._continuous.piece_boxes`); :func:`_boxes_reference`
+    place (:func:`regrasp.kernels.continuous.piece_boxes`); :func:`_boxes_reference`
     for any piece it cannot settle, and for all with ``reference``.
     Returns how many pieces it computed."""
     U = el.fingers * (el.dim - 1)
@@ -1120,7 +1121,7 @@ def _hinge_maps(k, d1, D, drop_a, drop_b):
 
 def _edge_reference(ctx, na, nb, da, db):
     """One candidate edge by HiGHS, step by step as
-    :func:`regrasp._continuous.edges_cheap` then ``edges_joint`` do it.
+    :func:`regrasp.kernels.continuous.edges_cheap` then ``edges_joint`` do it.
 
     Returns (found, witness z, (piece a, piece b), LPs).
     """

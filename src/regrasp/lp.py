@@ -13,14 +13,14 @@ polytope, ``r* = 0`` a flat one, ``r* < 0`` an empty one (``-r*`` is then how
 far the rows are from agreeing).
 
 :func:`chebyshev_batch` solves padded batches with the compiled simplex of
-:mod:`regrasp._lp` (assembled in place: zero rows and columns skipped) and
+:mod:`regrasp.kernels.lp` (assembled in place: zero rows and columns skipped) and
 hands any problem it cannot settle to :func:`chebyshev_reference` (HiGHS),
 which is also what the tests compare it with.
 """
 
 import numpy as np
 
-from . import _lp
+from .kernels import lp as _lp
 
 #: Default cap on the radius (problems are posed in units of the object's size).
 CAP = 1.0

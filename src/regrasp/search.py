@@ -212,7 +212,7 @@ def _layered_bottleneck(graph, s, g, bound, dedup=True):
 
 def _widest(graph, s, g):
     """Strongest weakest grasp over all plans (compiled union-find sweep)."""
-    from . import _search
+    from .kernels import search as _search
 
     gr = graph.groups
     u = _search.widest_bottleneck(gr.hinge_of, gr.starts, gr.members, graph.score_order(),

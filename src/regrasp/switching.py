@@ -71,7 +71,8 @@ def enumerate_grasps(wrenches, d, block=1 << 22, parallel=True):
     """
     import numba
 
-    from . import _enumerate, _kernel, closure
+    from . import closure
+    from .kernels import closure as _kernel, enumerate as _enumerate
 
     wrenches = np.ascontiguousarray(wrenches, dtype=np.float64)
     n = len(wrenches)
@@ -272,7 +273,7 @@ def components(groups, k):
     sizes : (C,) int64
         Grasps per component, descending.
     """
-    from . import _enumerate
+    from .kernels import enumerate as _enumerate
 
     if k == 0:
         return np.zeros(0, np.int32), np.zeros(0, np.int64)

@@ -20,7 +20,8 @@ import numba as nb
 import numpy as np
 from numba import literally
 
-from . import _simplex, constants
+from .. import constants
+from . import simplex as _simplex
 
 _PIVOT_EPS = constants.PIVOT_EPS
 _BLAND_AFTER = constants.BLAND_AFTER

@@ -1,5 +1,5 @@
-"""Steps shared by the compiled simplex solvers (:mod:`regrasp._kernel` for
-the force-closure test, :mod:`regrasp._lp` for the small dense LPs).
+"""Steps shared by the compiled simplex solvers (:mod:`regrasp.kernels.closure` for
+the force-closure test, :mod:`regrasp.kernels.lp` for the small dense LPs).
 
 Both keep the inverse ``B`` of the active rows (``n x n``) and pivot one
 active row for another; these helpers are inlined into each (numba
@@ -9,7 +9,7 @@ active row for another; these helpers are inlined into each (numba
 import numba as nb
 import numpy as np
 
-from . import constants
+from .. import constants
 
 _LAMBDA_EPS = constants.LAMBDA_EPS
 

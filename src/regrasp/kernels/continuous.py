@@ -22,7 +22,7 @@ sub-cone choice ``(k,)``, sides ``(k,)``, pair ``(2,)`` and weight row (see
 import numba as nb
 import numpy as np
 
-from ._lp import cheb_one, cheb_work, fill_fixed, fill_pair, max_rows, simplex_work, solve_max, used_columns
+from .lp import cheb_one, cheb_work, fill_fixed, fill_pair, max_rows, simplex_work, solve_max, used_columns
 
 _BIG = 1e300
 _OTHERS = np.array([[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]], dtype=np.int64)
@@ -335,7 +335,7 @@ def ragged_fill(geo, tup, kind, choice, sides, pair, weight, M, start, Ar, br):
 @nb.njit(cache=True, parallel=True)
 def cheb_pieces(geo, tup, kind, choice, sides, pair, weight, M, V, cap, status, radius, centre):
     """The Chebyshev LP of every piece, assembled in place (status as
-    :func:`regrasp._lp.cheb_one`)."""
+    :func:`regrasp.kernels.lp.cheb_one`)."""
     P = tup.shape[0]
     chunk = 32
     for ch in nb.prange((P + chunk - 1) // chunk):

@@ -9,7 +9,7 @@ of its ``d`` groups. Nothing here allocates per edge.
 import numba as nb
 import numpy as np
 
-from ._enumerate import find
+from .enumerate import find
 
 
 @nb.njit(cache=True)

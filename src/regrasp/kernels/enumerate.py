@@ -10,7 +10,7 @@ import numba as nb
 import numpy as np
 from numba import literally
 
-from ._kernel import solve_grasp
+from .closure import solve_grasp
 
 
 @nb.njit(cache=True, nogil=True)

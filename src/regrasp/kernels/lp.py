@@ -17,7 +17,8 @@ of LPs of 10 to 20 variables, where HiGHS' per-call cost would dominate.
 import numba as nb
 import numpy as np
 
-from . import _simplex, constants
+from .. import constants
+from . import simplex as _simplex
 
 _PIVOT_EPS = constants.PIVOT_EPS
 _BLAND_AFTER = constants.BLAND_AFTER
