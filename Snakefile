@@ -11,6 +11,8 @@ configfile: "config.yaml"
 include: "workflow/rules/common.smk"
 include: "workflow/rules/objects.smk"
 include: "workflow/rules/graph.smk"
+include: "workflow/rules/continuous.smk"
+include: "workflow/rules/summary.smk"
 include: "workflow/rules/report.smk"
 
 
@@ -22,8 +24,8 @@ rule all:
         summary=f"{RESULTS}/summary.parquet",
         overview=f"{RESULTS}/report/overview.png",
         pictures=expand(f"{RESULTS}/report/objects/{{name}}.png", name=MESHES),
-        stats=expand(f"{RESULTS}/stats/object={{name}}/part-0.parquet", name=OBJECTS),
-        facet_plans=expand(f"{RESULTS}/facet_plans/object={{name}}/part-0.parquet",
+        stats=expand(f"{RESULTS}/stats/object={{name}}/part-0.parquet", name=MESHES),
+        facet_stats=expand(f"{RESULTS}/facet_stats/object={{name}}/part-0.parquet",
                            name=OBJECTS),
 
 

@@ -189,41 +189,14 @@ def cmd_graph(args):
 
 def load_graph(folder):
     """Rebuild a :class:`SwitchingGraph` from a folder written by ``regrasp graph``."""
-    import pyarrow.parquet as pq
-
-    from . import switching, tables
+    from . import tables
 
     gpath = os.path.join(folder, "grasps.parquet")
     spath = os.path.join(folder, "stats.parquet")
     for path in (gpath, spath):
         if not os.path.exists(path):
             raise UserError(f"{path}: no such file (run 'regrasp graph' first)")
-    try:
-        gt = pq.read_table(gpath)
-        st = pq.read_table(spath)
-    except Exception as exc:
-        raise UserError(f"{folder}: unreadable graph tables ({exc})") from None
-    params = tables.read_params(gpath)
-    for path, table, cols in ((spath, st, ("n_points",)),
-                              (gpath, gt, ("points", "score", "component"))):
-        missing = [c for c in cols if c not in table.column_names]
-        if missing:
-            raise UserError(f"{path}: missing column(s) {', '.join(missing)}")
-    if st.num_rows != 1:
-        raise UserError(f"{spath}: expected one row, got {st.num_rows}")
-    n = int(st["n_points"][0].as_py())
-    dim = int(params.get("dim", 3))
-    d = 4 if dim == 3 else 3
-    try:
-        grasps = tables.list_column_to_array(gt["points"], d)
-    except ValueError as exc:
-        raise UserError(f"{gpath}: bad 'points' column ({exc})") from None
-    if grasps.size and (grasps.min() < 0 or grasps.max() >= n):
-        raise UserError(f"{gpath}: contact ids out of range [0, {n})")
-    graph = switching.SwitchingGraph(
-        n, grasps, gt["score"].to_numpy(), params=params,
-        component=gt["component"].to_numpy())
-    return graph
+    return tables.read_graph(gpath, spath)
 
 
 def cmd_plan(args):

@@ -275,3 +275,25 @@ def _svg_path(d):
     if len(pts) < 3:
         raise ValueError("path has fewer than 3 vertices")
     return np.array(pts, dtype=np.float64)
+
+
+# --------------------------------------------------------------------------- summaries
+
+
+def describe(vertices):
+    """What the pipeline records of a 2D object: extents, diagonal, area (as ``volume``)."""
+    v = np.asarray(vertices, dtype=np.float64)
+    ext = np.ptp(v, axis=0)
+    area = 0.5 * np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1])
+    return {"kind": "polygon", "surface": "polygon", "faces": int(len(v)),
+            "extents": [float(ext[0]), float(ext[1]), 0.0], "diagonal": float(np.linalg.norm(ext)),
+            "facets": int(len(v)), "volume": float(abs(area))}
+
+
+def edge_facets(vertices):
+    """The polygon's edges as facets (z = 0): inward normals (e, 3), lengths (e,), ends (e, 2, 3)."""
+    start, direction, length, normal = edges(vertices)
+    end = start + direction * length[:, None]
+    z = np.zeros(len(start))
+    ends = np.stack([np.column_stack([start, z]), np.column_stack([end, z])], axis=1)
+    return np.column_stack([normal, z]), length, ends

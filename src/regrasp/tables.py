@@ -1,4 +1,4 @@
-"""Parquet tables of the project (DESIGN.md section 6) and their schemas.
+"""Parquet tables of the project and their schemas (docs/design.md §8).
 
 Every writer goes through :func:`write_table`, which writes to a temporary
 file beside the target and renames it into place, so a killed job never
@@ -22,38 +22,109 @@ def _pa():
 
 
 def schema(name):
-    """Arrow schema of a core table.
+    """Arrow schema of a table (docs/design.md §8). Every Parquet schema lives here.
 
     Parameters
     ----------
     name : str
-        ``contacts``, ``grasps``, ``stats``, ``queries`` or ``plans``
-        (``stats`` is open: the listed columns come first).
+        - ``contacts``, ``grasps``, ``stats``, ``queries``, ``plans``: the
+          discrete graph's tables (``stats`` is open: the listed columns
+          come first; ``queries`` is the core that ``regrasp plan`` writes);
+        - ``object_queries``: the pipeline's ``queries`` table (the core
+          plus source, snaps, bottleneck, epsilon, verified, seconds);
+        - ``facets``, ``facet_nodes``, ``facet_edges``, ``facet_queries``,
+          ``facet_plans``, ``facet_stats``: the continuous graph's tables;
+        - ``summary``: ``summary.parquet``.
 
     Returns
     -------
     pyarrow.Schema
     """
-    pa = _pa()
-    schemas = {
-        "contacts": [("point", pa.int32()), ("x", pa.float64()), ("y", pa.float64()),
-                     ("z", pa.float64()), ("nx", pa.float64()), ("ny", pa.float64()),
-                     ("nz", pa.float64())],
-        "grasps": [("grasp", pa.int64()), ("points", pa.list_(pa.int32())),
-                   ("component", pa.int32()), ("score", pa.float64())],
-        "queries": [("query", pa.int32()), ("start", pa.list_(pa.int32())),
-                    ("goal", pa.list_(pa.int32())), ("found", pa.bool_()),
-                    ("switches", pa.int32()), ("reason", pa.string())],
-        "plans": [("query", pa.int32()), ("step", pa.int32()), ("action", pa.string()),
-                  ("release", pa.int32()), ("place", pa.int32()),
-                  ("points", pa.list_(pa.int32())), ("score", pa.float64())],
-        "stats": [("n_points", pa.int64()), ("n_grasps", pa.int64()), ("n_edges", pa.int64()),
-                  ("n_components", pa.int64()), ("largest_component", pa.int64()),
-                  ("fc_tests", pa.int64()), ("seconds", pa.float64())],
-    }
-    if name not in schemas:
+    if name not in _SCHEMAS:
         raise ValueError(f"unknown table {name!r}")
-    return pa.schema(schemas[name])
+    pa = _pa()
+    return pa.schema([(n, _type(pa, t)) for n, t in _SCHEMAS[name]])
+
+
+def _type(pa, name):
+    if name.startswith("list<"):
+        return pa.list_(_type(pa, name[5:-1]))
+    return {"bool": pa.bool_(), "string": pa.string()}.get(name) or getattr(pa, name)()
+
+
+_QUERIES = [("query", "int32"), ("start", "list<int32>"), ("goal", "list<int32>"),
+            ("found", "bool"), ("switches", "int32"), ("reason", "string")]
+
+#: The continuous graph's statistics (``facet_stats`` table, ``facet_*`` status keys).
+FACET_STATS = [
+    ("facet_elements", "int64"),
+    ("facet_elements_total", "int64"), ("facet_size_share", "float64"),
+    ("facet_note", "string"), ("facet_tuples", "int64"), ("facet_pieces", "int64"),
+    ("facet_nodes", "int64"), ("facet_edges", "int64"), ("facet_components", "int64"),
+    ("facet_largest_component", "int64"), ("facet_lps", "int64"),
+    ("facet_coverage", "float64"), ("facet_coverage_samples", "int64"),
+    ("facet_fc_samples", "int64"), ("facet_false_claims", "int64"),
+    ("facet_queries", "int64"), ("facet_found", "int64"), ("facet_verified", "int64"),
+    ("facet_unverified", "int64"), ("facet_user_query_error", "string"),
+    ("facet_seconds", "float64"),
+]
+
+_SCHEMAS = {
+    "contacts": [("point", "int32"), ("x", "float64"), ("y", "float64"), ("z", "float64"),
+                 ("nx", "float64"), ("ny", "float64"), ("nz", "float64")],
+    "grasps": [("grasp", "int64"), ("points", "list<int32>"), ("component", "int32"),
+               ("score", "float64")],
+    "queries": _QUERIES,
+    "object_queries": _QUERIES + [
+        ("source", "string"), ("start_snap", "float64"), ("goal_snap", "float64"),
+        ("bottleneck", "float64"), ("epsilon", "float64"), ("verified", "bool"),
+        ("seconds", "float64")],
+    "plans": [("query", "int32"), ("step", "int32"), ("action", "string"),
+              ("release", "int32"), ("place", "int32"), ("points", "list<int32>"),
+              ("score", "float64")],
+    "stats": [("n_points", "int64"), ("n_grasps", "int64"), ("n_edges", "int64"),
+              ("n_components", "int64"), ("largest_component", "int64"),
+              ("fc_tests", "int64"), ("seconds", "float64")],
+    "facets": [("facet", "int32"), ("nx", "float64"), ("ny", "float64"), ("nz", "float64"),
+               ("area", "float64"), ("vertices", "list<float64>")],
+    "facet_nodes": [("node", "int32"), ("facets", "list<int32>"), ("component", "int32"),
+                    ("positions", "list<float64>"), ("radius", "float64"),
+                    ("pieces", "int32")],
+    "facet_edges": [("node_a", "int32"), ("node_b", "int32"), ("facets", "list<int32>"),
+                    ("positions", "list<float64>")],
+    "facet_queries": [("query", "int32"), ("source", "string"),
+                      ("start_facets", "list<int32>"), ("goal_facets", "list<int32>"),
+                      ("found", "bool"), ("switches", "int32"), ("slides", "int32"),
+                      ("verified", "bool"), ("reason", "string"), ("seconds", "float64")],
+    "facet_plans": [("query", "int32"), ("step", "int32"), ("action", "string"),
+                    ("facets", "list<int32>"), ("positions", "list<float64>"),
+                    ("release", "int32"), ("place", "int32"), ("depth", "float64")],
+    "facet_stats": FACET_STATS,
+    "summary": [
+        ("object", "string"), ("status", "string"), ("reason", "string"),
+        ("source", "string"), ("kind", "string"), ("surface", "string"),
+        ("faces_in", "int64"), ("faces", "int64"), ("extent_x", "float64"),
+        ("extent_y", "float64"), ("extent_z", "float64"), ("diagonal", "float64"),
+        ("volume", "float64"), ("parts", "int64"), ("facets", "int64"),
+        ("contacts", "int64"), ("n_grasps", "int64"), ("n_edges", "int64"),
+        ("n_components", "int64"), ("queries", "int64"), ("found", "int64"),
+        ("unverified", "int64"), ("switches_median", "float64"),
+        ("facet_status", "string"), ("facet_reason", "string"), ("facet_note", "string"),
+        ("facet_nodes", "int64"), ("facet_edges", "int64"), ("facet_components", "int64"),
+        ("facet_coverage", "float64"), ("facet_false_claims", "int64"),
+        ("facet_found", "int64"), ("facet_unverified", "int64")],
+}
+
+
+def table(name, columns):
+    """A table of schema ``name`` from a dict of column -> values (lists or arrays)."""
+    pa = _pa()
+    return pa.table(columns, schema=schema(name))
+
+
+def empty(name):
+    """The empty table of schema ``name`` (the outputs of a rejected object)."""
+    return schema(name).empty_table()
 
 
 def versions():
@@ -285,3 +356,107 @@ def stats_table(row):
         if k not in cols:
             cols[k] = pa.array([v])
     return pa.table(cols)
+
+
+def read_graph(grasps_path, stats_path):
+    """Rebuild a :class:`~regrasp.switching.SwitchingGraph` from its ``grasps`` and ``stats``.
+
+    Raises
+    ------
+    ValueError
+        Naming the file and what is wrong: unreadable, missing columns, not
+        one stats row, rows of the wrong length, contact ids out of range.
+    """
+    import pyarrow.parquet as pq
+
+    from . import switching
+
+    try:
+        gt = pq.read_table(grasps_path)
+        st = pq.read_table(stats_path)
+    except Exception as exc:  # pyarrow raises several types for bad files
+        folder = os.path.dirname(os.fspath(grasps_path)) or "."
+        raise ValueError(f"{folder}: unreadable graph tables ({exc})") from None
+    params = read_params(grasps_path)
+    for path, table, cols in ((stats_path, st, ("n_points",)),
+                              (grasps_path, gt, ("points", "score", "component"))):
+        missing = [c for c in cols if c not in table.column_names]
+        if missing:
+            raise ValueError(f"{path}: missing column(s) {', '.join(missing)}")
+    if st.num_rows != 1:
+        raise ValueError(f"{stats_path}: expected one row, got {st.num_rows}")
+    n = int(st["n_points"][0].as_py())
+    d = 4 if int(params.get("dim", 3)) == 3 else 3
+    try:
+        grasps = list_column_to_array(gt["points"], d)
+    except ValueError as exc:
+        raise ValueError(f"{grasps_path}: bad 'points' column ({exc})") from None
+    if grasps.size and (grasps.min() < 0 or grasps.max() >= n):
+        raise ValueError(f"{grasps_path}: contact ids out of range [0, {n})")
+    return switching.SwitchingGraph(n, grasps, gt["score"].to_numpy(), params=params,
+                                    component=gt["component"].to_numpy())
+
+
+def facets_table(normals, areas, polygons):
+    """The ``facets`` table: facet id, inward normal, area, vertices (flat xyz list)."""
+    pa = _pa()
+    n = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+    if len(n) == 0:
+        return empty("facets")
+    return pa.table({
+        "facet": pa.array(np.arange(len(n), dtype=np.int32)),
+        "nx": n[:, 0], "ny": n[:, 1], "nz": n[:, 2],
+        "area": np.asarray(areas, dtype=np.float64),
+        "vertices": pa.array([np.asarray(p, dtype=np.float64).ravel().tolist() for p in polygons],
+                             type=pa.list_(pa.float64())),
+    }, schema=schema("facets"))
+
+
+def read_facets(path):
+    """The inward normals (f, 3) and vertex rings (list of (v, 3)) of a ``facets`` table."""
+    import pyarrow.parquet as pq
+
+    t = pq.read_table(path).to_pydict()
+    normals = np.column_stack([t["nx"], t["ny"], t["nz"]]).astype(np.float64).reshape(-1, 3)
+    return normals, [np.asarray(v, dtype=np.float64).reshape(-1, 3) for v in t["vertices"]]
+
+
+def facet_graph_tables(graph, ids, node_pos):
+    """The ``facet_nodes`` and ``facet_edges`` tables of a continuous graph.
+
+    ``ids`` maps the graph's elements to the object's facet (or edge) ids;
+    ``node_pos`` (N, 3 k) are the node witnesses' world finger positions
+    (:func:`regrasp.answers.node_positions`). Edge positions are the
+    ``3 (k + 1)`` world positions of each edge witness.
+    """
+    pa = _pa()
+    g = graph
+    k = g.elements.fingers
+    fid = np.asarray(ids, dtype=np.int32)
+    N, G = g.n_nodes, len(g.edges)
+    tup = g.tuples[g.node_tuple] if N else np.zeros((0, k), np.int32)
+    pos = node_pos
+    nodes = pa.table({
+        "node": pa.array(np.arange(N, dtype=np.int32)),
+        "facets": list_array(fid[tup]),
+        "component": pa.array(g.node_component.astype(np.int32)),
+        "positions": list_array(pos, np.float64),
+        "radius": g.pieces.radius[g.node_piece] if N else np.zeros(0),
+        "pieces": pa.array(np.bincount(g.piece_node, minlength=N).astype(np.int32)),
+    }, schema=schema("facet_nodes"))
+    epos = (g.positions(g.edge_elements, g.edge_witness).reshape(G, 3 * (k + 1))
+            if G else np.zeros((0, 3 * (k + 1))))
+    edges = pa.table({
+        "node_a": pa.array(g.edges[:, 0].astype(np.int32)),
+        "node_b": pa.array(g.edges[:, 1].astype(np.int32)),
+        "facets": list_array(fid[g.edge_elements.reshape(G, k + 1)]),
+        "positions": list_array(epos, np.float64),
+    }, schema=schema("facet_edges"))
+    return nodes, edges
+
+
+def one_row(name, row):
+    """A one-row table of schema ``name`` from a dict (missing columns are null)."""
+    pa = _pa()
+    sch = schema(name)
+    return pa.table({f.name: pa.array([row.get(f.name)], type=f.type) for f in sch}, schema=sch)

@@ -6,7 +6,7 @@ import jsonschema
 from snakemake.exceptions import WorkflowError
 from snakemake.utils import validate
 
-from regrasp import pipeline
+from regrasp import discovery, formats, queries
 
 
 def _validate_config():
@@ -31,7 +31,7 @@ _validate_config()
 RESULTS = config["results"].rstrip("/")
 DATASET = config["dataset"]
 try:
-    OBJECTS, PROBLEMS = pipeline.discover(DATASET)
+    OBJECTS, PROBLEMS = discovery.discover(DATASET)
 except ValueError as exc:
     raise WorkflowError(f"config.yaml: bad value for 'dataset': {exc}") from None
 
@@ -42,8 +42,8 @@ wildcard_constraints:
 
 # 3D objects (meshes and clouds) go through every stage; 2D objects (polygons)
 # only through the continuous graph.
-MESHES = {n: p for n, p in OBJECTS.items() if not pipeline.is_polygon(p)}
-POLYGONS = {n: p for n, p in OBJECTS.items() if pipeline.is_polygon(p)}
+MESHES = {n: p for n, p in OBJECTS.items() if not formats.is_polygon(p)}
+POLYGONS = {n: p for n, p in OBJECTS.items() if formats.is_polygon(p)}
 
 
 def _names_regex(names):
@@ -55,26 +55,19 @@ def _names_regex(names):
 POLYGON_NAMES = _names_regex(POLYGONS)
 
 
-def last_status(name):
-    """The status that ends an object's chain (the summary reads it)."""
-    if name in POLYGONS:
-        return f"{RESULTS}/objects/{name}/continuous.json"
-    return f"{RESULTS}/objects/{name}/plan.json"
-
-
 def object_file(wildcards):
     return OBJECTS[wildcards.name]
 
 
 def user_queries(wildcards):
     """The user's query file beside the object, when there is one."""
-    path = os.path.join(DATASET, wildcards.name + pipeline.QUERY_SUFFIX)
+    path = os.path.join(DATASET, wildcards.name + queries.QUERY_SUFFIX)
     return [path] if os.path.exists(path) else []
 
 
 def user_facet_queries(wildcards):
     """The user's switch-and-slide query file beside the object, when there is one."""
-    path = os.path.join(DATASET, wildcards.name + pipeline.FACET_QUERY_SUFFIX)
+    path = os.path.join(DATASET, wildcards.name + queries.FACET_QUERY_SUFFIX)
     return [path] if os.path.exists(path) else []
 
 

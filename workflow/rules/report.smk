@@ -18,6 +18,8 @@ rule draw:
         "../envs/regrasp.yaml"
     log:
         f"{RESULTS}/logs/draw/{{name}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/draw/{{name}}.tsv"
     script:
         "../scripts/draw.py"
 
@@ -36,5 +38,7 @@ rule overview:
         "../envs/regrasp.yaml"
     log:
         f"{RESULTS}/logs/overview.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/overview.tsv"
     script:
         "../scripts/overview.py"

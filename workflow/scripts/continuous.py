@@ -1,17 +1,17 @@
-"""Snakemake script: the continuous switching graph (regrasp.pipeline.stage_continuous)."""
+"""Snakemake script: the continuous switching graph (regrasp.stages.continuous)."""
 import os
 import sys
 
 sys.stderr = open(snakemake.log[0], "w", buffering=1)  # noqa: F821
 os.environ["NUMBA_NUM_THREADS"] = str(snakemake.threads)  # before numba is imported
-from regrasp import pipeline  # noqa: E402
+from regrasp.stages import continuous  # noqa: E402
 
 inp, out = snakemake.input, snakemake.output
 outs = {"facet_nodes": out.nodes, "facet_edges": out.edges, "facet_queries": out.queries,
-        "facet_plans": out.plans}
+        "facet_plans": out.plans, "facet_stats": out.stats}
 if "facets" in out.keys():
     outs["facets"] = out.facets
-pipeline.stage_continuous(snakemake.params.source, inp.get("facets"), inp.get("status"),
-                          dict(snakemake.params.continuous), dict(snakemake.params.friction),
-                          snakemake.params.seed, outs, out.status,
-                          user_queries=inp.user[0] if inp.get("user") else None)
+continuous.run(snakemake.params.source, inp.get("facets"), inp.get("status"),
+               dict(snakemake.params.continuous), dict(snakemake.params.friction),
+               snakemake.params.seed, outs, out.status,
+               user_queries=inp.user[0] if inp.get("user") else None)

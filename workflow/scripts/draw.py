@@ -2,8 +2,9 @@
 import sys
 
 sys.stderr = open(snakemake.log[0], "w", buffering=1)  # noqa: F821
-from regrasp import figures, pipeline  # noqa: E402
+from regrasp import figures  # noqa: E402
+from regrasp.files import read_json  # noqa: E402
 
 inp = snakemake.input
 figures.object_figure(snakemake.wildcards.name, inp.mesh, inp.contacts, inp.plans,
-                      pipeline.read_json(inp.status), snakemake.output[0])
+                      read_json(inp.status), snakemake.output[0])

@@ -1,12 +1,11 @@
-"""Snakemake script: the discrete switching graph (regrasp.pipeline.stage_graph)."""
+"""Snakemake script: the discrete switching graph (regrasp.stages.graph)."""
 import os
 import sys
 
 sys.stderr = open(snakemake.log[0], "w", buffering=1)  # noqa: F821
 os.environ["NUMBA_NUM_THREADS"] = str(snakemake.threads)  # before numba is imported
-from regrasp import pipeline  # noqa: E402
+from regrasp.stages import graph  # noqa: E402
 
 out = snakemake.output
-pipeline.stage_graph(snakemake.input.contacts, snakemake.input.status,
-                     dict(snakemake.params.friction), out.grasps, out.stats, out.status,
-                     in_continuous=snakemake.input.continuous)
+graph.run(snakemake.input.contacts, snakemake.input.status, dict(snakemake.params.friction),
+          out.grasps, out.stats, out.status)

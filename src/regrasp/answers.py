@@ -1,0 +1,185 @@
+"""Answering an object's regrasp queries, with the exact re-check of every plan.
+
+The plan and continuous stages call these; they return the columns of the
+``queries``/``plans`` and ``facet_queries``/``facet_plans`` tables
+(:mod:`regrasp.tables`). Every plan is checked again by the exact test
+(HiGHS). A plan that fails the check stays in the tables with ``found =
+False``, ``verified = False`` and a reason naming the step that failed
+(docs/design.md §6, §7); ``verified`` is null where no plan was found.
+"""
+
+import time
+
+import numpy as np
+
+from . import tables
+
+
+def discrete_jobs(graph, points, plans_cfg, seed, user_path=None):
+    """The queries to answer on a discrete graph: random ones, then the user's.
+
+    Returns
+    -------
+    jobs : list of (source, start row, goal row, start ids, goal ids, snaps, reason)
+        ``reason`` is set when a user's grasp is not in the graph (not FC).
+    user_note : str
+        Why the user's file was not read ("" when it was, or there is none).
+    """
+    from . import queries, search
+
+    jobs = []
+    for s, g in search.random_queries(graph, plans_cfg["queries"], seed=seed):
+        jobs.append(("random", int(s), int(g), graph.grasps[s].tolist(),
+                     graph.grasps[g].tolist(), (0.0, 0.0), ""))
+    user_note = ""
+    if user_path:
+        try:
+            for q, sids, gids, ssnap, gsnap in queries.read_contact_queries(user_path, points,
+                                                                              graph.d):
+                rows, reason = [], ""
+                for label, ids in (("start", sids), ("goal", gids)):
+                    r = graph.index(ids)
+                    if r < 0 and not reason:
+                        reason = f"{label} grasp {ids} (snapped) is not force closure"
+                    rows.append(r)
+                jobs.append((f"user:{q}", rows[0], rows[1], sids, gids, (ssnap, gsnap), reason))
+        except ValueError as exc:
+            user_note = str(exc)
+    return jobs, user_note
+
+
+def first_failure(wrenches, grasps):
+    """Index of the first grasp (rows of contact ids) that fails the exact test, or -1."""
+    from . import closure, contact
+
+    for i, g in enumerate(grasps):
+        if not closure.fc_reference(contact.grasp_wrenches(wrenches, g))[0]:
+            return i
+    return -1
+
+
+def answer_discrete(graph, wrenches, jobs, plans_cfg):
+    """Plan every job on a discrete graph; the ``queries`` and ``plans`` columns.
+
+    ``wrenches`` are the contacts' primitive wrenches
+    (:func:`regrasp.contact.primitive_wrenches`), for the exact re-check and
+    the Ferrari-Canny epsilon of each plan's weakest grasp.
+    """
+    from . import closure, contact, search
+
+    qcols = {f.name: [] for f in tables.schema("object_queries")}
+    pcols = {f.name: [] for f in tables.schema("plans")}
+    for qi, (source, s, g, sids, gids, snaps, reason) in enumerate(jobs):
+        tq = time.perf_counter()
+        found, switches, bottleneck, eps, verified = False, None, None, None, None
+        if not reason:
+            p = search.plan_rows(graph, s, g, objective=plans_cfg["objective"],
+                                 extra_switches=plans_cfg["extra_switches"])
+            found, reason = p.found, p.reason
+            if p.found:
+                switches = p.switches
+                bottleneck = p.bottleneck(graph)
+                weakest = p.nodes[np.argmin(graph.score[p.nodes])]
+                eps = closure.ferrari_canny(contact.grasp_wrenches(wrenches,
+                                                                   graph.grasps[weakest]))
+                bad = first_failure(wrenches, graph.grasps[p.nodes])
+                verified = bad < 0
+                if not verified:
+                    found = False
+                    reason = (f"step {bad}: grasp {graph.grasps[p.nodes[bad]].tolist()} fails "
+                              "the exact force-closure test (HiGHS)")
+                for row in p.steps(graph):
+                    pcols["query"].append(qi)
+                    for k in ("step", "action", "release", "place", "points", "score"):
+                        pcols[k].append(row[k])
+        for k, v in (("query", qi), ("start", sids), ("goal", gids), ("found", found),
+                     ("switches", switches), ("reason", reason), ("source", source),
+                     ("start_snap", snaps[0]), ("goal_snap", snaps[1]),
+                     ("bottleneck", bottleneck), ("epsilon", eps), ("verified", verified),
+                     ("seconds", time.perf_counter() - tq)):
+            qcols[k].append(v)
+    return qcols, pcols
+
+
+def node_positions(graph):
+    """World finger positions of every node's witness grasp, (N, 3 k)."""
+    g = graph
+    k, d1 = g.elements.fingers, g.elements.dim - 1
+    N = g.n_nodes
+    if not N:
+        return np.zeros((0, 3 * k))
+    tup = g.tuples[g.node_tuple]
+    wit = np.array([g.node_witness(n) for n in range(N)]).reshape(N, k, d1)
+    return g.positions(tup, wit).reshape(N, 3 * k)
+
+
+def continuous_jobs(graph, node_pos, count, seed, user_path=None):
+    """The switch-and-slide queries to answer: random ones, then the user's.
+
+    A random query goes from one node's witness to the centre of a random
+    piece of another node (of the same node when there is only one).
+
+    Returns
+    -------
+    jobs : list of (source, start (k, 3), goal (k, 3))
+    user_note : str
+        Why the user's file was not read ("" when it was, or there is none).
+    """
+    from . import queries
+
+    g = graph
+    k, d1 = g.elements.fingers, g.elements.dim - 1
+    N = g.n_nodes
+    rng = np.random.default_rng(seed)
+    jobs = []
+    for _ in range(int(count) if N else 0):
+        a, b = rng.choice(N, size=2, replace=False) if N > 1 else (0, 0)
+        pb = int(rng.choice(np.flatnonzero(g.piece_node == b)))
+        ub = g.pieces.centre[pb, :k * d1].reshape(k, d1)
+        jobs.append(("random", node_pos[a].reshape(k, 3),
+                     g.positions(g.tuples[g.pieces.tuple[pb]], ub)))
+    user_note = ""
+    if user_path:
+        try:
+            for qid, start, goal in queries.read_facet_queries(user_path, k):
+                jobs.append((f"user:{qid}", start, goal))
+        except ValueError as exc:
+            user_note = str(exc)
+    return jobs, user_note
+
+
+def answer_continuous(graph, jobs, ids):
+    """Plan every job on a continuous graph; the ``facet_queries`` and ``facet_plans`` columns.
+
+    ``ids`` maps the graph's elements to the object's facet (or edge) ids.
+    """
+    from . import slide
+
+    fid = np.asarray(ids)
+    q = {f.name: [] for f in tables.schema("facet_queries")}
+    pl = {f.name: [] for f in tables.schema("facet_plans")}
+    for qi, (source, start, goal) in enumerate(jobs):
+        tq = time.perf_counter()
+        try:
+            r = slide.plan(graph, start, goal)
+        except ValueError as exc:
+            r = slide.SlidePlan(False, str(exc))
+        planned = bool(r.steps)
+        se = [] if r.start_elements is None else [int(fid[e]) for e in r.start_elements]
+        ge = [] if r.goal_elements is None else [int(fid[e]) for e in r.goal_elements]
+        for key, v in (("query", qi), ("source", source), ("start_facets", se),
+                       ("goal_facets", ge), ("found", r.found),
+                       ("switches", r.switches if planned else None),
+                       ("slides", r.slides if planned else None),
+                       ("verified", r.verified if planned else None),
+                       ("reason", r.reason), ("seconds", time.perf_counter() - tq)):
+            q[key].append(v)
+        for si, st in enumerate(r.steps):
+            for key, v in (("query", qi), ("step", si), ("action", st.action),
+                           ("facets", [int(fid[e]) for e in st.elements]),
+                           ("positions", st.positions.ravel().tolist()),
+                           ("release", st.release if st.release >= 0 else None),
+                           ("place", st.place if st.place >= 0 else None),
+                           ("depth", st.depth)):
+                pl[key].append(v)
+    return q, pl

@@ -1,0 +1,130 @@
+"""Stage ``continuous``: the continuous switching graph of an object's facets or polygon edges."""
+
+import time
+
+import numpy as np
+
+from .. import formats, tables
+from ..errors import Rejected
+from ..files import read_json
+from ..status import guard
+
+#: The tables this stage writes (``facets`` too for polygons).
+OUTPUTS = ("facet_nodes", "facet_edges", "facet_queries", "facet_plans", "facet_stats")
+
+
+def _elements(src, in_facets, status):
+    """The graph's elements: a polygon's edges (2D) or the coarse model's facets (3D)."""
+    from .. import continuous, polygon
+
+    if formats.is_polygon(src):
+        return continuous.polygon_elements(polygon.read_polygon(src))
+    normals, polys = tables.read_facets(in_facets)
+    centre = status.get("centroid")
+    return continuous.facet_elements(normals, polys, center=None if centre is None
+                                     else np.asarray(centre, dtype=np.float64))
+
+
+def _largest(el, max_facets):
+    """At most ``max_facets`` elements, the largest (ids, share of the size, note)."""
+    total, size = len(el), el.sizes()
+    ids = np.arange(total)
+    if total <= max_facets:
+        return el, ids, 1.0, ""
+    ids = np.sort(np.argsort(-size, kind="stable")[:max_facets])
+    share = float(size[ids].sum() / size.sum()) if size.sum() > 0 else 0.0
+    what = ("edges", "length") if el.dim == 2 else ("facets", "area")
+    note = (f"the {len(ids)} largest of {total} {what[0]} ({share:.0%} of the "
+            f"{what[1]}; continuous.max_facets={max_facets})")
+    return el.take(ids), ids, share, note
+
+
+def _check_witnesses(g):
+    """Every node and edge witness written must pass the exact test (else a bug)."""
+    from .. import continuous
+
+    k = g.elements.fingers
+    tup = g.tuples[g.node_tuple] if g.n_nodes else np.zeros((0, k), np.int32)
+    wit = np.array([g.node_witness(n) for n in range(g.n_nodes)]).reshape(
+        g.n_nodes, k, g.elements.dim - 1)
+    fc_n, _ = continuous.exact_fc(g, tup, wit)
+    fc_e, _ = continuous.exact_fc(g, g.edge_elements, g.edge_witness)
+    if not (fc_n.all() and fc_e.all()):
+        raise RuntimeError(f"{int((~fc_n).sum())} node and {int((~fc_e).sum())} edge "
+                           "witnesses fail the exact test")
+
+
+def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_queries=None):
+    """The continuous switching graph, its coverage and switch-and-slide queries.
+
+    ``in_facets``/``in_json`` are the segment stage's ``facets`` table and
+    status (None for a polygon, read from ``src``). ``outs`` maps the names
+    of :data:`OUTPUTS` (and for polygons ``facets``) to paths. Random
+    queries go from one node's witness grasp to another's; every plan is
+    checked by the exact test (``verified``). The ``facet_stats`` row and the
+    status carry the statistics, including the coverage of the sufficient
+    conditions.
+    """
+    import pyarrow as pa
+
+    from .. import answers, continuous, polygon
+
+    status = read_json(in_json) if in_json else {"status": "ok", "source": src}
+    meta = dict(params, friction=friction, seed=seed)
+
+    def empty():
+        for name, path in outs.items():
+            tables.write_table(tables.empty(name), path, params={"status": "rejected"})
+
+    def work():
+        t0 = time.perf_counter()
+        el = _elements(src, in_facets, status)
+        if len(el) < el.fingers:
+            raise Rejected(f"{len(el)} facets: a {el.fingers}-finger grasp needs at least "
+                           f"{el.fingers}")
+        total = len(el)
+        # with more than max_facets, the largest ones are the graph's elements
+        # (fingers on the others are not planned: a smaller graph, still exact)
+        el, ids, share, note = _largest(el, params["max_facets"])
+        g = continuous.build_graph(el, mu=friction["mu"], cone_edges=friction["cone_edges"],
+                                   margin=friction["margin"], max_choices=params["max_choices"],
+                                   max_pieces=params["max_pieces"],
+                                   fit_samples=params["fit_samples"], seed=seed)
+        cov = continuous.coverage(g, samples=params["coverage_samples"], seed=seed)
+        if cov["false_claims"]:
+            raise RuntimeError(f"{cov['false_claims']} grasps claimed by the sets fail the "
+                               "exact test")
+        _check_witnesses(g)
+        pos = answers.node_positions(g)
+        nodes, edges = tables.facet_graph_tables(g, ids, pos)
+        tables.write_table(nodes, outs["facet_nodes"], params=meta)
+        tables.write_table(edges, outs["facet_edges"], params=meta)
+        jobs, user_note = answers.continuous_jobs(g, pos, params["queries"], seed, user_queries)
+        q, pl = answers.answer_continuous(g, jobs, ids)
+        tables.write_table(pa.table(q, schema=tables.schema("facet_queries")),
+                           outs["facet_queries"], params=meta)
+        tables.write_table(pa.table(pl, schema=tables.schema("facet_plans")),
+                           outs["facet_plans"], params=meta)
+        extra = {}
+        if formats.is_polygon(src):
+            v = polygon.read_polygon(src)
+            extra = polygon.describe(v)
+            if "facets" in outs:
+                tables.write_table(tables.facets_table(*polygon.edge_facets(v)), outs["facets"],
+                                   params=meta)
+        s = g.stats
+        st = dict(facet_elements=len(el),
+                  facet_elements_total=total, facet_size_share=share, facet_note=note,
+                  facet_tuples=s["tuples"], facet_pieces=s["pieces"], facet_nodes=s["nodes"],
+                  facet_edges=s["edges"], facet_components=s["components"],
+                  facet_largest_component=s["largest_component"], facet_lps=s["lps"],
+                  facet_coverage=cov["coverage"], facet_coverage_samples=cov["samples"],
+                  facet_fc_samples=cov["fc"], facet_false_claims=cov["false_claims"],
+                  facet_queries=len(jobs), facet_found=int(sum(q["found"])),
+                  facet_verified=sum(v is True for v in q["verified"]),
+                  facet_unverified=sum(v is False for v in q["verified"]),
+                  facet_user_query_error=user_note, facet_seconds=time.perf_counter() - t0)
+        tables.write_table(tables.one_row("facet_stats", st), outs["facet_stats"], params=meta)
+        return dict(status, **extra, **st, seconds=time.perf_counter() - t0)
+
+    guard("continuous", status, work, empty, out_json)

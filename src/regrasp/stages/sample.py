@@ -1,0 +1,46 @@
+"""Stage ``sample``: contacts with inward normals (:func:`regrasp.mesh.sample_contacts`)."""
+
+import time
+
+import numpy as np
+
+from .. import tables
+from ..errors import Rejected
+from ..files import read_json, read_labels, read_mesh
+from ..status import guard
+
+
+def run(in_mesh, in_labels, in_json, count, seed, out_contacts, out_json):
+    """``count`` contacts spread over the surface and its parts; the ``contacts`` table."""
+    from .. import mesh
+
+    status = read_json(in_json)
+
+    def empty():
+        table = tables.contacts_table(np.zeros((0, 3)), np.zeros((0, 3)), extra={
+            "face": np.zeros(0, np.int64), "part": np.zeros(0, np.int32),
+            "facet": np.zeros(0, np.int32)})
+        tables.write_table(table, out_contacts, params={"status": "rejected"})
+
+    def work():
+        t0 = time.perf_counter()
+        surface = read_mesh(in_mesh)
+        labels = read_labels(in_labels)
+        if len(surface.faces) < 4:
+            raise Rejected(f"the decimated surface has only {len(surface.faces)} faces")
+        points, normals, face, part, facet = mesh.sample_contacts(
+            surface, int(count), seed=int(seed), face_part=labels["face_part"],
+            face_facet=labels["face_facet"])
+        distinct = len(np.unique(np.round(points, 12), axis=0))
+        if distinct < 4:
+            raise Rejected(f"too few distinct contacts ({distinct}) for a 4-finger grasp")
+        center = np.asarray(status["centroid"], dtype=np.float64)
+        radius = float(np.linalg.norm(points - center, axis=1).max())
+        table = tables.contacts_table(points, normals, extra={
+            "face": face.astype(np.int64), "part": part.astype(np.int32),
+            "facet": facet.astype(np.int32)}, center=center, radius=radius)
+        tables.write_table(table, out_contacts, params={"count": int(count), "seed": int(seed)})
+        return dict(status, contacts=int(len(points)), contact_radius=radius,
+                    seconds=time.perf_counter() - t0)
+
+    guard("sample", status, work, empty, out_json)

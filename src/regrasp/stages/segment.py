@@ -1,0 +1,56 @@
+"""Stage ``segment``: CoACD convex parts and the planar facets of a coarse model."""
+
+import time
+
+import numpy as np
+
+from .. import tables
+from ..files import read_json, read_mesh, write_labels, write_mesh
+from ..status import guard
+
+
+def run(in_mesh, in_json, params, out_parts, out_labels, out_facets, out_coarse, out_json):
+    """Convex parts and coarse-model facets of the decimated surface.
+
+    Writes the parts (one PLY), the face labels (``out_labels``: the part and
+    facet of every face, the face count of every part), the ``facets`` table,
+    the coarse model (PLY) and a status. ``params`` is the ``segment``
+    config section plus ``seed``.
+    """
+    from .. import mesh
+
+    status = read_json(in_json)
+
+    def empty():
+        write_mesh(out_parts, None)
+        write_mesh(out_coarse, None)
+        write_labels(out_labels, np.zeros(0, np.int32), np.zeros(0, np.int32),
+                     np.zeros(0, np.int64))
+        tables.write_table(tables.empty("facets"), out_facets, params={"status": "rejected"})
+
+    def work():
+        import trimesh
+
+        t0 = time.perf_counter()
+        surface = read_mesh(in_mesh)
+        parts = mesh.convex_parts(
+            surface, threshold=params["threshold"], max_convex_hull=params["max_parts"],
+            resolution=params["resolution"],
+            preprocess_resolution=params["preprocess_resolution"], seed=params["seed"])
+        t1 = time.perf_counter()
+        face_part = mesh.part_of_faces(surface, parts)
+        coarse, facets = mesh.coarse_model(surface, params["facet_faces"],
+                                           angle_tol_deg=params["facet_angle_deg"],
+                                           min_area_frac=params["facet_min_area"])
+        t2 = time.perf_counter()
+        write_mesh(out_parts, trimesh.util.concatenate(parts) if parts else None)
+        write_mesh(out_coarse, coarse)
+        write_labels(out_labels, face_part.astype(np.int32), facets.face_facet.astype(np.int32),
+                     np.array([len(p.faces) for p in parts], np.int64))
+        tables.write_table(tables.facets_table(facets.normals, facets.areas, facets.polygons),
+                           out_facets, params=params)
+        return dict(status, parts=len(parts), facets=len(facets), coarse_faces=len(coarse.faces),
+                    part_volumes=[float(p.volume) for p in parts], coacd_seconds=t1 - t0,
+                    facet_seconds=t2 - t1, seconds=time.perf_counter() - t0)
+
+    guard("segment", status, work, empty, out_json)

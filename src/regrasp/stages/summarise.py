@@ -1,0 +1,68 @@
+"""Stage ``summarise``: ``summary.parquet``, one row per object, rejected ones with their reason.
+
+The discrete chain (load ... plan) and the continuous graph of an object are
+independent jobs; their statuses are joined here, so an object's discrete
+results never wait for its continuous graph.
+"""
+
+from .. import tables
+from ..files import read_json
+from ..status import ok
+
+#: Summary columns read from the continuous graph's status.
+FACET_COLUMNS = ("facet_note", "facet_nodes", "facet_edges", "facet_components",
+                 "facet_coverage", "facet_false_claims", "facet_found", "facet_unverified")
+
+
+def row(name, discrete, facet):
+    """The summary row of one object from its last discrete status and its continuous status.
+
+    ``discrete`` is None for 2D objects (no discrete chain): their status is
+    the continuous graph's.
+    """
+    st = discrete if discrete is not None else facet
+    ext = st.get("extents") or [None, None, None]
+    out = {"object": name, "status": st.get("status"), "reason": st.get("reason", "")}
+    for key in ("source", "kind", "surface", "faces_in", "faces", "diagonal", "volume", "parts",
+                "facets", "contacts", "n_grasps", "n_edges", "n_components", "queries",
+                "found", "unverified", "switches_median"):
+        out[key] = st.get(key)
+    out.update(extent_x=ext[0], extent_y=ext[1], extent_z=ext[2])
+    good = ok(facet)
+    out["facet_status"] = facet.get("status", "missing")
+    out["facet_reason"] = "" if good else facet.get("reason", "")
+    for key in FACET_COLUMNS:
+        out[key] = facet.get(key) if good else None
+    out["facet_note"] = out["facet_note"] or ""
+    return out
+
+
+def run(discrete, continuous, problems, out_path, config=None):
+    """Write ``summary.parquet``.
+
+    Parameters
+    ----------
+    discrete : dict name -> path of the object's ``plan.json`` (3D objects)
+    continuous : dict name -> path of the object's ``continuous.json`` (every object)
+    problems : dict name -> reason
+        Objects rejected before any stage ran (name clashes, bad names).
+    out_path : str
+    config : dict, optional
+        Recorded in the table's metadata.
+
+    Returns
+    -------
+    list of (name, reason)
+        The rejected objects.
+    """
+    rows = []
+    for name, path in sorted(continuous.items()):
+        d = read_json(discrete[name]) if name in discrete else None
+        rows.append(row(name, d, read_json(path)))
+    for name, reason in sorted(problems.items()):
+        rows.append({"object": name, "status": "rejected", "reason": reason})
+    rows.sort(key=lambda r: r["object"])
+    schema = tables.schema("summary")
+    cols = {f.name: [r.get(f.name) for r in rows] for f in schema}
+    tables.write_table(tables.table("summary", cols), out_path, params=config)
+    return [(r["object"], r["reason"]) for r in rows if r["status"] != "ok"]

@@ -1,0 +1,626 @@
+"""The per-object stages of the workflow (regrasp.stages), in-process and fast.
+
+Every stage on a box, failures inside a stage (a rejection with a one-line
+reason and valid empty outputs), the summary, the facets table and the
+continuous stage. The real Snakemake runs are in test_workflow.py.
+"""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+
+from _helpers import no_temp_files, status, types, write_queries
+from regrasp import files, shapes, tables
+from regrasp import mesh as meshmod
+from regrasp import status as statusmod
+from regrasp.stages import continuous as s_continuous
+from regrasp.stages import decimate as s_decimate
+from regrasp.stages import graph as s_graph
+from regrasp.stages import load as s_load
+from regrasp.stages import plan as s_plan
+from regrasp.stages import sample as s_sample
+from regrasp.stages import segment as s_segment
+from regrasp.stages import summarise as s_summarise
+
+SEGMENT = dict(threshold=0.1, max_parts=8, resolution=100, preprocess_resolution=10,
+               facet_angle_deg=1.0, facet_min_area=0.0, facet_faces=24, seed=0)
+FRICTION = dict(mu=0.5, cone_edges=8, margin=0.01)
+PLANS = dict(queries=4, objective="switches", extra_switches=0)
+BOX_EXTENTS = (2.0, 1.2, 0.8)
+
+
+# --------------------------------------------------------------------------- summary
+
+
+SUMMARY_DOCUMENTED = ["object", "status", "reason", "extent_x", "extent_y", "extent_z",
+                      "diagonal", "volume", "faces", "parts", "facets", "contacts", "n_grasps",
+                      "n_edges", "n_components", "queries", "found", "switches_median"]
+
+
+def _ok_status():
+    return {"status": "ok", "reason": "", "source": "data/box.obj", "kind": "mesh",
+            "surface": "input", "faces_in": 12, "faces": 12, "extents": [2.0, 1.2, 0.8],
+            "diagonal": 2.4657, "volume": 1.92, "parts": 1, "facets": 6, "contacts": 12,
+            "n_grasps": 198, "n_edges": 1815, "n_components": 1, "queries": 4, "found": 3,
+            "switches_median": 2.5, "seconds": 0.1, "notes": []}
+
+
+def test_summarise_rows_for_ok_rejected_and_problem_objects(tmp_path):
+    files.write_json(tmp_path / "box.json", _ok_status())
+    # rejected at load: later stages pass on the load status
+    files.write_json(tmp_path / "empty.json", statusmod.rejected(
+        "data/empty.obj: empty file", source="data/empty.obj"))
+    # rejected at graph: the geometry columns are known, the graph ones are not
+    late = {k: v for k, v in _ok_status().items()
+            if k not in ("n_grasps", "n_edges", "n_components", "queries", "found",
+                         "switches_median")}
+    late.update(status="rejected", reason="graph failed: MemoryError: too big")
+    files.write_json(tmp_path / "late.json", late)
+    problems = {"dup": "2 files share the name 'dup': dup.obj, dup.stl"}
+    # the continuous graphs: the box's built, the others rejected
+    files.write_json(tmp_path / "box.c.json", dict(_ok_status(), facet_nodes=40,
+                                                    facet_coverage=0.25, facet_found=9,
+                                                    facet_unverified=1, facet_note=""))
+    files.write_json(tmp_path / "empty.c.json", statusmod.rejected(
+        "data/empty.obj: empty file", source="data/empty.obj"))
+    files.write_json(tmp_path / "late.c.json", statusmod.rejected("continuous failed: boom"))
+    out = tmp_path / "out" / "summary.parquet"
+    names = ("box", "empty", "late")
+    discrete = {name: str(tmp_path / f"{name}.json") for name in names}
+    cont = {name: str(tmp_path / f"{name}.c.json") for name in names}
+    bad = s_summarise.run(discrete, cont, problems, str(out), config={"seed": 0})
+    assert bad == [("dup", problems["dup"]), ("empty", "data/empty.obj: empty file"),
+                   ("late", "graph failed: MemoryError: too big")]
+    table = pq.read_table(out)
+    assert table.schema.remove_metadata() == tables.schema("summary")
+    assert set(SUMMARY_DOCUMENTED) <= set(table.schema.names)
+    rows = {r["object"]: r for r in table.to_pylist()}
+    assert list(rows) == ["box", "dup", "empty", "late"]  # one row per object, sorted
+    box = rows["box"]
+    assert box["status"] == "ok" and box["reason"] == ""
+    assert (box["extent_x"], box["extent_y"], box["extent_z"]) == BOX_EXTENTS
+    assert (box["n_grasps"], box["n_edges"], box["found"], box["switches_median"]) == \
+        (198, 1815, 3, 2.5)
+    for name in ("dup", "empty"):
+        r = rows[name]
+        assert r["status"] == "rejected" and r["reason"]
+        for col in ("extent_x", "volume", "faces", "contacts", "n_grasps", "found"):
+            assert r[col] is None, (name, col)
+    assert rows["empty"]["source"] == "data/empty.obj"
+    assert rows["late"]["volume"] == 1.92 and rows["late"]["n_grasps"] is None
+    # the continuous graph's columns come from its own status
+    assert (box["facet_status"], box["facet_nodes"], box["facet_coverage"]) == ("ok", 40, 0.25)
+    assert (box["facet_found"], box["facet_unverified"]) == (9, 1)
+    assert rows["late"]["facet_status"] == "rejected"
+    assert rows["late"]["facet_reason"] == "continuous failed: boom"
+    assert rows["late"]["facet_nodes"] is None and rows["dup"]["facet_status"] is None
+    meta = pq.read_schema(out).metadata
+    assert json.loads(meta[b"regrasp.params"]) == {"seed": 0}
+    assert b"regrasp.versions" in meta
+    no_temp_files(tmp_path)
+
+
+def test_summarise_of_nothing_is_an_empty_valid_table(tmp_path):
+    out = tmp_path / "summary.parquet"
+    assert s_summarise.run({}, {}, {}, str(out)) == []
+    table = pq.read_table(out)
+    assert table.num_rows == 0
+    assert table.schema.remove_metadata() == tables.schema("summary")
+
+
+def test_summarise_a_polygon_row_is_its_continuous_status(tmp_path):
+    files.write_json(tmp_path / "L.json", {"status": "ok", "reason": "", "kind": "polygon",
+                                           "extents": [2.0, 2.0, 0.0], "facet_nodes": 14})
+    out = tmp_path / "summary.parquet"
+    assert s_summarise.run({}, {"L": str(tmp_path / "L.json")}, {}, str(out)) == []
+    (row,) = pq.read_table(out).to_pylist()
+    assert (row["object"], row["status"], row["kind"], row["facet_status"]) == \
+        ("L", "ok", "polygon", "ok")
+    assert row["facet_nodes"] == 14 and row["n_grasps"] is None
+
+
+
+# --------------------------------------------------------------------------- facets
+
+
+FACETS_TYPES = {"facet": pa.int32(), "nx": pa.float64(), "ny": pa.float64(), "nz": pa.float64(),
+                "area": pa.float64(), "vertices": pa.list_(pa.float64())}
+
+
+def _facets_table(facets):
+    return tables.facets_table(facets.normals, facets.areas, facets.polygons)
+
+
+def test_facets_table_empty():
+    for empty in (tables.facets_table(np.zeros((0, 3)), [], []),
+                  _facets_table(meshmod.planar_facets(shapes.mesh("sphere"), min_area_frac=0.5))):
+        table = empty
+        assert table.num_rows == 0
+        assert {f.name: f.type for f in table.schema} == FACETS_TYPES
+
+
+def test_facets_table_of_a_box():
+    box = shapes.mesh("box")
+    facets = meshmod.planar_facets(box)
+    table = _facets_table(facets)
+    assert {f.name: f.type for f in table.schema} == FACETS_TYPES
+    assert table.schema.names == list(FACETS_TYPES)
+    assert table.num_rows == 6
+    rows = table.to_pylist()
+    assert [r["facet"] for r in rows] == list(range(6))
+    normals = np.array([[r["nx"], r["ny"], r["nz"]] for r in rows])
+    # inward axis normals, one per side
+    assert np.allclose(np.abs(normals).sum(axis=1), 1.0)
+    assert sorted(map(tuple, np.round(normals).astype(int))) == sorted(
+        [(1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)])
+    assert sum(r["area"] for r in rows) == pytest.approx(box.area)
+    for r, n in zip(rows, normals):
+        corners = np.array(r["vertices"]).reshape(-1, 3)
+        assert len(r["vertices"]) % 3 == 0 and len(corners) == 4
+        # a box side: its corners are on the face the (inward) normal points away from
+        axis = int(np.argmax(np.abs(n)))
+        assert np.allclose(corners[:, axis], -np.sign(n[axis]) * BOX_EXTENTS[axis] / 2)
+
+
+
+# --------------------------------------------------------------------------- stages
+
+
+@pytest.fixture(scope="module")
+def box_stages(tmp_path_factory):
+    """Every stage, in-process, on a box: the paths of their outputs."""
+    d = tmp_path_factory.mktemp("stages")
+    src = str(d / "box.obj")
+    shapes.mesh("box").export(src)
+    p = {name: str(d / name) for name in (
+        "loaded.ply", "load.json", "decimated.ply", "decimate.json", "parts.ply", "labels.npz",
+        "facets.parquet", "coarse.ply", "segment.json", "contacts.parquet", "sample.json", "grasps.parquet",
+        "stats.parquet", "graph.json", "queries.parquet", "plans.parquet", "plan.json")}
+    s_load.run(src, p["loaded.ply"], p["load.json"])
+    s_decimate.run(p["loaded.ply"], p["load.json"], 200, p["decimated.ply"],
+                            p["decimate.json"])
+    s_segment.run(p["decimated.ply"], p["decimate.json"], SEGMENT, p["parts.ply"],
+                  p["labels.npz"], p["facets.parquet"], p["coarse.ply"], p["segment.json"])
+    s_sample.run(p["decimated.ply"], p["labels.npz"], p["segment.json"], 10, 0,
+                          p["contacts.parquet"], p["sample.json"])
+    s_graph.run(p["contacts.parquet"], p["sample.json"], FRICTION, p["grasps.parquet"],
+                         p["stats.parquet"], p["graph.json"])
+    s_plan.run(p["contacts.parquet"], p["grasps.parquet"], p["stats.parquet"],
+                        p["graph.json"], PLANS, 0, None, p["queries.parquet"],
+                        p["plans.parquet"], p["plan.json"])
+    p["dir"] = str(d)
+    return p
+
+
+def test_stages_on_a_box(box_stages):
+    p = box_stages
+    for stage in ("load", "decimate", "segment", "sample", "graph", "plan"):
+        st = status(p[f"{stage}.json"])
+        assert st["status"] == "ok", (stage, st)
+    st = status(p["plan.json"])
+    assert st["contacts"] == 10 and st["facets"] == 6 and st["queries"] == 4
+    assert st["n_grasps"] == pq.read_table(p["grasps.parquet"]).num_rows > 0
+    assert st["user_query_error"] == ""
+    assert pq.read_table(p["contacts.parquet"]).num_rows == 10
+    no_temp_files(p["dir"])
+
+
+def _copy_upstream(box_stages, tmp_path, status_name):
+    """A stage's inputs in tmp_path (statuses may then be changed)."""
+    import shutil
+
+    for name in ("decimated.ply", "labels.npz", "contacts.parquet", "grasps.parquet",
+                 "stats.parquet", status_name):
+        shutil.copy(box_stages[name], tmp_path / name)
+    return {name: str(tmp_path / name) for name in os.listdir(tmp_path)}
+
+
+def test_unexpected_error_in_sample_rejects_with_empty_valid_contacts(box_stages, tmp_path,
+                                                                      monkeypatch):
+    p = _copy_upstream(box_stages, tmp_path, "segment.json")
+
+    def broken(*args, **kwargs):
+        raise ZeroDivisionError("division by zero in the sampler")
+
+    monkeypatch.setattr(meshmod, "sample_contacts", broken)
+    out, st_path = str(tmp_path / "c.parquet"), str(tmp_path / "sample.out.json")
+    s_sample.run(p["decimated.ply"], p["labels.npz"], p["segment.json"], 10, 0, out,
+                          st_path)
+    st = status(st_path)
+    assert st["status"] == "rejected"
+    assert st["reason"] == "sample failed: ZeroDivisionError: division by zero in the sampler"
+    assert st["source"] == status(p["segment.json"])["source"]
+    table = pq.read_table(out)
+    assert table.num_rows == 0
+    types = types(out)
+    assert types["point"] == pa.int32()
+    for c in ("x", "y", "z", "nx", "ny", "nz"):
+        assert types[c] == pa.float64()
+    assert {"face", "part", "facet"} <= set(types)
+    assert tables.read_params(out) == {"status": "rejected"}
+    no_temp_files(tmp_path)
+
+
+def test_unexpected_error_in_graph_rejects_with_empty_valid_tables(box_stages, tmp_path,
+                                                                   monkeypatch):
+    from regrasp import switching
+
+    p = _copy_upstream(box_stages, tmp_path, "sample.json")
+    grasps, stats, st_path = (str(tmp_path / n) for n in ("g.parquet", "s.parquet", "g.json"))
+
+    def broken(*args, **kwargs):
+        # fail after a partial output, which write_empty must replace
+        pq.write_table(pa.table({"junk": [1]}), grasps)
+        raise MemoryError("out of memory")
+
+    monkeypatch.setattr(switching.SwitchingGraph, "from_contacts", broken)
+    s_graph.run(p["contacts.parquet"], p["sample.json"], FRICTION, grasps, stats,
+                         st_path)
+    st = status(st_path)
+    assert st["status"] == "rejected"
+    assert st["reason"] == "graph failed: MemoryError: out of memory"
+    for path, name in ((grasps, "grasps"), (stats, "stats")):
+        table = pq.read_table(path)
+        assert table.num_rows == 0
+        assert table.schema.remove_metadata() == tables.schema(name), name
+    no_temp_files(tmp_path)
+
+
+def test_unreadable_contacts_reject_the_graph_stage(box_stages, tmp_path):
+    p = _copy_upstream(box_stages, tmp_path, "sample.json")
+    with open(p["contacts.parquet"], "wb") as f:
+        f.write(b"not parquet at all")
+    grasps, stats, st_path = (str(tmp_path / n) for n in ("g.parquet", "s.parquet", "g.json"))
+    s_graph.run(p["contacts.parquet"], p["sample.json"], FRICTION, grasps, stats,
+                         st_path)
+    st = status(st_path)
+    assert st["status"] == "rejected"
+    assert st["reason"].startswith("graph failed: ValueError: ")
+    assert "not a readable Parquet file" in st["reason"] and "\n" not in st["reason"]
+    assert pq.read_table(grasps).num_rows == 0 and pq.read_table(stats).num_rows == 0
+
+
+# the queries and plans tables of the plan stage, written out (docs/design.md §8)
+QUERIES_TYPES = {"query": pa.int32(), "start": pa.list_(pa.int32()),
+                 "goal": pa.list_(pa.int32()), "found": pa.bool_(), "switches": pa.int32(),
+                 "reason": pa.string(), "source": pa.string(), "start_snap": pa.float64(),
+                 "goal_snap": pa.float64(), "bottleneck": pa.float64(),
+                 "epsilon": pa.float64(), "verified": pa.bool_(), "seconds": pa.float64()}
+PLANS_TYPES = {"query": pa.int32(), "step": pa.int32(), "action": pa.string(),
+               "release": pa.int32(), "place": pa.int32(), "points": pa.list_(pa.int32()),
+               "score": pa.float64()}
+
+
+def test_unexpected_error_in_plan_rejects_with_empty_valid_tables(box_stages, tmp_path,
+                                                                  monkeypatch):
+    from regrasp import search
+
+    p = _copy_upstream(box_stages, tmp_path, "graph.json")
+
+    def broken(*args, **kwargs):
+        raise IndexError("index 99 is out of bounds")
+
+    monkeypatch.setattr(search, "plan_rows", broken)
+    queries, plans, st_path = (str(tmp_path / n) for n in ("q.parquet", "p.parquet", "p.json"))
+    s_plan.run(p["contacts.parquet"], p["grasps.parquet"], p["stats.parquet"],
+                        p["graph.json"], PLANS, 0, None, queries, plans, st_path)
+    st = status(st_path)
+    assert st["status"] == "rejected"
+    assert st["reason"] == "plan failed: IndexError: index 99 is out of bounds"
+    assert st["source"] == status(p["graph.json"])["source"]
+    assert pq.read_table(queries).num_rows == 0 and pq.read_table(plans).num_rows == 0
+    assert types(queries) == QUERIES_TYPES
+    assert types(plans) == PLANS_TYPES
+
+
+def test_rejection_upstream_flows_through_every_later_stage(box_stages, tmp_path):
+    reason = "data/box.obj: encloses no volume: not watertight after repair (3 open edges)"
+    load = str(tmp_path / "load.json")
+    files.write_json(load, statusmod.rejected(reason, source="data/box.obj"))
+    files.write_mesh(str(tmp_path / "loaded.ply"), None)
+    t = {n: str(tmp_path / n) for n in ("loaded.ply", "dec.ply", "dec.json", "parts.ply",
+                                         "labels.npz", "facets.parquet", "coarse.ply", "seg.json",
+                                         "contacts.parquet", "sample.json", "grasps.parquet",
+                                         "stats.parquet", "graph.json", "queries.parquet",
+                                         "plans.parquet", "plan.json")}
+    s_decimate.run(t["loaded.ply"], load, 200, t["dec.ply"], t["dec.json"])
+    s_segment.run(t["dec.ply"], t["dec.json"], SEGMENT, t["parts.ply"], t["labels.npz"],
+                  t["facets.parquet"], t["coarse.ply"], t["seg.json"])
+    s_sample.run(t["dec.ply"], t["labels.npz"], t["seg.json"], 10, 0,
+                          t["contacts.parquet"], t["sample.json"])
+    s_graph.run(t["contacts.parquet"], t["sample.json"], FRICTION, t["grasps.parquet"],
+                         t["stats.parquet"], t["graph.json"])
+    s_plan.run(t["contacts.parquet"], t["grasps.parquet"], t["stats.parquet"],
+                        t["graph.json"], PLANS, 0, None, t["queries.parquet"],
+                        t["plans.parquet"], t["plan.json"])
+    for st in ("dec.json", "seg.json", "sample.json", "graph.json", "plan.json"):
+        assert status(t[st]) == {"status": "rejected", "reason": reason,
+                                  "source": "data/box.obj"}, st
+    for name in ("facets.parquet", "contacts.parquet", "grasps.parquet", "stats.parquet",
+                 "queries.parquet", "plans.parquet"):
+        assert pq.read_table(t[name]).num_rows == 0, name
+    assert len(files.read_mesh(t["dec.ply"]).faces) == 0
+    assert len(np.load(t["labels.npz"])["face_part"]) == 0
+    no_temp_files(tmp_path)
+
+
+def test_stage_load_rejects_a_bad_file_with_empty_outputs(tmp_path):
+    src = tmp_path / "open.obj"
+    src.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    s_load.run(str(src), str(tmp_path / "m.ply"), str(tmp_path / "load.json"))
+    st = status(tmp_path / "load.json")
+    assert st["status"] == "rejected" and st["source"] == str(src)
+    assert st["reason"].startswith(f"{src}: encloses no volume")
+    assert len(files.read_mesh(str(tmp_path / "m.ply")).faces) == 0
+
+
+def test_user_queries_in_the_plan_stage(box_stages, tmp_path):
+    p = _copy_upstream(box_stages, tmp_path, "graph.json")
+    points = pq.read_table(p["contacts.parquet"]).select(["x", "y", "z"]).to_pandas().to_numpy()
+    grasps = pq.read_table(p["grasps.parquet"]).to_pylist()
+    # an FC grasp to an FC grasp, given as points a little off the contacts
+    # an FC grasp to another of its component (so a plan exists)
+    start = grasps[0]["points"]
+    goal = next(g["points"] for g in reversed(grasps) if g["component"] == grasps[0]["component"])
+    assert goal != start
+    rows = [(5, "start", *(points[i] + 1e-3)) for i in start]
+    rows += [(5, "goal", *(points[i] - 1e-3)) for i in goal]
+    user = write_queries(tmp_path / "box.queries.csv", rows)
+    queries, plans, st_path = (str(tmp_path / n) for n in ("q.parquet", "p.parquet", "p.json"))
+    s_plan.run(p["contacts.parquet"], p["grasps.parquet"], p["stats.parquet"],
+                        p["graph.json"], PLANS, 0, user, queries, plans, st_path)
+    st = status(st_path)
+    assert st["status"] == "ok" and st["user_query_error"] == ""
+    q = pq.read_table(queries).to_pylist()
+    assert [r["source"] for r in q] == ["random"] * PLANS["queries"] + ["user:5"]
+    mine = q[-1]
+    assert mine["start"] == start and mine["goal"] == goal
+    assert mine["start_snap"] == pytest.approx(np.sqrt(3) * 1e-3)
+    assert mine["goal_snap"] == pytest.approx(np.sqrt(3) * 1e-3)
+    assert mine["found"] and mine["verified"] and mine["reason"] == ""
+    assert mine["switches"] >= 1
+    steps = [r for r in pq.read_table(plans).to_pylist() if r["query"] == mine["query"]]
+    assert steps[0]["points"] == start and steps[-1]["points"] == goal
+    assert len(steps) == mine["switches"] + 1
+
+
+def test_bad_user_query_file_is_noted_and_random_queries_still_answered(box_stages, tmp_path):
+    p = _copy_upstream(box_stages, tmp_path, "graph.json")
+    user = write_queries(tmp_path / "box.queries.csv", [(0, "start", 0, 0, 0)])
+    queries, plans, st_path = (str(tmp_path / n) for n in ("q.parquet", "p.parquet", "p.json"))
+    s_plan.run(p["contacts.parquet"], p["grasps.parquet"], p["stats.parquet"],
+                        p["graph.json"], PLANS, 0, user, queries, plans, st_path)
+    st = status(st_path)
+    assert st["status"] == "ok"
+    assert st["user_query_error"].startswith(f"{user}: query 0 needs 4 start points")
+    q = pq.read_table(queries).to_pylist()
+    assert [r["source"] for r in q] == ["random"] * PLANS["queries"]
+
+
+
+# --------------------------------------------------------------------------- continuous graph
+
+CONTINUOUS = {"max_facets": 40, "max_choices": 4, "max_pieces": 4, "fit_samples": 8,
+              "coverage_samples": 300, "queries": 3}
+FACET_TABLES = s_continuous.OUTPUTS
+
+
+def _continuous_outs(d, polygon=False):
+    names = FACET_TABLES + (("facets",) if polygon else ())
+    return {n: str(d / f"{n}.parquet") for n in names}
+
+
+def test_stage_continuous_on_the_box_facets(box_stages, tmp_path):
+    p = box_stages
+    outs = _continuous_outs(tmp_path)
+    js = str(tmp_path / "continuous.json")
+    s_continuous.run(p["dir"] + "/box.obj", p["facets.parquet"], p["segment.json"],
+                     CONTINUOUS, FRICTION, 0, outs, js)
+    st = status(js)
+    assert st["status"] == "ok", st
+    assert st["facet_elements"] == 6 and st["facet_nodes"] > 0
+    assert st["facet_false_claims"] == 0
+    nodes = pq.read_table(outs["facet_nodes"]).to_pydict()
+    assert all(len(f) == 4 and len(x) == 12 for f, x in zip(nodes["facets"], nodes["positions"]))
+    q = pq.read_table(outs["facet_queries"]).to_pydict()
+    assert len(q["query"]) == 3
+    # random queries go between nodes of the graph: on the box all are found and verified
+    assert q["found"] == [True] * 3 and q["verified"] == [True] * 3
+    assert st["facet_found"] == st["facet_verified"] == 3 and st["facet_unverified"] == 0
+    edges = pq.read_table(outs["facet_edges"]).to_pydict()
+    assert all(len(f) == 5 and len(x) == 15 for f, x in zip(edges["facets"], edges["positions"]))
+    # the facet_stats row repeats the status's figures
+    (row,) = pq.read_table(outs["facet_stats"]).to_pylist()
+    assert pq.read_schema(outs["facet_stats"]).remove_metadata() == tables.schema("facet_stats")
+    for key, value in row.items():
+        assert value == pytest.approx(st[key]), key
+    no_temp_files(str(tmp_path))
+
+
+def test_stage_continuous_on_a_polygon(tmp_path):
+    src = tmp_path / "L.wkt"
+    src.write_text("POLYGON ((0 0, 2 0, 2 1, 1 1, 1 2, 0 2, 0 0))")
+    outs = _continuous_outs(tmp_path, polygon=True)
+    js = str(tmp_path / "continuous.json")
+    s_continuous.run(str(src), None, None, CONTINUOUS, FRICTION, 0, outs, js)
+    st = status(js)
+    assert st["status"] == "ok" and st["kind"] == "polygon"
+    assert st["facet_coverage"] > 0.8 and st["facet_false_claims"] == 0
+    assert pq.read_table(outs["facets"]).num_rows == 6
+    (row,) = pq.read_table(outs["facet_stats"]).to_pylist()
+    assert row["facet_edges"] == st["facet_edges"] > 0
+
+
+@pytest.mark.parametrize("text,reason", [
+    ("POLYGON ((0 0, 1 1, 1 0, 0 1, 0 0))", "not a simple polygon"),
+    ("POLYGON ((0 0, nan 0, 1 1, 0 0))", "bad.wkt"),
+    ("not wkt at all", "bad.wkt"),
+])
+def test_stage_continuous_rejects_bad_polygons_naming_the_file(tmp_path, text, reason):
+    src = tmp_path / "bad.wkt"
+    src.write_text(text)
+    outs = _continuous_outs(tmp_path, polygon=True)
+    js = str(tmp_path / "continuous.json")
+    s_continuous.run(str(src), None, None, CONTINUOUS, FRICTION, 0, outs, js)
+    st = status(js)
+    assert st["status"] == "rejected" and reason in st["reason"]
+    for path in outs.values():
+        assert pq.read_table(path).num_rows == 0
+    no_temp_files(str(tmp_path))
+
+
+def test_stage_continuous_with_too_many_facets_uses_the_largest(tmp_path):
+    # a 10-facet prism (8 sides, 2 caps) with max_facets 8: the two caps and
+    # two sides go; tables name facets by their ids in the facets table
+    import trimesh
+
+    from regrasp import mesh as meshmod
+
+    m = trimesh.creation.cylinder(radius=1.0, height=6.0, sections=8)
+    f = meshmod.planar_facets(m)
+    facets = str(tmp_path / "facets.parquet")
+    tables.write_table(_facets_table(f), facets)
+    seg = str(tmp_path / "segment.json")
+    with open(seg, "w") as fh:
+        json.dump({"status": "ok", "centroid": [0.0, 0.0, 0.0]}, fh)
+    outs = _continuous_outs(tmp_path)
+    js = str(tmp_path / "continuous.json")
+    s_continuous.run(str(tmp_path / "prism.obj"), facets, seg,
+                              dict(CONTINUOUS, max_facets=8), FRICTION, 0, outs, js)
+    st = status(js)
+    assert st["status"] == "ok", st.get("reason")
+    assert st["facet_elements"] == 8 and st["facet_elements_total"] == 10
+    area = np.asarray(f.areas)
+    used = np.sort(np.argsort(-area, kind="stable")[:8])
+    assert st["facet_size_share"] == pytest.approx(area[used].sum() / area.sum())
+    assert "the 8 largest of 10 facets" in st["facet_note"]
+    seen = set()
+    for name in ("facet_nodes", "facet_edges", "facet_plans"):
+        for row in pq.read_table(outs[name]).column("facets").to_pylist():
+            seen.update(row)
+    assert seen and seen <= set(used.tolist())
+    # the two caps are the smallest facets: no grasp uses them
+    caps = np.flatnonzero(np.abs(np.asarray(f.normals)[:, 2]) > 0.9)
+    assert not (seen & set(caps.tolist()))
+
+
+def test_stage_continuous_answers_a_users_facet_queries(tmp_path):
+    from regrasp import continuous, polygon as polymod
+
+    src = tmp_path / "L.wkt"
+    src.write_text("POLYGON ((0 0, 2 0, 2 1, 1 1, 1 2, 0 2, 0 0))")
+    g = continuous.build_graph(continuous.polygon_elements(polymod.read_polygon(str(src))))
+    a, b = 0, g.n_nodes - 1
+    pa = g.positions(g.tuples[g.node_tuple[a]], g.node_witness(a))
+    pb = g.positions(g.tuples[g.node_tuple[b]], g.node_witness(b))
+    rows = ["query,role,x,y,z"]
+    for role, pts in (("start", pa), ("goal", pb)):
+        rows += [f"7,{role},{x},{y},{z}" for x, y, z in pts]
+    rows += [f"8,start,{x},{y},{z}" for x, y, z in pa] + ["8,goal,5,5,0"] * 3
+    user = tmp_path / "L.facet_queries.csv"
+    user.write_text("\n".join(rows) + "\n")
+    outs = _continuous_outs(tmp_path, polygon=True)
+    js = str(tmp_path / "continuous.json")
+    s_continuous.run(str(src), None, None, dict(CONTINUOUS, queries=1), FRICTION, 0,
+                              outs, js, user_queries=str(user))
+    st = status(js)
+    assert st["status"] == "ok" and st["facet_user_query_error"] == ""
+    q = {r["source"]: r for r in pq.read_table(outs["facet_queries"]).to_pylist()}
+    assert set(q) == {"random", "user:7", "user:8"}
+    assert q["user:7"]["found"] and q["user:7"]["verified"]
+    assert not q["user:8"]["found"] and "boundary" in q["user:8"]["reason"]
+
+
+def test_bad_facet_query_file_is_noted_and_random_queries_still_run(tmp_path):
+    src = tmp_path / "L.wkt"
+    src.write_text("POLYGON ((0 0, 2 0, 2 1, 1 1, 1 2, 0 2, 0 0))")
+    user = tmp_path / "L.facet_queries.csv"
+    user.write_text("query,role,x,y,z\n1,start,0,0,0\n")
+    outs = _continuous_outs(tmp_path, polygon=True)
+    js = str(tmp_path / "continuous.json")
+    s_continuous.run(str(src), None, None, dict(CONTINUOUS, queries=2), FRICTION, 0,
+                              outs, js, user_queries=str(user))
+    st = status(js)
+    assert st["status"] == "ok"
+    assert str(user) in st["facet_user_query_error"] and "3 start points" in \
+        st["facet_user_query_error"]
+    assert pq.read_table(outs["facet_queries"]).num_rows == 2
+
+
+# --------------------------------------------------------------------------- honest verification
+
+
+def _corrupt_grasps(p, tmp_path):
+    """The box's grasps table with one non-FC grasp put in, next to an FC one.
+
+    Returns the path of the corrupted table and the bad grasp's contact ids.
+    """
+    from itertools import combinations
+
+    from regrasp import closure, contact
+
+    points, normals, center, radius = tables.read_contacts(p["contacts.parquet"])
+    w = contact.primitive_wrenches(points, normals, mu=FRICTION["mu"],
+                                   edges=FRICTION["cone_edges"], margin=FRICTION["margin"],
+                                   center=center, radius=radius)
+    t = pq.read_table(p["grasps.parquet"])
+    rows = t.to_pylist()
+    have = {tuple(r["points"]) for r in rows}
+    for r in rows:  # a non-FC grasp one switch away from an FC grasp
+        for drop in range(4):
+            keep = [c for i, c in enumerate(r["points"]) if i != drop]
+            for c in range(len(points)):
+                bad = tuple(sorted(keep + [c]))
+                if c in r["points"] or bad in have:
+                    continue
+                assert not closure.fc_reference(contact.grasp_wrenches(w, list(bad)))[0]
+                rows.append({"grasp": len(rows), "points": list(bad),
+                             "component": r["component"], "score": 1.0})
+                out = str(tmp_path / "corrupt.parquet")
+                tables.write_table(pa.Table.from_pylist(rows, schema=tables.schema("grasps")), out,
+                                   params=tables.read_params(p["grasps.parquet"]))
+                return out, list(bad)
+    pytest.fail("every grasp's neighbours are FC")
+
+
+def test_a_plan_failing_the_exact_check_is_reported_not_fatal(box_stages, tmp_path):
+    p = _copy_upstream(box_stages, tmp_path, "graph.json")
+    corrupt, bad = _corrupt_grasps(p, tmp_path)
+    points = pq.read_table(p["contacts.parquet"]).select(["x", "y", "z"]).to_pandas().to_numpy()
+    good = pq.read_table(p["grasps.parquet"]).to_pylist()[0]["points"]
+    rows = [(1, "start", *points[i]) for i in bad] + [(1, "goal", *points[i]) for i in good]
+    user = write_queries(tmp_path / "box.queries.csv", rows)
+    queries, plans, st_path = (str(tmp_path / n) for n in ("q.parquet", "p.parquet", "p.json"))
+    s_plan.run(p["contacts.parquet"], corrupt, p["stats.parquet"], p["graph.json"], PLANS, 0,
+               user, queries, plans, st_path)
+    st = status(st_path)
+    assert st["status"] == "ok"  # the object keeps its other results
+    q = {r["source"]: r for r in pq.read_table(queries).to_pylist()}
+    mine = q["user:1"]
+    assert (mine["found"], mine["verified"]) == (False, False)
+    assert mine["reason"] == (f"step 0: grasp {bad} fails the exact force-closure test "
+                              "(HiGHS)")
+    # the failed plan stays in the plans table, starting at the bad grasp
+    steps = [r for r in pq.read_table(plans).to_pylist() if r["query"] == mine["query"]]
+    assert steps and steps[0]["points"] == bad
+    # every other plan is either verified or names the step through the bad grasp
+    others = [r for s, r in q.items() if s != "user:1"]
+    assert any(r["found"] and r["verified"] for r in others)
+    for r in others:
+        assert r["verified"] in (True, None) or r["reason"].startswith("step ")
+    assert st["unverified"] == sum(r["verified"] is False for r in q.values()) >= 1
+    assert st["found"] == sum(r["found"] for r in q.values())
+    # the summary counts the object's unverified plans
+    files.write_json(tmp_path / "c.json", statusmod.rejected("skipped"))
+    out = str(tmp_path / "summary.parquet")
+    s_summarise.run({"box": st_path}, {"box": str(tmp_path / "c.json")}, {}, out)
+    (row,) = pq.read_table(out).to_pylist()
+    assert row["status"] == "ok" and row["unverified"] == st["unverified"]
