@@ -1,6 +1,6 @@
 """Simple polygons (2D objects): reading, checking, edges and boundary contacts.
 
-The 2D half of the continuous switching graph (DESIGN.md section 4) works on
+The 2D half of the continuous switching graph (docs/design.md §7) works on
 the edges of a simple polygon; the discrete 3-finger graph works on contacts
 sampled on its boundary. Polygons are read from WKT (shapely) or SVG (the
 ``polygon``, ``polyline`` and ``rect`` elements and ``path`` data made of
@@ -14,15 +14,13 @@ import re
 
 import numpy as np
 
+from .errors import PolygonError
+
 #: Vertices closer than this (relative to the bounding-box diagonal) are merged.
 MERGE_RTOL = 1e-9
 #: Sampled contacts stay this far (relative to the edge length) from corners,
 #: where the normal is undefined.
 CORNER_GAP = 0.02
-
-
-class PolygonError(ValueError):
-    """A polygon file that cannot be used; the message is ``"<file>: <reason>"``."""
 
 
 def check_polygon(vertices, name="polygon"):
@@ -168,13 +166,13 @@ def read_polygon(path):
         with open(path, "rb") as f:
             data = f.read()
     except OSError as exc:
-        raise PolygonError(f"{path}: cannot read ({exc.strerror})") from None
+        raise PolygonError(f"cannot read ({exc.strerror})", path) from None
     if not data.strip():
-        raise PolygonError(f"{path}: empty file")
+        raise PolygonError("empty file", path)
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError:
-        raise PolygonError(f"{path}: not a text file") from None
+        raise PolygonError("not a text file", path) from None
     try:
         if ext == ".wkt":
             v = _from_wkt(text)
@@ -184,7 +182,7 @@ def read_polygon(path):
             raise ValueError(f"unsupported polygon format {ext!r} (wkt, svg)")
         return check_polygon(v, name="polygon")
     except ValueError as exc:
-        raise PolygonError(f"{path}: {exc}") from None
+        raise PolygonError(str(exc), path) from None
 
 
 def _from_wkt(text):
