@@ -12,12 +12,12 @@ def touch(folder, *names, data=b"x"):
             f.write(data)
 
 
-def status(path):
+def read_status(path):
     with open(path) as f:
         return json.load(f)
 
 
-def types(path):
+def column_types(path):
     return {f.name: f.type for f in pq.read_schema(path)}
 
 

@@ -17,7 +17,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from _helpers import no_temp_files, status, types, write_queries
+from _helpers import column_types, no_temp_files, read_status, write_queries
 from regrasp import files, shapes, tables
 from regrasp import mesh as meshmod
 from regrasp import status as statusmod
@@ -203,9 +203,9 @@ def box_stages(tmp_path_factory):
 def test_stages_on_a_box(box_stages):
     p = box_stages
     for stage in ("load", "decimate", "segment", "sample", "graph", "plan"):
-        st = status(p[f"{stage}.json"])
+        st = read_status(p[f"{stage}.json"])
         assert st["status"] == "ok", (stage, st)
-    st = status(p["plan.json"])
+    st = read_status(p["plan.json"])
     assert st["contacts"] == 10 and st["facets"] == 6 and st["queries"] == 4
     assert st["n_grasps"] == pq.read_table(p["grasps.parquet"]).num_rows > 0
     assert st["user_query_error"] == ""
@@ -234,13 +234,13 @@ def test_unexpected_error_in_sample_rejects_with_empty_valid_contacts(box_stages
     out, st_path = str(tmp_path / "c.parquet"), str(tmp_path / "sample.out.json")
     s_sample.run(p["decimated.ply"], p["labels.npz"], p["segment.json"], 10, 0, out,
                           st_path)
-    st = status(st_path)
+    st = read_status(st_path)
     assert st["status"] == "rejected"
     assert st["reason"] == "sample failed: ZeroDivisionError: division by zero in the sampler"
-    assert st["source"] == status(p["segment.json"])["source"]
+    assert st["source"] == read_status(p["segment.json"])["source"]
     table = pq.read_table(out)
     assert table.num_rows == 0
-    types = types(out)
+    types = column_types(out)
     assert types["point"] == pa.int32()
     for c in ("x", "y", "z", "nx", "ny", "nz"):
         assert types[c] == pa.float64()
@@ -264,7 +264,7 @@ def test_unexpected_error_in_graph_rejects_with_empty_valid_tables(box_stages, t
     monkeypatch.setattr(switching.SwitchingGraph, "from_contacts", broken)
     s_graph.run(p["contacts.parquet"], p["sample.json"], FRICTION, grasps, stats,
                          st_path)
-    st = status(st_path)
+    st = read_status(st_path)
     assert st["status"] == "rejected"
     assert st["reason"] == "graph failed: MemoryError: out of memory"
     for path, name in ((grasps, "grasps"), (stats, "stats")):
@@ -281,7 +281,7 @@ def test_unreadable_contacts_reject_the_graph_stage(box_stages, tmp_path):
     grasps, stats, st_path = (str(tmp_path / n) for n in ("g.parquet", "s.parquet", "g.json"))
     s_graph.run(p["contacts.parquet"], p["sample.json"], FRICTION, grasps, stats,
                          st_path)
-    st = status(st_path)
+    st = read_status(st_path)
     assert st["status"] == "rejected"
     assert st["reason"].startswith("graph failed: ValueError: ")
     assert "not a readable Parquet file" in st["reason"] and "\n" not in st["reason"]
@@ -312,13 +312,13 @@ def test_unexpected_error_in_plan_rejects_with_empty_valid_tables(box_stages, tm
     queries, plans, st_path = (str(tmp_path / n) for n in ("q.parquet", "p.parquet", "p.json"))
     s_plan.run(p["contacts.parquet"], p["grasps.parquet"], p["stats.parquet"],
                         p["graph.json"], PLANS, 0, None, queries, plans, st_path)
-    st = status(st_path)
+    st = read_status(st_path)
     assert st["status"] == "rejected"
     assert st["reason"] == "plan failed: IndexError: index 99 is out of bounds"
-    assert st["source"] == status(p["graph.json"])["source"]
+    assert st["source"] == read_status(p["graph.json"])["source"]
     assert pq.read_table(queries).num_rows == 0 and pq.read_table(plans).num_rows == 0
-    assert types(queries) == QUERIES_TYPES
-    assert types(plans) == PLANS_TYPES
+    assert column_types(queries) == QUERIES_TYPES
+    assert column_types(plans) == PLANS_TYPES
 
 
 def test_rejection_upstream_flows_through_every_later_stage(box_stages, tmp_path):
@@ -342,7 +342,7 @@ def test_rejection_upstream_flows_through_every_later_stage(box_stages, tmp_path
                         t["graph.json"], PLANS, 0, None, t["queries.parquet"],
                         t["plans.parquet"], t["plan.json"])
     for st in ("dec.json", "seg.json", "sample.json", "graph.json", "plan.json"):
-        assert status(t[st]) == {"status": "rejected", "reason": reason,
+        assert read_status(t[st]) == {"status": "rejected", "reason": reason,
                                   "source": "data/box.obj"}, st
     for name in ("facets.parquet", "contacts.parquet", "grasps.parquet", "stats.parquet",
                  "queries.parquet", "plans.parquet"):
@@ -356,7 +356,7 @@ def test_stage_load_rejects_a_bad_file_with_empty_outputs(tmp_path):
     src = tmp_path / "open.obj"
     src.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
     s_load.run(str(src), str(tmp_path / "m.ply"), str(tmp_path / "load.json"))
-    st = status(tmp_path / "load.json")
+    st = read_status(tmp_path / "load.json")
     assert st["status"] == "rejected" and st["source"] == str(src)
     assert st["reason"].startswith(f"{src}: encloses no volume")
     assert len(files.read_mesh(str(tmp_path / "m.ply")).faces) == 0
@@ -377,7 +377,7 @@ def test_user_queries_in_the_plan_stage(box_stages, tmp_path):
     queries, plans, st_path = (str(tmp_path / n) for n in ("q.parquet", "p.parquet", "p.json"))
     s_plan.run(p["contacts.parquet"], p["grasps.parquet"], p["stats.parquet"],
                         p["graph.json"], PLANS, 0, user, queries, plans, st_path)
-    st = status(st_path)
+    st = read_status(st_path)
     assert st["status"] == "ok" and st["user_query_error"] == ""
     q = pq.read_table(queries).to_pylist()
     assert [r["source"] for r in q] == ["random"] * PLANS["queries"] + ["user:5"]
@@ -398,7 +398,7 @@ def test_bad_user_query_file_is_noted_and_random_queries_still_answered(box_stag
     queries, plans, st_path = (str(tmp_path / n) for n in ("q.parquet", "p.parquet", "p.json"))
     s_plan.run(p["contacts.parquet"], p["grasps.parquet"], p["stats.parquet"],
                         p["graph.json"], PLANS, 0, user, queries, plans, st_path)
-    st = status(st_path)
+    st = read_status(st_path)
     assert st["status"] == "ok"
     assert st["user_query_error"].startswith(f"{user}: query 0 needs 4 start points")
     q = pq.read_table(queries).to_pylist()
@@ -424,7 +424,7 @@ def test_stage_continuous_on_the_box_facets(box_stages, tmp_path):
     js = str(tmp_path / "continuous.json")
     s_continuous.run(p["dir"] + "/box.obj", p["facets.parquet"], p["segment.json"],
                      CONTINUOUS, FRICTION, 0, outs, js)
-    st = status(js)
+    st = read_status(js)
     assert st["status"] == "ok", st
     assert st["facet_elements"] == 6 and st["facet_nodes"] > 0
     assert st["facet_false_claims"] == 0
@@ -451,7 +451,7 @@ def test_stage_continuous_on_a_polygon(tmp_path):
     outs = _continuous_outs(tmp_path, polygon=True)
     js = str(tmp_path / "continuous.json")
     s_continuous.run(str(src), None, None, CONTINUOUS, FRICTION, 0, outs, js)
-    st = status(js)
+    st = read_status(js)
     assert st["status"] == "ok" and st["kind"] == "polygon"
     assert st["facet_coverage"] > 0.8 and st["facet_false_claims"] == 0
     assert pq.read_table(outs["facets"]).num_rows == 6
@@ -470,7 +470,7 @@ def test_stage_continuous_rejects_bad_polygons_naming_the_file(tmp_path, text, r
     outs = _continuous_outs(tmp_path, polygon=True)
     js = str(tmp_path / "continuous.json")
     s_continuous.run(str(src), None, None, CONTINUOUS, FRICTION, 0, outs, js)
-    st = status(js)
+    st = read_status(js)
     assert st["status"] == "rejected" and reason in st["reason"]
     for path in outs.values():
         assert pq.read_table(path).num_rows == 0
@@ -495,7 +495,7 @@ def test_stage_continuous_with_too_many_facets_uses_the_largest(tmp_path):
     js = str(tmp_path / "continuous.json")
     s_continuous.run(str(tmp_path / "prism.obj"), facets, seg,
                               dict(CONTINUOUS, max_facets=8), FRICTION, 0, outs, js)
-    st = status(js)
+    st = read_status(js)
     assert st["status"] == "ok", st.get("reason")
     assert st["facet_elements"] == 8 and st["facet_elements_total"] == 10
     area = np.asarray(f.areas)
@@ -531,7 +531,7 @@ def test_stage_continuous_answers_a_users_facet_queries(tmp_path):
     js = str(tmp_path / "continuous.json")
     s_continuous.run(str(src), None, None, dict(CONTINUOUS, queries=1), FRICTION, 0,
                               outs, js, user_queries=str(user))
-    st = status(js)
+    st = read_status(js)
     assert st["status"] == "ok" and st["facet_user_query_error"] == ""
     q = {r["source"]: r for r in pq.read_table(outs["facet_queries"]).to_pylist()}
     assert set(q) == {"random", "user:7", "user:8"}
@@ -548,7 +548,7 @@ def test_bad_facet_query_file_is_noted_and_random_queries_still_run(tmp_path):
     js = str(tmp_path / "continuous.json")
     s_continuous.run(str(src), None, None, dict(CONTINUOUS, queries=2), FRICTION, 0,
                               outs, js, user_queries=str(user))
-    st = status(js)
+    st = read_status(js)
     assert st["status"] == "ok"
     assert str(user) in st["facet_user_query_error"] and "3 start points" in \
         st["facet_user_query_error"]
@@ -601,10 +601,10 @@ def test_a_plan_failing_the_exact_check_is_reported_not_fatal(box_stages, tmp_pa
     queries, plans, st_path = (str(tmp_path / n) for n in ("q.parquet", "p.parquet", "p.json"))
     s_plan.run(p["contacts.parquet"], corrupt, p["stats.parquet"], p["graph.json"], PLANS, 0,
                user, queries, plans, st_path)
-    st = status(st_path)
+    st = read_status(st_path)
     assert st["status"] == "ok"  # the object keeps its other results
-    q = {r["source"]: r for r in pq.read_table(queries).to_pylist()}
-    mine = q["user:1"]
+    q = pq.read_table(queries).to_pylist()
+    (mine,) = [r for r in q if r["source"] == "user:1"]
     assert (mine["found"], mine["verified"]) == (False, False)
     assert mine["reason"] == (f"step 0: grasp {bad} fails the exact force-closure test "
                               "(HiGHS)")
@@ -612,12 +612,12 @@ def test_a_plan_failing_the_exact_check_is_reported_not_fatal(box_stages, tmp_pa
     steps = [r for r in pq.read_table(plans).to_pylist() if r["query"] == mine["query"]]
     assert steps and steps[0]["points"] == bad
     # every other plan is either verified or names the step through the bad grasp
-    others = [r for s, r in q.items() if s != "user:1"]
+    others = [r for r in q if r["source"] != "user:1"]
     assert any(r["found"] and r["verified"] for r in others)
     for r in others:
         assert r["verified"] in (True, None) or r["reason"].startswith("step ")
-    assert st["unverified"] == sum(r["verified"] is False for r in q.values()) >= 1
-    assert st["found"] == sum(r["found"] for r in q.values())
+    assert st["unverified"] == sum(r["verified"] is False for r in q) >= 1
+    assert st["found"] == sum(r["found"] for r in q)
     # the summary counts the object's unverified plans
     files.write_json(tmp_path / "c.json", statusmod.rejected("skipped"))
     out = str(tmp_path / "summary.parquet")

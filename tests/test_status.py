@@ -12,7 +12,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from _helpers import no_temp_files, status
+from _helpers import no_temp_files, read_status
 from regrasp import errors, files
 from regrasp import status as statusmod
 
@@ -38,7 +38,7 @@ def _guard(tmp_path, status, work):
         calls.empty += 1
 
     statusmod.guard("stage", status, counted_work, write_empty, str(out))
-    return calls, (status(out) if out.exists() else None)
+    return calls, (read_status(out) if out.exists() else None)
 
 
 def test_guard_ok_writes_the_workstatus(tmp_path):
@@ -140,4 +140,4 @@ def test_write_json_is_atomic_and_sorted(tmp_path):
     with pytest.raises(TypeError):
         files.write_json(path, {"bad": object()})
     assert os.listdir(tmp_path / "sub") == ["s.json"]  # the old file kept, no temp file
-    assert status(path) == {"a": [0, 1, 2], "b": 1.5}
+    assert read_status(path) == {"a": [0, 1, 2], "b": 1.5}

@@ -26,7 +26,7 @@ properties:
         type: integer
         minimum: 8
         maximum: 1000000
-        default: 2400
+        default: 2000
   segment:
     type: object
     additionalProperties: false
@@ -104,7 +104,7 @@ properties:
         type: integer
         minimum: 0
         maximum: 100000
-        default: 24
+        default: 20
       objective:
         type: string
         enum: [switches, widest]
@@ -143,7 +143,7 @@ properties:
         type: integer
         minimum: 0
         maximum: 1000000
-        default: 2400
+        default: 2000
       queries:
         type: integer
         minimum: 0

@@ -1,0 +1,78 @@
+"""One source of truth for the workflow's defaults (config.yaml, the schema, the README)."""
+
+import pathlib
+import re
+
+import yaml
+
+from regrasp import constants
+
+REPO = pathlib.Path(__file__).resolve().parents[1]
+SCHEMA = REPO / "workflow" / "schemas" / "config.schema.yaml"
+
+
+def _schema_defaults(node, prefix=""):
+    """Every leaf default of a JSON schema, as {"a.b": value}."""
+    out = {}
+    for key, sub in node.get("properties", {}).items():
+        name = f"{prefix}{key}"
+        if sub.get("type") == "object":
+            out.update(_schema_defaults(sub, name + "."))
+        else:
+            assert "default" in sub, f"schema key {name} has no default"
+            out[name] = sub["default"]
+    return out
+
+
+def _leaves(node, prefix=""):
+    out = {}
+    for key, value in node.items():
+        if isinstance(value, dict):
+            out.update(_leaves(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def test_config_yaml_and_the_schema_agree_on_every_default():
+    defaults = _schema_defaults(yaml.safe_load(SCHEMA.read_text()))
+    config = _leaves(yaml.safe_load((REPO / "config.yaml").read_text()))
+    assert set(config) == set(defaults), set(config) ^ set(defaults)
+    differ = {k: (config[k], defaults[k]) for k in config if config[k] != defaults[k]
+              or type(config[k]) is not type(defaults[k])}
+    assert not differ, f"config.yaml vs schema default: {differ}"
+
+
+def test_the_friction_constants_are_the_config_defaults():
+    defaults = _schema_defaults(yaml.safe_load(SCHEMA.read_text()))
+    assert defaults["friction.mu"] == constants.MU
+    assert defaults["friction.cone_edges"] == constants.CONE_EDGES
+    assert defaults["friction.margin"] == constants.MARGIN
+
+
+def _readme_defaults():
+    """The README's parameter table as {"a.b": "value as written"}."""
+    readme = (REPO / "README.md").read_text()
+    table = readme.split("| key | default | meaning |", 1)[1].split("\n\n", 1)[0]
+    out = {}
+    for line in table.strip().splitlines()[1:]:
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        keys = re.findall(r"`([^`]+)`", cells[0])
+        values = [v.strip().strip("`") for v in cells[1].split(", ")]
+        assert len(keys) == len(values), line
+        section = keys[0].rsplit(".", 1)[0] + "." if "." in keys[0] else ""
+        for key, value in zip(keys, values):
+            out[key if "." in key or not section else section + key] = value
+    return out
+
+
+def test_the_readme_documents_every_default():
+    defaults = _schema_defaults(yaml.safe_load(SCHEMA.read_text()))
+    readme = _readme_defaults()
+    assert set(readme) == set(defaults), set(readme) ^ set(defaults)
+    for key, value in defaults.items():
+        written = readme[key]
+        if isinstance(value, str):
+            assert written == value, key
+        else:
+            assert float(written) == value, (key, written, value)
