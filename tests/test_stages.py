@@ -480,12 +480,16 @@ def test_stage_continuous_rejects_bad_polygons_naming_the_file(tmp_path, text, r
 def test_stage_continuous_with_too_many_facets_uses_the_largest(tmp_path):
     # a 10-facet prism (8 sides, 2 caps) with max_facets 8: the two caps and
     # two sides go; tables name facets by their ids in the facets table
-    import trimesh
+    import dataclasses
 
-    from regrasp import mesh as meshmod
+    import trimesh
 
     m = trimesh.creation.cylinder(radius=1.0, height=6.0, sections=8)
     f = meshmod.planar_facets(m)
+    # listed in reverse, so the caps come first and the graph's own element
+    # numbers (0..7) differ from the facet ids of the sides (2..9)
+    f = dataclasses.replace(f, normals=np.asarray(f.normals)[::-1],
+                            areas=np.asarray(f.areas)[::-1], polygons=list(f.polygons)[::-1])
     facets = str(tmp_path / "facets.parquet")
     tables.write_table(_facets_table(f), facets)
     seg = str(tmp_path / "segment.json")
@@ -507,6 +511,14 @@ def test_stage_continuous_with_too_many_facets_uses_the_largest(tmp_path):
         for row in pq.read_table(outs[name]).column("facets").to_pylist():
             seen.update(row)
     assert seen and seen <= set(used.tolist())
+    assert used.tolist() == list(range(2, 10))
+    # a switch names the released and placed facets by their ids too
+    plans = pq.read_table(outs["facet_plans"]).to_pylist()
+    assert any(r["action"] == "switch" for r in plans)
+    for r in plans:
+        if r["action"] == "switch":
+            assert r["place"] in r["facets"] and r["release"] not in r["facets"], r
+            assert {r["release"], r["place"]} <= set(used.tolist()), r
     # the two caps are the smallest facets: no grasp uses them
     caps = np.flatnonzero(np.abs(np.asarray(f.normals)[:, 2]) > 0.9)
     assert not (seen & set(caps.tolist()))

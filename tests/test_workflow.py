@@ -46,9 +46,12 @@ FAST = {
 STAGES = ("load", "decimate", "segment", "sample", "continuous", "graph", "plan")
 OBJECT_RULES = STAGES + ("draw",)
 TABLES = ("contacts", "grasps", "stats", "queries", "plans", "facets", "facet_nodes",
-          "facet_edges", "facet_queries", "facet_plans")
+          "facet_edges", "facet_queries", "facet_plans", "facet_stats")
+# the tables of a 2D object (no discrete chain)
+POLYGON_TABLES = ("facets", "facet_nodes", "facet_edges", "facet_queries", "facet_plans",
+                  "facet_stats")
 
-# README "Outputs" and DESIGN.md section 6, written out here
+# README "Outputs" and docs/design.md §8, written out here
 F64, I32, I64 = pa.float64(), pa.int32(), pa.int64()
 LIST_I32 = pa.list_(pa.int32())
 TYPES = {
@@ -59,7 +62,7 @@ TYPES = {
     "queries": {"query": I32, "start": LIST_I32, "goal": LIST_I32, "found": pa.bool_(),
                 "switches": I32, "reason": pa.string(), "source": pa.string(),
                 "start_snap": F64, "goal_snap": F64, "bottleneck": F64, "epsilon": F64,
-                "seconds": F64},
+                "verified": pa.bool_(), "seconds": F64},
     "plans": {"query": I32, "step": I32, "action": pa.string(), "release": I32, "place": I32,
               "points": LIST_I32, "score": F64},
     "facets": {"facet": I32, "nx": F64, "ny": F64, "nz": F64, "area": F64,
@@ -74,6 +77,14 @@ TYPES = {
                       "verified": pa.bool_(), "reason": pa.string(), "seconds": F64},
     "facet_plans": {"query": I32, "step": I32, "action": pa.string(), "facets": LIST_I32,
                     "positions": pa.list_(F64), "release": I32, "place": I32, "depth": F64},
+    "facet_stats": {"facet_elements": I64, "facet_elements_total": I64,
+                    "facet_size_share": F64, "facet_note": pa.string(), "facet_tuples": I64,
+                    "facet_pieces": I64, "facet_nodes": I64, "facet_edges": I64,
+                    "facet_components": I64, "facet_largest_component": I64,
+                    "facet_lps": I64, "facet_coverage": F64, "facet_coverage_samples": I64,
+                    "facet_fc_samples": I64, "facet_false_claims": I64, "facet_queries": I64,
+                    "facet_found": I64, "facet_verified": I64, "facet_unverified": I64,
+                    "facet_user_query_error": pa.string(), "facet_seconds": F64},
 }
 # columns documented without a type
 MORE = {
@@ -83,12 +94,15 @@ MORE = {
 }
 # the documented order where DESIGN.md gives one
 FIRST = {t: list(TYPES[t]) for t in ("contacts", "grasps", "plans", "facets", "facet_nodes",
-                                     "facet_edges", "facet_queries", "facet_plans")}
+                                     "facet_edges", "facet_queries", "facet_plans",
+                                     "facet_stats")}
 FIRST["stats"] = list(TYPES["stats"])
 FIRST["queries"] = list(TYPES["queries"])[:6]
 SUMMARY = ("object", "status", "reason", "extent_x", "extent_y", "extent_z", "diagonal",
            "volume", "faces", "parts", "facets", "contacts", "n_grasps", "n_edges",
-           "n_components", "queries", "found", "switches_median")
+           "n_components", "queries", "found", "unverified", "switches_median", "facet_status",
+           "facet_reason", "facet_note", "facet_nodes", "facet_edges", "facet_components",
+           "facet_coverage", "facet_false_claims", "facet_found", "facet_unverified")
 
 
 # --------------------------------------------------------------------------- helpers
@@ -259,9 +273,14 @@ def write_box_queries(path):
                 f.write(f"0,{role},{x},{y},{z}\n")
 
 
+def write_lplate(path):
+    path.write_text("POLYGON ((0 0, 2 0, 2 1, 1 1, 1 2, 0 2, 0 0))\n")
+
+
 SHARED = {"box.obj": write_box, "tet.off": write_tetrahedron, "ball.xyz": write_ball,
-          "box.queries.csv": write_box_queries}
-NAMES = ("ball", "box", "tet")
+          "box.queries.csv": write_box_queries, "lplate.wkt": write_lplate}
+NAMES = ("ball", "box", "tet")  # the solids; lplate is a 2D object
+POLYGON = "lplate"
 # a tetrahedron's four faces make one tuple: one node, so no edges and no switches
 ONE_TUPLE = {("facet_edges", "tet")}
 
@@ -350,9 +369,43 @@ def test_dry_run_plans_every_job_of_every_object(tmp_path, shared_dataset):
     proc = ws.snakemake("--dry-run")
     assert proc.returncode == 0, _tail(proc)
     counts = _job_counts(proc.output)
-    assert counts == {**{r: len(NAMES) for r in OBJECT_RULES}, "summarise": 1, "overview": 1,
-                      "all": 1}
+    assert counts == {**{r: len(NAMES) for r in OBJECT_RULES}, "continuous_polygon": 1,
+                      "summarise": 1, "overview": 1, "all": 1}
     assert not ws.results.exists()
+
+
+def test_every_rule_declares_a_benchmark_log_and_environment():
+    text = SNAKEFILE.read_text() + "".join(
+        p.read_text() for p in sorted((REPO / "workflow" / "rules").glob("*.smk")))
+    blocks = re.split(r"^(?=rule |use rule )", text, flags=re.M)[1:]
+    rules = {}
+    for block in blocks:
+        name = re.match(r"(?:use rule \S+ as |rule )(\w+)", block).group(1)
+        rules[name] = block
+    assert {"load", "decimate", "segment", "sample", "graph", "plan", "continuous",
+            "continuous_polygon", "summarise", "draw", "overview"} <= set(rules)
+    for name, block in rules.items():
+        if name == "all":
+            continue
+        assert "benchmark:" in block, name
+        assert "log:" in block, name
+
+
+def test_the_discrete_chain_never_waits_for_the_continuous_graph(tmp_path, shared_dataset):
+    ws = Workspace(tmp_path, dataset=shared_dataset)
+    proc = ws.snakemake("--rulegraph")
+    assert proc.returncode == 0, _tail(proc)
+    label = dict(re.findall(r"^\s*(\d+)\[label = \"(\w+)\"", proc.stdout, re.M))
+    edges = [(label[a], label[b]) for a, b in re.findall(r"^\s*(\d+) -> (\d+)", proc.stdout,
+                                                          re.M)]
+    assert {"continuous", "graph", "plan", "summarise"} <= set(label.values()), label
+    after = {"continuous"}  # every rule downstream of the continuous graph
+    while True:
+        more = {b for a, b in edges if a in after} - after
+        if not more:
+            break
+        after |= more
+    assert "summarise" in after and not after & {"graph", "plan", "sample", "draw"}, after
 
 
 def test_local_cluster_profile_names_the_submit_script():
@@ -367,16 +420,18 @@ def test_local_cluster_profile_names_the_submit_script():
 
 @pytest.mark.slow
 def test_full_run_succeeds_and_names_no_rejection(plain):
-    assert "3 object(s) processed, 0 rejected" in plain.proc.stderr, _tail(plain.proc)
+    assert "4 object(s) processed, 0 rejected" in plain.proc.stderr, _tail(plain.proc)
     assert _job_counts(plain.proc.output) == {
-        **{r: len(NAMES) for r in OBJECT_RULES}, "summarise": 1, "overview": 1, "all": 1}
+        **{r: len(NAMES) for r in OBJECT_RULES}, "continuous_polygon": 1, "summarise": 1,
+        "overview": 1, "all": 1}
     assert _temp_files(plain.results) == []
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("table", TABLES)
 def test_tables_have_the_documented_columns_and_types(plain, table):
-    for name in NAMES:
+    names = NAMES + ((POLYGON,) if table in POLYGON_TABLES else ())
+    for name in names:
         path = plain.table(table, name)
         assert path.exists(), path
         schema = pq.read_schema(path)
@@ -395,8 +450,10 @@ def test_tables_have_the_documented_columns_and_types(plain, table):
     import pandas as pd
 
     df = pd.read_parquet(plain.results / table)
-    assert sorted(df["object"].astype(str).unique()) == [
-        n for n in NAMES if (table, n) not in ONE_TUPLE]
+    assert sorted(df["object"].astype(str).unique()) == sorted(
+        n for n in names if (table, n) not in ONE_TUPLE)
+    if table not in POLYGON_TABLES:  # a 2D object has no discrete chain
+        assert not plain.table(table, POLYGON).exists()
 
 
 @pytest.mark.slow
@@ -404,8 +461,21 @@ def test_summary_has_one_row_per_object_matching_the_tables(plain):
     table = pq.read_table(plain.results / "summary.parquet")
     assert set(SUMMARY) <= set(table.schema.names)
     rows = plain.summary()
-    assert sorted(rows) == list(NAMES) and table.num_rows == len(NAMES)
+    assert sorted(rows) == sorted(NAMES + (POLYGON,)) and table.num_rows == len(NAMES) + 1
     for name, r in rows.items():
+        # the continuous graph's columns are its facet_stats row
+        (fs,) = pq.read_table(plain.table("facet_stats", name)).to_pylist()
+        assert r["facet_status"] == "ok" and r["facet_reason"] == ""
+        for col in ("facet_nodes", "facet_edges", "facet_components", "facet_coverage",
+                    "facet_false_claims", "facet_found", "facet_unverified", "facet_note"):
+            assert r[col] == fs[col], (name, col)
+        fq = pq.read_table(plain.table("facet_queries", name)).to_pylist()
+        assert fs["facet_found"] == sum(q["found"] for q in fq)
+        assert fs["facet_unverified"] == sum(q["verified"] is False for q in fq) == 0
+        if name == POLYGON:
+            assert r["status"] == "ok" and r["kind"] == "polygon" and r["n_grasps"] is None
+            assert r["facets"] == pq.read_table(plain.table("facets", name)).num_rows == 6
+            continue
         assert r["status"] == "ok" and r["reason"] == "", r
         stats = pq.read_table(plain.table("stats", name)).to_pylist()
         assert len(stats) == 1
@@ -424,6 +494,7 @@ def test_summary_has_one_row_per_object_matching_the_tables(plain):
         assert st["object_diagonal"] == pytest.approx(r["diagonal"])
         assert r["queries"] == len(queries) >= QUERIES
         assert r["found"] == sum(q["found"] for q in queries)
+        assert r["unverified"] == sum(q["verified"] is False for q in queries) == 0
         found = [q["switches"] for q in queries if q["found"]]
         if found:
             assert r["switches_median"] == pytest.approx(float(np.median(found)))
@@ -530,6 +601,69 @@ def test_plans_are_valid_switch_sequences_of_listed_grasps(plain):
     assert checked >= 6  # most queries are answered
 
 
+def _exact_fc(points, normals):
+    """The exact (HiGHS) verdict on a grasp given as world positions and inward normals."""
+    from regrasp import closure, contact
+
+    w = contact.primitive_wrenches(points, normals, mu=0.5, edges=8, margin=0.01,
+                                   center=points.mean(axis=0), radius=1.0)
+    return closure.fc_reference(w.reshape(-1, w.shape[-1]))[0]
+
+
+@pytest.mark.slow
+def test_facet_plans_hold_under_the_exact_test_at_every_step(plain):
+    """Every facet plan step re-checked: positions on their facets, FC by HiGHS, a switch
+    keeps all fingers but one, a slide stays FC along its segment (dense samples)."""
+    checked = slides = switches = 0
+    for name in NAMES + (POLYGON,):
+        facets = pq.read_table(plain.table("facets", name)).to_pylist()
+        dim = 2 if name == POLYGON else 3
+        normal = {f["facet"]: np.array([f["nx"], f["ny"], f["nz"]]) for f in facets}
+        corners = {f["facet"]: np.array(f["vertices"]).reshape(-1, 3) for f in facets}
+        queries = pq.read_table(plain.table("facet_queries", name)).to_pylist()
+        plans = pq.read_table(plain.table("facet_plans", name)).to_pylist()
+        by_query = {}
+        for row in plans:
+            by_query.setdefault(row["query"], []).append(row)
+
+        def grasp(step):
+            x = np.array(step["positions"]).reshape(-1, 3)
+            n = np.array([normal[f] for f in step["facets"]])
+            for p, f in zip(x, step["facets"]):  # on the facet's plane
+                assert abs((p - corners[f][0]) @ normal[f]) < 1e-9 * max(1.0, np.abs(p).max())
+            return x[:, :dim], n[:, :dim]
+
+        for q in queries:
+            steps = sorted(by_query.get(q["query"], []), key=lambda r: r["step"])
+            if not q["found"]:
+                assert not q["verified"], q
+                continue
+            assert q["verified"] and steps and steps[0]["action"] == "start", q
+            assert q["switches"] == sum(s["action"] == "switch" for s in steps)
+            assert q["slides"] == sum(s["action"] == "slide" for s in steps)
+            for prev, cur in zip(steps, steps[1:]):
+                x0, n0 = grasp(prev)
+                x1, n1 = grasp(cur)
+                assert _exact_fc(x1, n1), (name, cur)
+                if cur["action"] == "switch":
+                    switches += 1
+                    kept = [i for i, f in enumerate(prev["facets"]) if f != cur["release"]]
+                    assert len(kept) == len(prev["facets"]) - 1 and cur["place"] in cur["facets"]
+                    for i in kept:  # the other fingers stay where they are
+                        j = cur["facets"].index(prev["facets"][i])
+                        assert np.allclose(x0[i], x1[j], atol=1e-12), (name, cur)
+                    # the k + 1 finger grasp between lifting and placing is FC too
+                    placed = cur["facets"].index(cur["place"])
+                    assert _exact_fc(np.vstack([x0, x1[placed]]), np.vstack([n0, n1[placed]]))
+                else:
+                    assert cur["action"] == "slide" and prev["facets"] == cur["facets"], cur
+                    slides += 1
+                    for t in np.linspace(0.0, 1.0, 21)[1:-1]:  # straight in each facet
+                        assert _exact_fc((1 - t) * x0 + t * x1, n0), (name, cur, t)
+            checked += 1
+    assert checked >= 8 and slides >= 4 and switches >= 2, (checked, slides, switches)
+
+
 @pytest.mark.slow
 def test_user_query_file_beside_an_object_is_answered(plain):
     assert plain.status("box")["user_query_error"] == ""
@@ -573,8 +707,9 @@ def test_facets_are_planar_convex_pieces_covering_the_surface(plain):
 def test_side_outputs_logs_benchmarks_and_pictures(plain):
     r = plain.results
     for name in NAMES:
-        for stage in STAGES:
-            assert (r / "objects" / name / f"{stage}.json").exists()
+        for stage in STAGES + ("draw",):
+            if stage != "draw":
+                assert (r / "objects" / name / f"{stage}.json").exists()
             assert (r / "logs" / stage / f"{name}.log").exists()
             bench = r / "benchmarks" / stage / f"{name}.tsv"
             assert bench.read_text().startswith("s\t"), bench
@@ -583,6 +718,10 @@ def test_side_outputs_logs_benchmarks_and_pictures(plain):
         png = r / "report" / "objects" / f"{name}.png"
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", png
     assert (r / "report" / "overview.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # every rule has a benchmark (a 2D object's continuous job too)
+    for bench in (r / "benchmarks" / "continuous" / f"{POLYGON}.tsv",
+                  r / "benchmarks" / "summarise.tsv", r / "benchmarks" / "overview.tsv"):
+        assert bench.read_text().startswith("s\t"), bench
 
 
 @pytest.mark.slow

@@ -178,8 +178,8 @@ def answer_continuous(graph, jobs, ids):
             for key, v in (("query", qi), ("step", si), ("action", st.action),
                            ("facets", [int(fid[e]) for e in st.elements]),
                            ("positions", st.positions.ravel().tolist()),
-                           ("release", st.release if st.release >= 0 else None),
-                           ("place", st.place if st.place >= 0 else None),
+                           ("release", int(fid[st.release]) if st.release >= 0 else None),
+                           ("place", int(fid[st.place]) if st.place >= 0 else None),
                            ("depth", st.depth)):
                 pl[key].append(v)
     return q, pl
