@@ -1,7 +1,17 @@
-"""Tolerances and defaults, in one place.
+"""The friction defaults, and the tolerances the fast paths and the references share.
 
-Every numerical threshold used by the package lives here so that the fast
-paths and the reference agree on what "zero" means.
+What is here decides force closure: the friction defaults (the same values
+as ``friction`` in ``config.yaml``; a test checks it), the depth at which a
+grasp counts as FC, and the pivoting tolerances of the compiled simplex
+kernels, so that every compiled kernel and its HiGHS reference agree on what
+"zero" means.
+
+Tolerances that belong to one concept live in its module, each with a
+``#:`` comment: mesh repair, decimation and facet tolerances in
+:mod:`regrasp.mesh`, polygon checks in :mod:`regrasp.polygon`, the shrink,
+inset and LP caps of the continuous graph in :mod:`regrasp.continuous` and
+:mod:`regrasp.lp`, and slide sampling in :mod:`regrasp.slide`
+(docs/design.md §5, §7).
 """
 
 #: Default Coulomb friction coefficient.
