@@ -1,4 +1,4 @@
-"""Command line (DESIGN.md section 6): ``regrasp graph`` and ``regrasp plan``.
+"""Command line (docs/design.md §8): ``regrasp graph`` and ``regrasp plan``.
 
 Most cases drive :func:`regrasp.cli.main` in-process; a few run the real
 console script in a subprocess.

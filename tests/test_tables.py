@@ -1,4 +1,4 @@
-"""Parquet tables: schemas of DESIGN.md section 6, round trips, atomic writes, errors."""
+"""Parquet tables: schemas of docs/design.md §8, round trips, atomic writes, errors."""
 
 import json
 import os
@@ -11,7 +11,7 @@ import pytest
 import regrasp
 from regrasp import shapes, switching, tables
 
-# DESIGN.md section 6, written out here so a change to tables.schema() is caught.
+# docs/design.md §8, written out here so a change to tables.schema() is caught.
 GRASPS_TYPES = {"grasp": pa.int64(), "points": pa.list_(pa.int32()),
                 "component": pa.int32(), "score": pa.float64()}
 STATS_FIRST = ["n_points", "n_grasps", "n_edges", "n_components", "largest_component",

@@ -92,7 +92,7 @@ MORE = {
     "stats": ("n_hinges", "degree_min", "degree_median", "degree_mean", "degree_max", "mu",
               "cone_edges", "margin", "dim", "object_diagonal"),
 }
-# the documented order where DESIGN.md gives one
+# the documented order where docs/design.md §8 gives one
 FIRST = {t: list(TYPES[t]) for t in ("contacts", "grasps", "plans", "facets", "facet_nodes",
                                      "facet_edges", "facet_queries", "facet_plans",
                                      "facet_stats")}

@@ -401,7 +401,7 @@ class SwitchingGraph:
         return -1
 
     def stats(self):
-        """One row of statistics (DESIGN.md section 6), as a dict."""
+        """One row of statistics (docs/design.md §8), as a dict."""
         deg = self.groups.degrees() if len(self.grasps) else np.zeros(1, np.int64)
         sizes = np.bincount(self.component) if len(self.grasps) else np.zeros(1, np.int64)
         row = {
