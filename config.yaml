@@ -1,6 +1,7 @@
 # regrasp workflow configuration (validated against workflow/schemas/config.schema.yaml)
 
-# folder scanned for objects (obj, stl, ply, off, glb meshes; ply, pcd, xyz point clouds)
+# folder scanned for objects (obj, stl, ply, off, glb, gltf meshes; ply, pcd, xyz, xyzn point
+# clouds; wkt, svg polygons)
 dataset: data/objects
 # everything the workflow writes goes here
 results: results
