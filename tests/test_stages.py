@@ -7,10 +7,6 @@ continuous stage. The real Snakemake runs are in test_workflow.py.
 
 import json
 import os
-import signal
-import subprocess
-import sys
-import textwrap
 
 import numpy as np
 import pyarrow as pa
@@ -182,20 +178,21 @@ def box_stages(tmp_path_factory):
     shapes.mesh("box").export(src)
     p = {name: str(d / name) for name in (
         "loaded.ply", "load.json", "decimated.ply", "decimate.json", "parts.ply", "labels.npz",
-        "facets.parquet", "coarse.ply", "segment.json", "contacts.parquet", "sample.json", "grasps.parquet",
+        "facets.parquet", "coarse.ply", "segment.json", "contacts.parquet", "sample.json",
+        "grasps.parquet",
         "stats.parquet", "graph.json", "queries.parquet", "plans.parquet", "plan.json")}
     s_load.run(src, p["loaded.ply"], p["load.json"])
     s_decimate.run(p["loaded.ply"], p["load.json"], 200, p["decimated.ply"],
-                            p["decimate.json"])
+                   p["decimate.json"])
     s_segment.run(p["decimated.ply"], p["decimate.json"], SEGMENT, p["parts.ply"],
                   p["labels.npz"], p["facets.parquet"], p["coarse.ply"], p["segment.json"])
     s_sample.run(p["decimated.ply"], p["labels.npz"], p["segment.json"], 10, 0,
-                          p["contacts.parquet"], p["sample.json"])
+                 p["contacts.parquet"], p["sample.json"])
     s_graph.run(p["contacts.parquet"], p["sample.json"], FRICTION, p["grasps.parquet"],
-                         p["stats.parquet"], p["graph.json"])
+                p["stats.parquet"], p["graph.json"])
     s_plan.run(p["contacts.parquet"], p["grasps.parquet"], p["stats.parquet"],
-                        p["graph.json"], PLANS, 0, None, p["queries.parquet"],
-                        p["plans.parquet"], p["plan.json"])
+               p["graph.json"], PLANS, 0, None, p["queries.parquet"],
+               p["plans.parquet"], p["plan.json"])
     p["dir"] = str(d)
     return p
 
@@ -233,7 +230,7 @@ def test_unexpected_error_in_sample_rejects_with_empty_valid_contacts(box_stages
     monkeypatch.setattr(meshmod, "sample_contacts", broken)
     out, st_path = str(tmp_path / "c.parquet"), str(tmp_path / "sample.out.json")
     s_sample.run(p["decimated.ply"], p["labels.npz"], p["segment.json"], 10, 0, out,
-                          st_path)
+                 st_path)
     st = read_status(st_path)
     assert st["status"] == "rejected"
     assert st["reason"] == "sample failed: ZeroDivisionError: division by zero in the sampler"
@@ -263,7 +260,7 @@ def test_unexpected_error_in_graph_rejects_with_empty_valid_tables(box_stages, t
 
     monkeypatch.setattr(switching.SwitchingGraph, "from_contacts", broken)
     s_graph.run(p["contacts.parquet"], p["sample.json"], FRICTION, grasps, stats,
-                         st_path)
+                st_path)
     st = read_status(st_path)
     assert st["status"] == "rejected"
     assert st["reason"] == "graph failed: MemoryError: out of memory"
@@ -280,7 +277,7 @@ def test_unreadable_contacts_reject_the_graph_stage(box_stages, tmp_path):
         f.write(b"not parquet at all")
     grasps, stats, st_path = (str(tmp_path / n) for n in ("g.parquet", "s.parquet", "g.json"))
     s_graph.run(p["contacts.parquet"], p["sample.json"], FRICTION, grasps, stats,
-                         st_path)
+                st_path)
     st = read_status(st_path)
     assert st["status"] == "rejected"
     assert st["reason"].startswith("graph failed: ValueError: ")
@@ -311,7 +308,7 @@ def test_unexpected_error_in_plan_rejects_with_empty_valid_tables(box_stages, tm
     monkeypatch.setattr(search, "plan_rows", broken)
     queries, plans, st_path = (str(tmp_path / n) for n in ("q.parquet", "p.parquet", "p.json"))
     s_plan.run(p["contacts.parquet"], p["grasps.parquet"], p["stats.parquet"],
-                        p["graph.json"], PLANS, 0, None, queries, plans, st_path)
+               p["graph.json"], PLANS, 0, None, queries, plans, st_path)
     st = read_status(st_path)
     assert st["status"] == "rejected"
     assert st["reason"] == "plan failed: IndexError: index 99 is out of bounds"
@@ -335,12 +332,12 @@ def test_rejection_upstream_flows_through_every_later_stage(box_stages, tmp_path
     s_segment.run(t["dec.ply"], t["dec.json"], SEGMENT, t["parts.ply"], t["labels.npz"],
                   t["facets.parquet"], t["coarse.ply"], t["seg.json"])
     s_sample.run(t["dec.ply"], t["labels.npz"], t["seg.json"], 10, 0,
-                          t["contacts.parquet"], t["sample.json"])
+                 t["contacts.parquet"], t["sample.json"])
     s_graph.run(t["contacts.parquet"], t["sample.json"], FRICTION, t["grasps.parquet"],
-                         t["stats.parquet"], t["graph.json"])
+                t["stats.parquet"], t["graph.json"])
     s_plan.run(t["contacts.parquet"], t["grasps.parquet"], t["stats.parquet"],
-                        t["graph.json"], PLANS, 0, None, t["queries.parquet"],
-                        t["plans.parquet"], t["plan.json"])
+               t["graph.json"], PLANS, 0, None, t["queries.parquet"],
+               t["plans.parquet"], t["plan.json"])
     for st in ("dec.json", "seg.json", "sample.json", "graph.json", "plan.json"):
         assert read_status(t[st]) == {"status": "rejected", "reason": reason,
                                   "source": "data/box.obj"}, st
@@ -376,7 +373,7 @@ def test_user_queries_in_the_plan_stage(box_stages, tmp_path):
     user = write_queries(tmp_path / "box.queries.csv", rows)
     queries, plans, st_path = (str(tmp_path / n) for n in ("q.parquet", "p.parquet", "p.json"))
     s_plan.run(p["contacts.parquet"], p["grasps.parquet"], p["stats.parquet"],
-                        p["graph.json"], PLANS, 0, user, queries, plans, st_path)
+               p["graph.json"], PLANS, 0, user, queries, plans, st_path)
     st = read_status(st_path)
     assert st["status"] == "ok" and st["user_query_error"] == ""
     q = pq.read_table(queries).to_pylist()
@@ -397,7 +394,7 @@ def test_bad_user_query_file_is_noted_and_random_queries_still_answered(box_stag
     user = write_queries(tmp_path / "box.queries.csv", [(0, "start", 0, 0, 0)])
     queries, plans, st_path = (str(tmp_path / n) for n in ("q.parquet", "p.parquet", "p.json"))
     s_plan.run(p["contacts.parquet"], p["grasps.parquet"], p["stats.parquet"],
-                        p["graph.json"], PLANS, 0, user, queries, plans, st_path)
+               p["graph.json"], PLANS, 0, user, queries, plans, st_path)
     st = read_status(st_path)
     assert st["status"] == "ok"
     assert st["user_query_error"].startswith(f"{user}: query 0 needs 4 start points")
@@ -498,7 +495,7 @@ def test_stage_continuous_with_too_many_facets_uses_the_largest(tmp_path):
     outs = _continuous_outs(tmp_path)
     js = str(tmp_path / "continuous.json")
     s_continuous.run(str(tmp_path / "prism.obj"), facets, seg,
-                              dict(CONTINUOUS, max_facets=8), FRICTION, 0, outs, js)
+                     dict(CONTINUOUS, max_facets=8), FRICTION, 0, outs, js)
     st = read_status(js)
     assert st["status"] == "ok", st.get("reason")
     assert st["facet_elements"] == 8 and st["facet_elements_total"] == 10
@@ -542,7 +539,7 @@ def test_stage_continuous_answers_a_users_facet_queries(tmp_path):
     outs = _continuous_outs(tmp_path, polygon=True)
     js = str(tmp_path / "continuous.json")
     s_continuous.run(str(src), None, None, dict(CONTINUOUS, queries=1), FRICTION, 0,
-                              outs, js, user_queries=str(user))
+                     outs, js, user_queries=str(user))
     st = read_status(js)
     assert st["status"] == "ok" and st["facet_user_query_error"] == ""
     q = {r["source"]: r for r in pq.read_table(outs["facet_queries"]).to_pylist()}
@@ -559,7 +556,7 @@ def test_bad_facet_query_file_is_noted_and_random_queries_still_run(tmp_path):
     outs = _continuous_outs(tmp_path, polygon=True)
     js = str(tmp_path / "continuous.json")
     s_continuous.run(str(src), None, None, dict(CONTINUOUS, queries=2), FRICTION, 0,
-                              outs, js, user_queries=str(user))
+                     outs, js, user_queries=str(user))
     st = read_status(js)
     assert st["status"] == "ok"
     assert str(user) in st["facet_user_query_error"] and "3 start points" in \
@@ -575,7 +572,6 @@ def _corrupt_grasps(p, tmp_path):
 
     Returns the path of the corrupted table and the bad grasp's contact ids.
     """
-    from itertools import combinations
 
     from regrasp import closure, contact
 

@@ -1,6 +1,5 @@
 """Statuses, the rejection guard and atomic writes (regrasp.status, regrasp.files)."""
 
-import json
 import os
 import signal
 import subprocess
@@ -8,8 +7,6 @@ import sys
 import textwrap
 
 import numpy as np
-import pyarrow as pa
-import pyarrow.parquet as pq
 import pytest
 
 from _helpers import no_temp_files, read_status

@@ -14,7 +14,7 @@ Core (numbers in, numbers out; no files):
 - :mod:`regrasp.continuous`  the continuous switching graph of polygons and polyhedra (package)
 - :mod:`regrasp.slide`       switch-and-slide plans on a continuous graph
 - :mod:`regrasp.polygon`     simple polygons: reading, edges, boundary contacts
-- :mod:`regrasp.mesh`        mesh preparation: load and repair, decimate, parts, facets, sample (package)
+- :mod:`regrasp.mesh`        mesh preparation: load, repair, decimate, parts, facets, sample
 - :mod:`regrasp.kernels`     the compiled (numba) kernels, one module per concept (package)
 - :mod:`regrasp.shapes`      generated test shapes with contact samples
 

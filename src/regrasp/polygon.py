@@ -289,7 +289,10 @@ def describe(vertices):
 
 
 def edge_facets(vertices):
-    """The polygon's edges as facets (z = 0): inward normals (e, 3), lengths (e,), ends (e, 2, 3)."""
+    """The polygon's edges as facets (z = 0).
+
+    Returns inward normals (e, 3), lengths (e,) and ends (e, 2, 3).
+    """
     start, direction, length, normal = edges(vertices)
     end = start + direction * length[:, None]
     z = np.zeros(len(start))

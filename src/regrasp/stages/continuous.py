@@ -39,10 +39,19 @@ def _largest(el, max_facets):
     return el.take(ids), ids, share, note
 
 
-def _check_witnesses(g):
-    """Every node and edge witness written must pass the exact test (else a bug)."""
+def _build(el, params, friction, seed):
+    """The graph and its coverage; a false claim or a failing witness is a bug (RuntimeError)."""
     from .. import continuous
 
+    g = continuous.build_graph(el, mu=friction["mu"], cone_edges=friction["cone_edges"],
+                               margin=friction["margin"], max_choices=params["max_choices"],
+                               max_pieces=params["max_pieces"],
+                               fit_samples=params["fit_samples"], seed=seed)
+    cov = continuous.coverage(g, samples=params["coverage_samples"], seed=seed)
+    if cov["false_claims"]:
+        raise RuntimeError(f"{cov['false_claims']} grasps claimed by the sets fail the "
+                           "exact test")
+    # every node and edge witness written must pass the exact test
     k = g.elements.fingers
     tup = g.tuples[g.node_tuple] if g.n_nodes else np.zeros((0, k), np.int32)
     wit = np.array([g.node_witness(n) for n in range(g.n_nodes)]).reshape(
@@ -52,6 +61,23 @@ def _check_witnesses(g):
     if not (fc_n.all() and fc_e.all()):
         raise RuntimeError(f"{int((~fc_n).sum())} node and {int((~fc_e).sum())} edge "
                            "witnesses fail the exact test")
+    return g, cov
+
+
+def _stats(g, cov, used, queries):
+    """The ``facet_stats`` row. ``used``: (elements, total, share, note); ``queries``: the
+    ``facet_queries`` columns."""
+    n, total, share, note = used
+    s = g.stats
+    return dict(facet_elements=n, facet_elements_total=total, facet_size_share=share,
+                facet_note=note, facet_tuples=s["tuples"], facet_pieces=s["pieces"],
+                facet_nodes=s["nodes"], facet_edges=s["edges"], facet_components=s["components"],
+                facet_largest_component=s["largest_component"], facet_lps=s["lps"],
+                facet_coverage=cov["coverage"], facet_coverage_samples=cov["samples"],
+                facet_fc_samples=cov["fc"], facet_false_claims=cov["false_claims"],
+                facet_queries=len(queries["query"]), facet_found=int(sum(queries["found"])),
+                facet_verified=sum(v is True for v in queries["verified"]),
+                facet_unverified=sum(v is False for v in queries["verified"]))
 
 
 def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_queries=None):
@@ -67,7 +93,7 @@ def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_qu
     """
     import pyarrow as pa
 
-    from .. import answers, continuous, polygon
+    from .. import answers, polygon
 
     status = read_json(in_json) if in_json else {"status": "ok", "source": src}
     meta = dict(params, friction=friction, seed=seed)
@@ -86,15 +112,7 @@ def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_qu
         # with more than max_facets, the largest ones are the graph's elements
         # (fingers on the others are not planned: a smaller graph, still exact)
         el, ids, share, note = _largest(el, params["max_facets"])
-        g = continuous.build_graph(el, mu=friction["mu"], cone_edges=friction["cone_edges"],
-                                   margin=friction["margin"], max_choices=params["max_choices"],
-                                   max_pieces=params["max_pieces"],
-                                   fit_samples=params["fit_samples"], seed=seed)
-        cov = continuous.coverage(g, samples=params["coverage_samples"], seed=seed)
-        if cov["false_claims"]:
-            raise RuntimeError(f"{cov['false_claims']} grasps claimed by the sets fail the "
-                               "exact test")
-        _check_witnesses(g)
+        g, cov = _build(el, params, friction, seed)
         pos = answers.node_positions(g)
         nodes, edges = tables.facet_graph_tables(g, ids, pos)
         tables.write_table(nodes, outs["facet_nodes"], params=meta)
@@ -112,17 +130,7 @@ def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_qu
             if "facets" in outs:
                 tables.write_table(tables.facets_table(*polygon.edge_facets(v)), outs["facets"],
                                    params=meta)
-        s = g.stats
-        st = dict(facet_elements=len(el),
-                  facet_elements_total=total, facet_size_share=share, facet_note=note,
-                  facet_tuples=s["tuples"], facet_pieces=s["pieces"], facet_nodes=s["nodes"],
-                  facet_edges=s["edges"], facet_components=s["components"],
-                  facet_largest_component=s["largest_component"], facet_lps=s["lps"],
-                  facet_coverage=cov["coverage"], facet_coverage_samples=cov["samples"],
-                  facet_fc_samples=cov["fc"], facet_false_claims=cov["false_claims"],
-                  facet_queries=len(jobs), facet_found=int(sum(q["found"])),
-                  facet_verified=sum(v is True for v in q["verified"]),
-                  facet_unverified=sum(v is False for v in q["verified"]),
+        st = dict(_stats(g, cov, (len(el), total, share, note), q),
                   facet_user_query_error=user_note, facet_seconds=time.perf_counter() - t0)
         tables.write_table(tables.one_row("facet_stats", st), outs["facet_stats"], params=meta)
         return dict(status, **extra, **st, seconds=time.perf_counter() - t0)

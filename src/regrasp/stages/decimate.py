@@ -1,4 +1,4 @@
-"""Stage ``decimate``: quadric decimation to ``mesh.target_faces`` (:func:`regrasp.mesh.decimate`)."""
+"""Stage ``decimate``: quadric decimation to ``mesh.target_faces`` (open3d)."""
 
 import time
 
