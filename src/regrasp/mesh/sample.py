@@ -100,6 +100,20 @@ def sample_contacts(mesh, count, seed=0, face_part=None, face_facet=None):
     part_area = np.bincount(face_part, weights=area)
     shares = _shares(count, part_area)
 
+    cand, cand_face, cand_part = _candidates(mesh, area, face_part, shares, seed)
+    chosen = _farthest_points(cand, cand_part, shares, count)
+    face = cand_face[chosen]
+    normals = -np.asarray(mesh.face_normals, dtype=np.float64)[face]
+    normals /= np.linalg.norm(normals, axis=1)[:, None]
+    return (np.ascontiguousarray(cand[chosen]), np.ascontiguousarray(normals), face,
+            cand_part[chosen], face_facet[face])
+
+
+def _candidates(mesh, area, face_part, shares, seed):
+    """``OVERSAMPLE`` uniform points by area per contact share, within every part.
+
+    Returns the points ``(m, 3)``, their faces and their parts ``(m,)``.
+    """
     rng = np.random.default_rng(seed)
     cand_face, cand_part = [], []
     for p in np.flatnonzero(shares):
@@ -115,7 +129,14 @@ def sample_contacts(mesh, count, seed=0, face_part=None, face_facet=None):
     fold = (a + b) > 1
     a, b = np.where(fold, 1 - a, a), np.where(fold, 1 - b, b)
     cand = tri[:, 0] + a * (tri[:, 1] - tri[:, 0]) + b * (tri[:, 2] - tri[:, 0])
+    return cand, cand_face, cand_part
 
+
+def _farthest_points(cand, cand_part, shares, count):
+    """Farthest point sampling of ``count`` candidates, a part leaving once it has its share.
+
+    Returns the indices chosen, in order.
+    """
     left = shares.copy()
     eligible = np.ones(len(cand), dtype=bool)
     dist = np.full(len(cand), np.inf)
@@ -129,8 +150,4 @@ def sample_contacts(mesh, count, seed=0, face_part=None, face_facet=None):
         if left[p] == 0:
             eligible[cand_part == p] = False
         dist = np.minimum(dist, ((cand - cand[j]) ** 2).sum(axis=1))
-    face = cand_face[chosen]
-    normals = -np.asarray(mesh.face_normals, dtype=np.float64)[face]
-    normals /= np.linalg.norm(normals, axis=1)[:, None]
-    return (np.ascontiguousarray(cand[chosen]), np.ascontiguousarray(normals), face,
-            cand_part[chosen], face_facet[face])
+    return chosen
