@@ -1,4 +1,4 @@
-"""Tests of regrasp.mesh: load/repair, decimate, convex parts, planar facets, coarse model, contacts."""
+"""Tests of regrasp.mesh: loading, decimation, convex parts, facets, coarse model, contacts."""
 
 from pathlib import Path
 
@@ -166,7 +166,8 @@ def test_gltf_loads_with_its_buffers(tmp_path, embed):
     src = shapes.mesh("box")
     src.apply_transform(rigid(2))
     files = export_gltf(trimesh.Scene(src), embed_buffers=embed)
-    assert ("model.gltf" in files) and (len(files) == 1) == embed
+    assert "model.gltf" in files
+    assert (len(files) == 1) == embed  # else the buffers are .bin files beside it
     for name, data in files.items():
         (tmp_path / name).write_bytes(data)
     obj = M.load_object(tmp_path / "model.gltf")
@@ -556,7 +557,7 @@ def test_coarse_model_of_a_sphere():
 
 def test_coarse_model_of_the_banana(banana):
     coarse, facets = check_coarse(banana, 40)
-    assert len(coarse.faces) <= 48
+    assert len(coarse.faces) <= 48  # decimation may stop a little short of its target
 
 
 def test_coarse_model_of_a_small_mesh_is_itself():
