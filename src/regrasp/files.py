@@ -9,14 +9,14 @@ import json
 
 import numpy as np
 
-from .tables import atomic_write
+from .tables import atomic_write, json_default
 
 
 def write_json(path, data):
     """Write JSON atomically (sorted keys, so reruns give identical files)."""
     def write(tmp):
         with open(tmp, "w") as f:
-            json.dump(data, f, indent=1, sort_keys=True, default=_json_default)
+            json.dump(data, f, indent=1, sort_keys=True, default=json_default)
             f.write("\n")
     atomic_write(path, write)
 
@@ -24,14 +24,6 @@ def write_json(path, data):
 def read_json(path):
     with open(path) as f:
         return json.load(f)
-
-
-def _json_default(value):
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    raise TypeError(f"cannot write {type(value).__name__} as JSON")
 
 
 def write_mesh(path, mesh):

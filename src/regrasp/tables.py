@@ -156,7 +156,7 @@ def write_table(table, path, params=None):
     meta = dict(table.schema.metadata or {})
     meta[b"regrasp.versions"] = json.dumps(versions()).encode()
     if params is not None:
-        meta[b"regrasp.params"] = json.dumps(params, sort_keys=True, default=_json_default).encode()
+        meta[b"regrasp.params"] = json.dumps(params, sort_keys=True, default=json_default).encode()
     table = table.replace_schema_metadata(meta)
     atomic_write(path, lambda tmp: pq.write_table(table, tmp))
 
@@ -188,12 +188,13 @@ def atomic_write(path, write):
         raise
 
 
-def _json_default(value):
+def json_default(value):
+    """numpy scalars and arrays as JSON values (``json.dump(..., default=json_default)``)."""
     if isinstance(value, np.generic):
         return value.item()
     if isinstance(value, np.ndarray):
         return value.tolist()
-    raise TypeError(f"cannot record {type(value).__name__} in table metadata")
+    raise TypeError(f"cannot write {type(value).__name__} as JSON")
 
 
 def read_params(path):
