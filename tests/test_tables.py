@@ -368,7 +368,7 @@ def test_write_table_failed_rename_leaves_no_temp_file(tmp_path, monkeypatch):
 
 
 def test_write_table_unrecordable_params_leave_nothing(tmp_path):
-    with pytest.raises(TypeError, match="cannot record"):
+    with pytest.raises(TypeError, match="cannot write"):
         tables.write_table(_small_table(), tmp_path / "out.parquet", params={"x": object()})
     assert _listing(tmp_path) == []
 
