@@ -754,7 +754,8 @@ def test_adding_an_object_runs_only_its_jobs(tmp_path, shared_dataset):
     ws = Workspace(tmp_path, dataset=data)
     ws.run()
     before = _files(ws.results)
-    shared = {"summary.parquet", "report/overview.png", "logs/summarise.log", "logs/overview.log"}
+    shared = {"summary.parquet", "report/overview.png", "logs/summarise.log", "logs/overview.log",
+              "benchmarks/summarise.tsv", "benchmarks/overview.tsv"}
 
     shapes.mesh("capsule").export(str(data / "capsule.glb"))
     dry = ws.snakemake("--dry-run")
