@@ -37,6 +37,8 @@ def main():
     args = ap.parse_args()
 
     from regrasp import continuous as C
+    from regrasp.continuous.pieces import _candidate_pieces
+    from regrasp.continuous.rows import _piece_cheb
 
     el = prism(args.facets)
     print(f"prism with {len(el)} facets, mu={args.mu}")
@@ -58,16 +60,16 @@ def main():
 
     # the compiled piece LPs against HiGHS on the object's own candidates
     tuples = g.tuples.astype(np.int64)
-    cand = C._candidate_pieces(el, g.cones, tuples, 4)
+    cand = _candidate_pieces(el, g.cones, tuples, 4)
     idx = np.random.default_rng(0).choice(len(cand), size=min(args.lps, len(cand)),
                                           replace=False)
     sub = cand.take(idx)
-    C._piece_cheb(el, g.cones, tuples, sub.take(np.arange(10)))
+    _piece_cheb(el, g.cones, tuples, sub.take(np.arange(10)))
     t = time.perf_counter()
-    r1, _, _ = C._piece_cheb(el, g.cones, tuples, sub)
+    r1, _, _ = _piece_cheb(el, g.cones, tuples, sub)
     tk = time.perf_counter() - t
     t = time.perf_counter()
-    r2, _, _ = C._piece_cheb(el, g.cones, tuples, sub, reference=True)
+    r2, _, _ = _piece_cheb(el, g.cones, tuples, sub, reference=True)
     th = time.perf_counter() - t
     print(f"piece LPs: kernel {len(idx) / tk:,.0f}/s, HiGHS {len(idx) / th:,.0f}/s "
           f"({th / tk:.0f}x); max |radius difference| {np.abs(r1 - r2).max():.1e}")

@@ -7,6 +7,11 @@ import pytest
 import trimesh
 
 from regrasp import continuous as C
+from regrasp.continuous import cones as CN
+from regrasp.continuous import edges as ED
+from regrasp.continuous import elements as EL
+from regrasp.continuous import pieces as PC
+from regrasp.continuous import rows as RW
 from regrasp import mesh as meshmod
 from regrasp import polygon as polymod
 
@@ -47,8 +52,8 @@ def _witnesses_fc(g, reference):
 
 def test_covering_radius_against_sampled_directions():
     rng = np.random.default_rng(0)
-    dirs = C._directions(3, 20000)
-    for D, dirs in ((2, C._directions(2, 20000)), (3, dirs)):
+    dirs = CN._directions(3, 20000)
+    for D, dirs in ((2, CN._directions(2, 20000)), (3, dirs)):
         axes = rng.normal(size=(300, D + 1, D))
         axes /= np.linalg.norm(axes, axis=2, keepdims=True)
         R = C.covering_radius(axes)
@@ -269,7 +274,7 @@ def test_compiled_piece_rows_match_their_definition():
     for el in (poly(LSHAPE), solid(trimesh.convex.convex_hull(rng.normal(size=(12, 3))))):
         cones = C.cone_options(el, 0.5)
         tuples = np.array(list(itertools.combinations(range(len(el)), el.fingers)))
-        cand = C._candidate_pieces(el, cones, tuples, 4)
+        cand = PC._candidate_pieces(el, cones, tuples, 4)
         kinds = set(np.unique(cand.kind).tolist())
         assert kinds == ({C.KIND_CONCURRENT, C.KIND_PAIR, C.KIND_BALANCED} if el.dim == 2 else
                          {C.KIND_CONCURRENT, C.KIND_BALANCED})
@@ -283,13 +288,13 @@ def test_compiled_piece_rows_match_their_definition():
         assert np.allclose(got[~pad], want[~pad], atol=1e-10)
         assert (~A[pad].any(axis=1)).all() and (b[pad] >= 1.0).all()
         # the ragged storage keeps exactly the non-zero rows, in order
-        Ar, br, start = C._ragged_rows(el, cones, tuples, sub)
+        Ar, br, start = RW._ragged_rows(el, cones, tuples, sub)
         real = A.any(axis=2)
         assert np.array_equal(np.diff(start), real.sum(axis=1))
         assert np.array_equal(Ar, A[real]) and np.array_equal(br, b[real])
         # and the fused kernel gives the radii of the padded batch
-        r, c, _ = C._piece_cheb(el, cones, tuples, sub)
-        r0, c0, _ = C._solve(A, b)
+        r, c, _ = RW._piece_cheb(el, cones, tuples, sub)
+        r0, c0, _ = RW._solve(A, b)
         assert np.allclose(r, r0, atol=1e-12)
 
 
@@ -317,7 +322,7 @@ def test_balance_stresses_balance():
 
 def test_fitted_stresses_match_highs_and_their_grasps_are_force_closure():
     from regrasp import lp
-    from regrasp.kernels import continuous as _continuous
+    from regrasp.kernels import pieces as _kpieces
 
     rng = np.random.default_rng(8)
     el = solid(trimesh.creation.box((2, 2, 2)))
@@ -325,13 +330,13 @@ def test_fitted_stresses_match_highs_and_their_grasps_are_force_closure():
     tuples = np.array(list(itertools.combinations(range(len(el)), 4)))
     which = rng.integers(0, len(tuples), 300)
     elements = tuples[which]
-    u = C._sample_region(el, elements.reshape(-1), rng).reshape(300, 4, 2)
+    u = EL._sample_region(el, elements.reshape(-1), rng).reshape(300, 4, 2)
     x = el.origin[elements] + np.einsum("lkij,lkj->lki", el.basis[elements], u)
     st = np.zeros(300, np.int8)
     r = np.zeros(300)
     cv = np.zeros((300, 6))
-    _continuous.fit_stresses(C._geometry(el, cones), np.ascontiguousarray(elements),
-                             np.ascontiguousarray(x), lp.CAP, st, r, cv)
+    _kpieces.fit_stresses(PC._geometry(el, cones), np.ascontiguousarray(elements),
+                          np.ascontiguousarray(x), lp.CAP, st, r, cv)
     assert (st == 1).all()
     pairs = list(itertools.combinations(range(4), 2))
     for t in range(60):
@@ -366,7 +371,7 @@ def test_compiled_boxes_match_highs():
         idx = rng.choice(P, size=min(40, P), replace=False)
         U = el.fingers * (el.dim - 1)
         box = np.zeros((P, U, 2))
-        C._boxes(el, g.cones, g.tuples, g.pieces, box, np.zeros(P, bool), idx)
+        ED._boxes(el, g.cones, g.tuples, g.pieces, box, np.zeros(P, bool), idx)
         A, b = C.piece_rows(el, g.cones, g.tuples, g.pieces.take(idx))
         for t in range(len(idx)):
             used = A[t].any(axis=0)
@@ -389,7 +394,7 @@ def _edge_witnesses_in_both_pieces(g):
         tb = g.tuples[g.node_tuple[g.edges[e, 1]]]
         da = int(np.flatnonzero(ta == g.edge_elements[e, k - 1])[0])
         db = int(np.flatnonzero(tb == g.edge_elements[e, k])[0])
-        maps = C._hinge_maps(k, d1, D, da, db)
+        maps = ED._hinge_maps(k, d1, D, da, db)
         for side in range(2):
             A, b = C.piece_rows(el, g.cones, g.tuples, g.pieces.take(g.edge_pieces[e, side:side + 1]))
             z = g.edge_z[e][maps[side]]
@@ -436,7 +441,7 @@ def test_edges_against_brute_force_sampling():
         if len(set(ta) & set(tb)) != 2:
             continue
         four = sorted(set(ta) | set(tb))
-        u4 = C._sample_region(el, np.repeat(np.array(four)[None], 3000, 0).ravel(),
+        u4 = EL._sample_region(el, np.repeat(np.array(four)[None], 3000, 0).ravel(),
                               rng).reshape(3000, 4, 1)
         ia = [four.index(e) for e in ta]
         ib = [four.index(e) for e in tb]
@@ -491,9 +496,9 @@ def test_balanced_pieces_skip_tuples_whose_contacts_could_be_collinear():
     # balanced but not force closure, so these tuples get no balanced pieces
     n = np.array([[1, 0, 0], [-1, 0.1, 0], [1, 0, 0.1], [-1, -0.1, 0]], float)
     n /= np.linalg.norm(n, axis=1, keepdims=True)
-    assert C._line_prone(n[None], alpha)[0]
+    assert PC._line_prone(n[None], alpha)[0]
     cube_sides = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0]], float)
-    assert not C._line_prone(cube_sides[None], alpha)[0]
+    assert not PC._line_prone(cube_sides[None], alpha)[0]
 
 
 @pytest.mark.slow

@@ -146,7 +146,7 @@ def _node_path(graph, start, goal):
 
 
 def _piece_path(graph, a, b):
-    """Pieces of one node from a to b, through their joins: [(piece, z_in, z_out)...]."""
+    """Pieces of one node from a to b, through their joins: [a, .., b], None when not joined."""
     if a == b:
         return [a]
     nbr = graph.join_neighbours
@@ -221,36 +221,62 @@ def plan(graph, start, goal, max_snap=None):
     -------
     SlidePlan
     """
-    el = graph.elements
-    k, d1 = el.fingers, el.dim - 1
-    U = k * d1
     if max_snap is None:
-        max_snap = 0.01 * el.radius
+        max_snap = 0.01 * graph.elements.radius
     ends = []
     known = {}
     for name, pts in (("start", start), ("goal", goal)):
-        elements, u, dist = snap(graph, pts)
+        elements, piece, z, why = _end(graph, name, pts, max_snap)
         known[f"{name}_elements"] = elements
-        if dist > max_snap:
-            return SlidePlan(False, f"{name} grasp is {dist:.3g} from the object's boundary",
-                             **known)
-        where = locate(graph, elements, u)
-        if not where:
-            fc, _ = C.exact_fc(graph, elements[None], u[None], reference=True)
-            why = ("force closure, but outside the computed grasping sets (the sufficient "
-                   "conditions miss it)") if fc[0] else "not force closure"
-            return SlidePlan(False, f"{name} grasp is {why}", **known)
-        ends.append((elements, where[0][0], where[0][1]))
+        if why:
+            return SlidePlan(False, why, **known)
+        ends.append((elements, piece, z))
     (se, sp, sz), (ge, gp, gz) = ends
     sn, gn = int(graph.piece_node[sp]), int(graph.piece_node[gp])
     out = SlidePlan(False, start_elements=se, goal_elements=ge)
     if graph.node_component[sn] != graph.node_component[gn]:
         out.reason = "start and goal are in different components"
         return out
-    path = _node_path(graph, sn, gn)
-    # the lifted trajectory: (piece, z) waypoints and switches
-    segments = []  # ("slide", piece, z0, z1, elements) or ("switch", elements, z, release, place)
-    cur_piece, cur_z, cur_el = sp, sz, se
+    segments = _segments(graph, _node_path(graph, sn, gn), (se, sp, sz), (gp, gz))
+    steps, checks, wide, dense = _steps(graph, segments, se, sz)
+    out.switches = sum(s.action == "switch" for s in steps)
+    out.slides = sum(s.action == "slide" for s in steps)
+    ok = _verify(graph, steps, checks, wide, dense)
+    out.found = True
+    out.verified = ok
+    out.steps = steps
+    if not ok:
+        out.reason = "a grasp of the plan failed the exact test"
+    return out
+
+
+def _end(graph, name, pts, max_snap):
+    """Snap one end of a query to the object and locate it in a piece.
+
+    Returns (elements, piece, z, reason): the lifted point ``z`` in the
+    first piece that contains the grasp, or piece -1 with the reason why
+    there is none.
+    """
+    elements, u, dist = snap(graph, pts)
+    if dist > max_snap:
+        return elements, -1, None, f"{name} grasp is {dist:.3g} from the object's boundary"
+    where = locate(graph, elements, u)
+    if not where:
+        fc, _ = C.exact_fc(graph, elements[None], u[None], reference=True)
+        why = ("force closure, but outside the computed grasping sets (the sufficient "
+               "conditions miss it)") if fc[0] else "not force closure"
+        return elements, -1, None, f"{name} grasp is {why}"
+    return elements, where[0][0], where[0][1], ""
+
+
+def _segments(graph, path, start, goal):
+    """The lifted trajectory along a node path, from ``start = (elements,
+    piece, z)`` to ``goal = (piece, z)``: ``("slide", piece, z0, z1,
+    elements)`` inside one piece, through the joins of a node's pieces, and
+    ``("switch", elements, z, release, place, z before, elements before)``
+    at every edge's witness."""
+    segments = []
+    cur_el, cur_piece, cur_z = start
 
     def slide_to(piece_to, z_to):
         nonlocal cur_piece, cur_z
@@ -270,12 +296,22 @@ def plan(graph, start, goal, max_snap=None):
         slide_to(pa, za)
         segments.append(("switch", eb, zb, rel, pl, za, ea))
         cur_piece, cur_z, cur_el = pb, zb, eb
-    slide_to(gp, gz)
-    # steps, with exact checks
+    slide_to(*goal)
+    return segments
+
+
+def _steps(graph, segments, se, sz):
+    """The plan's steps from the start grasp ``(se, sz)`` along the segments
+    (slides that do not move the fingers left out), and the grasps to check:
+    every step's, the ``k + 1`` finger grasp of every switch, and dense
+    samples along every slide, each as (elements list, positions list)."""
+    el = graph.elements
+    k, d1 = el.fingers, el.dim - 1
+    U = k * d1
     steps = [Step("start", se, graph.positions(se, sz[:U].reshape(k, d1)))]
-    checks_el, checks_u = [se], [sz[:U].reshape(k, d1)]
-    dense_el, dense_u = [], []
-    wide_el, wide_u = [], []
+    checks = ([se], [sz[:U].reshape(k, d1)])
+    wide = ([], [])
+    dense = ([], [])
     for seg in segments:
         if seg[0] == "slide":
             _, p, z0, z1, els = seg
@@ -283,36 +319,36 @@ def plan(graph, start, goal, max_snap=None):
                 continue
             u1 = z1[:U].reshape(k, d1)
             steps.append(Step("slide", els, graph.positions(els, u1)))
-            checks_el.append(els)
-            checks_u.append(u1)
+            checks[0].append(els)
+            checks[1].append(u1)
             for t in np.linspace(0.0, 1.0, SLIDE_SAMPLES + 2)[1:-1]:
-                dense_el.append(els)
-                dense_u.append(((1 - t) * z0[:U] + t * z1[:U]).reshape(k, d1))
+                dense[0].append(els)
+                dense[1].append(((1 - t) * z0[:U] + t * z1[:U]).reshape(k, d1))
         else:
             _, eb, zb, rel, pl, za, ea = seg
             # the k + 1 finger grasp in between, then the grasp after the switch
             ua = za[:U].reshape(k, d1)
             ub = zb[:U].reshape(k, d1)
-            wide_el.append(np.r_[ea, pl])
-            wide_u.append(np.vstack([ua, ub[list(eb).index(pl)][None]]))
+            wide[0].append(np.r_[ea, pl])
+            wide[1].append(np.vstack([ua, ub[list(eb).index(pl)][None]]))
             steps.append(Step("switch", eb, graph.positions(eb, ub), release=rel, place=pl))
-            checks_el.append(eb)
-            checks_u.append(ub)
-    out.switches = sum(s.action == "switch" for s in steps)
-    out.slides = sum(s.action == "slide" for s in steps)
-    fc, depth = C.exact_fc(graph, np.array(checks_el), np.array(checks_u), reference=True)
+            checks[0].append(eb)
+            checks[1].append(ub)
+    return steps, checks, wide, dense
+
+
+def _verify(graph, steps, checks, wide, dense):
+    """The exact re-check of a plan: every step's grasp and every switch's
+    ``k + 1`` finger grasp by HiGHS (the steps get their depths), the slides'
+    samples by the compiled test. Whether all pass."""
+    fc, depth = C.exact_fc(graph, np.array(checks[0]), np.array(checks[1]), reference=True)
     for s, d in zip(steps, depth):
         s.depth = float(d)
     ok = bool(fc.all())
-    if wide_el:
-        fcw, _ = C.exact_fc(graph, np.array(wide_el), np.array(wide_u), reference=True)
+    if wide[0]:
+        fcw, _ = C.exact_fc(graph, np.array(wide[0]), np.array(wide[1]), reference=True)
         ok = ok and bool(fcw.all())
-    if dense_el:
-        fcd, _ = C.exact_fc(graph, np.array(dense_el), np.array(dense_u))
+    if dense[0]:
+        fcd, _ = C.exact_fc(graph, np.array(dense[0]), np.array(dense[1]))
         ok = ok and bool(fcd.all())
-    out.found = True
-    out.verified = ok
-    out.steps = steps
-    if not ok:
-        out.reason = "a grasp of the plan failed the exact test"
-    return out
+    return ok

@@ -8,6 +8,10 @@ that the tests compare them with.
 - :mod:`.enumerate`  FC d-subsets by heads, compaction, union-find (:mod:`regrasp.switching`)
 - :mod:`.search`     widest-bottleneck search over hinge groups (:mod:`regrasp.search`)
 - :mod:`.lp`         batches of small dense LPs, Chebyshev centres (:mod:`regrasp.lp`)
-- :mod:`.continuous` sub-cone choices, piece rows and LPs, edge search
-  (:mod:`regrasp.continuous`)
+- :mod:`.cones`      sub-cone choices by covering radius, hopeless tuples
+  (:mod:`regrasp.continuous.cones`)
+- :mod:`.pieces`     piece rows, their Chebyshev LPs and boxes, fitted stresses
+  (:mod:`regrasp.continuous.pieces`, :mod:`regrasp.continuous.rows`)
+- :mod:`.edges`      the edge search: witness extension, joint LPs
+  (:mod:`regrasp.continuous.edges`)
 """

@@ -1,0 +1,248 @@
+"""Sub-cones of the friction cones, and the choices of them that hold any grasp.
+
+docs/design.md §7. A concurrent piece picks for every finger a sub-cone
+``K_i`` of its friction cone; its grasps are force closure when *every*
+choice of one vector from each ``K_i`` positively spans ``R^D``. That
+condition depends only on the sub-cones, not on the finger positions, so it
+is checked once per tuple and choice of sub-cones with circular cones: all
+choices positively span iff the spherical caps of radius ``pi/2 - theta``
+around the cone axes cover the sphere (``theta`` the widest half-angle),
+i.e. the covering radius of the axes (:func:`covering_radius`) is below
+``pi/2 - theta``. The sub-cones (:func:`cone_options`) are the whole
+(shrunk) cone and, where that fails, narrower cones tilted to each side; a
+choice is kept only when no choice with more whole cones passes (it would
+contain it; :func:`tuple_cones`).
+
+The sub-cones are inscribed in the exact test's cones, shrunk by
+:data:`SHRINK` on ``mu``, so every grasp of a closed piece is force closure
+with a margin.
+"""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import constants, contact
+from ..kernels import cones as _kcones
+
+#: Sub-cones use ``mu * (1 - margin) * SHRINK``: strictly inside the exact cone.
+SHRINK = 0.97
+#: Facets of the sub-cone pyramids in 3D.
+PYRAMID_SIDES = 6
+
+
+@dataclass
+class Cones:
+    """Sub-cones of every element's friction cone.
+
+    Attributes
+    ----------
+    axis : (E, O, D) float64
+        Unit axis of option ``o`` (0: the whole shrunk cone; then tilted
+        ones).
+    theta : (O,) float64
+        Half-angles.
+    rows : (E, O, h, D) float64
+        ``f`` is in the sub-cone iff ``rows @ f >= 0``.
+    contains : (O, O) bool
+        ``contains[a, b]``: option a's cone contains option b's.
+    """
+
+    axis: np.ndarray
+    theta: np.ndarray
+    rows: np.ndarray
+    contains: np.ndarray
+    alpha: float
+
+
+#: Tilted sub-cones as (tilt, half-angle) in units of the whole cone's
+#: half-angle: a half cone touching the normal, and a narrower one clear of
+#: it (needed where the forces must all lean, like four fingers on a cube's
+#: sides).
+TILTS_2D = ((0.5, 0.5), (0.6, 0.4))
+TILTS_3D = ((0.6, 0.4),)
+
+
+def cone_options(el, mu, cone_edges=constants.CONE_EDGES, margin=constants.MARGIN,
+                 shrink=SHRINK, sides=PYRAMID_SIDES):
+    """The sub-cones of :func:`tuple_cones` for every element.
+
+    The whole cone has half-angle ``alpha = atan(shrink * mu_eff * cos(pi /
+    m))``: inside the circle inscribed in the exact test's ``m``-sided
+    pyramid (2D: ``atan(shrink * mu_eff)``). The other options are tilted
+    by ``beta`` towards either side (2D) or the four tangent directions (3D)
+    with half-angle ``theta``, ``beta + theta = alpha`` (:data:`TILTS_2D`,
+    :data:`TILTS_3D`). In 3D each circular sub-cone is replaced by an
+    inscribed ``sides``-sided pyramid, so it lies inside the circle.
+    """
+    mu_eff = float(mu) * (1.0 - float(margin))
+    n = el.normal
+    E, D = n.shape
+    if D == 2:
+        alpha = math.atan(shrink * mu_eff)
+        tangents = [np.column_stack([-n[:, 1], n[:, 0]])]
+        tangents.append(-tangents[0])
+        tilts = TILTS_2D
+    else:
+        alpha = math.atan(shrink * mu_eff * math.cos(math.pi / int(cone_edges)))
+        u, v = el.basis[:, :, 0], el.basis[:, :, 1]
+        tangents = [u, v, -u, -v]
+        tilts = TILTS_3D
+    opts = [(-1, 0.0, alpha)]
+    for bt, th in tilts:
+        for d in range(len(tangents)):
+            opts.append((d, bt * alpha, th * alpha))
+    O = len(opts)
+    theta = np.array([o[2] for o in opts])
+    axis = np.empty((E, O, D))
+    for o, (d, beta, _) in enumerate(opts):
+        axis[:, o] = n if d < 0 else math.cos(beta) * n + math.sin(beta) * tangents[d]
+    # containment, from the angles between axes (the same for every element)
+    contains = np.zeros((O, O), dtype=bool)
+    a0 = axis[0] if E else np.zeros((O, D))
+    for i in range(O):
+        for j in range(O):
+            ang = float(np.arccos(np.clip(a0[i] @ a0[j], -1.0, 1.0)))
+            contains[i, j] = ang + theta[j] <= theta[i] + 1e-9
+    if D == 2:
+        rows = np.zeros((E, O, 2, 2))
+        for o in range(O):
+            a = axis[:, o]
+            at = np.column_stack([-a[:, 1], a[:, 0]])
+            g1 = math.cos(theta[o]) * a - math.sin(theta[o]) * at
+            g2 = math.cos(theta[o]) * a + math.sin(theta[o]) * at
+            rows[:, o, 0] = np.column_stack([-g1[:, 1], g1[:, 0]])   # cross(g1, f) >= 0
+            rows[:, o, 1] = np.column_stack([g2[:, 1], -g2[:, 0]])   # cross(f, g2) >= 0
+        return Cones(axis, theta, rows, contains, alpha)
+    rows = np.zeros((E, O, sides, 3))
+    phi = 2 * np.pi * np.arange(sides) / sides
+    for o in range(O):
+        a = axis[:, o]
+        e1, e2 = contact.tangent_basis(a)
+        tan = math.tan(theta[o])
+        g = a[:, None, :] + tan * (np.cos(phi)[None, :, None] * e1[:, None, :]
+                                   + np.sin(phi)[None, :, None] * e2[:, None, :])
+        h = np.cross(g, np.roll(g, -1, axis=1))
+        h *= np.sign(np.einsum("ekd,ed->ek", h, a))[:, :, None]
+        rows[:, o] = h / np.linalg.norm(h, axis=2, keepdims=True)
+    return Cones(axis, theta, rows, contains, alpha)
+
+
+def covering_radius(axes):
+    """Covering radius of ``k = D + 1`` unit vectors on the sphere ``S^(D-1)``.
+
+    Parameters
+    ----------
+    axes : (..., k, D) float, unit rows
+
+    Returns
+    -------
+    (...,) float64
+        The largest angle from any direction to its nearest axis; ``pi`` (or
+        more than ``pi / 2``) when the axes do not positively span.
+    """
+    axes = np.asarray(axes, dtype=np.float64)
+    D = axes.shape[-1]
+    if D == 2:
+        ang = np.sort(np.arctan2(axes[..., 1], axes[..., 0]), axis=-1)
+        gaps = np.diff(np.concatenate([ang, ang[..., :1] + 2 * np.pi], axis=-1), axis=-1)
+        return gaps.max(axis=-1) / 2
+    k = axes.shape[-2]
+    # positive span first: the null vector of the 3 x 4 matrix of axes
+    # (signed 3 x 3 minors) must have entries of one strict sign; a flat or
+    # one-sided set of axes makes the face orientations below meaningless
+    minors = np.stack([(-1) ** j * np.linalg.det(np.delete(axes, j, axis=-2))
+                       for j in range(k)], axis=-1)
+    big = np.abs(minors).max(axis=-1)
+    spans = (((minors > 0).all(axis=-1) | (minors < 0).all(axis=-1))
+             & (np.abs(minors).min(axis=-1) > 1e-9 * np.maximum(big, 1e-300)))
+    worst = np.where(spans, 0.0, np.pi)
+    for j in range(k):
+        others = [i for i in range(k) if i != j]
+        p, q, r = (axes[..., i, :] for i in others)
+        w = np.cross(q - p, r - p)
+        # outward: away from the omitted axis
+        side = np.einsum("...d,...d->...", w, axes[..., j, :] - p)
+        w = np.where((side > 0)[..., None], -w, w)
+        nw = np.linalg.norm(w, axis=-1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cosang = np.einsum("...d,...d->...", w, p) / nw
+        ang = np.where((nw > 1e-12) & (cosang > 1e-12), np.arccos(np.clip(cosang, -1, 1)), np.pi)
+        worst = np.maximum(worst, ang)
+    return worst
+
+
+def tuple_cones(cones, tuples, limit=None, slack=1e-9):
+    """Sub-cone choices of every tuple whose every selection positively spans.
+
+    Parameters
+    ----------
+    cones : Cones
+    tuples : (T, k) int
+    limit : int or None
+        At most this many choices per tuple (the widest first); all when None.
+    slack : float
+        Angle kept in hand on the covering condition.
+
+    Returns
+    -------
+    which : (C,) int64
+        Tuple of each kept choice.
+    choice : (C, k) int8
+        Option of each finger. Choices are tried widest first, and one is
+        dropped when a kept choice contains it (each of its cones contains
+        the other's).
+    """
+    tuples = np.asarray(tuples, dtype=np.int64)
+    T, k = tuples.shape
+    combos = np.ascontiguousarray(_combos(cones, k), dtype=np.int64)
+    Cn = len(combos)
+    contains = np.ones((Cn, Cn), dtype=bool)
+    for i in range(k):
+        contains &= cones.contains[combos[:, None, i], combos[None, :, i]]
+    np.fill_diagonal(contains, False)
+    limit = Cn if limit is None else max(1, min(int(limit), Cn))
+    out = np.empty((T, limit), dtype=np.int64)
+    if T:
+        # how far past pi/2 from its normal a passing choice can reach
+        beta = np.arccos(np.clip(cones.axis[0] @ cones.axis[0, 0], -1.0, 1.0))
+        lean = float((beta - cones.theta).max())
+        _kcones.tuple_choices(np.ascontiguousarray(cones.axis), np.ascontiguousarray(cones.theta),
+                              tuples, combos, contains, limit, float(slack),
+                              _directions(cones.axis.shape[2]), lean, out)
+    ti, j = np.nonzero(out >= 0)
+    return ti.astype(np.int64), combos[out[ti, j]].astype(np.int8)
+
+
+def _combos(cones, k):
+    """Every choice of one option per finger (C, k), widest first (by the sum
+    of half-angles, stable), so that a choice is met after every choice
+    containing it."""
+    O = cones.axis.shape[1]
+    combos = np.array(np.meshgrid(*[np.arange(O)] * k, indexing="ij")).reshape(k, -1).T
+    order = np.argsort(-cones.theta[combos].sum(axis=1), kind="stable")
+    return combos[order]
+
+
+def _directions(D, count=400):
+    """Well-spread unit directions (a Fibonacci sphere in 3D, a circle in 2D)."""
+    i = np.arange(count) + 0.5
+    if D == 2:
+        a = 2 * np.pi * i / count
+        return np.column_stack([np.cos(a), np.sin(a)])
+    z = 1 - 2 * i / count
+    phi = np.pi * (1 + 5 ** 0.5) * i
+    rr = np.sqrt(1 - z * z)
+    return np.column_stack([rr * np.cos(phi), rr * np.sin(phi), z])
+
+
+def tuple_cones_reference(cones, tuples, slack=1e-9):
+    """Every passing choice of every tuple, by numpy (for tests): a (T, C) bool
+    over the combos of :func:`tuple_cones`' order, and those combos."""
+    tuples = np.asarray(tuples, dtype=np.int64)
+    T, k = tuples.shape
+    combos = _combos(cones, k)
+    theta_max = cones.theta[combos].max(axis=1)
+    ax = cones.axis[tuples[:, None, :], combos[None, :, :]]
+    return covering_radius(ax) < (np.pi / 2 - theta_max - slack)[None, :], combos

@@ -1,0 +1,52 @@
+"""Coverage: how much of the force-closure grasps the computed sets contain.
+
+docs/design.md §7. Uniform random grasps are given to the exact test and to
+the pieces; a grasp some piece claims must be force closure (a false claim
+is a bug), and the share of the force-closure grasps the pieces claim
+measures how much the sufficient conditions miss.
+"""
+
+import numpy as np
+
+from .elements import _sample_region
+from .exact import contains, exact_fc
+
+
+def coverage(graph, samples=2000, seed=0):
+    """How much of the force-closure grasps the computed sets contain.
+
+    Samples uniform random tuples and uniform positions on their elements
+    (inside the inset regions), runs the exact test, and asks which sampled
+    grasps some piece of the graph contains.
+
+    Returns
+    -------
+    dict
+        ``samples``, ``fc`` (exact test says force closure), ``claimed`` (in
+        some piece), ``covered`` (both), ``false_claims`` (claimed, exact test
+        says no: must be 0), ``coverage`` = covered / fc (NaN without FC
+        samples).
+    """
+    el = graph.elements
+    rng = np.random.default_rng(seed)
+    T = len(graph.tuples)
+    ti = rng.integers(0, T, size=samples)
+    elements = graph.tuples[ti].astype(np.int64)
+    u = _sample_region(el, elements.reshape(-1), rng).reshape(samples, el.fingers, el.dim - 1)
+    fc, _ = exact_fc(graph, elements, u)
+    claimed = np.zeros(samples, dtype=bool)
+    # pieces of each sampled tuple
+    pt = graph.pieces.tuple
+    starts = np.searchsorted(pt, ti)
+    ends = np.searchsorted(pt, ti, side="right")
+    owner = np.repeat(np.arange(samples), ends - starts)
+    pidx = np.concatenate([np.arange(s, e) for s, e in zip(starts, ends)]) if len(owner) else \
+        np.zeros(0, np.int64)
+    if len(owner):
+        inside, _ = contains(graph, pidx, u[owner])
+        np.logical_or.at(claimed, owner, inside)
+    n_fc = int(fc.sum())
+    covered = int((claimed & fc).sum())
+    return {"samples": int(samples), "fc": n_fc, "claimed": int(claimed.sum()),
+            "covered": covered, "false_claims": int((claimed & ~fc).sum()),
+            "coverage": covered / n_fc if n_fc else float("nan")}

@@ -1,0 +1,280 @@
+"""The continuous switching graph: nodes of connected pieces, edges, components.
+
+docs/design.md §7. A **node** is a connected part of one tuple's grasping
+set: its pieces join when their projections on ``u`` meet (one LP over both
+lifted polytopes with ``u`` tied; the solution is kept as the join). The
+edges between nodes come from :mod:`regrasp.continuous.edges`. A slide
+inside a piece is a straight segment in the lifted space, so it stays in
+the piece: plans (:mod:`regrasp.slide`) are exact.
+"""
+
+import functools
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import constants
+from .cones import SHRINK, Cones, cone_options
+from .edges import find_edges
+from .elements import Elements
+from .pieces import Pieces, _candidate_pieces
+from .rows import TOUCH, _joint_solve, _piece_cheb, _ragged_rows, lifted_dim
+
+#: A piece needs a Chebyshev radius above this (normalised units) to count.
+MIN_RADIUS = 1e-6
+
+
+@dataclass
+class ContinuousGraph:
+    """Nodes, edges and components of an object's continuous switching graph.
+
+    Attributes
+    ----------
+    elements : Elements
+    cones : Cones
+    mu, cone_edges, margin : float, int, float
+    tuples : (T, k) int32
+        Every tuple of distinct elements, ascending.
+    pieces : Pieces
+        Pieces with an interior, grouped by tuple, with ``node`` ids.
+    piece_node : (P,) int64
+    node_tuple : (N,) int64
+    node_piece : (N,) int64
+        The node's widest piece (its witness is that piece's centre).
+    node_component : (N,) int64
+    edges : (G, 2) int64
+        ``node_a < node_b``.
+    edge_witness : (G, k + 1, D - 1) float64 and edge_elements (G, k + 1)
+        The switching grasp: the ``k - 1`` shared fingers, then node a's own
+        finger, then node b's.
+    edge_pieces : (G, 2) int64
+        The two pieces the witness lies in.
+    edge_z : (G, (k + 1) (D - 1) + 2 D) float64
+        The whole LP solution: shared, own a, own b positions, then ``q_a``
+        and ``q_b``.
+    joins : list of (piece_a, piece_b, z) per node-internal join
+        ``z = (u, q_a, q_b)``.
+    stats : dict
+    """
+
+    elements: Elements
+    cones: Cones
+    mu: float
+    cone_edges: int
+    margin: float
+    tuples: np.ndarray
+    pieces: Pieces
+    piece_node: np.ndarray
+    node_tuple: np.ndarray
+    node_piece: np.ndarray
+    node_component: np.ndarray
+    edges: np.ndarray
+    edge_elements: np.ndarray
+    edge_witness: np.ndarray
+    edge_pieces: np.ndarray
+    edge_z: np.ndarray
+    joins: dict
+    stats: dict
+
+    @property
+    def n_nodes(self):
+        return len(self.node_tuple)
+
+    @functools.cached_property
+    def adjacency(self):
+        """Node adjacency, symmetric CSR; entry ``g + 1`` for edge ``g``."""
+        from scipy.sparse import csr_matrix
+
+        N, G = self.n_nodes, len(self.edges)
+        a, b = self.edges[:, 0], self.edges[:, 1]
+        ids = np.arange(1, G + 1)
+        return csr_matrix((np.r_[ids, ids], (np.r_[a, b], np.r_[b, a])), shape=(N, N))
+
+    @functools.cached_property
+    def join_neighbours(self):
+        """Pieces joined to each piece inside a node: dict piece -> list of pieces."""
+        out = {}
+        for p, q in self.joins:
+            out.setdefault(p, []).append(q)
+            out.setdefault(q, []).append(p)
+        return out
+
+    def node_witness(self, node):
+        """Local coordinates (k, D - 1) of a node's witness grasp."""
+        el = self.elements
+        z = self.pieces.centre[self.node_piece[node]]
+        return z[:el.fingers * (el.dim - 1)].reshape(el.fingers, el.dim - 1)
+
+    def positions(self, elements, u):
+        """World positions (..., 3) of fingers (zero z in 2D)."""
+        x = self.elements.world(elements, u)
+        if self.elements.dim == 2:
+            x = np.concatenate([x, np.zeros(x.shape[:-1] + (1,))], axis=-1)
+        return x
+
+
+def _components(n, a, b):
+    """Connected components of ``n`` vertices joined by the pairs ``(a, b)``,
+    numbered in the order of their smallest vertex."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    if n == 0:
+        return np.zeros(0, dtype=np.int64)
+    a = np.asarray(a, dtype=np.int64)
+    g = coo_matrix((np.ones(len(a), dtype=np.int8), (a, np.asarray(b, dtype=np.int64))),
+                   shape=(n, n))
+    _, lab = connected_components(g, directed=False)
+    first = np.full(lab.max() + 1, n, dtype=np.int64)
+    np.minimum.at(first, lab, np.arange(n))
+    rank = np.empty(len(first), dtype=np.int64)
+    rank[np.argsort(first)] = np.arange(len(first))
+    return rank[lab]
+
+
+def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=constants.MARGIN,
+                shrink=SHRINK, max_choices=4, max_pieces=4, reference=False, max_tuples=None,
+                fit_samples=None, seed=0):
+    """Pieces, nodes, edges and components of an object's continuous graph.
+
+    Parameters
+    ----------
+    el : Elements
+    mu, cone_edges, margin
+        The friction model of the exact test (:func:`contact.cone_edges`).
+    shrink : float
+        Sub-cones use ``shrink`` times the exact cone's friction.
+    max_choices : int
+        Sub-cone choices tried per tuple (widest first), each with every
+        choice of sides.
+    max_pieces : int
+        Pieces kept per tuple (the widest, by Chebyshev radius).
+    reference : bool
+        Solve every Chebyshev LP with HiGHS (slow; for tests and benchmarks).
+    max_tuples : int or None
+        Refuse objects with more tuples than this (ValueError).
+    fit_samples : int or None
+        Random grasps per tuple that balanced stresses are fitted to (3D
+        only; :data:`FIT_SAMPLES` when None, 0 for none).
+    seed : int
+        Seed of those random grasps.
+
+    Returns
+    -------
+    ContinuousGraph
+    """
+    t0 = time.perf_counter()
+    tuples = _tuples(el, max_tuples)
+    cones = cone_options(el, mu, cone_edges, margin, shrink)
+    cand = _candidate_pieces(el, cones, tuples, max_choices, fit_samples, seed)
+    pieces, fallback = _widest_pieces(el, cones, tuples, cand, max_pieces, reference)
+    t1 = time.perf_counter()
+    ragged = _ragged_rows(el, cones, tuples, pieces)
+    piece_node, node_tuple, node_piece, joins, join_lps, join_fallback = _nodes(
+        el, pieces, ragged, max_pieces, reference)
+    t2 = time.perf_counter()
+    arrays, counts = find_edges(el, cones, tuples, pieces, ragged, piece_node, node_tuple,
+                                reference)
+    edges, edge_elements, edge_witness, edge_pieces, edge_z = arrays
+    node_component = _components(len(node_tuple), edges[:, 0], edges[:, 1])
+    t3 = time.perf_counter()
+    counts["lps"] = len(cand) + join_lps + counts["pair_lps"] + counts["box_lps"]
+    counts["lp_fallback"] += fallback + join_fallback
+    stats = _stats(el, tuples, cand, pieces, node_component, len(edges), counts,
+                   (t0, t1, t2, t3))
+    return ContinuousGraph(el, cones, float(mu), int(cone_edges), float(margin),
+                           tuples.astype(np.int32), pieces, piece_node.astype(np.int64),
+                           node_tuple, node_piece, node_component.astype(np.int64), edges,
+                           edge_elements, edge_witness, edge_pieces, edge_z, joins, stats)
+
+
+def _tuples(el, max_tuples=None):
+    """Every tuple of ``k`` distinct elements, ascending: (T, k) int64."""
+    from itertools import combinations
+
+    k, E = el.fingers, len(el)
+    if E < k:
+        raise ValueError(f"{k} fingers need at least {k} elements, got {E}")
+    T = math.comb(E, k)
+    if max_tuples is not None and T > max_tuples:
+        raise ValueError(f"{E} elements give {T} tuples, more than max_tuples={max_tuples}")
+    return np.fromiter((e for c in combinations(range(E), k) for e in c), dtype=np.int64,
+                       count=T * k).reshape(T, k)
+
+
+def _widest_pieces(el, cones, tuples, cand, max_pieces, reference=False):
+    """The candidates with an interior, the widest ``max_pieces`` of every
+    tuple, with their Chebyshev radii and centres: (pieces, LP fallback)."""
+    radius, centre, fallback = _piece_cheb(el, cones, tuples, cand, reference)
+    keep = np.flatnonzero(radius > MIN_RADIUS)
+    # widest first; radii equal to 1e-9 (symmetric patterns) tie, and the
+    # first candidate wins (so rounding cannot change which pieces are kept)
+    keep = keep[np.lexsort((keep, -np.round(radius[keep], 9), cand.tuple[keep]))]
+    # the widest max_pieces of every tuple
+    tk = cand.tuple[keep]
+    first = np.r_[0, np.flatnonzero(np.diff(tk)) + 1] if len(tk) else np.zeros(0, int)
+    rank = np.arange(len(tk)) - np.repeat(first, np.diff(np.r_[first, len(tk)]))
+    keep = keep[rank < max_pieces]
+    pieces = cand.take(keep)
+    pieces.radius = radius[keep]
+    pieces.centre = np.ascontiguousarray(centre[keep])
+    return pieces, fallback
+
+
+def _nodes(el, pieces, ragged, max_pieces, reference=False):
+    """Nodes: the pieces of one tuple that meet (pieces are grouped by tuple).
+
+    Returns piece_node, node_tuple, node_piece (node ids in the order of
+    their widest, i.e. smallest, piece), the joins ``{(pa, pb): z}``, the
+    join LPs solved and the LP fallback.
+    """
+    k, D = el.fingers, el.dim
+    U = k * (D - 1)
+    V = lifted_dim(el)
+    P = len(pieces)
+    ia, ib = [], []
+    for off in range(1, max(int(max_pieces), 1)):
+        same = np.flatnonzero(pieces.tuple[:-off] == pieces.tuple[off:]) if P > off else []
+        ia.append(np.asarray(same, dtype=np.int64))
+        ib.append(np.asarray(same, dtype=np.int64) + off)
+    pa_all = np.concatenate(ia) if ia else np.zeros(0, np.int64)
+    pb_all = np.concatenate(ib) if ib else np.zeros(0, np.int64)
+    joins = {}
+    hit = np.zeros(0, np.int64)
+    fallback = 0
+    if len(pa_all):
+        base = np.arange(V)
+        map_a = base  # u then q_a
+        map_b = np.where(base < U, base, base + D)  # u then q_b
+        r, c, fallback = _joint_solve(ragged, pa_all, pb_all,
+                                      np.repeat(map_a[None], len(pa_all), 0),
+                                      np.repeat(map_b[None], len(pa_all), 0), U + 2 * D,
+                                      reference)
+        hit = np.flatnonzero(r > -TOUCH)
+        joins = dict(zip(zip(pa_all[hit].tolist(), pb_all[hit].tolist()), c[hit]))
+    piece_node = _components(P, pa_all[hit], pb_all[hit])
+    N = int(piece_node.max()) + 1 if P else 0
+    node_piece = np.full(N, P, dtype=np.int64)
+    np.minimum.at(node_piece, piece_node, np.arange(P))
+    return piece_node, pieces.tuple[node_piece], node_piece, joins, len(pa_all), fallback
+
+
+def _stats(el, tuples, cand, pieces, node_component, n_edges, counts, times):
+    """The graph's ``stats`` row (counts of every stage, LPs, seconds)."""
+    t0, t1, t2, t3 = times
+    N = len(node_component)
+    sizes = np.bincount(node_component) if N else np.zeros(0, int)
+    return {
+        "elements": len(el), "tuples": len(tuples),
+        "tuples_with_pieces": int(len(np.unique(pieces.tuple))),
+        "candidate_pieces": len(cand), "pieces": len(pieces),
+        "nodes": N, "edges": n_edges, "components": int(len(sizes)),
+        "largest_component": int(sizes.max()) if N else 0,
+        "candidate_pairs": int(counts["candidate_pairs"]), "pair_lps": int(counts["pair_lps"]),
+        "joint_lps": int(counts["joint_lps"]), "box_lps": int(counts["box_lps"]),
+        "lps": int(counts["lps"]), "lp_fallback": int(counts["lp_fallback"]),
+        "seconds_pieces": t1 - t0, "seconds_nodes": t2 - t1,
+        "seconds_edges": t3 - t2, "seconds": t3 - t0,
+    }

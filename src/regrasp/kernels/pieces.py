@@ -1,0 +1,328 @@
+"""Compiled (numba) kernels of the pieces: their rows, Chebyshev LPs and boxes.
+
+Private: :mod:`regrasp.continuous.rows`, :mod:`regrasp.continuous.pieces`
+and :mod:`regrasp.continuous.edges` call these and keep the numpy and
+HiGHS references the tests compare them with.
+
+* :func:`fill_piece`: the inequalities of one candidate piece, assembled
+  from the element and cone arrays; :func:`piece_rows` (padded),
+  :func:`ragged_counts` and :func:`ragged_fill` (ragged: only rows with a
+  non-zero coefficient) for many;
+* :func:`cheb_pieces`: every piece's Chebyshev LP, rows assembled in place;
+* :func:`piece_boxes`: the bounding boxes of the pieces' projections on the
+  finger positions (edge search);
+* :func:`fit_stresses`: the most robust stress of sampled grasps (fitted
+  balanced pieces).
+
+The geometry comes as one tuple ``geo = (region_A (E, R, d1), region_b (E,
+R), basis (E, D, d1), origin (E, D), normal (E, D), cone_rows (E, O, h, D),
+stresses (n, k, k), min_push)``; a piece as its elements ``tup (k,)``, kind,
+sub-cone choice ``(k,)``, sides ``(k,)``, pair ``(2,)`` and weight row (see
+:class:`regrasp.continuous.Pieces`).
+"""
+
+import numba as nb
+import numpy as np
+
+from .lp import cheb_one, cheb_work, simplex_work, solve_max, used_columns
+
+KIND_CONCURRENT = 0
+KIND_PAIR = 1
+KIND_BALANCED = 2
+
+
+@nb.njit(cache=True, nogil=True)
+def fill_piece(geo, tup, kind, choice, sides, pair, weight, A, b):
+    """The rows of one piece over ``z = (u_1 .. u_k, q)`` into A (M, V), b (M,).
+
+    Finger i owns rows ``i (R + h + 1) ..``: its element's region, then (a
+    concurrent piece) ``s_i (q - x_i) in K_i``, (a pair piece, in finger
+    a's block) ``x_b - x_a in K_a``, or (a balanced piece) ``g_i = s
+    sign(w_i) (q - x_i) in K_i`` and ``n_i . g_i >= push`` with ``q = sum_j
+    w_j x_j``. Rows left zero get ``b = max(b, 1)`` (padding).
+    """
+    region_A, region_b, basis, origin, normal, crow, stress, push = geo
+    k = tup.shape[0]
+    R = region_A.shape[1]
+    d1 = region_A.shape[2]
+    D = origin.shape[1]
+    h = crow.shape[2]
+    h1 = h + 1
+    M = A.shape[0]
+    V = A.shape[1]
+    qs = k * d1
+    for i in range(M):
+        b[i] = 0.0
+        for j in range(V):
+            A[i, j] = 0.0
+    for i in range(k):
+        e = tup[i]
+        r0 = i * (R + h1)
+        for r in range(R):
+            for c in range(d1):
+                A[r0 + r, i * d1 + c] = region_A[e, r, c]
+            b[r0 + r] = region_b[e, r]
+        if kind == KIND_CONCURRENT:
+            s = float(sides[i])
+            o = choice[i]
+            for r in range(h):
+                row = r0 + R + r
+                for c in range(d1):
+                    t = 0.0
+                    for d in range(D):
+                        t += crow[e, o, r, d] * basis[e, d, c]
+                    A[row, i * d1 + c] = s * t
+                t = 0.0
+                for d in range(D):
+                    A[row, qs + d] = -s * crow[e, o, r, d]
+                    t += crow[e, o, r, d] * origin[e, d]
+                b[row] = -s * t
+    if kind == KIND_PAIR:
+        for side in range(2):
+            fa = pair[side]
+            fb = pair[1 - side]
+            ea = tup[fa]
+            eb = tup[fb]
+            for r in range(h):
+                row = fa * (R + h1) + R + r
+                for c in range(d1):
+                    ta = 0.0
+                    tb = 0.0
+                    for d in range(D):
+                        ta += crow[ea, 0, r, d] * basis[ea, d, c]
+                        tb += crow[ea, 0, r, d] * basis[eb, d, c]
+                    A[row, fa * d1 + c] = ta
+                    A[row, fb * d1 + c] = -tb
+                t = 0.0
+                for d in range(D):
+                    t += crow[ea, 0, r, d] * (origin[eb, d] - origin[ea, d])
+                b[row] = t
+    elif kind == KIND_BALANCED:
+        sg = float(sides[0])
+        Hr = np.empty(D)
+        for i in range(k):
+            e = tup[i]
+            for r in range(h1):
+                row = i * (R + h1) + R + r
+                for d in range(D):
+                    Hr[d] = crow[e, 0, r, d] if r < h else normal[e, d]
+                # -H g_i <= 0 with g_i = s sum_j S_ij (o_j + B_j u_j - o_i - B_i u_i)
+                t = 0.0
+                for j in range(k):
+                    if j == i or stress[weight, i, j] == 0.0:
+                        continue
+                    coef = sg * stress[weight, i, j]
+                    ej = tup[j]
+                    for c in range(d1):
+                        hb_j = 0.0
+                        hb_i = 0.0
+                        for d in range(D):
+                            hb_j += Hr[d] * basis[ej, d, c]
+                            hb_i += Hr[d] * basis[e, d, c]
+                        A[row, j * d1 + c] -= coef * hb_j
+                        A[row, i * d1 + c] += coef * hb_i
+                    for d in range(D):
+                        t += coef * Hr[d] * (origin[ej, d] - origin[e, d])
+                if r == h:
+                    t -= push
+                b[row] = t
+    # rows the piece's kind does not use pad (b = 1); rows it uses keep their
+    # b even where the coefficients vanish (a constant row: the LP kernels
+    # treat b < 0 as infeasible)
+    for i in range(k):
+        r0 = i * (R + h1) + R
+        if kind == KIND_CONCURRENT:
+            b[r0 + h] = 1.0
+        elif kind == KIND_PAIR:
+            if i != pair[0] and i != pair[1]:
+                for r in range(h):
+                    b[r0 + r] = 1.0
+            b[r0 + h] = 1.0
+
+
+@nb.njit(cache=True, parallel=True)
+def piece_rows(geo, tup, kind, choice, sides, pair, weight, A, b):
+    """:func:`fill_piece` of every piece into A (P, M, V), b (P, M)."""
+    for p in nb.prange(tup.shape[0]):
+        fill_piece(geo, tup[p], kind[p], choice[p], sides[p], pair[p], weight[p], A[p], b[p])
+
+
+@nb.njit(cache=True, nogil=True)
+def _real_rows(A):
+    n = 0
+    for i in range(A.shape[0]):
+        for j in range(A.shape[1]):
+            if A[i, j] != 0.0:
+                n += 1
+                break
+    return n
+
+
+@nb.njit(cache=True, parallel=True)
+def ragged_counts(geo, tup, kind, choice, sides, pair, weight, M, V, counts):
+    """Rows with a non-zero coefficient of every piece."""
+    P = tup.shape[0]
+    chunk = 64
+    for ch in nb.prange((P + chunk - 1) // chunk):
+        A = np.zeros((M, V))
+        b = np.zeros(M)
+        for p in range(ch * chunk, min(P, ch * chunk + chunk)):
+            fill_piece(geo, tup[p], kind[p], choice[p], sides[p], pair[p], weight[p], A, b)
+            counts[p] = _real_rows(A)
+
+
+@nb.njit(cache=True, parallel=True)
+def ragged_fill(geo, tup, kind, choice, sides, pair, weight, M, start, Ar, br):
+    """The non-zero rows of every piece into ``Ar[start[p]:start[p+1]]``."""
+    P = tup.shape[0]
+    V = Ar.shape[1]
+    chunk = 64
+    for ch in nb.prange((P + chunk - 1) // chunk):
+        A = np.zeros((M, V))
+        b = np.zeros(M)
+        for p in range(ch * chunk, min(P, ch * chunk + chunk)):
+            fill_piece(geo, tup[p], kind[p], choice[p], sides[p], pair[p], weight[p], A, b)
+            row = start[p]
+            for i in range(M):
+                real = False
+                for j in range(V):
+                    if A[i, j] != 0.0:
+                        real = True
+                        break
+                if real:
+                    for j in range(V):
+                        Ar[row, j] = A[i, j]
+                    br[row] = b[i]
+                    row += 1
+
+
+@nb.njit(cache=True, parallel=True)
+def cheb_pieces(geo, tup, kind, choice, sides, pair, weight, M, V, cap, status, radius, centre):
+    """The Chebyshev LP of every piece, assembled in place (status as
+    :func:`regrasp.kernels.lp.cheb_one`)."""
+    P = tup.shape[0]
+    chunk = 32
+    for ch in nb.prange((P + chunk - 1) // chunk):
+        A = np.zeros((M, V))
+        b = np.zeros(M)
+        work = cheb_work(M, V)
+        for p in range(ch * chunk, min(P, ch * chunk + chunk)):
+            fill_piece(geo, tup[p], kind[p], choice[p], sides[p], pair[p], weight[p], A, b)
+            status[p], radius[p] = cheb_one(A, b, cap, work, centre[p])
+
+
+# ---------------------------------------------------------------------------
+# fitted stresses
+
+
+@nb.njit(cache=True, parallel=True)
+def fit_stresses(geo, tup, x, cap, status, radius, cvec):
+    """The most robust stress of grasps: for every grasp ``x (L, k, D)``
+    (normalised positions on the elements ``tup (L, k)``), the Chebyshev
+    centre ``c`` of ``{c in [-1, 1]^pairs : F_i(c) in K_i, n_i . F_i >= 0}``
+    with ``F_i = sum_j c_ij (x_j - x_i)`` (whole sub-cones, option 0).
+
+    cvec (L, pairs) in the order (0,1), (0,2), .. (k-2,k-1); radius > 0
+    means the grasp has forces strictly inside the cones in equilibrium.
+    """
+    region_A, region_b, basis, origin, normal, crow, stress, push = geo
+    L = tup.shape[0]
+    k = tup.shape[1]
+    D = x.shape[2]
+    h = crow.shape[2]
+    npairs = k * (k - 1) // 2
+    M = k * (h + 1) + 2 * npairs
+    chunk = 64
+    for ch in nb.prange((L + chunk - 1) // chunk):
+        A = np.zeros((M, npairs))
+        b = np.zeros(M)
+        work = cheb_work(M, npairs)
+        F = np.zeros((k, D, npairs))
+        for t in range(ch * chunk, min(L, ch * chunk + chunk)):
+            for i in range(k):
+                for d in range(D):
+                    for p in range(npairs):
+                        F[i, d, p] = 0.0
+            p = 0
+            for i in range(k):
+                for j in range(i + 1, k):
+                    for d in range(D):
+                        F[i, d, p] = x[t, j, d] - x[t, i, d]
+                        F[j, d, p] = x[t, i, d] - x[t, j, d]
+                    p += 1
+            row = 0
+            for i in range(k):
+                e = tup[t, i]
+                for r in range(h + 1):
+                    for q in range(npairs):
+                        v = 0.0
+                        for d in range(D):
+                            hd = crow[e, 0, r, d] if r < h else normal[e, d]
+                            v -= hd * F[i, d, q]
+                        A[row, q] = v
+                    b[row] = 0.0
+                    row += 1
+            for q in range(npairs):
+                for q2 in range(npairs):
+                    A[row, q2] = 0.0
+                    A[row + 1, q2] = 0.0
+                A[row, q] = 1.0
+                A[row + 1, q] = -1.0
+                b[row] = 1.0
+                b[row + 1] = 1.0
+                row += 2
+            status[t], radius[t] = cheb_one(A, b, cap, work, cvec[t])
+
+
+# ---------------------------------------------------------------------------
+# boxes
+
+
+@nb.njit(cache=True, parallel=True)
+def piece_boxes(geo, tup, kind, choice, sides, pair, weight, M, V, U, centre, status, box):
+    """Bounding box of every piece's projection on its first ``U`` variables
+    (the finger positions): 2U LPs per piece from its Chebyshev centre,
+    rows assembled in place. box (P, U, 2); status (P,) 1 where every LP
+    was solved (else the caller asks the reference)."""
+    P = tup.shape[0]
+    chunk = 16
+    for ch in nb.prange((P + chunk - 1) // chunk):
+        A = np.zeros((M, V))
+        b = np.zeros(M)
+        W = np.zeros((M, V))
+        c = np.zeros(V)
+        x, r, s, d, tmp, pc, active, isact, Q, B = simplex_work(M, V)
+        cols = np.empty(V, dtype=np.int64)
+        for p in range(ch * chunk, min(P, ch * chunk + chunk)):
+            fill_piece(geo, tup[p], kind[p], choice[p], sides[p], pair[p], weight[p], A, b)
+            n = used_columns(A, cols)
+            # shift to the centre: the origin becomes strictly feasible
+            for i in range(M):
+                t = b[i]
+                for jj in range(n):
+                    W[i, jj] = A[i, cols[jj]]
+                    t -= A[i, cols[jj]] * centre[p, cols[jj]]
+                b[i] = t
+            status[p] = 1
+            for j in range(U):
+                jj = -1
+                for q in range(n):
+                    if cols[q] == j:
+                        jj = q
+                if jj < 0:
+                    status[p] = -1
+                    break
+                for side in range(2):
+                    for q in range(n):
+                        c[q] = 0.0
+                    c[jj] = 1.0 if side == 1 else -1.0
+                    st, v = solve_max(W, b, c, M, n, x, r, s, d, tmp, pc, active, isact, Q, B)
+                    if st != 1:
+                        status[p] = st if st != 1 else -1
+                        break
+                    if side == 0:
+                        box[p, j, 0] = centre[p, j] - v
+                    else:
+                        box[p, j, 1] = centre[p, j] + v
+                if status[p] != 1:
+                    break
