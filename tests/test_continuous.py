@@ -460,6 +460,22 @@ def test_edges_against_brute_force_sampling():
         assert _claimed_by_node(g, b, tb, ub)[0]
 
 
+def _recount_coverage(g, samples, seed):
+    """The exact test (HiGHS) and the claims (every piece on the grasp's
+    tuple asked) of the grasps :func:`C.coverage` samples (drawn as it draws
+    them): (fc, claimed), (samples,) bool each."""
+    el = g.elements
+    rng = np.random.default_rng(seed)
+    ti = rng.integers(0, len(g.tuples), size=samples)
+    elements = g.tuples[ti].astype(np.int64)
+    u = EL._sample_region(el, elements.reshape(-1), rng).reshape(samples, el.fingers, -1)
+    fc, _ = C.exact_fc(g, elements, u, reference=True)
+    s, p = np.nonzero(ti[:, None] == g.pieces.tuple[None, :])
+    inside, _ = C.contains(g, p, u[s])
+    claimed = np.bincount(s[inside], minlength=samples) > 0
+    return fc, claimed
+
+
 def test_cube_coverage(graphs):
     g = graphs["cube"]
     cov = C.coverage(g, samples=3000, seed=0)
@@ -467,7 +483,12 @@ def test_cube_coverage(graphs):
     assert cov["fc"] > 500
     # 7.5 % when written (0.8 % with concurrent and rank-one pieces only):
     # the squeezing pairs and the fitted stresses must keep holding their share
-    assert 0.05 < cov["coverage"] < 1
+    assert cov["coverage"] > 0.05
+    # the counts are those of its samples, recounted here one grasp at a time
+    fc, claimed = _recount_coverage(g, samples=3000, seed=0)
+    assert cov["fc"] == fc.sum() and cov["claimed"] == claimed.sum()
+    assert cov["covered"] == (fc & claimed).sum()
+    assert cov["coverage"] == (fc & claimed).sum() / fc.sum()
     # two sides of a cube never balance four fingers alone: no tuple without
     # an opposite pair of faces holds
     for t in g.tuples[g.node_tuple]:
@@ -514,8 +535,23 @@ def test_coarse_torus_plans_pass_the_exact_test():
     assert fc_n.all() and fc_e.all()
     assert C.coverage(g, samples=2000, seed=0)["false_claims"] == 0
     rng = np.random.default_rng(0)
+    plans = []
     for _ in range(8):
         a, b = rng.choice(g.n_nodes, size=2, replace=False)
         r = slide.plan(g, g.positions(g.tuples[g.node_tuple[a]], g.node_witness(a)),
                        g.positions(g.tuples[g.node_tuple[b]], g.node_witness(b)))
-        assert not r.found or r.verified
+        if g.node_component[a] != g.node_component[b]:
+            assert not r.found and "different components" in r.reason
+            continue
+        # witnesses of one component: there is a plan, and it passed its checks
+        assert r.found and r.verified, r.reason
+        plans.append(r)
+    # plans that switch and slide were examined (8 of 8 when written: one component)
+    assert len(plans) >= 4
+    assert all(r.switches >= 1 for r in plans) and sum(r.slides for r in plans) >= 1
+    # and every step's grasp passes the exact test (HiGHS), again, here
+    for r in plans:
+        els = np.array([s.elements for s in r.steps])
+        u = np.array([g.elements.local(s.elements, s.positions) for s in r.steps])
+        fc, _ = C.exact_fc(g, els, u, reference=True)
+        assert fc.all()

@@ -72,20 +72,23 @@ def test_plans_between_all_node_pairs(lgraph):
 
 
 def test_slides_are_dense_checked(lgraph, monkeypatch):
-    # with no samples a plan is still verified at its steps; the samples
-    # are what the dense check adds
+    # a plan is verified at its steps (HiGHS); the dense check adds
+    # SLIDE_SAMPLES grasps inside every slide (the compiled test)
     calls = []
     real = C.exact_fc
 
     def spy(graph, elements, u, reference=False):
-        calls.append(len(elements))
+        calls.append((len(elements), reference))
         return real(graph, elements, u, reference)
 
     monkeypatch.setattr(C, "exact_fc", spy)
     g = lgraph
     r = slide.plan(g, _witness(g, 0), _witness(g, g.n_nodes - 1))
     assert r.found and r.verified
-    assert max(calls) >= slide.SLIDE_SAMPLES * r.slides
+    assert r.slides >= 1  # the plan slides, so there is something to sample
+    assert (slide.SLIDE_SAMPLES * r.slides, False) in calls
+    # the steps' own check is another call
+    assert (len(r.steps), True) in calls
 
 
 def test_plan_on_a_polyhedron():

@@ -1,9 +1,10 @@
 """Switch-and-slide plans on a continuous switching graph.
 
-A query gives a start and a goal grasp as finger positions on the object.
-Each is snapped to its nearest elements (edges or facets) and located in a
-piece of the graph. The node path with the fewest switches comes from a
-breadth-first search over the graph's edges; it becomes steps:
+docs/design.md §7. A query gives a start and a goal grasp as finger
+positions on the object. Each is snapped to its nearest elements (edges or
+facets) and located in a piece of the graph. The node path with the fewest
+switches comes from a breadth-first search over the graph's edges; it
+becomes steps:
 
 - ``slide``: the fingers move along a straight segment in the lifted space
   of one convex piece (positions and concurrency point), from the current

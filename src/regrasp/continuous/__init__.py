@@ -14,7 +14,7 @@ switching grasp. A slide inside a piece is a straight segment in the
 lifted space, so plans are exact (and still checked by the exact test).
 All geometry is normalised by the object's centre and radius.
 
-One module per concept:
+One module per concept (docs/design.md §4):
 
 - :mod:`.elements`  the elements, their local coordinates and regions
 - :mod:`.cones`     sub-cones of the friction cones and the choices that

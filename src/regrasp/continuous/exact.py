@@ -1,9 +1,10 @@
 """Exact checks: the wrench-space force-closure test of grasps, and piece membership.
 
-docs/design.md §7. The pieces are sufficient conditions; :func:`exact_fc`
-is the test they are checked against (the exact friction pyramids of
-:mod:`regrasp.contact`, decided by :mod:`regrasp.closure`), and
-:func:`contains` asks whether given grasps lie in given pieces.
+docs/design.md §7 (and §5 for the test). The pieces are sufficient
+conditions; :func:`exact_fc` is the test they are checked against (the
+exact friction pyramids of :mod:`regrasp.contact`, decided by
+:mod:`regrasp.closure`), and :func:`contains` asks whether given grasps
+lie in given pieces.
 """
 
 import numpy as np
