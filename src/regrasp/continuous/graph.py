@@ -54,7 +54,7 @@ class ContinuousGraph:
     edge_z : (G, (k + 1) (D - 1) + 2 D) float64
         The whole LP solution: shared, own a, own b positions, then ``q_a``
         and ``q_b``.
-    joins : list of (piece_a, piece_b, z) per node-internal join
+    joins : dict (piece_a, piece_b) -> z, one per node-internal join
         ``z = (u, q_a, q_b)``.
     stats : dict
     """
@@ -157,7 +157,7 @@ def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=con
         Refuse objects with more tuples than this (ValueError).
     fit_samples : int or None
         Random grasps per tuple that balanced stresses are fitted to (3D
-        only; :data:`FIT_SAMPLES` when None, 0 for none).
+        only; :data:`.pieces.FIT_SAMPLES` when None, 0 for none).
     seed : int
         Seed of those random grasps.
 

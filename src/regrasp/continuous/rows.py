@@ -78,8 +78,9 @@ def _piece_cheb(el, cones, tuples, pieces, reference=False):
     else:
         status = np.zeros(P, dtype=np.int8)
         if P:
-            _kpieces.cheb_pieces(_geometry(el, cones, pieces.stresses), *_piece_args(tuples, pieces),
-                                 M, V, lp.CAP, status, radius, centre)
+            _kpieces.cheb_pieces(_geometry(el, cones, pieces.stresses),
+                                 *_piece_args(tuples, pieces), M, V, lp.CAP, status, radius,
+                                 centre)
         todo = np.flatnonzero(status != 1)
     for lo in range(0, len(todo), BATCH):
         idx = todo[lo:lo + BATCH]

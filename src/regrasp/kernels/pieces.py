@@ -148,13 +148,20 @@ def piece_rows(geo, tup, kind, choice, sides, pair, weight, A, b):
 
 
 @nb.njit(cache=True, nogil=True)
+def _real_row(A, i):
+    """Whether row ``i`` of A has a non-zero coefficient (else it is padding)."""
+    for j in range(A.shape[1]):
+        if A[i, j] != 0.0:
+            return True
+    return False
+
+
+@nb.njit(cache=True, nogil=True)
 def _real_rows(A):
     n = 0
     for i in range(A.shape[0]):
-        for j in range(A.shape[1]):
-            if A[i, j] != 0.0:
-                n += 1
-                break
+        if _real_row(A, i):
+            n += 1
     return n
 
 
@@ -184,12 +191,7 @@ def ragged_fill(geo, tup, kind, choice, sides, pair, weight, M, start, Ar, br):
             fill_piece(geo, tup[p], kind[p], choice[p], sides[p], pair[p], weight[p], A, b)
             row = start[p]
             for i in range(M):
-                real = False
-                for j in range(V):
-                    if A[i, j] != 0.0:
-                        real = True
-                        break
-                if real:
+                if _real_row(A, i):
                     for j in range(V):
                         Ar[row, j] = A[i, j]
                     br[row] = b[i]
