@@ -108,7 +108,7 @@ def test_every_design_citation_resolves():
     cited = 0
     for path in _cited_files():
         text = path.read_text(errors="replace")
-        assert "DESIGN.md" not in text, f"{path}: cites a design file the project does not have"
+        assert "DESIGN" + ".md" not in text, f"{path}: cites a design file the project lacks"
         for m in re.finditer(r"docs/design\.md((?:\s*(?:§|,|and)\s*\d+)+)", text):
             for n in re.findall(r"\d+", m.group(1)):
                 assert int(n) in sections, f"{path}: docs/design.md §{n}"

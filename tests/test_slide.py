@@ -91,6 +91,48 @@ def test_slides_are_dense_checked(lgraph, monkeypatch):
     assert (len(r.steps), True) in calls
 
 
+def _failing(monkeypatch, which, index):
+    """Make the exact check fail on grasp ``index`` of one kind of check:
+    ``"steps"`` (HiGHS, one grasp a step), ``"wide"`` (HiGHS, k + 1 fingers)
+    or ``"dense"`` (the slides' samples)."""
+    real = C.exact_fc
+
+    def broken(graph, elements, u, reference=False):
+        fc, depth = real(graph, elements, u, reference)
+        kind = "dense" if not reference else (
+            "wide" if elements.shape[1] == graph.elements.fingers + 1 else "steps")
+        if kind == which:
+            fc = fc.copy()
+            fc[index] = False
+        return fc, depth
+
+    monkeypatch.setattr(C, "exact_fc", broken)
+
+
+@pytest.mark.parametrize("which,index,step", [("steps", 0, 0), ("steps", -1, None),
+                                              ("wide", 0, None), ("dense", 3, None)])
+def test_a_plan_failing_its_exact_check_is_kept_but_not_found(lgraph, monkeypatch, which,
+                                                               index, step):
+    g = lgraph
+    start, goal = _witness(g, 0), _witness(g, g.n_nodes - 1)
+    good = slide.plan(g, start, goal)
+    assert good.found and good.verified and good.switches >= 1 and good.slides >= 1
+    _failing(monkeypatch, which, index)
+    r = slide.plan(g, start, goal)
+    assert (r.found, r.verified) == (False, False)
+    assert len(r.steps) == len(good.steps)  # the plan is kept for inspection
+    actions = [s.action for s in good.steps]
+    if step is None:  # the step the failing grasp belongs to
+        if which == "steps":
+            step = len(actions) - 1
+        elif which == "wide":
+            step = actions.index("switch")
+        else:
+            step = actions.index("slide")
+    assert r.reason.startswith(f"step {step} ({actions[step]}): "), r.reason
+    assert "fails the exact force-closure test" in r.reason
+
+
 def test_plan_on_a_polyhedron():
     f = meshmod.planar_facets(trimesh.creation.icosphere(0))
     g = C.build_graph(C.facet_elements(f.normals, f.polygons))

@@ -632,3 +632,30 @@ def test_a_plan_failing_the_exact_check_is_reported_not_fatal(box_stages, tmp_pa
     s_summarise.run({"box": st_path}, {"box": str(tmp_path / "c.json")}, {}, out)
     (row,) = pq.read_table(out).to_pylist()
     assert row["status"] == "ok" and row["unverified"] == st["unverified"]
+
+
+def test_a_facet_plan_failing_its_exact_check_is_reported_not_fatal(tmp_path, monkeypatch):
+    from regrasp import slide
+
+    real, calls = slide._verify, []
+
+    def second_fails(*args):
+        calls.append(1)
+        reason = real(*args)
+        return "step 1 (slide): broken on purpose" if len(calls) == 2 else reason
+
+    monkeypatch.setattr(slide, "_verify", second_fails)
+    src = tmp_path / "L.wkt"
+    src.write_text("POLYGON ((0 0, 2 0, 2 1, 1 1, 1 2, 0 2, 0 0))")
+    outs = _continuous_outs(tmp_path, polygon=True)
+    js = str(tmp_path / "continuous.json")
+    s_continuous.run(str(src), None, None, dict(CONTINUOUS, queries=3), FRICTION, 0, outs, js)
+    st = read_status(js)
+    assert st["status"] == "ok" and len(calls) == 3
+    q = pq.read_table(outs["facet_queries"]).to_pylist()
+    assert [(r["found"], r["verified"]) for r in q] == [(True, True), (False, False),
+                                                        (True, True)]
+    assert q[1]["reason"] == "step 1 (slide): broken on purpose"
+    assert q[1]["switches"] is not None  # the plan stays, with its steps
+    assert any(r["query"] == 1 for r in pq.read_table(outs["facet_plans"]).to_pylist())
+    assert (st["facet_found"], st["facet_verified"], st["facet_unverified"]) == (2, 2, 1)

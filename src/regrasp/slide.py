@@ -242,12 +242,10 @@ def plan(graph, start, goal, max_snap=None):
     steps, checks, wide, dense = _steps(graph, segments, se, sz)
     out.switches = sum(s.action == "switch" for s in steps)
     out.slides = sum(s.action == "slide" for s in steps)
-    ok = _verify(graph, steps, checks, wide, dense)
-    out.found = True
-    out.verified = ok
+    # a plan that fails its exact re-check is kept (steps and all), not found
+    out.reason = _verify(graph, steps, checks, wide, dense)
+    out.found = out.verified = not out.reason
     out.steps = steps
-    if not ok:
-        out.reason = "a grasp of the plan failed the exact test"
     return out
 
 
@@ -341,15 +339,27 @@ def _steps(graph, segments, se, sz):
 def _verify(graph, steps, checks, wide, dense):
     """The exact re-check of a plan: every step's grasp and every switch's
     ``k + 1`` finger grasp by HiGHS (the steps get their depths), the slides'
-    samples by the compiled test. Whether all pass."""
+    samples by the compiled test (HiGHS where it is undecided).
+
+    Returns "" when every check passes, else the reason naming the first
+    step that failed.
+    """
     fc, depth = C.exact_fc(graph, np.array(checks[0]), np.array(checks[1]), reference=True)
     for s, d in zip(steps, depth):
         s.depth = float(d)
-    ok = bool(fc.all())
+    failures = [(i, f"step {i} ({steps[i].action}): its grasp fails the exact "
+                    "force-closure test (HiGHS)") for i in np.flatnonzero(~fc)]
     if wide[0]:
         fcw, _ = C.exact_fc(graph, np.array(wide[0]), np.array(wide[1]), reference=True)
-        ok = ok and bool(fcw.all())
+        at = [i for i, s in enumerate(steps) if s.action == "switch"]
+        failures += [(at[j], f"step {at[j]} (switch): the {len(wide[0][j])}-finger grasp "
+                             "before the lift fails the exact force-closure test (HiGHS)")
+                     for j in np.flatnonzero(~fcw)]
     if dense[0]:
         fcd, _ = C.exact_fc(graph, np.array(dense[0]), np.array(dense[1]))
-        ok = ok and bool(fcd.all())
-    return ok
+        at = [i for i, s in enumerate(steps) if s.action == "slide"]
+        ts = np.linspace(0.0, 1.0, SLIDE_SAMPLES + 2)[1:-1]
+        failures += [(at[j // SLIDE_SAMPLES], f"step {at[j // SLIDE_SAMPLES]} (slide): the "
+                      f"grasp {ts[j % SLIDE_SAMPLES]:.0%} of the way fails the exact "
+                      "force-closure test") for j in np.flatnonzero(~fcd)]
+    return min(failures)[1] if failures else ""

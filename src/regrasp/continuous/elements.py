@@ -99,6 +99,25 @@ class Elements:
                                                              - v[0]).sum(axis=0)))
         return out
 
+    def largest(self, count):
+        """The ``count`` largest elements (all when there are no more).
+
+        Returns
+        -------
+        elements : Elements
+            Those elements, in their original order.
+        ids : (m,) int64
+            Their indices here.
+        share : float
+            Their share of the total length or area (1 when all are kept).
+        """
+        size = self.sizes()
+        if len(self) <= count:
+            return self, np.arange(len(self)), 1.0
+        ids = np.sort(np.argsort(-size, kind="stable")[:count])
+        share = float(size[ids].sum() / size.sum()) if size.sum() > 0 else 0.0
+        return self.take(ids), ids, share
+
     def distance(self, points):
         """World distance of every point (P, D) to every element: (P, E)."""
         points = np.asarray(points, dtype=np.float64)

@@ -26,17 +26,15 @@ def _elements(src, in_facets, status):
 
 
 def _largest(el, max_facets):
-    """At most ``max_facets`` elements, the largest (ids, share of the size, note)."""
-    total, size = len(el), el.sizes()
-    ids = np.arange(total)
-    if total <= max_facets:
-        return el, ids, 1.0, ""
-    ids = np.sort(np.argsort(-size, kind="stable")[:max_facets])
-    share = float(size[ids].sum() / size.sum()) if size.sum() > 0 else 0.0
+    """At most ``max_facets`` elements, the largest: (elements, ids, share, note)."""
+    total = len(el)
+    el, ids, share = el.largest(max_facets)
+    if len(el) == total:
+        return el, ids, share, ""
     what = ("edges", "length") if el.dim == 2 else ("facets", "area")
     note = (f"the {len(ids)} largest of {total} {what[0]} ({share:.0%} of the "
             f"{what[1]}; continuous.max_facets={max_facets})")
-    return el.take(ids), ids, share, note
+    return el, ids, share, note
 
 
 def _build(el, params, friction, seed):
