@@ -12,7 +12,8 @@ from regrasp import discovery
 
 
 def test_discover_finds_every_supported_extension(tmp_path):
-    names = ["a.obj", "b.stl", "c.ply", "d.off", "e.glb", "f.pcd", "g.xyz"]
+    names = ["a.obj", "b.stl", "c.ply", "d.off", "e.glb", "f.pcd", "g.xyz", "h.gltf", "i.xyzn",
+             "j.wkt", "k.svg"]
     touch(tmp_path, *names)
     objects, problems = discovery.discover(str(tmp_path))
     assert problems == {}
@@ -79,3 +80,12 @@ def test_discover_missing_or_not_a_folder(tmp_path):
 
 def test_discover_empty_folder(tmp_path):
     assert discovery.discover(str(tmp_path)) == ({}, {})
+
+
+def test_discovery_and_the_loaders_share_one_list_of_formats(tmp_path):
+    from regrasp import formats
+
+    assert set(formats.OBJECT) == set(formats.MESH) | set(formats.CLOUD) | set(formats.POLYGON)
+    touch(tmp_path, *[f"x{i}.{ext}" for i, ext in enumerate(formats.OBJECT)])
+    objects, problems = discovery.discover(str(tmp_path))
+    assert problems == {} and len(objects) == len(formats.OBJECT)
