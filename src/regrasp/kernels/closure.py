@@ -23,16 +23,13 @@ from numba import literally
 from .. import constants
 from . import simplex as _simplex
 
-_PIVOT_EPS = constants.PIVOT_EPS
 _BLAND_AFTER = constants.BLAND_AFTER
 _MAX_PIVOTS = constants.MAX_PIVOTS
-_BIG = 1e300
 # The helpers below take many arrays and run millions of times: _nrt=False
 # drops the reference counting of their array arguments (they never allocate),
 # which otherwise costs more than the arithmetic. error_model='numpy': a
-# division by zero gives inf instead of raising (the ratio test relies on it).
-# reassociation lets the short dot products vectorise; no inf/nan assumptions
-_FM = {'reassoc', 'contract', 'nsz', 'arcp'}
+# division by zero gives inf instead of raising.
+_FM = _simplex.FASTMATH
 
 
 @nb.njit(cache=True, nogil=True, fastmath=_FM, error_model="numpy", _nrt=False)
@@ -43,30 +40,6 @@ def _dots(X, N, D, v, s):
         for i in range(D):
             t += X[i, j] * v[i]
         s[j] = t
-
-
-@nb.njit(cache=True, nogil=True, fastmath=_FM, error_model="numpy", _nrt=False)
-def _ratio(N, r, s, isact):
-    """Ratio test: the non-active row with s_j > 0 that blocks first.
-
-    Branch-free over the rows (random data would mispredict every branch);
-    ties go to the smallest row index, which Bland's rule needs.
-    """
-    best = _BIG
-    for j in range(N):
-        sj = s[j]
-        rj = max(r[j], 0.0)
-        ok = (sj > _PIVOT_EPS) & (not isact[j])
-        q = rj / sj if ok else _BIG
-        best = min(best, q)
-    if best >= _BIG:
-        return -1, 0.0
-    for j in range(N):
-        sj = s[j]
-        hit = (sj > _PIVOT_EPS) & (not isact[j]) & (max(r[j], 0.0) / sj == best)
-        if hit:
-            return j, best
-    return -1, 0.0
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
@@ -167,13 +140,13 @@ def solve_grasp(Wt, S, g, D, M, DG, tol_depth, X, mc, c, y, r, s, d, tmp, pc, ac
         for i in range(D):
             d[i] *= inv
         _dots(X, N, D, d, s)
-        jin, alpha = _ratio(N, r, s, isact)
+        jin, alpha = _simplex.ratio(N, r, s, isact)
         if jin < 0 and zero_obj:
             for i in range(D):
                 d[i] = -d[i]
             for j in range(N):
                 s[j] = -s[j]
-            jin, alpha = _ratio(N, r, s, isact)
+            jin, alpha = _simplex.ratio(N, r, s, isact)
         if jin < 0:
             # unbounded (gamma = inf) or all rows in a proper subspace
             # (rank deficient): not force closure either way
@@ -224,7 +197,7 @@ def solve_grasp(Wt, S, g, D, M, DG, tol_depth, X, mc, c, y, r, s, d, tmp, pc, ac
             break  # optimal
         inv = _simplex.direction(B, kout, D, d)
         _dots(X, N, D, d, s)
-        jin, alpha = _ratio(N, r, s, isact)
+        jin, alpha = _simplex.ratio(N, r, s, isact)
         if jin < 0:
             return 0, 0.0  # unbounded: gamma = inf
         obj = 0.0

@@ -20,31 +20,21 @@ import numpy as np
 from .. import constants
 from . import simplex as _simplex
 
-_PIVOT_EPS = constants.PIVOT_EPS
 _BLAND_AFTER = constants.BLAND_AFTER
 _MAX_PIVOTS = constants.MAX_PIVOTS
-_BIG = 1e300
 #: Rows whose coefficients have a norm below this are constant rows (the
 #: problems are posed in units of the object's size, coefficients O(1)).
 _ZERO_ROW = 1e-9
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
-def _ratio(A, m, n, d, r, s, isact):
-    """Ratio test along ``d``: s = A d; the first blocking non-active row."""
-    best = _BIG
-    jin = -1
+def _products(A, m, n, d, s):
+    """s = A d over the first m rows: each row's rate of change along d."""
     for j in range(m):
         t = 0.0
         for i in range(n):
             t += A[j, i] * d[i]
         s[j] = t
-        if t > _PIVOT_EPS and not isact[j]:
-            q = max(r[j], 0.0) / t
-            if q < best:
-                best = q
-                jin = j
-    return jin, best
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
@@ -82,11 +72,14 @@ def solve_max(A, b, c, m, n, x, r, s, d, tmp, pc, active, isact, Q, B):
         inv = 1.0 / np.sqrt(dn2)
         for i in range(n):
             d[i] *= inv
-        jin, alpha = _ratio(A, m, n, d, r, s, isact)
+        _products(A, m, n, d, s)
+        jin, alpha = _simplex.ratio(m, r, s, isact)
         if jin < 0 and zero_obj:
             for i in range(n):
                 d[i] = -d[i]
-            jin, alpha = _ratio(A, m, n, d, r, s, isact)
+            for j in range(m):
+                s[j] = -s[j]
+            jin, alpha = _simplex.ratio(m, r, s, isact)
         if jin < 0:
             return 0, 0.0  # unbounded, or a line in the feasible set
         for i in range(n):
@@ -123,7 +116,8 @@ def solve_max(A, b, c, m, n, x, r, s, d, tmp, pc, active, isact, Q, B):
         if kout < 0:
             break  # optimal
         inv = _simplex.direction(B, kout, n, d)
-        jin, alpha = _ratio(A, m, n, d, r, s, isact)
+        _products(A, m, n, d, s)
+        jin, alpha = _simplex.ratio(m, r, s, isact)
         if jin < 0:
             return 0, 0.0  # unbounded
         for i in range(n):

@@ -12,6 +12,12 @@ import numpy as np
 from .. import constants
 
 _LAMBDA_EPS = constants.LAMBDA_EPS
+_PIVOT_EPS = constants.PIVOT_EPS
+_BIG = 1e300
+#: Fast-math flags of the loops over all rows (ratio test, products): they
+#: run millions of times, and reassociation lets the short dot products and
+#: the min reduction vectorise (no inf/nan assumptions).
+FASTMATH = {'reassoc', 'contract', 'nsz', 'arcp'}
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
@@ -166,3 +172,32 @@ def add_row(Q, k, n, tmp, n2, pc):
         dot += Q[k, i] * pc[i]
     for i in range(n):
         pc[i] -= dot * Q[k, i]
+
+
+@nb.njit(cache=True, nogil=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
+def ratio(m, r, s, isact):
+    """Ratio test: the non-active row j < m with ``s_j > 0`` that blocks first
+    along the edge (``s_j``: row j's rate of change, ``r_j``: its slack), and
+    the step length; (-1, 0.0) when no row blocks.
+
+    Branch-free over the rows (random data would mispredict every branch);
+    ties go to the smallest row index, which Bland's rule needs. Not inlined
+    by numba: compiled on its own with the fast-math flags (LLVM inlines it),
+    which its callers do not have. error_model='numpy': a division by zero
+    gives inf instead of raising.
+    """
+    best = _BIG
+    for j in range(m):
+        sj = s[j]
+        rj = max(r[j], 0.0)
+        ok = (sj > _PIVOT_EPS) & (not isact[j])
+        q = rj / sj if ok else _BIG
+        best = min(best, q)
+    if best >= _BIG:
+        return -1, 0.0
+    for j in range(m):
+        sj = s[j]
+        hit = (sj > _PIVOT_EPS) & (not isact[j]) & (max(r[j], 0.0) / sj == best)
+        if hit:
+            return j, best
+    return -1, 0.0
