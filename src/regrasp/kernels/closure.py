@@ -127,18 +127,7 @@ def solve_grasp(Wt, S, g, D, M, DG, tol_depth, X, mc, c, y, r, s, d, tmp, pc, ac
         pc[i] = c[i]
     k = 0
     while k < D:
-        for i in range(D):
-            d[i] = pc[i]
-        dn2 = 0.0
-        for i in range(D):
-            dn2 += d[i] * d[i]
-        zero_obj = dn2 <= 1e-22 * (1.0 + cn2)
-        if zero_obj:
-            # c lies in the span of the active rows: move in their null space
-            dn2 = _simplex.null_direction(Q, k, D, tmp, d)
-        inv = 1.0 / np.sqrt(dn2)
-        for i in range(D):
-            d[i] *= inv
+        zero_obj = _simplex.crash_direction(pc, Q, k, D, cn2, tmp, d)
         _dots(X, N, D, d, s)
         jin, alpha = _simplex.ratio(N, r, s, isact)
         if jin < 0 and zero_obj:
@@ -151,15 +140,7 @@ def solve_grasp(Wt, S, g, D, M, DG, tol_depth, X, mc, c, y, r, s, d, tmp, pc, ac
             # unbounded (gamma = inf) or all rows in a proper subspace
             # (rank deficient): not force closure either way
             return 0, 0.0
-        obj = 0.0
-        for i in range(D):
-            y[i] += alpha * d[i]
-            obj += c[i] * y[i]
-        for j in range(N):
-            r[j] -= alpha * s[j]  # active rows have s_j = 0 up to rounding
-        for q in range(k):
-            r[active[q]] = 0.0
-        r[jin] = 0.0
+        obj = _simplex.step(y, d, alpha, c, D, r, s, N, active, k, jin)
         if obj >= thr:
             return 0, 0.0
         if k == D - 1:
@@ -200,25 +181,15 @@ def solve_grasp(Wt, S, g, D, M, DG, tol_depth, X, mc, c, y, r, s, d, tmp, pc, ac
         jin, alpha = _simplex.ratio(N, r, s, isact)
         if jin < 0:
             return 0, 0.0  # unbounded: gamma = inf
-        obj = 0.0
-        for i in range(D):
-            y[i] += alpha * d[i]
-            obj += c[i] * y[i]
-        for j in range(N):
-            r[j] -= alpha * s[j]
-        for q in range(D):
-            r[active[q]] = 0.0
+        obj = _simplex.step(y, d, alpha, c, D, r, s, N, active, D, jin)
         r[active[kout]] = alpha * inv  # x_kout . d = -inv
-        r[jin] = 0.0
         if obj >= thr:
             return 0, 0.0
         # pivot: replace row kout of A by x[jin]
         _row(X, D, jin, tmp)
         if not _simplex.replace(B, tmp, kout, D):
             return -1, 0.0
-        isact[active[kout]] = False
-        active[kout] = jin
-        isact[jin] = True
+        _simplex.swap(active, isact, kout, jin)
         it += 1
         if it > _MAX_PIVOTS:
             return -1, 0.0

@@ -61,17 +61,7 @@ def solve_max(A, b, c, m, n, x, r, s, d, tmp, pc, active, isact, Q, B):
     # ---- crash: from the origin to a vertex
     k = 0
     while k < n:
-        dn2 = 0.0
-        for i in range(n):
-            d[i] = pc[i]
-            dn2 += d[i] * d[i]
-        zero_obj = dn2 <= 1e-22 * (1.0 + cn2)
-        if zero_obj:
-            # c lies in the span of the active rows: move in their null space
-            dn2 = _simplex.null_direction(Q, k, n, tmp, d)
-        inv = 1.0 / np.sqrt(dn2)
-        for i in range(n):
-            d[i] *= inv
+        zero_obj = _simplex.crash_direction(pc, Q, k, n, cn2, tmp, d)
         _products(A, m, n, d, s)
         jin, alpha = _simplex.ratio(m, r, s, isact)
         if jin < 0 and zero_obj:
@@ -82,13 +72,7 @@ def solve_max(A, b, c, m, n, x, r, s, d, tmp, pc, active, isact, Q, B):
             jin, alpha = _simplex.ratio(m, r, s, isact)
         if jin < 0:
             return 0, 0.0  # unbounded, or a line in the feasible set
-        for i in range(n):
-            x[i] += alpha * d[i]
-        for j in range(m):
-            r[j] -= alpha * s[j]
-        for q in range(k):
-            r[active[q]] = 0.0
-        r[jin] = 0.0
+        _simplex.step(x, d, alpha, c, n, r, s, m, active, k, jin)
         if k == n - 1:
             active[k] = jin
             isact[jin] = True
@@ -120,19 +104,11 @@ def solve_max(A, b, c, m, n, x, r, s, d, tmp, pc, active, isact, Q, B):
         jin, alpha = _simplex.ratio(m, r, s, isact)
         if jin < 0:
             return 0, 0.0  # unbounded
-        for i in range(n):
-            x[i] += alpha * d[i]
-        for j in range(m):
-            r[j] -= alpha * s[j]
-        for q in range(n):
-            r[active[q]] = 0.0
+        _simplex.step(x, d, alpha, c, n, r, s, m, active, n, jin)
         r[active[kout]] = alpha * inv
-        r[jin] = 0.0
         if not _simplex.replace(B, A[jin], kout, n):
             return -1, 0.0
-        isact[active[kout]] = False
-        active[kout] = jin
-        isact[jin] = True
+        _simplex.swap(active, isact, kout, jin)
         it += 1
         if it > _MAX_PIVOTS:
             return -1, 0.0

@@ -201,3 +201,48 @@ def ratio(m, r, s, isact):
         if hit:
             return j, best
     return -1, 0.0
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def crash_direction(pc, Q, k, n, cn2, tmp, d):
+    """The crash's next unit direction into d: the objective projected off
+    the k active rows (``pc``), or, when that vanishes (the objective lies in
+    their span), the null-space direction of :func:`null_direction`. Returns
+    True in the second case (the objective is flat along d, so either sign
+    may be taken)."""
+    dn2 = 0.0
+    for i in range(n):
+        d[i] = pc[i]
+        dn2 += d[i] * d[i]
+    flat = dn2 <= 1e-22 * (1.0 + cn2)
+    if flat:
+        dn2 = null_direction(Q, k, n, tmp, d)
+    inv = 1.0 / np.sqrt(dn2)
+    for i in range(n):
+        d[i] *= inv
+    return flat
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def step(x, d, alpha, c, n, r, s, m, active, k, jin):
+    """Move ``x`` by ``alpha`` along d: the slacks follow (``r -= alpha s``),
+    the k active rows and the entering row jin are set exactly tight.
+    Returns the objective ``c . x`` at the new point."""
+    obj = 0.0
+    for i in range(n):
+        x[i] += alpha * d[i]
+        obj += c[i] * x[i]
+    for j in range(m):
+        r[j] -= alpha * s[j]  # active rows have s_j = 0 up to rounding
+    for q in range(k):
+        r[active[q]] = 0.0
+    r[jin] = 0.0
+    return obj
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def swap(active, isact, kout, jin):
+    """Row jin takes the place of active row kout."""
+    isact[active[kout]] = False
+    active[kout] = jin
+    isact[jin] = True
