@@ -1,14 +1,29 @@
-"""Compiled (numba) force-closure kernel; see :mod:`regrasp.closure`.
+"""Compiled (numba) force-closure kernel (docs/design.md §5); see :mod:`regrasp.closure`.
 
 Private: call :func:`regrasp.closure.fc_batch`. The kernel solves, for each
 grasp with centred wrenches ``x_j = w_j - m`` and ``c = -m``,
 
     gamma = max c . y  s.t.  x_j . y <= 1  (j < N),
 
-by a dense primal simplex over the ``D`` free variables ``y``, started at
-the interior point ``y = 0``. Status: 1 force closure, 0 not, -1 undecided
-(the caller asks the reference LP), 2 not force closure by the cheap
-necessary condition (force parts in an open half-space; no LP run).
+by the dense primal simplex of :mod:`.simplex` over the ``D`` free
+variables ``y``, started at the interior point ``y = 0``. What each phase
+serves:
+
+- pruning (here): the cheap necessary condition, the force parts in an open
+  half-space, rejects a grasp with no LP (status 2);
+- gathering (here): the centred wrenches ``X (D, N)``, a row per column, so
+  that the products ``x_j . d`` over all rows (:func:`_dots`) vectorise;
+- crash, basis, pivots (:func:`.simplex.solve`): reaching a vertex proves
+  full rank (a crash that cannot is status 0); the objective only grows, so
+  the grasp is rejected as soon as ``c . y >= 1`` (up to the depth
+  tolerance; status 0); a cycle, a singular basis or too many pivots are
+  status -1;
+- optimum (here): the vertex recomputed as ``B 1`` and checked against every
+  row; ``t* = (1 - gamma) / N`` (status 1), or -1 when it drifted off the
+  feasible set.
+
+Status: 1 force closure, 0 not, -1 undecided (the caller asks the reference
+LP), 2 not force closure by the pruning (no LP run).
 
 The sizes (wrench dimension ``D``, cone edges ``M``, fingers ``DG``) reach
 the kernels as numba literals: each combination is compiled once (and
@@ -20,11 +35,8 @@ import numba as nb
 import numpy as np
 from numba import literally
 
-from .. import constants
 from . import simplex as _simplex
 
-_BLAND_AFTER = constants.BLAND_AFTER
-_MAX_PIVOTS = constants.MAX_PIVOTS
 # The helpers below take many arrays and run millions of times: _nrt=False
 # drops the reference counting of their array arguments (they never allocate),
 # which otherwise costs more than the arithmetic. error_model='numpy': a
@@ -34,7 +46,9 @@ _FM = _simplex.FASTMATH
 
 @nb.njit(cache=True, nogil=True, fastmath=_FM, error_model="numpy", _nrt=False)
 def _dots(X, N, D, v, s):
-    """s_j = x_j . v for every row j (X is (D, N), rows are columns)."""
+    """s_j = x_j . v for every row j (X is (D, N), rows are columns): the
+    simplex phases' ``products``, compiled on its own with the fast-math
+    flags."""
     for j in range(N):
         t = 0.0
         for i in range(D):
@@ -42,8 +56,9 @@ def _dots(X, N, D, v, s):
         s[j] = t
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
+@nb.njit(cache=True, nogil=True, inline="always")
 def _row(X, D, j, out):
+    """Row j (column j of X) into out; inlined into the simplex phases."""
     for i in range(D):
         out[i] = X[i, j]
 
@@ -114,85 +129,13 @@ def solve_grasp(Wt, S, g, D, M, DG, tol_depth, X, mc, c, y, r, s, d, tmp, pc, ac
     for j in range(N):
         r[j] = 1.0
         isact[j] = False
-    for i in range(D):
-        y[i] = 0.0
-    cn2 = 0.0
-    for i in range(D):
-        cn2 += c[i] * c[i]
-
-    # ---- crash: from y = 0 to a vertex, the objective never decreasing
-    # pc: c projected on the orthogonal complement of the active rows (kept
-    # up to date as rows join Q)
-    for i in range(D):
-        pc[i] = c[i]
-    k = 0
-    while k < D:
-        zero_obj = _simplex.crash_direction(pc, Q, k, D, cn2, tmp, d)
-        _dots(X, N, D, d, s)
-        jin, alpha = _simplex.ratio(N, r, s, isact)
-        if jin < 0 and zero_obj:
-            for i in range(D):
-                d[i] = -d[i]
-            for j in range(N):
-                s[j] = -s[j]
-            jin, alpha = _simplex.ratio(N, r, s, isact)
-        if jin < 0:
-            # unbounded (gamma = inf) or all rows in a proper subspace
-            # (rank deficient): not force closure either way
-            return 0, 0.0
-        obj = _simplex.step(y, d, alpha, c, D, r, s, N, active, k, jin)
-        if obj >= thr:
-            return 0, 0.0
-        if k == D - 1:
-            # a vertex: the basis inverse below needs no orthonormal basis
-            active[k] = jin
-            isact[jin] = True
-            k += 1
-            break
-        # Gram-Schmidt the new row into Q (again when cancellation was severe)
-        _row(X, D, jin, tmp)
-        n2, _ = _simplex.orthogonalise(Q, k, D, tmp)
-        if n2 <= 1e-24:
-            return -1, 0.0
-        _simplex.add_row(Q, k, D, tmp, n2, pc)
-        active[k] = jin
-        isact[jin] = True
-        k += 1
-
-    # ---- basis inverse: A B = I with A rows x[active]
-    # Q is reused as the working copy of A
-    for a in range(D):
-        _row(X, D, active[a], tmp)
-        for i in range(D):
-            Q[a, i] = tmp[i]
-    if not _simplex.invert(Q, B, D):
-        return -1, 0.0
-    # B = A^{-1}: column k keeps the other active rows tight and raises
-    # row k's value x_k . y by one.
-
-    # ---- simplex
-    it = 0
-    while True:
-        kout = _simplex.leaving(B, c, D, active, it >= _BLAND_AFTER)
-        if kout < 0:
-            break  # optimal
-        inv = _simplex.direction(B, kout, D, d)
-        _dots(X, N, D, d, s)
-        jin, alpha = _simplex.ratio(N, r, s, isact)
-        if jin < 0:
-            return 0, 0.0  # unbounded: gamma = inf
-        obj = _simplex.step(y, d, alpha, c, D, r, s, N, active, D, jin)
-        r[active[kout]] = alpha * inv  # x_kout . d = -inv
-        if obj >= thr:
-            return 0, 0.0
-        # pivot: replace row kout of A by x[jin]
-        _row(X, D, jin, tmp)
-        if not _simplex.replace(B, tmp, kout, D):
-            return -1, 0.0
-        _simplex.swap(active, isact, kout, jin)
-        it += 1
-        if it > _MAX_PIVOTS:
-            return -1, 0.0
+    # ---- crash, basis inverse, pivots (docs/design.md §5): unbounded, or all
+    # rows in a proper subspace (rank deficient), is not force closure either
+    # way; the objective reaching thr proves it too
+    st = _simplex.solve(_dots, _row, X, c, N, D, True, thr, False, y, r, s, d, tmp, pc, active,
+                        isact, Q, B)
+    if st != 1:
+        return st, 0.0
 
     # ---- optimum: recompute the vertex y = B 1 and check it exactly
     gamma = 0.0

@@ -1,35 +1,40 @@
-"""Compiled (numba) solver for many small dense LPs; see :mod:`regrasp.lp`.
+"""Compiled (numba) solver for many small dense LPs (docs/design.md §7); see :mod:`regrasp.lp`.
 
 Private: call :func:`regrasp.lp.chebyshev_batch`. Each problem is
 
     max c . x   s.t.   A x <= b,   x free,   with b > 0,
 
-so ``x = 0`` is strictly feasible and a primal simplex needs no phase 1: a
-crash walks from the origin to a vertex (the objective never decreasing),
-then the simplex pivots between vertices (Dantzig's rule, Bland's after
-:data:`constants.BLAND_AFTER` pivots). The problems must have a vertex (a
-feasible set without lines) and a bounded objective; a problem without one
-comes back with status 0, a numerical failure with status -1 (the caller
-asks HiGHS). This is the continuous switching graph's workhorse: thousands
-of LPs of 10 to 20 variables, where HiGHS' per-call cost would dominate.
+so ``x = 0`` is strictly feasible and the primal simplex of :mod:`.simplex`
+needs no phase 1: its crash walks from the origin to a vertex (the objective
+never decreasing), its pivots go from vertex to vertex (Dantzig's rule,
+Bland's after :data:`constants.BLAND_AFTER` pivots). What stays here: the
+rows as ``A``'s rows (:func:`_products`, :func:`_row`), the start slacks
+``b``, and the optimum ``x = B b_act`` checked against every row. The
+problems must have a vertex (a feasible set without lines) and a bounded
+objective; a problem without one comes back with status 0, a numerical
+failure with status -1 (the caller asks HiGHS).
+
+This is the continuous switching graph's workhorse (its Chebyshev LPs:
+:func:`cheb_one` assembles each in place, zero rows and columns skipped,
+:func:`fill_pair` and :func:`fill_fixed` the pairs and fixed variables of
+the edge search): thousands of LPs of 10 to 20 variables, where HiGHS'
+per-call cost would dominate.
 """
 
 import numba as nb
 import numpy as np
 
-from .. import constants
 from . import simplex as _simplex
 
-_BLAND_AFTER = constants.BLAND_AFTER
-_MAX_PIVOTS = constants.MAX_PIVOTS
 #: Rows whose coefficients have a norm below this are constant rows (the
 #: problems are posed in units of the object's size, coefficients O(1)).
 _ZERO_ROW = 1e-9
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy")
+@nb.njit(cache=True, nogil=True, inline="always")
 def _products(A, m, n, d, s):
-    """s = A d over the first m rows: each row's rate of change along d."""
+    """s = A d over the first m rows (each row's rate of change along d): the
+    simplex phases' ``products``, inlined."""
     for j in range(m):
         t = 0.0
         for i in range(n):
@@ -37,7 +42,14 @@ def _products(A, m, n, d, s):
         s[j] = t
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy")
+@nb.njit(cache=True, nogil=True, inline="always")
+def _row(A, n, j, out):
+    """Row j of A into out: the simplex phases' ``row``, inlined."""
+    for i in range(n):
+        out[i] = A[j, i]
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
 def solve_max(A, b, c, m, n, x, r, s, d, tmp, pc, active, isact, Q, B):
     """One LP ``max c.x  s.t.  A[:m, :n] x <= b[:m]`` with ``b > 0``.
 
@@ -53,65 +65,10 @@ def solve_max(A, b, c, m, n, x, r, s, d, tmp, pc, active, isact, Q, B):
     for j in range(m):
         r[j] = b[j]
         isact[j] = False
-    cn2 = 0.0
-    for i in range(n):
-        x[i] = 0.0
-        pc[i] = c[i]
-        cn2 += c[i] * c[i]
-    # ---- crash: from the origin to a vertex
-    k = 0
-    while k < n:
-        zero_obj = _simplex.crash_direction(pc, Q, k, n, cn2, tmp, d)
-        _products(A, m, n, d, s)
-        jin, alpha = _simplex.ratio(m, r, s, isact)
-        if jin < 0 and zero_obj:
-            for i in range(n):
-                d[i] = -d[i]
-            for j in range(m):
-                s[j] = -s[j]
-            jin, alpha = _simplex.ratio(m, r, s, isact)
-        if jin < 0:
-            return 0, 0.0  # unbounded, or a line in the feasible set
-        _simplex.step(x, d, alpha, c, n, r, s, m, active, k, jin)
-        if k == n - 1:
-            active[k] = jin
-            isact[jin] = True
-            k += 1
-            break
-        for i in range(n):
-            tmp[i] = A[jin, i]
-        n2, x2 = _simplex.orthogonalise(Q, k, n, tmp)
-        if n2 <= 1e-24 * (1.0 + x2):
-            return -1, 0.0
-        _simplex.add_row(Q, k, n, tmp, n2, pc)
-        active[k] = jin
-        isact[jin] = True
-        k += 1
-    # ---- basis inverse: A_act B = I
-    for a in range(n):
-        for i in range(n):
-            Q[a, i] = A[active[a], i]
-    if not _simplex.invert(Q, B, n):
-        return -1, 0.0
-    # ---- simplex
-    it = 0
-    while True:
-        kout = _simplex.leaving(B, c, n, active, it >= _BLAND_AFTER)
-        if kout < 0:
-            break  # optimal
-        inv = _simplex.direction(B, kout, n, d)
-        _products(A, m, n, d, s)
-        jin, alpha = _simplex.ratio(m, r, s, isact)
-        if jin < 0:
-            return 0, 0.0  # unbounded
-        _simplex.step(x, d, alpha, c, n, r, s, m, active, n, jin)
-        r[active[kout]] = alpha * inv
-        if not _simplex.replace(B, A[jin], kout, n):
-            return -1, 0.0
-        _simplex.swap(active, isact, kout, jin)
-        it += 1
-        if it > _MAX_PIVOTS:
-            return -1, 0.0
+    st = _simplex.solve(_products, _row, A, c, m, n, False, 0.0, True, x, r, s, d, tmp, pc,
+                        active, isact, Q, B)
+    if st != 1:
+        return st, 0.0
     # ---- optimum: the vertex x = B b_act, checked against every row
     val = 0.0
     scale = 0.0
