@@ -232,16 +232,36 @@ def test_fc_batch_rejects_bad_grasps():
 
 @pytest.mark.slow
 def test_kernel_agrees_with_reference_on_100k_grasps():
-    """The acceptance check: >= 100,000 random grasps from several shapes."""
-    total = 0
+    """The acceptance check (docs/design.md §5): kernel and HiGHS agree outside
+    the tolerance band on 100,000 random grasps from several shapes, a real mix
+    of force closure and not, decided by the kernel itself (not its fallback)."""
+    from regrasp.kernels import closure as kernel
+
+    generated = compared = fc_clear = not_fc_clear = pruned = undecided = 0
     cases = [("box", 0.5, 8), ("sphere", 0.5, 8), ("torus", 0.4, 8), ("cylinder", 0.7, 6),
              ("ellipsoid", 0.3, 8), ("tetrahedron", 0.5, 8), ("capsule", 0.5, 4)]
     for i, (name, mu, edges) in enumerate(cases):
         p, n = shapes.sample_shape(name, 60, seed=100 + i)
         w = contact.primitive_wrenches(p, n, mu=mu, edges=edges)
         g = shapes.random_grasps(60, 4, 14300, seed=200 + i)
+        generated += 14300
         fc, depth = closure.fc_batch(w, g)
         rfc, rdepth = closure.fc_reference_batch(w, g)
         _agree(fc, depth, rfc, rdepth)
-        total += len(g)
-    assert total >= 100_000
+        clear = np.abs(np.nan_to_num(rdepth, neginf=-1.0)) > constants.AGREEMENT_BAND
+        compared += int(clear.sum())
+        fc_clear += int((clear & rfc).sum())
+        not_fc_clear += int((clear & ~rfc).sum())
+        # the kernel's own statuses: what fc_batch did not hand to HiGHS
+        status = np.empty(len(g), dtype=np.int8)
+        kernel.fc_batch_kernel(w, g, status, np.empty(len(g)), constants.DEPTH_TOL)
+        pruned += int((status == 2).sum())
+        undecided += int((status < 0).sum())
+    # nearly every grasp compared outside the band (where _agree found no
+    # disagreement; 1.4% of these lie inside it), both verdicts well represented
+    assert compared >= 0.95 * generated
+    assert fc_clear >= 0.1 * compared and not_fc_clear >= 0.1 * compared
+    # the verdicts are the kernel's: the LP ran (not only the pruning) and
+    # HiGHS settled at most one grasp in a thousand
+    assert pruned < 0.5 * not_fc_clear
+    assert undecided <= 0.001 * generated
