@@ -39,19 +39,22 @@ def best_bottleneck_within(adj, score, s, g, bound):
 
 
 @pytest.fixture(scope="module")
-def graphs():
-    out = []
-    for name, n, mu in (("box", 13, 0.5), ("cube", 16, 0.1), ("torus", 13, 0.4)):
-        p, nn = shapes.sample_shape(name, n, seed=1)
-        out.append(switching.SwitchingGraph.from_contacts(p, nn, mu=mu))
-    p, nn, _ = shapes.sample_polygon(shapes.polygon("triangle"), 14, seed=1)
-    out.append(switching.SwitchingGraph.from_contacts(p, nn, mu=0.1))
-    p, nn, _ = shapes.sample_polygon(shapes.polygon("lshape"), 14, seed=2)
-    out.append(switching.SwitchingGraph.from_contacts(p, nn, mu=0.3))
-    return out
+def cases():
+    """Graphs with the primitive wrenches they were built from."""
+    contacts = [shapes.sample_shape(name, n, seed=1) + (mu,)
+                for name, n, mu in (("box", 13, 0.5), ("cube", 16, 0.1), ("torus", 13, 0.4))]
+    contacts.append(shapes.sample_polygon(shapes.polygon("triangle"), 14, seed=1)[:2] + (0.1,))
+    contacts.append(shapes.sample_polygon(shapes.polygon("lshape"), 14, seed=2)[:2] + (0.3,))
+    return [(switching.SwitchingGraph.from_contacts(p, nn, mu=mu),
+             contact.primitive_wrenches(p, nn, mu=mu)) for p, nn, mu in contacts]
 
 
-def check_valid(graph, plan, s, g):
+@pytest.fixture(scope="module")
+def graphs(cases):
+    return [graph for graph, _ in cases]
+
+
+def check_valid(graph, w, plan, s, g):
     assert plan.found
     rows = plan.nodes
     assert rows[0] == s and rows[-1] == g
@@ -63,14 +66,19 @@ def check_valid(graph, plan, s, g):
         assert st["action"] == "switch"
         assert ga - gb == {st["release"]} and gb - ga == {st["place"]}
         assert st["points"] == sorted(gb)
-    # every grasp of the plan passes the exact test
+    # every grasp of the plan passes the exact test (HiGHS), its depth the
+    # graph's score
+    for row in rows:
+        fc, depth = closure.fc_reference(contact.grasp_wrenches(w, graph.grasps[row]))
+        assert fc, f"plan grasp {graph.grasps[row].tolist()} fails the exact test"
+        assert depth == pytest.approx(graph.score[row], abs=1e-8)
     return steps
 
 
-def test_plans_are_minimal_valid_and_strongest(graphs):
+def test_plans_are_minimal_valid_and_strongest(cases):
     rng = np.random.default_rng(0)
     checked = 0
-    for graph in graphs:
+    for graph, w in cases:
         adj = explicit_adjacency(graph)
         for _ in range(25):
             s, g = rng.integers(0, len(graph), size=2)
@@ -79,7 +87,7 @@ def test_plans_are_minimal_valid_and_strongest(graphs):
             if dist[g] < 0:
                 assert not plan.found and "different components" in plan.reason
                 continue
-            check_valid(graph, plan, s, g)
+            check_valid(graph, w, plan, s, g)
             assert plan.switches == dist[g]
             best = best_bottleneck_within(adj, graph.score, s, g, int(dist[g]))
             assert plan.bottleneck(graph) == pytest.approx(best)
@@ -99,9 +107,9 @@ def test_plan_grasps_pass_the_exact_test(graphs):
             assert fc and depth == pytest.approx(graph.score[row], abs=1e-8)
 
 
-def test_widest_and_extra_switches(graphs):
+def test_widest_and_extra_switches(cases):
     rng = np.random.default_rng(1)
-    for graph in graphs:
+    for graph, w in cases:
         adj = explicit_adjacency(graph)
         ncomp, labels = connected_components(csr_matrix(adj), directed=False)
         for _ in range(10):
@@ -110,7 +118,7 @@ def test_widest_and_extra_switches(graphs):
             g = int(rng.choice(same))
             dmin = int(bfs(adj, s)[g])
             widest = search.plan_rows(graph, s, g, objective="widest")
-            check_valid(graph, widest, s, g)
+            check_valid(graph, w, widest, s, g)
             # widest: the best bottleneck over any length ...
             best_any = best_bottleneck_within(adj, graph.score, s, g, len(graph))
             assert widest.bottleneck(graph) == pytest.approx(best_any)
@@ -121,7 +129,7 @@ def test_widest_and_extra_switches(graphs):
             prev = -np.inf
             for extra in (0, 1, 2):
                 p = search.plan_rows(graph, s, g, extra_switches=extra)
-                check_valid(graph, p, s, g)
+                check_valid(graph, w, p, s, g)
                 assert p.switches <= dmin + extra
                 b = p.bottleneck(graph)
                 assert b == pytest.approx(
