@@ -2,20 +2,85 @@
 
 Contacts: 150 points sampled on a YCB object; grasps: random 4-subsets.
 All three are measured in the same run, on the same grasps, so the ratios
-are meaningful on a shared machine. Usage:
+are meaningful on a shared machine. With ``--against REV`` the FC kernel of
+git revision REV (``src/regrasp/kernels`` layout) is timed too, alternating
+with this tree's in rounds (the median of the per-round speed ratios is
+robust to a load that drifts), and every decision of the two must agree:
+identical status and bit-identical depth. Mind that one copy of a kernel
+against another is no finer than code placement: the same source compiled
+under two module names measured up to 4% apart on this machine. Usage:
 
     .venv/bin/python benchmarks/bench_closure.py [--grasps 1000000] [--object 011_banana]
+    .venv/bin/python benchmarks/bench_closure.py --against HEAD~3 [--rounds 20]
 """
 
 import argparse
+import importlib
 import os
+import subprocess
 import sys
+import tempfile
 import time
 
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
 from _common import best_of, real_contacts  # noqa: E402
+
+
+def kernel_at(rev):
+    """The FC kernel module of git revision ``rev``, importable beside this tree's
+    (its files, with the constants they import, in a package of their own)."""
+    repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    sha = subprocess.run(["git", "rev-parse", "--short", rev], cwd=repo, check=True,
+                         capture_output=True, text=True).stdout.strip()
+    root = os.path.join(tempfile.gettempdir(), f"bench_closure_{sha}")
+    name = f"regrasp_{sha}"
+    for rel in ("constants.py", "kernels/simplex.py", "kernels/closure.py"):
+        dest = os.path.join(root, name, rel)
+        if not os.path.exists(dest):  # kept: numba's cache lives beside the files
+            os.makedirs(os.path.dirname(dest), exist_ok=True)
+            text = subprocess.run(["git", "show", f"{sha}:src/regrasp/{rel}"], cwd=repo,
+                                  check=True, capture_output=True, text=True).stdout
+            with open(dest, "w") as f:
+                f.write(text)
+    for pkg in (name, f"{name}/kernels"):
+        open(os.path.join(root, pkg, "__init__.py"), "a").close()
+    sys.path.insert(0, root)
+    return importlib.import_module(f"{name}.kernels.closure"), sha
+
+
+def same_decisions(new, old, w, grasps, tol):
+    """Do the two kernels decide every grasp alike: status, and depth to the bit?"""
+    res = []
+    for mod in (new, old):
+        st = np.empty(len(grasps), np.int8)
+        dp = np.empty(len(grasps))
+        mod.fc_batch_kernel(w, grasps, st, dp, tol, True)
+        res.append((st, dp.view(np.int64)))
+    return np.array_equal(res[0][0], res[1][0]), np.array_equal(res[0][1], res[1][1])
+
+
+def time_against(new, old, label, w, grasps, rounds, tol):
+    """Both kernels timed in alternating rounds, on 1 core and on all."""
+    st = np.empty(len(grasps), np.int8)
+    dp = np.empty(len(grasps))
+    for parallel in (False, True):
+        times = ([], [])
+        for mod in (new, old):
+            mod.fc_batch_kernel(w, grasps[:1000], st, dp, tol, parallel)
+        for r in range(rounds):
+            for k in ((0, 1) if r % 2 == 0 else (1, 0)):
+                t0 = time.perf_counter()
+                (new, old)[k].fc_batch_kernel(w, grasps, st, dp, tol, parallel)
+                times[k].append(time.perf_counter() - t0)
+        t_new, t_old = np.array(times[0]), np.array(times[1])
+        q = t_old / t_new
+        cores = "all cores" if parallel else "1 core"
+        print(f"{cores:9s}: this tree {len(grasps) / np.median(t_new):12,.0f} decisions/s, "
+              f"{label} {len(grasps) / np.median(t_old):12,.0f} (medians of {rounds} rounds); "
+              f"speed ratio per round: median {np.median(q):.3f}, quartiles "
+              f"{np.percentile(q, 25):.3f}-{np.percentile(q, 75):.3f}")
 
 
 def main():
@@ -25,6 +90,10 @@ def main():
     ap.add_argument("--object", default="011_banana")
     ap.add_argument("--contacts", type=int, default=150)
     ap.add_argument("--cone-edges", type=int, default=8)
+    ap.add_argument("--against", metavar="REV", help="also time the FC kernel of git revision REV")
+    ap.add_argument("--rounds", type=int, default=15, help="alternating rounds with --against")
+    ap.add_argument("--timed", type=int, default=200_000,
+                    help="grasps per timed call with --against")
     args = ap.parse_args()
 
     import numba
@@ -69,7 +138,16 @@ def main():
     err = float(np.abs(depth[: len(sub)][both] - rdepth[both]).max()) if both.any() else 0.0
     print(f"agreement on the {len(sub)} reference grasps: kernel {bad} and qhull {qbad} "
           f"disagreements outside the band; max depth error {err:.1e}")
-    _ = _kernel  # the kernel module is what is measured
+    if args.against:
+        other, sha = kernel_at(args.against)
+        label = f"{args.against} ({sha})"
+        same_status, same_depth = same_decisions(_kernel, other, w, grasps, constants.DEPTH_TOL)
+        print(f"{len(grasps):,} decisions against {label}: identical status {same_status}, "
+              f"bit-identical depth {same_depth}")
+        time_against(_kernel, other, label, w, grasps[: args.timed], args.rounds,
+                     constants.DEPTH_TOL)
+        if not (same_status and same_depth):
+            raise SystemExit(f"the kernel decides differently from {label}")
 
 
 if __name__ == "__main__":
