@@ -14,4 +14,67 @@ that the tests compare them with.
   (:mod:`regrasp.continuous.pieces`, :mod:`regrasp.continuous.rows`)
 - :mod:`.edges`      the edge search: witness extension, joint LPs
   (:mod:`regrasp.continuous.edges`)
+
+Every kernel is decorated with :func:`njit` (``numba.njit(cache=True)``),
+which caches it under a folder named by a hash of all the kernels' sources
+and :mod:`regrasp.constants` (:data:`CACHE_KEY`): numba's own cache would
+not notice a change in a helper another file inlines.
 """
+
+import hashlib
+import os
+import pathlib
+
+_HERE = pathlib.Path(__file__).resolve().parent
+
+
+def source_key(folder=_HERE):
+    """A hash of every kernel's source (in ``folder``) and of :mod:`regrasp.constants`.
+
+    numba's on-disk cache checks only the file of the function it compiled,
+    not the files of the kernels that function inlines (numba issue #1833),
+    nor the constants it froze in. Caching under a folder named by this key
+    makes any change to a kernel or a tolerance recompile every kernel.
+    """
+    h = hashlib.sha256()
+    folder = pathlib.Path(folder)
+    for path in sorted(folder.glob("*.py")) + [folder.parent / "constants.py"]:
+        h.update(path.name.encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+#: The folder name of this source's compiled kernels (``numba-<key>``).
+CACHE_KEY = source_key()
+
+
+def cache_dir():
+    """Where the kernels are cached: ``numba-<CACHE_KEY>`` under ``NUMBA_CACHE_DIR`` when
+    set, else under this package's ``__pycache__`` (or ``~/.cache/regrasp`` when that is
+    not writable)."""
+    base = os.environ.get("NUMBA_CACHE_DIR")
+    if not base:
+        tree = _HERE / "__pycache__"
+        writable = os.access(tree if tree.exists() else _HERE, os.W_OK)
+        base = str(tree) if writable else os.path.join(os.path.expanduser("~"), ".cache",
+                                                       "regrasp")
+    return os.path.join(base, f"numba-{CACHE_KEY}")
+
+
+def njit(**options):
+    """``numba.njit(cache=True, **options)``, cached under :func:`cache_dir`.
+
+    numba picks a function's cache folder when it is decorated; the folder is
+    set only for that moment, so other numba code in the process is not
+    affected.
+    """
+    import numba
+
+    def decorate(func):
+        old = numba.config.CACHE_DIR
+        numba.config.CACHE_DIR = cache_dir()
+        try:
+            return numba.njit(cache=True, **options)(func)
+        finally:
+            numba.config.CACHE_DIR = old
+    return decorate

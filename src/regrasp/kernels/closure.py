@@ -36,6 +36,7 @@ import numpy as np
 from numba import literally
 
 from . import simplex as _simplex
+from . import njit
 
 # The helpers below take many arrays and run millions of times: _nrt=False
 # drops the reference counting of their array arguments (they never allocate),
@@ -44,7 +45,7 @@ from . import simplex as _simplex
 _FM = _simplex.FASTMATH
 
 
-@nb.njit(cache=True, nogil=True, fastmath=_FM, error_model="numpy", _nrt=False)
+@njit(nogil=True, fastmath=_FM, error_model="numpy", _nrt=False)
 def _dots(X, N, D, v, s):
     """s_j = x_j . v for every row j (X is (D, N), rows are columns): the
     simplex phases' ``products``, compiled on its own with the fast-math
@@ -56,14 +57,14 @@ def _dots(X, N, D, v, s):
         s[j] = t
 
 
-@nb.njit(cache=True, nogil=True, inline="always")
+@njit(nogil=True, inline="always")
 def _row(X, D, j, out):
     """Row j (column j of X) into out; inlined into the simplex phases."""
     for i in range(D):
         out[i] = X[i, j]
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
+@njit(nogil=True, error_model="numpy", _nrt=False)
 def solve_grasp(Wt, S, g, D, M, DG, tol_depth, X, mc, c, y, r, s, d, tmp, pc, active, isact, Q,
                 B):
     """Depth LP of one grasp.
@@ -154,7 +155,7 @@ def solve_grasp(Wt, S, g, D, M, DG, tol_depth, X, mc, c, y, r, s, d, tmp, pc, ac
     return 0, 0.0
 
 
-@nb.njit(cache=True, nogil=True)
+@njit(nogil=True)
 def _batch_range(Wt, S, grasps, lo, hi, status, depth, tol_depth, D, M, DG):
     # The work arrays are spelled out (here and in _enumerate._head_range):
     # handing them over as one tuple (*buf) measured 25% slower.
@@ -179,7 +180,7 @@ def _batch_range(Wt, S, grasps, lo, hi, status, depth, tol_depth, D, M, DG):
         depth[g] = t
 
 
-@nb.njit(cache=True, parallel=True)
+@njit(parallel=True)
 def _batch_parallel(Wt, S, grasps, status, depth, tol_depth, D, M, DG):
     literally(D)
     literally(M)
@@ -193,7 +194,7 @@ def _batch_parallel(Wt, S, grasps, status, depth, tol_depth, D, M, DG):
         _batch_range(Wt, S, grasps, lo, hi, status, depth, tol_depth, D, M, DG)
 
 
-@nb.njit(cache=True)
+@njit()
 def _batch_serial(Wt, S, grasps, status, depth, tol_depth, D, M, DG):
     literally(D)
     literally(M)

@@ -13,11 +13,12 @@ call these and keep the numpy references the tests compare them with.
 
 import numba as nb
 import numpy as np
+from . import njit
 
 _OTHERS = np.array([[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]], dtype=np.int64)
 
 
-@nb.njit(cache=True, nogil=True)
+@njit(nogil=True)
 def _hopeless_one(normals, tup, dirs, thr):
     """Some direction has a dot product of at most ``thr`` with every normal."""
     D = normals.shape[1]
@@ -35,7 +36,7 @@ def _hopeless_one(normals, tup, dirs, thr):
     return False
 
 
-@nb.njit(cache=True, parallel=True)
+@njit(parallel=True)
 def hopeless(normals, tuples, dirs, thr, out):
     """:func:`_hopeless_one` of every tuple (T, k) into out (T,) bool."""
     for t in nb.prange(tuples.shape[0]):
@@ -46,7 +47,7 @@ def hopeless(normals, tuples, dirs, thr, out):
 # sub-cone choices (see regrasp.continuous.cones.tuple_cones)
 
 
-@nb.njit(cache=True, nogil=True)
+@njit(nogil=True)
 def _cover3(ax):
     """Covering radius of 4 unit vectors in R^3 (pi when they do not positively span)."""
     m0 = m1 = m2 = m3 = 0.0
@@ -89,7 +90,7 @@ def _cover3(ax):
     return worst
 
 
-@nb.njit(cache=True, nogil=True)
+@njit(nogil=True)
 def _cover2(ax):
     """Covering radius of 3 unit vectors in R^2: half the largest angular gap."""
     a0 = np.arctan2(ax[0, 1], ax[0, 0])
@@ -102,7 +103,7 @@ def _cover2(ax):
     return g / 2
 
 
-@nb.njit(cache=True, parallel=True)
+@njit(parallel=True)
 def tuple_choices(axis, theta, tuples, combos, contains, limit, slack, dirs, lean, out):
     """For every tuple, up to ``limit`` passing, non-dominated sub-cone choices.
 

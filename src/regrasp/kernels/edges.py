@@ -19,16 +19,17 @@ import numba as nb
 import numpy as np
 
 from .lp import cheb_one, cheb_work, fill_fixed, fill_pair, max_rows
+from . import njit
 
 _BIG = 1e300
 
 
-@nb.njit(cache=True, nogil=True)
+@njit(nogil=True)
 def _slot(i, drop):
     return i if i < drop else i - 1
 
 
-@nb.njit(cache=True, parallel=True)
+@njit(parallel=True)
 def edges_cheap(Ar, br, start, centre, node_pieces, ca, cb, da, db, k, d1, cap, touch,
                 status, wit, wp, nlps):
     """The witness-extension test of every candidate pair.
@@ -113,7 +114,7 @@ def edges_cheap(Ar, br, start, centre, node_pieces, ca, cb, da, db, k, d1, cap, 
             nlps[g] = n
 
 
-@nb.njit(cache=True, nogil=True)
+@njit(nogil=True)
 def box_gap(box, p1, p2, cols1, cols2):
     """How far the u-boxes of pieces p1 and p2 overlap on the hinge
     (negative: apart), the hinge columns of each given."""
@@ -125,7 +126,7 @@ def box_gap(box, p1, p2, cols1, cols2):
     return gap
 
 
-@nb.njit(cache=True, parallel=True)
+@njit(parallel=True)
 def edges_joint(Ar, br, start, box, node_pieces, cols, ca, cb, da, db, k, d1, cap, touch,
                 status, wit, wp, nlps):
     """Joint LPs of every candidate pair's piece pairs, most overlapping first.

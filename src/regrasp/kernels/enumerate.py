@@ -11,9 +11,10 @@ import numpy as np
 from numba import literally
 
 from .closure import solve_grasp
+from . import njit
 
 
-@nb.njit(cache=True, nogil=True)
+@njit(nogil=True)
 def _head_range(Wt, S, heads, offsets, h0, h1, status, depth, tol_depth, base, D, M, DG):
     n = Wt.shape[0]
     dh = DG - 2
@@ -48,7 +49,7 @@ def _head_range(Wt, S, heads, offsets, h0, h1, status, depth, tol_depth, base, D
                 pos += 1
 
 
-@nb.njit(cache=True, parallel=True)
+@njit(parallel=True)
 def decide_heads(Wt, S, heads, offsets, base, status, depth, tol_depth, D, M, DG):
     """Decide every subset whose head is in ``heads``.
 
@@ -64,7 +65,7 @@ def decide_heads(Wt, S, heads, offsets, base, status, depth, tol_depth, D, M, DG
         _head_range(Wt, S, heads, offsets, h, h + 1, status, depth, tol_depth, base, D, M, DG)
 
 
-@nb.njit(cache=True)
+@njit()
 def compact_heads(heads, offsets, n, status, depth, out, out_depth):
     """Write the subsets with status 1, in order; returns how many."""
     dh = heads.shape[1]
@@ -86,7 +87,7 @@ def compact_heads(heads, offsets, n, status, depth, out, out_depth):
     return cnt
 
 
-@nb.njit(cache=True, nogil=True)
+@njit(nogil=True)
 def find(parent, a):
     """Root of ``a`` in a union-find forest, halving the path on the way."""
     while parent[a] != a:
@@ -95,7 +96,7 @@ def find(parent, a):
     return a
 
 
-@nb.njit(cache=True)
+@njit()
 def union_find_components(members, starts, k):
     """Components of grasps joined through shared hinges.
 

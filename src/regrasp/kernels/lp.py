@@ -25,13 +25,14 @@ import numba as nb
 import numpy as np
 
 from . import simplex as _simplex
+from . import njit
 
 #: Rows whose coefficients have a norm below this are constant rows (the
 #: problems are posed in units of the object's size, coefficients O(1)).
 _ZERO_ROW = 1e-9
 
 
-@nb.njit(cache=True, nogil=True, inline="always")
+@njit(nogil=True, inline="always")
 def _products(A, m, n, d, s):
     """s = A d over the first m rows (each row's rate of change along d): the
     simplex phases' ``products``, inlined."""
@@ -42,14 +43,14 @@ def _products(A, m, n, d, s):
         s[j] = t
 
 
-@nb.njit(cache=True, nogil=True, inline="always")
+@njit(nogil=True, inline="always")
 def _row(A, n, j, out):
     """Row j of A into out: the simplex phases' ``row``, inlined."""
     for i in range(n):
         out[i] = A[j, i]
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
+@njit(nogil=True, error_model="numpy", _nrt=False)
 def solve_max(A, b, c, m, n, x, r, s, d, tmp, pc, active, isact, Q, B):
     """One LP ``max c.x  s.t.  A[:m, :n] x <= b[:m]`` with ``b > 0``.
 
@@ -88,7 +89,7 @@ def solve_max(A, b, c, m, n, x, r, s, d, tmp, pc, active, isact, Q, B):
     return 1, val
 
 
-@nb.njit(cache=True, nogil=True)
+@njit(nogil=True)
 def simplex_work(M, N):
     """Work arrays of :func:`solve_max` for up to M rows and N variables, in
     its order: x, r, s, d, tmp, pc, active, isact, Q, B."""
@@ -97,7 +98,7 @@ def simplex_work(M, N):
             np.empty((N, N)))
 
 
-@nb.njit(cache=True, nogil=True)
+@njit(nogil=True)
 def _range(A, b, c, m, n, lo, hi, status, value, xs):
     x, r, s, d, tmp, pc, active, isact, Q, B = simplex_work(A.shape[1], A.shape[2])
     for p in range(lo, hi):
@@ -109,7 +110,7 @@ def _range(A, b, c, m, n, lo, hi, status, value, xs):
             xs[p, i] = x[i]
 
 
-@nb.njit(cache=True, parallel=True)
+@njit(parallel=True)
 def _batch(A, b, c, m, n, status, value, xs):
     k = A.shape[0]
     chunk = 64
@@ -139,7 +140,7 @@ def solve_batch(A, b, c, m, n):
 # Chebyshev LPs, assembled in place
 
 
-@nb.njit(cache=True, nogil=True)
+@njit(nogil=True)
 def cheb_work(M, N):
     """Work arrays of :func:`cheb_one` for up to M rows and N variables."""
     x, r, s, d, tmp, pc, active, isact, Q, B = simplex_work(M + 1, N + 1)
@@ -148,7 +149,7 @@ def cheb_work(M, N):
             np.empty(M))
 
 
-@nb.njit(cache=True, nogil=True)
+@njit(nogil=True)
 def used_columns(A, cols):
     """The columns of A with a non-zero into ``cols``; returns how many."""
     n = 0
@@ -161,7 +162,7 @@ def used_columns(A, cols):
     return n
 
 
-@nb.njit(cache=True, nogil=True)
+@njit(nogil=True)
 def cheb_one(A, b, cap, work, centre):
     """The Chebyshev LP of ``A (M, N) z <= b`` (zero rows and columns skipped).
 
@@ -219,14 +220,14 @@ def cheb_one(A, b, cap, work, centre):
     return 1, r0 + v
 
 
-@nb.njit(cache=True, nogil=True)
+@njit(nogil=True)
 def _cheb_range(A, b, cap, lo, hi, status, radius, centre):
     work = cheb_work(A.shape[1], A.shape[2])
     for p in range(lo, hi):
         status[p], radius[p] = cheb_one(A[p], b[p], cap, work, centre[p])
 
 
-@nb.njit(cache=True, parallel=True)
+@njit(parallel=True)
 def cheb_batch(A, b, cap, status, radius, centre):
     """Chebyshev LPs of padded problems (zero rows and columns ignored).
 
@@ -245,7 +246,7 @@ def cheb_batch(A, b, cap, status, radius, centre):
 # LPs over ragged rows: ``Ar[start[p]:start[p+1]], br[...]`` are problem p's rows
 
 
-@nb.njit(cache=True, nogil=True)
+@njit(nogil=True)
 def max_rows(start):
     out = 0
     for p in range(start.shape[0] - 1):
@@ -253,7 +254,7 @@ def max_rows(start):
     return out
 
 
-@nb.njit(cache=True, nogil=True)
+@njit(nogil=True)
 def _padding(A, b):
     """Every row a padding row (zero, b = 1)."""
     for i in range(A.shape[0]):
@@ -262,7 +263,7 @@ def _padding(A, b):
             A[i, j] = 0.0
 
 
-@nb.njit(cache=True, nogil=True)
+@njit(nogil=True)
 def fill_pair(Ar, br, start, pa, pb, map_a, map_b, A, b):
     """Rows of pieces pa and pb into A (M, width), b (M,): variable v of pa
     goes to column ``map_a[v]`` (of pb: ``map_b[v]``; -1 drops it)."""
@@ -280,7 +281,7 @@ def fill_pair(Ar, br, start, pa, pb, map_a, map_b, A, b):
             row += 1
 
 
-@nb.njit(cache=True, nogil=True)
+@njit(nogil=True)
 def fill_fixed(Ar, br, start, p, fixval, freemap, A, b):
     """Rows of piece p into A (M, width), b (M,): variable v goes to column
     ``freemap[v]``, or is fixed at ``fixval[v]`` where the map is -1."""
@@ -299,7 +300,7 @@ def fill_fixed(Ar, br, start, p, fixval, freemap, A, b):
         row += 1
 
 
-@nb.njit(cache=True, parallel=True)
+@njit(parallel=True)
 def cheb_pairs(Ar, br, start, pa, pb, map_a, map_b, width, cap, status, radius, centre):
     """Joint Chebyshev LPs of piece pairs (:func:`fill_pair`)."""
     k = pa.shape[0]
@@ -316,7 +317,7 @@ def cheb_pairs(Ar, br, start, pa, pb, map_a, map_b, width, cap, status, radius, 
             status[t], radius[t] = cheb_one(A, b, cap, work, centre[t])
 
 
-@nb.njit(cache=True, parallel=True)
+@njit(parallel=True)
 def cheb_fixed(Ar, br, start, piece, fixval, freemap, width, cap, status, radius, centre):
     """Chebyshev LPs of single pieces with some variables fixed (:func:`fill_fixed`)."""
     k = piece.shape[0]

@@ -25,13 +25,14 @@ import numba as nb
 import numpy as np
 
 from .lp import cheb_one, cheb_work, simplex_work, solve_max, used_columns
+from . import njit
 
 KIND_CONCURRENT = 0
 KIND_PAIR = 1
 KIND_BALANCED = 2
 
 
-@nb.njit(cache=True, nogil=True)
+@njit(nogil=True)
 def fill_piece(geo, tup, kind, choice, sides, pair, weight, A, b):
     """The rows of one piece over ``z = (u_1 .. u_k, q)`` into A (M, V), b (M,).
 
@@ -140,14 +141,14 @@ def fill_piece(geo, tup, kind, choice, sides, pair, weight, A, b):
             b[r0 + h] = 1.0
 
 
-@nb.njit(cache=True, parallel=True)
+@njit(parallel=True)
 def piece_rows(geo, tup, kind, choice, sides, pair, weight, A, b):
     """:func:`fill_piece` of every piece into A (P, M, V), b (P, M)."""
     for p in nb.prange(tup.shape[0]):
         fill_piece(geo, tup[p], kind[p], choice[p], sides[p], pair[p], weight[p], A[p], b[p])
 
 
-@nb.njit(cache=True, nogil=True)
+@njit(nogil=True)
 def _real_row(A, i):
     """Whether row ``i`` of A has a non-zero coefficient (else it is padding)."""
     for j in range(A.shape[1]):
@@ -156,7 +157,7 @@ def _real_row(A, i):
     return False
 
 
-@nb.njit(cache=True, nogil=True)
+@njit(nogil=True)
 def _real_rows(A):
     n = 0
     for i in range(A.shape[0]):
@@ -165,7 +166,7 @@ def _real_rows(A):
     return n
 
 
-@nb.njit(cache=True, parallel=True)
+@njit(parallel=True)
 def ragged_counts(geo, tup, kind, choice, sides, pair, weight, M, V, counts):
     """Rows with a non-zero coefficient of every piece."""
     P = tup.shape[0]
@@ -178,7 +179,7 @@ def ragged_counts(geo, tup, kind, choice, sides, pair, weight, M, V, counts):
             counts[p] = _real_rows(A)
 
 
-@nb.njit(cache=True, parallel=True)
+@njit(parallel=True)
 def ragged_fill(geo, tup, kind, choice, sides, pair, weight, M, start, Ar, br):
     """The non-zero rows of every piece into ``Ar[start[p]:start[p+1]]``."""
     P = tup.shape[0]
@@ -198,7 +199,7 @@ def ragged_fill(geo, tup, kind, choice, sides, pair, weight, M, start, Ar, br):
                     row += 1
 
 
-@nb.njit(cache=True, parallel=True)
+@njit(parallel=True)
 def cheb_pieces(geo, tup, kind, choice, sides, pair, weight, M, V, cap, status, radius, centre):
     """The Chebyshev LP of every piece, assembled in place (status as
     :func:`regrasp.kernels.lp.cheb_one`)."""
@@ -217,7 +218,7 @@ def cheb_pieces(geo, tup, kind, choice, sides, pair, weight, M, V, cap, status, 
 # fitted stresses
 
 
-@nb.njit(cache=True, parallel=True)
+@njit(parallel=True)
 def fit_stresses(geo, tup, x, cap, status, radius, cvec):
     """The most robust stress of grasps: for every grasp ``x (L, k, D)``
     (normalised positions on the elements ``tup (L, k)``), the Chebyshev
@@ -280,7 +281,7 @@ def fit_stresses(geo, tup, x, cap, status, radius, cvec):
 # boxes
 
 
-@nb.njit(cache=True, parallel=True)
+@njit(parallel=True)
 def piece_boxes(geo, tup, kind, choice, sides, pair, weight, M, V, U, centre, status, box):
     """Bounding box of every piece's projection on its first ``U`` variables
     (the finger positions): 2U LPs per piece from its Chebyshev centre,

@@ -6,13 +6,13 @@ The switching graph is given by its hinge CSR arrays: grasp ``i`` has
 of its ``d`` groups. Nothing here allocates per edge.
 """
 
-import numba as nb
 import numpy as np
 
 from .enumerate import find
+from . import njit
 
 
-@nb.njit(cache=True)
+@njit()
 def widest_bottleneck(hinge_of, starts, members, order, s, g):
     """Max over plans s -> g of the weakest grasp's score.
 

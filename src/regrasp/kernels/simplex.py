@@ -30,10 +30,10 @@ and the optimum, recomputed from ``B`` and checked against the caller's own
 tolerance.
 """
 
-import numba as nb
 import numpy as np
 
 from .. import constants
+from . import njit
 
 _LAMBDA_EPS = constants.LAMBDA_EPS
 _PIVOT_EPS = constants.PIVOT_EPS
@@ -47,7 +47,7 @@ _BIG = 1e300
 FASTMATH = {'reassoc', 'contract', 'nsz', 'arcp'}
 
 
-@nb.njit(cache=True, nogil=True, inline="always")
+@njit(nogil=True, inline="always")
 def solve(products, row, R, c, m, n, stop, thr, relative, x, r, s, d, tmp, pc, active, isact,
           Q, B):
     """The LP ``max c . x  s.t.  row_j . x <= b_j`` (j < m, n variables) from
@@ -86,7 +86,7 @@ def solve(products, row, R, c, m, n, stop, thr, relative, x, r, s, d, tmp, pc, a
     return pivots(products, row, R, c, m, n, stop, thr, x, r, s, d, tmp, active, isact, B)
 
 
-@nb.njit(cache=True, nogil=True, inline="always")
+@njit(nogil=True, inline="always")
 def crash(products, row, R, c, m, n, stop, thr, relative, x, r, s, d, tmp, pc, active, isact,
           Q):
     """Crash phase: from ``x = 0`` to a vertex, the objective ``c . x`` never
@@ -131,7 +131,7 @@ def crash(products, row, R, c, m, n, stop, thr, relative, x, r, s, d, tmp, pc, a
     return 1
 
 
-@nb.njit(cache=True, nogil=True, inline="always")
+@njit(nogil=True, inline="always")
 def basis(row, R, n, active, tmp, Q, B):
     """Basis phase: ``B`` = the inverse of the n active rows (Q is the
     working copy); False when they are singular."""
@@ -142,7 +142,7 @@ def basis(row, R, n, active, tmp, Q, B):
     return invert(Q, B, n)
 
 
-@nb.njit(cache=True, nogil=True, inline="always")
+@njit(nogil=True, inline="always")
 def pivots(products, row, R, c, m, n, stop, thr, x, r, s, d, tmp, active, isact, B):
     """Pivot phase: vertex to vertex until no active row's multiplier is
     negative (Dantzig's rule, Bland's after :data:`constants.BLAND_AFTER`
@@ -174,7 +174,7 @@ def pivots(products, row, R, c, m, n, stop, thr, x, r, s, d, tmp, active, isact,
 # Crash steps
 
 
-@nb.njit(cache=True, nogil=True, inline="always")
+@njit(nogil=True, inline="always")
 def crash_direction(pc, Q, k, n, cn2, tmp, d):
     """The crash's next unit direction into d: the objective projected off
     the k active rows (``pc``), or, when that vanishes (the objective lies in
@@ -194,7 +194,7 @@ def crash_direction(pc, Q, k, n, cn2, tmp, d):
     return flat
 
 
-@nb.njit(cache=True, nogil=True, inline="always")
+@njit(nogil=True, inline="always")
 def null_direction(Q, k, n, tmp, d):
     """Into d, the coordinate axis with the largest part orthogonal to the
     first k rows of Q (orthonormal), that part; returns its squared norm."""
@@ -217,7 +217,7 @@ def null_direction(Q, k, n, tmp, d):
     return best
 
 
-@nb.njit(cache=True, nogil=True, inline="always")
+@njit(nogil=True, inline="always")
 def orthogonalise(Q, k, n, tmp):
     """Gram-Schmidt ``tmp`` against the first k rows of Q (twice when the
     cancellation was severe); returns (|tmp|^2 after, |tmp|^2 before)."""
@@ -240,7 +240,7 @@ def orthogonalise(Q, k, n, tmp):
     return n2, x2
 
 
-@nb.njit(cache=True, nogil=True, inline="always")
+@njit(nogil=True, inline="always")
 def add_row(Q, k, n, tmp, n2, pc):
     """Row k of Q becomes ``tmp / sqrt(n2)`` (orthogonalised), and ``pc`` is
     projected off it."""
@@ -257,7 +257,7 @@ def add_row(Q, k, n, tmp, n2, pc):
 # Basis steps
 
 
-@nb.njit(cache=True, nogil=True, inline="always")
+@njit(nogil=True, inline="always")
 def invert(Q, B, n):
     """``B = Q^{-1}`` for the ``n x n`` active rows in ``Q`` (Gauss-Jordan with
     partial pivoting; Q is overwritten). False when Q is singular."""
@@ -299,7 +299,7 @@ def invert(Q, B, n):
 # Pivot steps (the ratio test and the move serve the crash too)
 
 
-@nb.njit(cache=True, nogil=True, inline="always")
+@njit(nogil=True, inline="always")
 def leaving(B, c, n, active, bland):
     """The active row to release (its multiplier ``c . B[:, a]`` most
     negative, or with ``bland`` the lowest-numbered negative one); -1 at the
@@ -320,7 +320,7 @@ def leaving(B, c, n, active, bland):
     return kout
 
 
-@nb.njit(cache=True, nogil=True, inline="always")
+@njit(nogil=True, inline="always")
 def direction(B, kout, n, d):
     """The unit edge direction ``d`` that releases active row kout; returns
     ``1 / |B[:, kout]|``."""
@@ -334,7 +334,7 @@ def direction(B, kout, n, d):
     return inv
 
 
-@nb.njit(cache=True, nogil=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
+@njit(nogil=True, fastmath=FASTMATH, error_model="numpy", _nrt=False)
 def ratio(m, r, s, isact):
     """Ratio test: the non-active row j < m with ``s_j > 0`` that blocks first
     along the edge (``s_j``: row j's rate of change, ``r_j``: its slack), and
@@ -364,7 +364,7 @@ def ratio(m, r, s, isact):
     return -1, 0.0
 
 
-@nb.njit(cache=True, nogil=True, inline="always")
+@njit(nogil=True, inline="always")
 def step(x, d, alpha, c, n, r, s, m, active, k, jin):
     """Move ``x`` by ``alpha`` along d: the slacks follow (``r -= alpha s``),
     the k active rows and the entering row jin are set exactly tight.
@@ -381,7 +381,7 @@ def step(x, d, alpha, c, n, r, s, m, active, k, jin):
     return obj
 
 
-@nb.njit(cache=True, nogil=True, inline="always")
+@njit(nogil=True, inline="always")
 def replace(B, row, kout, n):
     """Update B when active row kout is replaced by ``row``; False when the
     pivot is too small."""
@@ -403,7 +403,7 @@ def replace(B, row, kout, n):
     return True
 
 
-@nb.njit(cache=True, nogil=True, inline="always")
+@njit(nogil=True, inline="always")
 def swap(active, isact, kout, jin):
     """Row jin takes the place of active row kout."""
     isact[active[kout]] = False
