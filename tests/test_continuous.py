@@ -555,3 +555,22 @@ def test_coarse_torus_plans_pass_the_exact_test():
         u = np.array([g.elements.local(s.elements, s.positions) for s in r.steps])
         fc, _ = C.exact_fc(g, els, u, reference=True)
         assert fc.all()
+
+
+def test_coverage_interval_is_the_wilson_interval():
+    from scipy.stats import binomtest
+
+    from regrasp.continuous.coverage import wilson_interval
+
+    for k, n in ((0, 10), (3, 10), (10, 10), (57, 1133), (1, 2000)):
+        ci = binomtest(k, n).proportion_ci(0.95, method="wilson")
+        assert wilson_interval(k, n) == pytest.approx((ci.low, ci.high), abs=1e-12), (k, n)
+    assert all(np.isnan(wilson_interval(0, 0)))
+    # it holds the true share about 95 % of the time (seeded binomial draws)
+    rng = np.random.default_rng(0)
+    hits = 0
+    for _ in range(2000):
+        k = rng.binomial(300, 0.2)
+        low, high = wilson_interval(k, 300)
+        hits += low <= 0.2 <= high
+    assert 0.93 <= hits / 2000 <= 0.97

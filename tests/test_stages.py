@@ -659,3 +659,38 @@ def test_a_facet_plan_failing_its_exact_check_is_reported_not_fatal(tmp_path, mo
     assert q[1]["switches"] is not None  # the plan stays, with its steps
     assert any(r["query"] == 1 for r in pq.read_table(outs["facet_plans"]).to_pylist())
     assert (st["facet_found"], st["facet_verified"], st["facet_unverified"]) == (2, 2, 1)
+
+
+def test_facet_queries_missed_by_the_pieces_are_counted(box_stages, tmp_path):
+    """A user query from an FC grasp that no piece holds: reported as missed, and counted."""
+    from regrasp import continuous, slide
+    from regrasp.continuous.elements import _sample_region
+
+    p = box_stages
+    seg = read_status(p["segment.json"])
+    el = s_continuous._elements(p["dir"] + "/box.obj", p["facets.parquet"], seg)
+    g, _ = s_continuous._build(el, CONTINUOUS, FRICTION, 0)
+    rng = np.random.default_rng(5)
+    missed = None
+    for _ in range(200):  # the box's pieces hold a few % of its FC grasps
+        tup = g.tuples[rng.integers(len(g.tuples))]
+        u = _sample_region(el, tup.astype(np.int64), rng).reshape(len(tup), 2)
+        fc, _ = continuous.exact_fc(g, tup[None], u[None], reference=True)
+        if fc[0] and not slide.locate(g, tup, u):
+            missed = g.positions(tup, u)
+            break
+    assert missed is not None
+    rows = [f"4,{role},{x},{y},{z}" for role in ("start", "goal") for x, y, z in missed]
+    user = tmp_path / "box.facet_queries.csv"
+    user.write_text("query,role,x,y,z\n" + "\n".join(rows) + "\n")
+    outs = _continuous_outs(tmp_path)
+    js = str(tmp_path / "continuous.json")
+    s_continuous.run(p["dir"] + "/box.obj", p["facets.parquet"], p["segment.json"],
+                     CONTINUOUS, FRICTION, 0, outs, js, user_queries=str(user))
+    st = read_status(js)
+    q = pq.read_table(outs["facet_queries"]).to_pylist()
+    mine = [r for r in q if r["source"] == "user:4"]
+    assert len(mine) == 1 and not mine[0]["found"]
+    assert mine[0]["reason"] == f"start grasp is {slide.MISSED}"
+    assert st["facet_missed"] == 1 and st["facet_missed_share"] == pytest.approx(1 / len(q))
+    assert st["facet_coverage_low"] <= st["facet_coverage"] <= st["facet_coverage_high"]

@@ -81,9 +81,11 @@ TYPES = {
                     "facet_size_share": F64, "facet_note": pa.string(), "facet_tuples": I64,
                     "facet_pieces": I64, "facet_nodes": I64, "facet_edges": I64,
                     "facet_components": I64, "facet_largest_component": I64,
-                    "facet_lps": I64, "facet_coverage": F64, "facet_coverage_samples": I64,
+                    "facet_lps": I64, "facet_coverage": F64, "facet_coverage_low": F64,
+                    "facet_coverage_high": F64, "facet_coverage_samples": I64,
                     "facet_fc_samples": I64, "facet_false_claims": I64, "facet_queries": I64,
                     "facet_found": I64, "facet_verified": I64, "facet_unverified": I64,
+                    "facet_missed": I64, "facet_missed_share": F64,
                     "facet_user_query_error": pa.string(), "facet_seconds": F64},
 }
 # columns documented without a type
@@ -102,7 +104,8 @@ SUMMARY = ("object", "status", "reason", "extent_x", "extent_y", "extent_z", "di
            "volume", "faces", "parts", "facets", "contacts", "n_grasps", "n_edges",
            "n_components", "queries", "found", "unverified", "switches_median", "facet_status",
            "facet_reason", "facet_note", "facet_nodes", "facet_edges", "facet_components",
-           "facet_coverage", "facet_false_claims", "facet_found", "facet_unverified")
+           "facet_coverage", "facet_coverage_low", "facet_coverage_high", "facet_false_claims",
+           "facet_found", "facet_unverified", "facet_missed_share")
 
 
 # --------------------------------------------------------------------------- helpers
@@ -466,7 +469,12 @@ def test_summary_has_one_row_per_object_matching_the_tables(plain):
         # the continuous graph's columns are its facet_stats row
         (fs,) = pq.read_table(plain.table("facet_stats", name)).to_pylist()
         assert r["facet_status"] == "ok" and r["facet_reason"] == ""
+        assert fs["facet_coverage_low"] <= fs["facet_coverage"] <= fs["facet_coverage_high"]
+        assert fs["facet_missed"] == sum("the sufficient conditions miss it" in q["reason"]
+                                         for q in pq.read_table(plain.table("facet_queries",
+                                                                            name)).to_pylist())
         for col in ("facet_nodes", "facet_edges", "facet_components", "facet_coverage",
+                    "facet_coverage_low", "facet_coverage_high", "facet_missed_share",
                     "facet_false_claims", "facet_found", "facet_unverified", "facet_note"):
             assert r[col] == fs[col], (name, col)
         fq = pq.read_table(plain.table("facet_queries", name)).to_pylist()

@@ -26,6 +26,9 @@ import numpy as np
 
 from . import continuous as C
 
+#: Why a query end that is force closure cannot be planned: the pieces miss it.
+MISSED = ("force closure, but outside the computed grasping sets (the sufficient "
+          "conditions miss it)")
 #: Samples per slide checked by the exact test.
 SLIDE_SAMPLES = 16
 
@@ -262,8 +265,7 @@ def _end(graph, name, pts, max_snap):
     where = locate(graph, elements, u)
     if not where:
         fc, _ = C.exact_fc(graph, elements[None], u[None], reference=True)
-        why = ("force closure, but outside the computed grasping sets (the sufficient "
-               "conditions miss it)") if fc[0] else "not force closure"
+        why = MISSED if fc[0] else "not force closure"
         return elements, -1, None, f"{name} grasp is {why}"
     return elements, where[0][0], where[0][1], ""
 

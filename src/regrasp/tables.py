@@ -62,10 +62,12 @@ FACET_STATS = [
     ("facet_note", "string"), ("facet_tuples", "int64"), ("facet_pieces", "int64"),
     ("facet_nodes", "int64"), ("facet_edges", "int64"), ("facet_components", "int64"),
     ("facet_largest_component", "int64"), ("facet_lps", "int64"),
-    ("facet_coverage", "float64"), ("facet_coverage_samples", "int64"),
+    ("facet_coverage", "float64"), ("facet_coverage_low", "float64"),
+    ("facet_coverage_high", "float64"), ("facet_coverage_samples", "int64"),
     ("facet_fc_samples", "int64"), ("facet_false_claims", "int64"),
     ("facet_queries", "int64"), ("facet_found", "int64"), ("facet_verified", "int64"),
-    ("facet_unverified", "int64"), ("facet_user_query_error", "string"),
+    ("facet_unverified", "int64"), ("facet_missed", "int64"), ("facet_missed_share", "float64"),
+    ("facet_user_query_error", "string"),
     ("facet_seconds", "float64"),
 ]
 
@@ -111,8 +113,10 @@ _SCHEMAS = {
         ("unverified", "int64"), ("switches_median", "float64"),
         ("facet_status", "string"), ("facet_reason", "string"), ("facet_note", "string"),
         ("facet_nodes", "int64"), ("facet_edges", "int64"), ("facet_components", "int64"),
-        ("facet_coverage", "float64"), ("facet_false_claims", "int64"),
-        ("facet_found", "int64"), ("facet_unverified", "int64")],
+        ("facet_coverage", "float64"), ("facet_coverage_low", "float64"),
+        ("facet_coverage_high", "float64"), ("facet_false_claims", "int64"),
+        ("facet_found", "int64"), ("facet_unverified", "int64"),
+        ("facet_missed_share", "float64")],
 }
 
 

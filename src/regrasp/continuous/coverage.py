@@ -25,7 +25,8 @@ def coverage(graph, samples=2000, seed=0):
         ``samples``, ``fc`` (exact test says force closure), ``claimed`` (in
         some piece), ``covered`` (both), ``false_claims`` (claimed, exact test
         says no: must be 0), ``coverage`` = covered / fc (NaN without FC
-        samples).
+        samples), and its 95 % Wilson interval ``coverage_low``,
+        ``coverage_high``.
     """
     el = graph.elements
     rng = np.random.default_rng(seed)
@@ -47,6 +48,27 @@ def coverage(graph, samples=2000, seed=0):
         np.logical_or.at(claimed, owner, inside)
     n_fc = int(fc.sum())
     covered = int((claimed & fc).sum())
+    low, high = wilson_interval(covered, n_fc)
     return {"samples": int(samples), "fc": n_fc, "claimed": int(claimed.sum()),
             "covered": covered, "false_claims": int((claimed & ~fc).sum()),
-            "coverage": covered / n_fc if n_fc else float("nan")}
+            "coverage": covered / n_fc if n_fc else float("nan"),
+            "coverage_low": low, "coverage_high": high}
+
+
+#: Normal quantile of the two-sided 95 % interval.
+Z95 = 1.959963984540054
+
+
+def wilson_interval(k, n, z=Z95):
+    """The Wilson score interval of a binomial share ``k / n`` (95 % by default).
+
+    Returns (low, high); (nan, nan) when ``n`` is 0. Unlike the normal
+    approximation it stays inside [0, 1] and is sound for shares near 0 or 1.
+    """
+    if n <= 0:
+        return float("nan"), float("nan")
+    p = k / n
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return float(max(0.0, centre - half)), float(min(1.0, centre + half))

@@ -65,17 +65,24 @@ def _build(el, params, friction, seed):
 def _stats(g, cov, used, queries):
     """The ``facet_stats`` row. ``used``: (elements, total, share, note); ``queries``: the
     ``facet_queries`` columns."""
-    n, total, share, note = used
+    from .. import slide
+
+    used_n, total, share, note = used
     s = g.stats
-    return dict(facet_elements=n, facet_elements_total=total, facet_size_share=share,
+    # queries whose start or goal is force closure but outside the pieces
+    missed = sum(slide.MISSED in r for r in queries["reason"])
+    n = len(queries["query"])
+    return dict(facet_elements=used_n, facet_elements_total=total, facet_size_share=share,
                 facet_note=note, facet_tuples=s["tuples"], facet_pieces=s["pieces"],
                 facet_nodes=s["nodes"], facet_edges=s["edges"], facet_components=s["components"],
                 facet_largest_component=s["largest_component"], facet_lps=s["lps"],
-                facet_coverage=cov["coverage"], facet_coverage_samples=cov["samples"],
+                facet_coverage=cov["coverage"], facet_coverage_low=cov["coverage_low"],
+                facet_coverage_high=cov["coverage_high"], facet_coverage_samples=cov["samples"],
                 facet_fc_samples=cov["fc"], facet_false_claims=cov["false_claims"],
                 facet_queries=len(queries["query"]), facet_found=int(sum(queries["found"])),
                 facet_verified=sum(v is True for v in queries["verified"]),
-                facet_unverified=sum(v is False for v in queries["verified"]))
+                facet_unverified=sum(v is False for v in queries["verified"]),
+                facet_missed=missed, facet_missed_share=missed / n if n else None)
 
 
 def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_queries=None):
