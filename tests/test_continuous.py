@@ -241,7 +241,6 @@ def _row_values(el, cones, tuples, pieces, z):
     P = len(pieces)
     out = np.full((P, k * (R + h1)), np.nan)
     tup = np.asarray(tuples)[pieces.tuple]
-    stresses = C.balance_stresses(k)
     for p in range(P):
         u = z[p, :k * d1].reshape(k, d1)
         q = z[p, k * d1:]
