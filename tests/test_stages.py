@@ -668,7 +668,7 @@ def test_facet_queries_missed_by_the_pieces_are_counted(box_stages, tmp_path):
 
     p = box_stages
     seg = read_status(p["segment.json"])
-    el = s_continuous._elements(p["dir"] + "/box.obj", p["facets.parquet"], seg)
+    el = s_continuous._elements(p["facets.parquet"], seg)
     g, _ = s_continuous._build(el, CONTINUOUS, FRICTION, 0)
     rng = np.random.default_rng(5)
     missed = None

@@ -103,14 +103,10 @@ def answer_discrete(graph, wrenches, jobs, plans_cfg):
 
 def node_positions(graph):
     """World finger positions of every node's witness grasp, (N, 3 k)."""
-    g = graph
-    k, d1 = g.elements.fingers, g.elements.dim - 1
-    N = g.n_nodes
-    if not N:
+    k = graph.elements.fingers
+    if not graph.n_nodes:
         return np.zeros((0, 3 * k))
-    tup = g.tuples[g.node_tuple]
-    wit = np.array([g.node_witness(n) for n in range(N)]).reshape(N, k, d1)
-    return g.positions(tup, wit).reshape(N, 3 * k)
+    return graph.positions(*graph.node_witnesses()).reshape(graph.n_nodes, 3 * k)
 
 
 def continuous_jobs(graph, node_pos, count, seed, user_path=None):

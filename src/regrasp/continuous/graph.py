@@ -107,6 +107,14 @@ class ContinuousGraph:
         z = self.pieces.centre[self.node_piece[node]]
         return z[:el.fingers * (el.dim - 1)].reshape(el.fingers, el.dim - 1)
 
+    def node_witnesses(self):
+        """Every node's tuple (N, k) and the local coordinates (N, k, D - 1) of its witness."""
+        el = self.elements
+        k, d1 = el.fingers, el.dim - 1
+        tup = self.tuples[self.node_tuple] if self.n_nodes else np.zeros((0, k), np.int32)
+        u = self.pieces.centre[self.node_piece][:, :k * d1].reshape(-1, k, d1)
+        return tup, u
+
     def positions(self, elements, u):
         """World positions (..., 3) of fingers (zero z in 2D)."""
         x = self.elements.world(elements, u)

@@ -13,12 +13,13 @@ from ..status import guard
 OUTPUTS = ("facet_nodes", "facet_edges", "facet_queries", "facet_plans", "facet_stats")
 
 
-def _elements(src, in_facets, status):
-    """The graph's elements: a polygon's edges (2D) or the coarse model's facets (3D)."""
-    from .. import continuous, polygon
+def _elements(in_facets, status, vertices=None):
+    """The graph's elements: a polygon's edges (2D, its ``vertices``) or the coarse
+    model's facets (3D)."""
+    from .. import continuous
 
-    if formats.is_polygon(src):
-        return continuous.polygon_elements(polygon.read_polygon(src))
+    if vertices is not None:
+        return continuous.polygon_elements(vertices)
     normals, polys = tables.read_facets(in_facets)
     centre = status.get("centroid")
     return continuous.facet_elements(normals, polys, center=None if centre is None
@@ -50,11 +51,7 @@ def _build(el, params, friction, seed):
         raise RuntimeError(f"{cov['false_claims']} grasps claimed by the sets fail the "
                            "exact test")
     # every node and edge witness written must pass the exact test
-    k = g.elements.fingers
-    tup = g.tuples[g.node_tuple] if g.n_nodes else np.zeros((0, k), np.int32)
-    wit = np.array([g.node_witness(n) for n in range(g.n_nodes)]).reshape(
-        g.n_nodes, k, g.elements.dim - 1)
-    fc_n, _ = continuous.exact_fc(g, tup, wit)
+    fc_n, _ = continuous.exact_fc(g, *g.node_witnesses())
     fc_e, _ = continuous.exact_fc(g, g.edge_elements, g.edge_witness)
     if not (fc_n.all() and fc_e.all()):
         raise RuntimeError(f"{int((~fc_n).sum())} node and {int((~fc_e).sum())} edge "
@@ -109,7 +106,8 @@ def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_qu
 
     def work():
         t0 = time.perf_counter()
-        el = _elements(src, in_facets, status)
+        v = polygon.read_polygon(src) if formats.is_polygon(src) else None
+        el = _elements(in_facets, status, v)
         if len(el) < el.fingers:
             raise Rejected(f"{len(el)} facets: a {el.fingers}-finger grasp needs at least "
                            f"{el.fingers}")
@@ -129,8 +127,7 @@ def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_qu
         tables.write_table(pa.table(pl, schema=tables.schema("facet_plans")),
                            outs["facet_plans"], params=meta)
         extra = {}
-        if formats.is_polygon(src):
-            v = polygon.read_polygon(src)
+        if v is not None:
             extra = polygon.describe(v)
             if "facets" in outs:
                 tables.write_table(tables.facets_table(*polygon.edge_facets(v)), outs["facets"],
