@@ -116,8 +116,9 @@ def test_sub_cones_lie_inside_the_exact_friction_pyramid():
         g = pyr[e]
         h = np.cross(g, np.roll(g, -1, axis=0))
         h *= np.sign(h @ el.normal[e])[:, None]
-        for o in range(cones.axis.shape[1]):
-            rows = cones.rows[e, o]
+        for o in range(cones.axis.shape[1] + 1):
+            # every sub-cone option, then the balance pyramid
+            rows = cones.rows[e, o] if o < cones.axis.shape[1] else cones.balance[e]
             f = rng.normal(size=(4000, 3))
             f = f[(f @ rows.T >= 0).all(axis=1)]
             assert len(f) > 5
@@ -259,11 +260,11 @@ def _row_values(el, cones, tuples, pieces, z):
                 out[p, rows] = -cones.rows[e, pieces.choice[p, i]] @ g
             elif kind == C.KIND_PAIR and i in pieces.pair[p]:
                 other = pieces.pair[p][1] if i == pieces.pair[p][0] else pieces.pair[p][0]
-                out[p, rows] = -cones.rows[e, 0] @ (x[other] - x[i])
+                out[p, rows] = -cones.balance[e] @ (x[other] - x[i])
             elif kind == C.KIND_BALANCED:
                 S = pieces.stresses[pieces.weight[p]]
                 g = pieces.sides[p, 0] * sum(S[i, j] * (x[j] - x[i]) for j in range(k))
-                out[p, rows] = -cones.rows[e, 0] @ g
+                out[p, rows] = -cones.balance[e] @ g
                 out[p, i * (R + h1) + R + h] = C.MIN_PUSH - el.normal[e] @ g
     return out
 
@@ -346,10 +347,10 @@ def test_fitted_stresses_match_highs_and_their_grasps_are_force_closure():
             for p_, (a, b) in enumerate(pairs):
                 if i in (a, b):
                     Fc[:, p_] = x[t, b if i == a else a] - x[t, i]
-            H = np.vstack([cones.rows[elements[t, i], 0], el.normal[elements[t, i]]])
+            H = np.vstack([cones.balance[elements[t, i]], el.normal[elements[t, i]]])
             rows.append(-H @ Fc)
         A = np.vstack(rows + [np.eye(6), -np.eye(6)])
-        b = np.r_[np.zeros(4 * 7), np.ones(12)]
+        b = np.r_[np.zeros(4 * (cones.balance.shape[1] + 1)), np.ones(12)]
         ref, _ = lp.chebyshev_reference(A, b)
         assert abs(ref - r[t]) < 1e-9
     # a stress with forces strictly inside the (shrunk) cones: force closure
@@ -472,6 +473,21 @@ def _recount_coverage(g, samples, seed):
     s, p = np.nonzero(ti[:, None] == g.pieces.tuple[None, :])
     inside, _ = C.contains(g, p, u[s])
     claimed = np.bincount(s[inside], minlength=samples) > 0
+    # the others, one at a time with HiGHS: where the grasp's own piece meets
+    # a stored piece, the meeting point is in that piece and the slide to it
+    # is force closure all the way
+    k, d1 = el.fingers, el.dim - 1
+    for t in np.flatnonzero(~claimed):
+        piece, z = C.reach(g, ti[t:t + 1], u[t:t + 1], reference=True)
+        if piece[0] < 0:
+            continue
+        assert g.pieces.tuple[piece[0]] == ti[t]
+        meet = z[0, :k * d1].reshape(1, k, d1)
+        assert C.contains(g, piece, meet)[0][0]
+        path = (1 - np.linspace(0, 1, 9))[:, None, None] * u[t] + \
+            np.linspace(0, 1, 9)[:, None, None] * meet[0]
+        assert C.exact_fc(g, np.repeat(elements[t:t + 1], 9, 0), path, reference=True)[0].all()
+        claimed[t] = True
     return fc, claimed
 
 
@@ -480,9 +496,10 @@ def test_cube_coverage(graphs):
     cov = C.coverage(g, samples=3000, seed=0)
     assert cov["false_claims"] == 0
     assert cov["fc"] > 500
-    # 7.5 % when written (0.8 % with concurrent and rank-one pieces only):
-    # the squeezing pairs and the fitted stresses must keep holding their share
+    # 7.5 % when written with pieces alone (0.8 % with concurrent and
+    # rank-one pieces only); 78 % with the balance pyramid and own pieces
     assert cov["coverage"] > 0.05
+    assert cov["contained"] <= cov["covered"]
     # the counts are those of its samples, recounted here one grasp at a time
     fc, claimed = _recount_coverage(g, samples=3000, seed=0)
     assert cov["fc"] == fc.sum() and cov["claimed"] == claimed.sum()

@@ -230,18 +230,24 @@ def plan(graph, start, goal, max_snap=None):
     ends = []
     known = {}
     for name, pts in (("start", start), ("goal", goal)):
-        elements, piece, z, why = _end(graph, name, pts, max_snap)
+        elements, piece, z, own, why = _end(graph, name, pts, max_snap)
         known[f"{name}_elements"] = elements
         if why:
             return SlidePlan(False, why, **known)
-        ends.append((elements, piece, z))
-    (se, sp, sz), (ge, gp, gz) = ends
+        ends.append((elements, piece, z, own))
+    (se, sp, sz, sown), (ge, gp, gz, gown) = ends
     sn, gn = int(graph.piece_node[sp]), int(graph.piece_node[gp])
     out = SlidePlan(False, start_elements=se, goal_elements=ge)
     if graph.node_component[sn] != graph.node_component[gn]:
         out.reason = "start and goal are in different components"
         return out
     segments = _segments(graph, _node_path(graph, sn, gn), (se, sp, sz), (gp, gz))
+    # an end held through its own piece slides in it to where it meets the graph
+    if sown is not None:
+        segments.insert(0, ("slide", -1, sown, sz, se))
+        sz = sown
+    if gown is not None:
+        segments.append(("slide", -1, gz, gown, ge))
     steps, checks, wide, dense = _steps(graph, segments, se, sz)
     out.switches = sum(s.action == "switch" for s in steps)
     out.slides = sum(s.action == "slide" for s in steps)
@@ -253,21 +259,29 @@ def plan(graph, start, goal, max_snap=None):
 
 
 def _end(graph, name, pts, max_snap):
-    """Snap one end of a query to the object and locate it in a piece.
+    """Snap one end of a query to the object and locate it in the graph.
 
-    Returns (elements, piece, z, reason): the lifted point ``z`` in the
-    first piece that contains the grasp, or piece -1 with the reason why
-    there is none.
+    Returns (elements, piece, z, own, reason): the lifted point ``z`` in the
+    first piece that contains the grasp; or, for a grasp no piece contains,
+    where its own piece meets a piece (:func:`continuous.reach.reach`), with
+    the grasp itself as ``own`` (a lifted point) to slide from; or piece -1
+    with the reason why there is none.
     """
     elements, u, dist = snap(graph, pts)
     if dist > max_snap:
-        return elements, -1, None, f"{name} grasp is {dist:.3g} from the object's boundary"
+        return elements, -1, None, None, \
+            f"{name} grasp is {dist:.3g} from the object's boundary"
     where = locate(graph, elements, u)
-    if not where:
-        fc, _ = C.exact_fc(graph, elements[None], u[None], reference=True)
-        why = MISSED if fc[0] else "not force closure"
-        return elements, -1, None, f"{name} grasp is {why}"
-    return elements, where[0][0], where[0][1], ""
+    if where:
+        return elements, where[0][0], where[0][1], None, ""
+    ti = _tuple_index(graph, elements)
+    if ti >= 0:
+        piece, z = C.reach(graph, np.array([ti]), u[None])
+        if piece[0] >= 0:
+            return elements, int(piece[0]), z[0], np.r_[u.reshape(-1), np.zeros(graph.elements.dim)], ""
+    fc, _ = C.exact_fc(graph, elements[None], u[None], reference=True)
+    why = MISSED if fc[0] else "not force closure"
+    return elements, -1, None, None, f"{name} grasp is {why}"
 
 
 def _segments(graph, path, start, goal):

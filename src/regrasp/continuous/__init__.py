@@ -26,7 +26,8 @@ One module per concept (docs/design.md §4):
 - :mod:`.graph`     :class:`ContinuousGraph` and :func:`build_graph` (nodes,
   edges, components)
 - :mod:`.exact`     the exact force-closure test and piece membership
-- :mod:`.coverage`  how much of the force-closure grasps the pieces hold
+- :mod:`.reach`     grasps the pieces miss, held through their own piece
+- :mod:`.coverage`  how much of the force-closure grasps the graph holds
 
 The names below are the public interface (``from regrasp import continuous
 as C; C.build_graph(...)``); the compiled kernels are in
@@ -44,6 +45,7 @@ from .graph import MIN_RADIUS, ContinuousGraph, build_graph
 from .pieces import (FIT_MIN_RADIUS, FIT_SAMPLES, KIND_BALANCED, KIND_CONCURRENT, KIND_NAMES,
                      KIND_PAIR, LINE_MARGIN, MIN_PUSH, Pieces, balance_stresses,
                      balance_weights)
+from .reach import own_pieces, reach
 from .rows import BATCH, TOUCH, lifted_dim, piece_rows
 
 __all__ = [
@@ -52,6 +54,7 @@ __all__ = [
     "MIN_PUSH", "MIN_RADIUS", "PYRAMID_SIDES", "SHRINK", "TILTS_2D", "TILTS_3D", "TOUCH",
     "Cones", "ContinuousGraph", "Elements", "Pieces", "balance_stresses", "balance_weights",
     "build_graph", "cone_options", "contains", "covering_radius", "coverage", "exact_fc",
-    "facet_elements", "lifted_dim", "piece_rows", "polygon_elements", "tuple_cones",
+    "facet_elements", "lifted_dim", "own_pieces", "piece_rows", "polygon_elements", "reach",
+    "tuple_cones",
     "tuple_cones_reference",
 ]

@@ -28,8 +28,8 @@ from ..kernels import cones as _kcones
 
 #: Sub-cones use ``mu * (1 - margin) * SHRINK``: strictly inside the exact cone.
 SHRINK = 0.97
-#: Facets of the sub-cone pyramids in 3D.
-PYRAMID_SIDES = 6
+#: Facets of the sub-cone pyramids in 3D (and of the balance pyramid).
+PYRAMID_SIDES = 8
 
 
 @dataclass
@@ -47,6 +47,16 @@ class Cones:
         ``f`` is in the sub-cone iff ``rows @ f >= 0``.
     contains : (O, O) bool
         ``contains[a, b]``: option a's cone contains option b's.
+    alpha : float
+        Half-angle of the whole (circular) sub-cone.
+    balance : (E, h, D) float64
+        The cone of balanced and pair pieces and of fitted stresses: the
+        exact test's pyramid with ``shrink`` times its friction (same
+        orientation, so it is inside it without the circle's loss);
+        ``f`` is in it iff ``balance @ f >= 0``.
+    balance_alpha : float
+        Half-angle of the circular cone around the balance pyramid
+        (``atan(shrink * mu_eff)``: the pyramid's edges lie on it).
     """
 
     axis: np.ndarray
@@ -54,6 +64,15 @@ class Cones:
     rows: np.ndarray
     contains: np.ndarray
     alpha: float
+    balance: np.ndarray = None
+    balance_alpha: float = None
+
+    @property
+    def kernel_rows(self):
+        """The rows the compiled kernels take (E, O + 1, h, D): every option,
+        then the balance pyramid as the last."""
+        return np.ascontiguousarray(np.concatenate([self.rows, self.balance[:, None]], axis=1),
+                                    dtype=np.float64)
 
 
 #: Tilted sub-cones as (tilt, half-angle) in units of the whole cone's
@@ -114,7 +133,8 @@ def cone_options(el, mu, cone_edges=constants.CONE_EDGES, margin=constants.MARGI
             g2 = math.cos(theta[o]) * a + math.sin(theta[o]) * at
             rows[:, o, 0] = np.column_stack([-g1[:, 1], g1[:, 0]])   # cross(g1, f) >= 0
             rows[:, o, 1] = np.column_stack([g2[:, 1], -g2[:, 0]])   # cross(f, g2) >= 0
-        return Cones(axis, theta, rows, contains, alpha)
+        # the exact 2D cone shrunk is option 0 already
+        return Cones(axis, theta, rows, contains, alpha, rows[:, 0].copy(), alpha)
     rows = np.zeros((E, O, sides, 3))
     phi = 2 * np.pi * np.arange(sides) / sides
     for o in range(O):
@@ -126,7 +146,28 @@ def cone_options(el, mu, cone_edges=constants.CONE_EDGES, margin=constants.MARGI
         h = np.cross(g, np.roll(g, -1, axis=1))
         h *= np.sign(np.einsum("ekd,ed->ek", h, a))[:, :, None]
         rows[:, o] = h / np.linalg.norm(h, axis=2, keepdims=True)
-    return Cones(axis, theta, rows, contains, alpha)
+    mu_b = shrink * mu_eff
+    return Cones(axis, theta, rows, contains, alpha,
+                 _balance_pyramid(n, mu_b, int(cone_edges), sides), math.atan(mu_b))
+
+
+def _balance_pyramid(n, mu_b, edges, sides):
+    """Facet rows (E, sides, 3) of the exact test's ``edges``-sided pyramid
+    (:func:`regrasp.contact.cone_edges`, same tangent basis and angles) with
+    friction ``mu_b``. With more than ``sides`` edges, the pyramid of
+    ``sides`` of them, evenly spread (its edges are edges of the exact
+    one, so it lies inside); with fewer, its rows repeat (a repeated row
+    changes no set)."""
+    e1, e2 = contact.tangent_basis(n)
+    m = int(edges)
+    pick = np.unique((np.arange(sides) * m) // sides) if m > sides else np.arange(m)
+    t = 2.0 * np.pi * pick / m
+    g = n[:, None, :] + mu_b * (np.cos(t)[None, :, None] * e1[:, None, :]
+                                + np.sin(t)[None, :, None] * e2[:, None, :])
+    h = np.cross(g, np.roll(g, -1, axis=1))
+    h *= np.sign(np.einsum("ekd,ed->ek", h, n))[:, :, None]
+    h /= np.linalg.norm(h, axis=2, keepdims=True)
+    return np.ascontiguousarray(h[:, np.arange(sides) % h.shape[1]])
 
 
 def covering_radius(axes):

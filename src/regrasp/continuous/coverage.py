@@ -1,31 +1,36 @@
-"""Coverage: how much of the force-closure grasps the computed sets contain.
+"""Coverage: how much of the force-closure grasps the graph holds.
 
 docs/design.md §7. Uniform random grasps are given to the exact test and to
-the pieces; a grasp some piece claims must be force closure (a false claim
-is a bug), and the share of the force-closure grasps the pieces claim
-measures how much the sufficient conditions miss.
+the graph; a grasp the graph claims must be force closure (a false claim is
+a bug), and the share of the force-closure grasps it holds measures how much
+the sufficient conditions miss. A grasp is held when a stored piece contains
+it, or when its own piece reaches one (:func:`.reach.reach`): exactly the
+grasps a query can start or end at.
 """
 
 import numpy as np
 
 from .elements import _sample_region
 from .exact import contains, exact_fc
+from .reach import reach
 
 
 def coverage(graph, samples=2000, seed=0):
-    """How much of the force-closure grasps the computed sets contain.
+    """How much of the force-closure grasps the graph holds.
 
     Samples uniform random tuples and uniform positions on their elements
     (inside the inset regions), runs the exact test, and asks which sampled
-    grasps some piece of the graph contains.
+    grasps some piece of the graph contains, and which of the others reach
+    a piece through their own piece (:func:`.reach.reach`).
 
     Returns
     -------
     dict
         ``samples``, ``fc`` (exact test says force closure), ``claimed`` (in
-        some piece), ``covered`` (both), ``false_claims`` (claimed, exact test
-        says no: must be 0), ``coverage`` = covered / fc (NaN without FC
-        samples), and its 95 % Wilson interval ``coverage_low``,
+        some piece or reaching one), ``covered`` (claimed and FC),
+        ``contained`` (FC and in a stored piece), ``false_claims`` (claimed,
+        exact test says no: must be 0), ``coverage`` = covered / fc (NaN
+        without FC samples), and its 95 % Wilson interval ``coverage_low``,
         ``coverage_high``.
     """
     el = graph.elements
@@ -46,11 +51,15 @@ def coverage(graph, samples=2000, seed=0):
     if len(owner):
         inside, _ = contains(graph, pidx, u[owner])
         np.logical_or.at(claimed, owner, inside)
+    contained = int((claimed & fc).sum())
+    rest = np.flatnonzero(~claimed)
+    piece, _ = reach(graph, ti[rest], u[rest])
+    claimed[rest] = piece >= 0
     n_fc = int(fc.sum())
     covered = int((claimed & fc).sum())
     low, high = wilson_interval(covered, n_fc)
     return {"samples": int(samples), "fc": n_fc, "claimed": int(claimed.sum()),
-            "covered": covered, "false_claims": int((claimed & ~fc).sum()),
+            "covered": covered, "contained": contained, "false_claims": int((claimed & ~fc).sum()),
             "coverage": covered / n_fc if n_fc else float("nan"),
             "coverage_low": low, "coverage_high": high}
 

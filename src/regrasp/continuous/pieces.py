@@ -236,8 +236,8 @@ def _candidate_pieces(el, cones, tuples, max_choices=None, fit_samples=None, see
                     np.repeat(choice, S, axis=0), np.tile(signs, (C, 1)),
                     np.full((C * S, 2), -1, np.int8), np.full(C * S, -1, np.int64))]
     T = len(tuples)
-    live = np.flatnonzero(~_hopeless(cones.axis[:, 0], tuples, cones.alpha)
-                          & ~_line_prone(el.normal[tuples], cones.alpha)) if T else \
+    live = np.flatnonzero(~_hopeless(cones.axis[:, 0], tuples, cones.balance_alpha)
+                          & ~_line_prone(el.normal[tuples], cones.balance_alpha)) if T else \
         np.zeros(0, np.int64)
     table = balance_stresses(k)
     nw = len(table)
@@ -276,7 +276,7 @@ def _geometry(el, cones, stresses=None):
         stresses = balance_stresses(el.fingers)
     return (f(el.region_A, dtype=np.float64), f(el.region_b, dtype=np.float64),
             f(el.basis, dtype=np.float64), f(el.origin, dtype=np.float64),
-            f(el.normal, dtype=np.float64), f(cones.rows, dtype=np.float64),
+            f(el.normal, dtype=np.float64), cones.kernel_rows,
             f(stresses, dtype=np.float64), float(MIN_PUSH))
 
 

@@ -15,7 +15,8 @@ HiGHS references the tests compare them with.
   balanced pieces).
 
 The geometry comes as one tuple ``geo = (region_A (E, R, d1), region_b (E,
-R), basis (E, D, d1), origin (E, D), normal (E, D), cone_rows (E, O, h, D),
+R), basis (E, D, d1), origin (E, D), normal (E, D), cone_rows (E, O + 1, h, D)
+(every sub-cone option, then the balance pyramid of balanced and pair pieces),
 stresses (n, k, k), min_push)``; a piece as its elements ``tup (k,)``, kind,
 sub-cone choice ``(k,)``, sides ``(k,)``, pair ``(2,)`` and weight row (see
 :class:`regrasp.continuous.Pieces`).
@@ -48,6 +49,7 @@ def fill_piece(geo, tup, kind, choice, sides, pair, weight, A, b):
     d1 = region_A.shape[2]
     D = origin.shape[1]
     h = crow.shape[2]
+    bal = crow.shape[1] - 1  # the balance pyramid
     h1 = h + 1
     M = A.shape[0]
     V = A.shape[1]
@@ -90,13 +92,13 @@ def fill_piece(geo, tup, kind, choice, sides, pair, weight, A, b):
                     ta = 0.0
                     tb = 0.0
                     for d in range(D):
-                        ta += crow[ea, 0, r, d] * basis[ea, d, c]
-                        tb += crow[ea, 0, r, d] * basis[eb, d, c]
+                        ta += crow[ea, bal, r, d] * basis[ea, d, c]
+                        tb += crow[ea, bal, r, d] * basis[eb, d, c]
                     A[row, fa * d1 + c] = ta
                     A[row, fb * d1 + c] = -tb
                 t = 0.0
                 for d in range(D):
-                    t += crow[ea, 0, r, d] * (origin[eb, d] - origin[ea, d])
+                    t += crow[ea, bal, r, d] * (origin[eb, d] - origin[ea, d])
                 b[row] = t
     elif kind == KIND_BALANCED:
         sg = float(sides[0])
@@ -106,7 +108,7 @@ def fill_piece(geo, tup, kind, choice, sides, pair, weight, A, b):
             for r in range(h1):
                 row = i * (R + h1) + R + r
                 for d in range(D):
-                    Hr[d] = crow[e, 0, r, d] if r < h else normal[e, d]
+                    Hr[d] = crow[e, bal, r, d] if r < h else normal[e, d]
                 # -H g_i <= 0 with g_i = s sum_j S_ij (o_j + B_j u_j - o_i - B_i u_i)
                 t = 0.0
                 for j in range(k):
@@ -223,7 +225,8 @@ def fit_stresses(geo, tup, x, cap, status, radius, cvec):
     """The most robust stress of grasps: for every grasp ``x (L, k, D)``
     (normalised positions on the elements ``tup (L, k)``), the Chebyshev
     centre ``c`` of ``{c in [-1, 1]^pairs : F_i(c) in K_i, n_i . F_i >= 0}``
-    with ``F_i = sum_j c_ij (x_j - x_i)`` (whole sub-cones, option 0).
+    with ``F_i = sum_j c_ij (x_j - x_i)`` (``K_i`` the balance pyramid, the
+    last cone option).
 
     cvec (L, pairs) in the order (0,1), (0,2), .. (k-2,k-1); radius > 0
     means the grasp has forces strictly inside the cones in equilibrium.
@@ -233,6 +236,7 @@ def fit_stresses(geo, tup, x, cap, status, radius, cvec):
     k = tup.shape[1]
     D = x.shape[2]
     h = crow.shape[2]
+    bal = crow.shape[1] - 1  # the balance pyramid
     npairs = k * (k - 1) // 2
     M = k * (h + 1) + 2 * npairs
     chunk = 64
@@ -260,7 +264,7 @@ def fit_stresses(geo, tup, x, cap, status, radius, cvec):
                     for q in range(npairs):
                         v = 0.0
                         for d in range(D):
-                            hd = crow[e, 0, r, d] if r < h else normal[e, d]
+                            hd = crow[e, bal, r, d] if r < h else normal[e, d]
                             v -= hd * F[i, d, q]
                         A[row, q] = v
                     b[row] = 0.0

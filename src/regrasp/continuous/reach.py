@@ -1,0 +1,152 @@
+"""Reaching a graph's pieces from a grasp they miss, through the grasp's own piece.
+
+docs/design.md §7. The stored pieces of a tuple hold part of its grasping
+set. A force-closure grasp ``u`` outside all of them usually still has a
+stress that balances forces strictly inside its cones (for 4 contacts in
+general position every equilibrium is a stress); the balanced piece of that
+stress (:func:`own_pieces`, the same fit as :func:`.pieces._fitted`) is a
+convex polytope of force-closure grasps that contains ``u``. When it meets a
+stored piece of the tuple (one joint LP with the positions tied,
+:func:`reach`), the straight slide from ``u`` to the meeting point stays in
+the grasp's own piece, and from there the graph takes over: the grasp is
+*held* by that piece's node. The meeting point is where the slide enters
+the graph.
+
+Nothing is added to the graph: a node, as a set, is its stored pieces and
+every such own piece that meets them, and :func:`reach` is the membership
+test of that set (sufficient: it tries one stress per grasp, the most
+robust).
+"""
+
+import numpy as np
+
+from .. import lp
+from ..kernels import pieces as _kpieces
+from .pieces import FIT_MIN_RADIUS, KIND_BALANCED, Pieces, _geometry
+from .rows import TOUCH, _joint_solve, _ragged_rows, lifted_dim, piece_rows
+
+
+def own_pieces(graph, ti, u):
+    """The balanced piece of each grasp's most robust stress.
+
+    Parameters
+    ----------
+    ti : (G,) int
+        Tuple index of each grasp.
+    u : (G, k, D - 1) float
+        Local positions on the tuple's elements.
+
+    Returns
+    -------
+    ok : (G,) bool
+        The grasp has a stress with forces strictly inside the balance cones
+        (radius above :data:`.pieces.FIT_MIN_RADIUS`), and its piece
+        contains the grasp (every row holds at ``u``, so the minimum push
+        too).
+    stresses : (G, k, k) float64
+        Symmetric, zero diagonal (zero where not ``ok``).
+    """
+    el = graph.elements
+    k, D = el.fingers, el.dim
+    ti = np.asarray(ti, dtype=np.int64)
+    G = len(ti)
+    elements = np.ascontiguousarray(graph.tuples[ti], dtype=np.int64)
+    u = np.asarray(u, dtype=np.float64).reshape(G, k, D - 1)
+    x = el.origin[elements] + np.einsum("lkij,lkj->lki", el.basis[elements], u)
+    npairs = k * (k - 1) // 2
+    status = np.zeros(G, dtype=np.int8)
+    radius = np.zeros(G)
+    cvec = np.zeros((G, npairs))
+    if G:
+        _kpieces.fit_stresses(_geometry(el, graph.cones), elements, np.ascontiguousarray(x),
+                              lp.CAP, status, radius, cvec)
+    ok = (status == 1) & (radius > FIT_MIN_RADIUS)
+    S = np.zeros((G, k, k))
+    iu, ju = np.triu_indices(k, 1)
+    S[:, iu, ju] = np.where(ok[:, None], cvec, 0.0)
+    S[:, ju, iu] = S[:, iu, ju]
+    idx = np.flatnonzero(ok)
+    if len(idx):
+        pieces = Pieces(ti[idx], np.full(len(idx), KIND_BALANCED, np.int8),
+                        np.zeros((len(idx), k), np.int8),
+                        np.eye(1, k, dtype=np.int8).repeat(len(idx), axis=0),
+                        np.full((len(idx), 2), -1, np.int8), np.arange(len(idx), dtype=np.int64),
+                        stresses=S[idx])
+        A, b = piece_rows(el, graph.cones, graph.tuples.astype(np.int64), pieces)
+        U = k * (D - 1)
+        slack = b - np.einsum("pmu,pu->pm", A[:, :, :U], u[idx].reshape(-1, U))
+        norm = np.linalg.norm(A, axis=2)
+        inside = np.where(norm > 0, slack / np.maximum(norm, 1e-300), np.where(slack >= 0, 1.0, -1.0))
+        ok[idx] = inside.min(axis=1) > -TOUCH
+        S[idx[~ok[idx]]] = 0.0
+    return ok, S
+
+
+def reach(graph, ti, u, reference=False):
+    """Where grasps missed by the pieces enter the graph through their own piece.
+
+    For every grasp, the stored pieces of its tuple are tried widest first
+    against the grasp's own piece (:func:`own_pieces`); the first that meets
+    it is kept.
+
+    Parameters
+    ----------
+    ti : (G,) int
+        Tuple index of each grasp.
+    u : (G, k, D - 1) float
+    reference : bool
+        HiGHS for every joint LP.
+
+    Returns
+    -------
+    piece : (G,) int64
+        The stored piece reached, -1 where none is.
+    z : (G, V) float64
+        The meeting point as a lifted point of that piece (positions, then
+        its concurrency point); the straight slide from ``u`` to its
+        positions lies in the grasp's own piece.
+    """
+    el = graph.elements
+    k, d1, D = el.fingers, el.dim - 1, el.dim
+    U, V = k * d1, lifted_dim(el)
+    ti = np.asarray(ti, dtype=np.int64)
+    G = len(ti)
+    piece = np.full(G, -1, dtype=np.int64)
+    z = np.zeros((G, V))
+    ok, S = own_pieces(graph, ti, u)
+    todo = np.flatnonzero(ok)
+    pt = graph.pieces.tuple
+    lo = np.searchsorted(pt, ti[todo])
+    hi = np.searchsorted(pt, ti[todo], side="right")
+    todo, lo, hi = todo[hi > lo], lo[hi > lo], hi[hi > lo]
+    if not len(todo):
+        return piece, z
+    # the own pieces after the stored pieces they are tried against
+    stored = np.concatenate([np.arange(a, b) for a, b in zip(lo, hi)])
+    n = len(todo)
+    base = len(graph.pieces.stresses)
+    own = Pieces(ti[todo], np.full(n, KIND_BALANCED, np.int8), np.zeros((n, k), np.int8),
+                 np.eye(1, k, dtype=np.int8).repeat(n, axis=0), np.full((n, 2), -1, np.int8),
+                 base + np.arange(n, dtype=np.int64))
+    sub = graph.pieces.take(stored)
+    both = Pieces(*[np.concatenate([getattr(sub, f), getattr(own, f)]) for f in
+                    ("tuple", "kind", "choice", "sides", "pair", "weight")],
+                  stresses=np.concatenate([graph.pieces.stresses, S[todo]]))
+    ragged = _ragged_rows(el, graph.cones, graph.tuples.astype(np.int64), both)
+    counts = hi - lo
+    pa = np.repeat(len(stored) + np.arange(n), counts)  # own piece
+    pb = np.arange(len(stored))                          # stored piece (in ``sub``)
+    cols = np.arange(V)
+    map_a = np.repeat(cols[None], len(pa), 0)                        # u, q_own
+    map_b = np.repeat(np.where(cols < U, cols, cols + D)[None], len(pa), 0)  # u, q_stored
+    r, c, _ = _joint_solve(ragged, pa, pb, map_a, map_b, U + 2 * D, reference)
+    hit = r > -TOUCH
+    owner = np.repeat(np.arange(n), counts)
+    # the first (widest) stored piece that meets each own piece
+    first = np.full(n, len(pa), dtype=np.int64)
+    np.minimum.at(first, owner[hit], np.flatnonzero(hit))
+    got = np.flatnonzero(first < len(pa))
+    j = first[got]
+    piece[todo[got]] = stored[j]
+    z[todo[got]] = np.concatenate([c[j, :U], c[j, U + D:U + 2 * D]], axis=1)
+    return piece, z
