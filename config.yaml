@@ -50,10 +50,12 @@ continuous:
   # at most this many facets (C(40, 4) = 91,390 tuples); an object with more
   # uses its largest ones (stats facet_note says how many, facet_size_share of the area)
   max_facets: 40
-  # sub-cone choices tried per tuple, and convex pieces kept per tuple
+  # 2D: sub-cone choices tried per tuple; convex pieces kept per tuple (at least:
+  # objects with few tuples keep up to 16)
   max_choices: 4
-  max_pieces: 4
-  # 3D: random grasps per tuple that balanced stresses are fitted to (0: none)
+  max_pieces: 2
+  # 3D: random grasps per tuple that stresses are fitted to, at least (objects with
+  # few tuples fit up to 64; 0: none)
   fit_samples: 8
   # random grasps sampled to measure how much of force closure the sets cover
   coverage_samples: 2000

@@ -135,8 +135,10 @@ def test_square(graphs):
     assert g.n_nodes == 4
     assert len(np.unique(g.node_tuple)) == 4
     # any two triples share two edges, and the switches between them exist
-    assert len(g.edges) == 6
+    assert len(g.all_edges()) == 6
     assert g.stats["components"] == 1
+    # the stored edges are a spanning forest
+    assert len(g.edges) == g.n_nodes - g.stats["components"] == 3
     fc_n, fc_e = _witnesses_fc(g, reference=True)
     assert fc_n.all() and fc_e.all()
 
@@ -225,6 +227,7 @@ def test_compiled_lps_give_the_graph_highs_gives():
         assert a.n_nodes == b.n_nodes
         assert np.array_equal(a.node_tuple, b.node_tuple)
         assert np.array_equal(a.edges, b.edges)
+        assert np.array_equal(a.all_edges(), b.all_edges())
         assert np.allclose(a.pieces.radius, b.pieces.radius, atol=1e-8)
 
 
@@ -274,7 +277,7 @@ def test_compiled_piece_rows_match_their_definition():
     for el in (poly(LSHAPE), solid(trimesh.convex.convex_hull(rng.normal(size=(12, 3))))):
         cones = C.cone_options(el, 0.5)
         tuples = np.array(list(itertools.combinations(range(len(el)), el.fingers)))
-        cand = PC._candidate_pieces(el, cones, tuples, 4)
+        cand = PC._candidate_pieces(el, cones, tuples, 4, fixed=True)
         kinds = set(np.unique(cand.kind).tolist())
         assert kinds == ({C.KIND_CONCURRENT, C.KIND_PAIR, C.KIND_BALANCED} if el.dim == 2 else
                          {C.KIND_CONCURRENT, C.KIND_BALANCED})
@@ -383,22 +386,36 @@ def test_compiled_boxes_match_highs():
                     assert abs(sgn * v - box[idx[t], j, side]) < 1e-8
 
 
-def _edge_witnesses_in_both_pieces(g):
-    """Every edge's witness z satisfies the rows of both its pieces."""
+def _edge_records(g, lazy=False):
+    """The stored edges as (node_a, node_b, elements, z, pieces) records, or
+    (``lazy``) every edge that :meth:`edges_of` finds."""
+    if lazy:
+        return {(r[0], r[1]): r for n in range(g.n_nodes) for _, r in g.edges_of(n)}.values()
+    return [(int(a), int(b), g.edge_elements[e], g.edge_z[e], g.edge_pieces[e])
+            for e, (a, b) in enumerate(g.edges)]
+
+
+def _edge_witnesses_in_both_pieces(g, lazy=False):
+    """Every edge's witness z satisfies the rows of both its pieces, and its
+    switching grasp passes the exact test (HiGHS) with either finger set."""
     el = g.elements
     k, D = el.fingers, el.dim
     d1 = D - 1
     bad = 0
-    for e in range(len(g.edges)):
-        ta = g.tuples[g.node_tuple[g.edges[e, 0]]]
-        tb = g.tuples[g.node_tuple[g.edges[e, 1]]]
-        da = int(np.flatnonzero(ta == g.edge_elements[e, k - 1])[0])
-        db = int(np.flatnonzero(tb == g.edge_elements[e, k])[0])
+    for na, nb, ee, z_, pp in _edge_records(g, lazy):
+        ta = g.tuples[g.node_tuple[na]]
+        tb = g.tuples[g.node_tuple[nb]]
+        da = int(np.flatnonzero(ta == ee[k - 1])[0])
+        db = int(np.flatnonzero(tb == ee[k])[0])
         maps = ED._hinge_maps(k, d1, D, da, db)
         for side in range(2):
-            A, b = C.piece_rows(el, g.cones, g.tuples, g.pieces.take(g.edge_pieces[e, side:side + 1]))
-            z = g.edge_z[e][maps[side]]
+            A, b = C.piece_rows(el, g.cones, g.tuples, g.pieces.take(pp[side:side + 1]))
+            z = z_[maps[side]]
             bad += int((A[0] @ z > b[0] + 1e-7).any())
+        w = z_[:(k + 1) * d1].reshape(k + 1, d1)
+        fc, _ = C.exact_fc(g, np.array([ee[:k], np.r_[ee[:k - 1], ee[k]]]),
+                           np.array([w[:k], np.r_[w[:k - 1], w[k:]]]), reference=True)
+        bad += int((~fc).sum())
     return bad
 
 
@@ -410,11 +427,22 @@ def test_compiled_edge_search_gives_the_edges_highs_gives():
     el = solid(trimesh.convex.convex_hull(rng.normal(size=(9, 3))))
     a = C.build_graph(el, mu=0.7)
     b = C.build_graph(el, mu=0.7, reference=True)
-    assert a.stats["edges"] > 100 and a.stats["box_lps"] > 0
+    assert a.stats["edges"] > 100
     assert np.array_equal(a.node_tuple, b.node_tuple)
     assert np.array_equal(a.edges, b.edges)
-    assert _edge_witnesses_in_both_pieces(a) == 0
-    assert _edge_witnesses_in_both_pieces(b) == 0
+    every = a.all_edges()
+    assert np.array_equal(every, b.all_edges())
+    assert a.hinges.ctx[4].lps > 0  # the joint search ran, with its boxes
+    # the forest spans: its components are those of every edge
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    adj = coo_matrix((np.ones(len(every)), (every[:, 0], every[:, 1])), shape=(a.n_nodes,) * 2)
+    assert connected_components(adj, directed=False)[0] == a.stats["components"]
+    assert {tuple(e) for e in a.edges.tolist()} <= {tuple(e) for e in every.tolist()}
+    for g in (a, b):
+        assert _edge_witnesses_in_both_pieces(g) == 0
+        assert _edge_witnesses_in_both_pieces(g, lazy=True) == 0
 
 
 def _claimed_by_node(g, node, elements, u):
@@ -435,7 +463,7 @@ def test_edges_against_brute_force_sampling():
     g = C.build_graph(poly(LSHAPE))
     el = g.elements
     rng = np.random.default_rng(3)
-    edges = {tuple(e) for e in g.edges.tolist()}
+    edges = {tuple(e) for e in g.all_edges().tolist()}
     for a, b in itertools.combinations(range(g.n_nodes), 2):
         ta, tb = g.tuples[g.node_tuple[a]], g.tuples[g.node_tuple[b]]
         if len(set(ta) & set(tb)) != 2:
@@ -449,9 +477,8 @@ def test_edges_against_brute_force_sampling():
         if both.any():
             assert (a, b) in edges
     # and every edge's witness lies in both nodes
-    for gi, (a, b) in enumerate(g.edges):
-        ee = g.edge_elements[gi]
-        w = g.edge_witness[gi]
+    for a, b, ee, z, _ in _edge_records(g, lazy=True):
+        w = z[:4].reshape(4, 1)
         ta, tb = g.tuples[g.node_tuple[a]], g.tuples[g.node_tuple[b]]
         pos = {int(e): w[i] for i, e in enumerate(ee[:2])}
         ua = np.array([pos.get(int(e), w[2]) for e in ta])[None]

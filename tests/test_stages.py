@@ -405,7 +405,7 @@ def test_bad_user_query_file_is_noted_and_random_queries_still_answered(box_stag
 
 # --------------------------------------------------------------------------- continuous graph
 
-CONTINUOUS = {"max_facets": 40, "max_choices": 4, "max_pieces": 4, "fit_samples": 8,
+CONTINUOUS = {"max_facets": 40, "max_choices": 4, "max_pieces": 2, "fit_samples": 8,
               "coverage_samples": 300, "queries": 3}
 FACET_TABLES = s_continuous.OUTPUTS
 

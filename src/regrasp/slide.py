@@ -3,7 +3,7 @@
 docs/design.md §7. A query gives a start and a goal grasp as finger
 positions on the object. Each is snapped to its nearest elements (edges or
 facets) and located in a piece of the graph. The node path with the fewest
-switches comes from a breadth-first search over the graph's edges; it
+switches comes from an A* search over the graph's edges (searched as it reaches them); it
 becomes steps:
 
 - ``slide``: the fingers move along a straight segment in the lifted space
@@ -31,6 +31,9 @@ MISSED = ("force closure, but outside the computed grasping sets (the sufficient
           "conditions miss it)")
 #: Samples per slide checked by the exact test.
 SLIDE_SAMPLES = 16
+#: Node expansions of the fewest-switch search before it takes the stored
+#: spanning forest's path.
+MAX_EXPANSIONS = 2000
 
 
 @dataclass
@@ -133,7 +136,52 @@ def _tuple_index(graph, elements):
 
 
 def _node_path(graph, start, goal):
-    """Fewest-switch node path: [(node, next node, edge)...], None when unreachable."""
+    """Fewest-switch node path: [(node, next node, edge record)...], None when unreachable.
+
+    A* over the graph's edges, each node's searched when the search first
+    expands it (:meth:`continuous.ContinuousGraph.edges_of`), with the bound
+    "elements of the goal's tuple not yet held" (a switch places one
+    element: admissible and consistent). After :data:`MAX_EXPANSIONS`
+    expansions it takes the path in the stored spanning forest instead (a
+    valid plan, perhaps with more switches).
+    """
+    import heapq
+
+    if start == goal:
+        return []
+    tuples = graph.tuples[graph.node_tuple]
+    want = tuples[goal]
+    k = tuples.shape[1]
+
+    def bound(n):
+        return k - int(np.isin(tuples[n], want).sum())
+
+    best = {start: 0}
+    prev = {}
+    heap = [(bound(start), 0, start)]
+    expansions = 0
+    while heap and expansions < MAX_EXPANSIONS:
+        _, neg, n = heapq.heappop(heap)
+        if n == goal:
+            path = []
+            while n != start:
+                p, rec = prev[n]
+                path.append((p, n, rec))
+                n = p
+            return path[::-1]
+        if -neg > best[n]:
+            continue
+        expansions += 1
+        for o, rec in graph.edges_of(n):
+            if best[n] + 1 < best.get(o, np.inf):
+                best[o] = best[n] + 1
+                prev[o] = (n, rec)
+                heapq.heappush(heap, (best[o] + bound(o), -best[o], o))
+    return _forest_path(graph, start, goal)
+
+
+def _forest_path(graph, start, goal):
+    """The node path in the stored spanning forest, None when unreachable."""
     from scipy.sparse.csgraph import breadth_first_order
 
     adj = graph.adjacency
@@ -144,7 +192,10 @@ def _node_path(graph, start, goal):
     n = goal
     while n != start:
         p = int(pred[n])
-        path.append((p, n, int(adj[p, n]) - 1))
+        g = int(adj[p, n]) - 1
+        rec = (int(graph.edges[g, 0]), int(graph.edges[g, 1]), graph.edge_elements[g],
+               graph.edge_z[g], graph.edge_pieces[g])
+        path.append((p, n, rec))
         n = p
     return path[::-1]
 
@@ -184,12 +235,12 @@ def _join_point(graph, p, q):
     return (za, zb) if p < q else (zb, za)
 
 
-def _edge_points(graph, g, forward):
-    """Lifted points of edge g's witness in its two pieces, in travel order."""
+def _edge_points(graph, rec, forward):
+    """Lifted points of an edge's witness in its two pieces, in travel order
+    (``rec = (node_a, node_b, elements, z, pieces)``)."""
     el = graph.elements
     k, d1, D = el.fingers, el.dim - 1, el.dim
-    ee = graph.edge_elements[g]
-    z = graph.edge_z[g]
+    _, _, ee, z, pieces = rec
     shared, own_a, own_b = ee[:k - 1], ee[k - 1], ee[k]
     upos = {int(e): z[i * d1:(i + 1) * d1] for i, e in enumerate(shared)}
     qa = z[(k + 1) * d1:(k + 1) * d1 + D]
@@ -203,13 +254,13 @@ def _edge_points(graph, g, forward):
 
     ea, za = lifted(own_a, z[(k - 1) * d1:k * d1], qa)
     eb, zb = lifted(own_b, z[k * d1:(k + 1) * d1], qb)
-    pa, pb = graph.edge_pieces[g]
+    pa, pb = pieces
     if forward:
         return (int(pa), ea, za), (int(pb), eb, zb), int(own_a), int(own_b)
     return (int(pb), eb, zb), (int(pa), ea, za), int(own_b), int(own_a)
 
 
-def plan(graph, start, goal, max_snap=None):
+def plan(graph, start, goal, max_snap=None, reach=True):
     """A switch-and-slide plan between two grasps given as positions.
 
     Parameters
@@ -220,6 +271,10 @@ def plan(graph, start, goal, max_snap=None):
     max_snap : float or None
         Refuse fingers farther than this from their element (world units);
         1 % of the object's radius when None.
+    reach : bool
+        Hold an end no piece contains through its own piece
+        (:func:`continuous.reach.reach`); False asks the stored pieces only
+        (as before; for benchmarks).
 
     Returns
     -------
@@ -230,7 +285,7 @@ def plan(graph, start, goal, max_snap=None):
     ends = []
     known = {}
     for name, pts in (("start", start), ("goal", goal)):
-        elements, piece, z, own, why = _end(graph, name, pts, max_snap)
+        elements, piece, z, own, why = _end(graph, name, pts, max_snap, reach)
         known[f"{name}_elements"] = elements
         if why:
             return SlidePlan(False, why, **known)
@@ -258,7 +313,7 @@ def plan(graph, start, goal, max_snap=None):
     return out
 
 
-def _end(graph, name, pts, max_snap):
+def _end(graph, name, pts, max_snap, reach=True):
     """Snap one end of a query to the object and locate it in the graph.
 
     Returns (elements, piece, z, own, reason): the lifted point ``z`` in the
@@ -274,7 +329,7 @@ def _end(graph, name, pts, max_snap):
     where = locate(graph, elements, u)
     if where:
         return elements, where[0][0], where[0][1], None, ""
-    ti = _tuple_index(graph, elements)
+    ti = _tuple_index(graph, elements) if reach else -1
     if ti >= 0:
         piece, z = C.reach(graph, np.array([ti]), u[None])
         if piece[0] >= 0:
@@ -305,9 +360,9 @@ def _segments(graph, path, start, goal):
         segments.append(("slide", cur_piece, cur_z, z_to, cur_el))
         cur_z = z_to
 
-    for a, b, g in path:
-        forward = graph.edges[g][0] == a
-        (pa, ea, za), (pb, eb, zb), rel, pl = _edge_points(graph, g, forward)
+    for a, b, rec in path:
+        forward = rec[0] == a
+        (pa, ea, za), (pb, eb, zb), rel, pl = _edge_points(graph, rec, forward)
         slide_to(pa, za)
         segments.append(("switch", eb, zb, rel, pl, za, ea))
         cur_piece, cur_z, cur_el = pb, zb, eb

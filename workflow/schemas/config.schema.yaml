@@ -133,7 +133,7 @@ properties:
         type: integer
         minimum: 1
         maximum: 64
-        default: 4
+        default: 2
       fit_samples:
         type: integer
         minimum: 0

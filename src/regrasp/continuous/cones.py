@@ -84,7 +84,7 @@ TILTS_3D = ((0.6, 0.4),)
 
 
 def cone_options(el, mu, cone_edges=constants.CONE_EDGES, margin=constants.MARGIN,
-                 shrink=SHRINK, sides=PYRAMID_SIDES):
+                 shrink=SHRINK, sides=PYRAMID_SIDES, balance="pyramid"):
     """The sub-cones of :func:`tuple_cones` for every element.
 
     The whole cone has half-angle ``alpha = atan(shrink * mu_eff * cos(pi /
@@ -94,7 +94,14 @@ def cone_options(el, mu, cone_edges=constants.CONE_EDGES, margin=constants.MARGI
     with half-angle ``theta``, ``beta + theta = alpha`` (:data:`TILTS_2D`,
     :data:`TILTS_3D`). In 3D each circular sub-cone is replaced by an
     inscribed ``sides``-sided pyramid, so it lies inside the circle.
+
+    ``balance`` is the cone of balanced pieces: ``"pyramid"``, the exact
+    test's pyramid shrunk (:func:`_balance_pyramid`), or ``"circle"``, the
+    whole sub-cone's inscribed pyramid (the representation before; for
+    benchmarks).
     """
+    if balance not in ("pyramid", "circle"):
+        raise ValueError(f"balance must be 'pyramid' or 'circle', got {balance!r}")
     mu_eff = float(mu) * (1.0 - float(margin))
     n = el.normal
     E, D = n.shape
@@ -146,6 +153,8 @@ def cone_options(el, mu, cone_edges=constants.CONE_EDGES, margin=constants.MARGI
         h = np.cross(g, np.roll(g, -1, axis=1))
         h *= np.sign(np.einsum("ekd,ed->ek", h, a))[:, :, None]
         rows[:, o] = h / np.linalg.norm(h, axis=2, keepdims=True)
+    if balance == "circle":
+        return Cones(axis, theta, rows, contains, alpha, rows[:, 0].copy(), alpha)
     mu_b = shrink * mu_eff
     return Cones(axis, theta, rows, contains, alpha,
                  _balance_pyramid(n, mu_b, int(cone_edges), sides), math.atan(mu_b))

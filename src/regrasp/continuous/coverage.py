@@ -15,7 +15,7 @@ from .exact import contains, exact_fc
 from .reach import reach
 
 
-def coverage(graph, samples=2000, seed=0):
+def coverage(graph, samples=2000, seed=0, reach_pieces=True):
     """How much of the force-closure grasps the graph holds.
 
     Samples uniform random tuples and uniform positions on their elements
@@ -31,7 +31,8 @@ def coverage(graph, samples=2000, seed=0):
         ``contained`` (FC and in a stored piece), ``false_claims`` (claimed,
         exact test says no: must be 0), ``coverage`` = covered / fc (NaN
         without FC samples), and its 95 % Wilson interval ``coverage_low``,
-        ``coverage_high``.
+        ``coverage_high``. With ``reach_pieces`` False only the stored
+        pieces are asked (as before; for benchmarks).
     """
     el = graph.elements
     rng = np.random.default_rng(seed)
@@ -52,7 +53,7 @@ def coverage(graph, samples=2000, seed=0):
         inside, _ = contains(graph, pidx, u[owner])
         np.logical_or.at(claimed, owner, inside)
     contained = int((claimed & fc).sum())
-    rest = np.flatnonzero(~claimed)
+    rest = np.flatnonzero(~claimed) if reach_pieces else np.zeros(0, np.int64)
     piece, _ = reach(graph, ti[rest], u[rest])
     claimed[rest] = piece >= 0
     n_fc = int(fc.sum())

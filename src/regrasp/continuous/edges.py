@@ -27,37 +27,122 @@ EDGE_CHUNK = 50000
 
 
 def find_edges(el, cones, tuples, pieces, ragged, piece_node, node_tuple, reference=False):
-    """Every edge among the nodes (the pieces' ``piece_node``, on ``node_tuple``).
+    """A spanning forest of the graph's edges, and so its exact components.
+
+    The candidate node pairs (nodes on tuples sharing ``k - 1`` elements)
+    are searched in rounds: each round picks, in the union-find of the
+    edges found so far, the pairs that would join two components (a forest
+    of them, :func:`regrasp.kernels.edges.forest_pick`) and searches them;
+    a pair whose nodes are already joined is never searched. When no
+    candidate pair joins two components any more, the components are those
+    of the whole graph. The other edges are not materialised: a plan finds
+    the ones it needs (:func:`edges_of`).
 
     Returns
     -------
     arrays : tuple
         ``edges (G, 2)``, ``edge_elements (G, k + 1)``, ``edge_witness (G,
         k + 1, D - 1)``, ``edge_pieces (G, 2)``, ``edge_z (G, W)`` as in
-        :class:`regrasp.continuous.ContinuousGraph`.
+        :class:`regrasp.continuous.ContinuousGraph`: the forest's edges.
     counts : dict
-        ``candidate_pairs``, ``pair_lps`` (all LPs of the search),
+        ``candidate_pairs`` (every pair that could be an edge),
+        ``searched_pairs``, ``pair_lps`` (all LPs of the search),
         ``joint_lps`` (those over two pieces), ``box_lps``, ``lp_fallback``
         (pairs HiGHS redid).
+    hinges : _Hinges
+        What :func:`edges_of` needs to search more edges later.
     """
-    k, d1 = el.fingers, el.dim - 1
     boxes = _Boxes(el, cones, tuples, pieces, reference)
-    hn, hdrop, bounds = _hinge_groups(tuples, node_tuple, len(el))
-    node_pieces = _node_pieces(piece_node, len(node_tuple))
-    cols = np.array([[i * d1 + j for i in range(k) if i != drop for j in range(d1)]
-                     for drop in range(k)], dtype=np.int64).reshape(k, (k - 1) * d1)
-    ctx = (el, cones, tuples, pieces, boxes, node_pieces, cols, reference, ragged)
-    counts = {"candidate_pairs": 0, "pair_lps": 0, "joint_lps": 0, "lp_fallback": 0}
+    hinges = _Hinges(el, tuples, pieces, ragged, piece_node, node_tuple, boxes, reference)
+    hn, hdrop = hinges.hn, hinges.hdrop
+    chunks = list(_candidate_pairs(hinges.bounds, hn, node_tuple))
+    ca = np.concatenate([c[0] for c in chunks]) if chunks else np.zeros(0, np.int64)
+    cb = np.concatenate([c[1] for c in chunks]) if chunks else np.zeros(0, np.int64)
+    del chunks
+    na, nb_ = np.ascontiguousarray(hn[ca]), np.ascontiguousarray(hn[cb])
+    counts = {"candidate_pairs": len(ca), "searched_pairs": 0, "pair_lps": 0, "joint_lps": 0,
+              "lp_fallback": 0}
+    parent = np.arange(len(node_tuple), dtype=np.int64)
+    live = np.ones(len(ca), dtype=bool)
+    pick = np.zeros(len(ca), dtype=bool)
     found_parts = []
-    for ca, cb in _candidate_pairs(bounds, hn, node_tuple):
-        res, nl, nj, fb = _edge_search(ctx, hn[ca], hn[cb], hdrop[ca], hdrop[cb])
-        counts["candidate_pairs"] += len(ca)
-        counts["pair_lps"] += nl
-        counts["joint_lps"] += nj
-        counts["lp_fallback"] += fb
-        found_parts.append(res)
+    while True:
+        _kedges.forest_pick(parent, parent.copy(), na, nb_, live, pick)
+        idx = np.flatnonzero(pick)
+        if not len(idx):
+            break
+        live[idx] = False
+        for lo in range(0, len(idx), EDGE_CHUNK):
+            sub = idx[lo:lo + EDGE_CHUNK]
+            res, nl, nj, fb = _edge_search(hinges.ctx, na[sub], nb_[sub], hdrop[ca[sub]],
+                                           hdrop[cb[sub]])
+            counts["searched_pairs"] += len(sub)
+            counts["pair_lps"] += nl
+            counts["joint_lps"] += nj
+            counts["lp_fallback"] += fb
+            found_parts.append(res)
+            _kedges.forest_join(parent, res[0], res[1])
     counts["box_lps"] = boxes.lps
-    return _edge_arrays(el, tuples, node_tuple, found_parts), counts
+    return _edge_arrays(el, tuples, node_tuple, found_parts), counts, hinges
+
+
+class _Hinges:
+    """The hinge groups of the nodes and the search context, to find edges
+    when a plan asks for them (:func:`edges_of`)."""
+
+    def __init__(self, el, tuples, pieces, ragged, piece_node, node_tuple, boxes, reference):
+        k, d1 = el.fingers, el.dim - 1
+        self.hn, self.hdrop, self.bounds = _hinge_groups(tuples, node_tuple, len(el))
+        # the hinge group of every (node, released finger)
+        group = np.repeat(np.arange(len(self.bounds) - 1), np.diff(self.bounds))
+        self.group_of = np.zeros((len(node_tuple), k), dtype=np.int64)
+        self.group_of[self.hn, self.hdrop] = group
+        self.node_tuple = node_tuple
+        node_pieces = _node_pieces(piece_node, len(node_tuple))
+        cols = np.array([[i * d1 + j for i in range(k) if i != drop for j in range(d1)]
+                         for drop in range(k)], dtype=np.int64).reshape(k, (k - 1) * d1)
+        self.ctx = (el, boxes.args[1], tuples, pieces, boxes, node_pieces, cols, reference, ragged)
+        self.cache = {}
+
+    def neighbours(self, node):
+        """Candidate partners of a node: (other node, own released finger,
+        other's released finger), nodes on the node's own tuple left out."""
+        k = self.group_of.shape[1]
+        out_n, out_da, out_db = [], [], []
+        for drop in range(k):
+            g = self.group_of[node, drop]
+            s_, e_ = self.bounds[g], self.bounds[g + 1]
+            m = self.hn[s_:e_]
+            keep = self.node_tuple[m] != self.node_tuple[node]
+            out_n.append(m[keep])
+            out_da.append(np.full(int(keep.sum()), drop, np.int64))
+            out_db.append(self.hdrop[s_:e_][keep])
+        return np.concatenate(out_n), np.concatenate(out_da), np.concatenate(out_db)
+
+
+def edges_of(hinges, node):
+    """Every edge of a node, searched now (and cached): a list of
+    ``(other node, record)`` with ``record = (node_a, node_b, elements (k +
+    1,), z (W,), pieces (2,))`` in the layout of the stored edges
+    (``node_a < node_b``)."""
+    if node in hinges.cache:
+        return hinges.cache[node]
+    other, da, db = hinges.neighbours(node)
+    a = np.minimum(other, node)
+    b = np.maximum(other, node)
+    first = node < other
+    d_a = np.where(first, da, db)
+    d_b = np.where(first, db, da)
+    out = []
+    if len(other):
+        res, _, _, _ = _edge_search(hinges.ctx, a, b, d_a, d_b)
+        el, tuples, node_tuple = hinges.ctx[0], hinges.ctx[2], hinges.node_tuple
+        e, ee, _, ep, ez = _edge_arrays(el, tuples, node_tuple, [res])
+        for i in range(len(e)):
+            o = int(e[i, 1]) if e[i, 0] == node else int(e[i, 0])
+            out.append((o, (int(e[i, 0]), int(e[i, 1]), ee[i], ez[i], ep[i])))
+    hinges.cache[node] = out
+    return out
 
 
 def _hinge_groups(tuples, node_tuple, E):

@@ -16,14 +16,35 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import constants
-from .cones import SHRINK, Cones, cone_options
-from .edges import find_edges
+from ..kernels import edges as _kedges
+from .cones import PYRAMID_SIDES, SHRINK, Cones, cone_options
+from .edges import edges_of, find_edges
 from .elements import Elements
-from .pieces import Pieces, _candidate_pieces
+from .pieces import FIT_SAMPLES, Pieces, _candidate_pieces
 from .rows import TOUCH, _joint_solve, _piece_cheb, _ragged_rows, lifted_dim
 
 #: A piece needs a Chebyshev radius above this (normalised units) to count.
 MIN_RADIUS = 1e-6
+#: Objects with few tuples get more effort per tuple (:func:`effort`): up to
+#: this many fitted grasps and pieces in all, and at most
+#: :data:`MOST_FIT` and :data:`MOST_PIECES` per tuple.
+FIT_BUDGET = 2 ** 19
+PIECE_BUDGET = 2 ** 16
+MOST_FIT = 64
+MOST_PIECES = 16
+
+
+def effort(tuples, fit_samples, max_pieces):
+    """Fitted grasps and pieces per tuple for an object with ``tuples`` tuples.
+
+    The configured values are the least; an object with few tuples gets up
+    to :data:`FIT_BUDGET` fitted grasps and :data:`PIECE_BUDGET` pieces in
+    all (a 12-facet solid has 495 tuples, a 40-facet one 91,390), so its
+    build costs about what a big object's does and holds more.
+    """
+    T = max(int(tuples), 1)
+    return (max(int(fit_samples), min(MOST_FIT, FIT_BUDGET // T)),
+            max(int(max_pieces), min(MOST_PIECES, PIECE_BUDGET // T)))
 
 
 @dataclass
@@ -45,7 +66,10 @@ class ContinuousGraph:
         The node's widest piece (its witness is that piece's centre).
     node_component : (N,) int64
     edges : (G, 2) int64
-        ``node_a < node_b``.
+        ``node_a < node_b``: a spanning forest of the graph's edges (one
+        tree per component; :func:`.edges.find_edges`). The other edges are
+        not materialised: :meth:`edges_of` searches a node's edges when a
+        plan needs them.
     edge_witness : (G, k + 1, D - 1) float64 and edge_elements (G, k + 1)
         The switching grasp: the ``k - 1`` shared fingers, then node a's own
         finger, then node b's.
@@ -57,6 +81,7 @@ class ContinuousGraph:
     joins : dict (piece_a, piece_b) -> z, one per node-internal join
         ``z = (u, q_a, q_b)``.
     stats : dict
+    hinges : the hinge groups and search context of :meth:`edges_of`
     """
 
     elements: Elements
@@ -77,6 +102,7 @@ class ContinuousGraph:
     edge_z: np.ndarray
     joins: dict
     stats: dict
+    hinges: object = None
 
     @property
     def n_nodes(self):
@@ -91,6 +117,20 @@ class ContinuousGraph:
         a, b = self.edges[:, 0], self.edges[:, 1]
         ids = np.arange(1, G + 1)
         return csr_matrix((np.r_[ids, ids], (np.r_[a, b], np.r_[b, a])), shape=(N, N))
+
+    def edges_of(self, node):
+        """Every edge of a node (searched when first asked, then cached): a
+        list of ``(other node, (node_a, node_b, elements, z, pieces))``."""
+        return edges_of(self.hinges, int(node))
+
+    def all_edges(self):
+        """Every edge of the graph, searched now: (G, 2) int64 node pairs,
+        ``node_a < node_b``, sorted. Costs an edge search per candidate
+        pair: for tests and small objects (the build stores a spanning
+        forest only)."""
+        pairs = {(min(n, o), max(n, o)) for n in range(self.n_nodes) for o, _ in
+                 self.edges_of(n)}
+        return np.array(sorted(pairs), dtype=np.int64).reshape(-1, 2)
 
     @functools.cached_property
     def join_neighbours(self):
@@ -143,8 +183,9 @@ def _components(n, a, b):
 
 
 def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=constants.MARGIN,
-                shrink=SHRINK, max_choices=4, max_pieces=4, reference=False, max_tuples=None,
-                fit_samples=None, seed=0):
+                shrink=SHRINK, max_choices=4, max_pieces=2, reference=False, max_tuples=None,
+                fit_samples=None, seed=0, balance="pyramid", sides=None, fixed=None,
+                adapt=True):
     """Pieces, nodes, edges and components of an object's continuous graph.
 
     Parameters
@@ -158,16 +199,25 @@ def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=con
         Sub-cone choices tried per tuple (widest first), each with every
         choice of sides.
     max_pieces : int
-        Pieces kept per tuple (the widest, by Chebyshev radius).
+        Pieces kept per tuple (the widest, by Chebyshev radius); with
+        ``adapt``, raised for objects with few tuples (:func:`effort`).
     reference : bool
         Solve every Chebyshev LP with HiGHS (slow; for tests and benchmarks).
     max_tuples : int or None
         Refuse objects with more tuples than this (ValueError).
     fit_samples : int or None
         Random grasps per tuple that balanced stresses are fitted to (3D
-        only; :data:`.pieces.FIT_SAMPLES` when None, 0 for none).
+        only; :data:`.pieces.FIT_SAMPLES` when None, 0 for none); with
+        ``adapt``, raised for objects with few tuples (:func:`effort`).
     seed : int
         Seed of those random grasps.
+    balance, sides, fixed
+        The cone of balanced pieces, the sides of the sub-cone pyramids
+        (:func:`.cones.cone_options`) and whether concurrent and fixed
+        pattern pieces are built (None: in 2D only); ``"circle"``, 6 and
+        True were the representation before, kept for benchmarks.
+    adapt : bool
+        Raise the effort per tuple of objects with few tuples.
 
     Returns
     -------
@@ -175,16 +225,25 @@ def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=con
     """
     t0 = time.perf_counter()
     tuples = _tuples(el, max_tuples)
-    cones = cone_options(el, mu, cone_edges, margin, shrink)
-    cand = _candidate_pieces(el, cones, tuples, max_choices, fit_samples, seed)
+    cones = cone_options(el, mu, cone_edges, margin, shrink,
+                         PYRAMID_SIDES if sides is None else int(sides), balance)
+    if el.dim == 2:
+        fit_samples = 0
+    elif fit_samples is None:
+        fit_samples = FIT_SAMPLES
+    if adapt:
+        fit_samples, max_pieces = effort(len(tuples), fit_samples, max_pieces)
+        if el.dim == 2:
+            fit_samples = 0
+    cand = _candidate_pieces(el, cones, tuples, max_choices, fit_samples, seed, fixed)
     pieces, fallback = _widest_pieces(el, cones, tuples, cand, max_pieces, reference)
     t1 = time.perf_counter()
     ragged = _ragged_rows(el, cones, tuples, pieces)
     piece_node, node_tuple, node_piece, joins, join_lps, join_fallback = _nodes(
         el, pieces, ragged, max_pieces, reference)
     t2 = time.perf_counter()
-    arrays, counts = find_edges(el, cones, tuples, pieces, ragged, piece_node, node_tuple,
-                                reference)
+    arrays, counts, hinges = find_edges(el, cones, tuples, pieces, ragged, piece_node,
+                                        node_tuple, reference)
     edges, edge_elements, edge_witness, edge_pieces, edge_z = arrays
     node_component = _components(len(node_tuple), edges[:, 0], edges[:, 1])
     t3 = time.perf_counter()
@@ -192,10 +251,12 @@ def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=con
     counts["lp_fallback"] += fallback + join_fallback
     stats = _stats(el, tuples, cand, pieces, node_component, len(edges), counts,
                    (t0, t1, t2, t3))
+    stats.update(fit_samples=int(fit_samples), max_pieces=int(max_pieces))
     return ContinuousGraph(el, cones, float(mu), int(cone_edges), float(margin),
                            tuples.astype(np.int32), pieces, piece_node.astype(np.int64),
                            node_tuple, node_piece, node_component.astype(np.int64), edges,
-                           edge_elements, edge_witness, edge_pieces, edge_z, joins, stats)
+                           edge_elements, edge_witness, edge_pieces, edge_z, joins, stats,
+                           hinges)
 
 
 def _tuples(el, max_tuples=None):
@@ -232,7 +293,9 @@ def _widest_pieces(el, cones, tuples, cand, max_pieces, reference=False):
 
 
 def _nodes(el, pieces, ragged, max_pieces, reference=False):
-    """Nodes: the pieces of one tuple that meet (pieces are grouped by tuple).
+    """Nodes: the pieces of one tuple that meet (pieces are grouped by tuple),
+    joined by a spanning forest of the meetings (one LP over both pieces
+    with ``u`` tied each).
 
     Returns piece_node, node_tuple, node_piece (node ids in the order of
     their widest, i.e. smallest, piece), the joins ``{(pa, pb): z}``, the
@@ -250,23 +313,39 @@ def _nodes(el, pieces, ragged, max_pieces, reference=False):
     pa_all = np.concatenate(ia) if ia else np.zeros(0, np.int64)
     pb_all = np.concatenate(ib) if ib else np.zeros(0, np.int64)
     joins = {}
-    hit = np.zeros(0, np.int64)
-    fallback = 0
-    if len(pa_all):
-        base = np.arange(V)
-        map_a = base  # u then q_a
-        map_b = np.where(base < U, base, base + D)  # u then q_b
-        r, c, fallback = _joint_solve(ragged, pa_all, pb_all,
-                                      np.repeat(map_a[None], len(pa_all), 0),
-                                      np.repeat(map_b[None], len(pa_all), 0), U + 2 * D,
-                                      reference)
-        hit = np.flatnonzero(r > -TOUCH)
-        joins = dict(zip(zip(pa_all[hit].tolist(), pb_all[hit].tolist()), c[hit]))
-    piece_node = _components(P, pa_all[hit], pb_all[hit])
+    fallback = solved = 0
+    base = np.arange(V)
+    map_a = base  # u then q_a
+    map_b = np.where(base < U, base, base + D)  # u then q_b
+    # a spanning forest of the joins, in rounds: a pair already joined
+    # through others is never solved (the components are the same)
+    parent = np.arange(P, dtype=np.int64)
+    live = np.ones(len(pa_all), dtype=bool)
+    pick = np.zeros(len(pa_all), dtype=bool)
+    found_a, found_b = [], []
+    while len(pa_all):
+        _kedges.forest_pick(parent, parent.copy(), pa_all, pb_all, live, pick)
+        idx = np.flatnonzero(pick)
+        if not len(idx):
+            break
+        live[idx] = False
+        r, c, fb = _joint_solve(ragged, pa_all[idx], pb_all[idx],
+                                np.repeat(map_a[None], len(idx), 0),
+                                np.repeat(map_b[None], len(idx), 0), U + 2 * D, reference)
+        fallback += fb
+        solved += len(idx)
+        hit = idx[r > -TOUCH]
+        joins.update(zip(zip(pa_all[hit].tolist(), pb_all[hit].tolist()), c[r > -TOUCH]))
+        _kedges.forest_join(parent, pa_all[hit], pb_all[hit])
+        found_a.append(pa_all[hit])
+        found_b.append(pb_all[hit])
+    fa = np.concatenate(found_a) if found_a else np.zeros(0, np.int64)
+    fb_ = np.concatenate(found_b) if found_b else np.zeros(0, np.int64)
+    piece_node = _components(P, fa, fb_)
     N = int(piece_node.max()) + 1 if P else 0
     node_piece = np.full(N, P, dtype=np.int64)
     np.minimum.at(node_piece, piece_node, np.arange(P))
-    return piece_node, pieces.tuple[node_piece], node_piece, joins, len(pa_all), fallback
+    return piece_node, pieces.tuple[node_piece], node_piece, joins, solved, fallback
 
 
 def _stats(el, tuples, cand, pieces, node_component, n_edges, counts, times):
@@ -280,7 +359,8 @@ def _stats(el, tuples, cand, pieces, node_component, n_edges, counts, times):
         "candidate_pieces": len(cand), "pieces": len(pieces),
         "nodes": N, "edges": n_edges, "components": int(len(sizes)),
         "largest_component": int(sizes.max()) if N else 0,
-        "candidate_pairs": int(counts["candidate_pairs"]), "pair_lps": int(counts["pair_lps"]),
+        "candidate_pairs": int(counts["candidate_pairs"]),
+        "searched_pairs": int(counts["searched_pairs"]), "pair_lps": int(counts["pair_lps"]),
         "joint_lps": int(counts["joint_lps"]), "box_lps": int(counts["box_lps"]),
         "lps": int(counts["lps"]), "lp_fallback": int(counts["lp_fallback"]),
         "seconds_pieces": t1 - t0, "seconds_nodes": t2 - t1,

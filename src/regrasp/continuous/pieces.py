@@ -224,11 +224,21 @@ def _fitted(el, cones, tuples, live, samples, rng):
     return which[ok], S
 
 
-def _candidate_pieces(el, cones, tuples, max_choices=None, fit_samples=None, seed=0):
-    """Every candidate piece (before its LP)."""
+def _candidate_pieces(el, cones, tuples, max_choices=None, fit_samples=None, seed=0,
+                      fixed=None):
+    """Every candidate piece (before its LP).
+
+    ``fixed``: build the concurrent pieces and the balanced pieces of fixed
+    stress patterns (None: in 2D only; in 3D the fitted stresses hold as
+    much without them, at a fifth of the candidates).
+    """
     k = el.fingers
     fit_samples = 0 if el.dim == 2 else FIT_SAMPLES if fit_samples is None else int(fit_samples)
-    which, choice = tuple_cones(cones, tuples, max_choices)
+    fixed = el.dim == 2 if fixed is None else bool(fixed)
+    if fixed:
+        which, choice = tuple_cones(cones, tuples, max_choices)
+    else:
+        which, choice = np.zeros(0, np.int64), np.zeros((0, k), np.int8)
     signs = np.array(np.meshgrid(*[[1, -1]] * k, indexing="ij")).reshape(k, -1).T.astype(np.int8)
     S = len(signs)
     C = len(which)
@@ -239,11 +249,12 @@ def _candidate_pieces(el, cones, tuples, max_choices=None, fit_samples=None, see
     live = np.flatnonzero(~_hopeless(cones.axis[:, 0], tuples, cones.balance_alpha)
                           & ~_line_prone(el.normal[tuples], cones.balance_alpha)) if T else \
         np.zeros(0, np.int64)
-    table = balance_stresses(k)
+    table = balance_stresses(k) if fixed else np.zeros((0, k, k))
     nw = len(table)
     # the rank-one patterns with either global sign, the others pushing only
-    pat = np.r_[np.arange(nw), np.arange(len(balance_weights(k)))]
-    psign = np.r_[np.ones(nw, np.int8), -np.ones(len(balance_weights(k)), np.int8)]
+    nr = len(balance_weights(k)) if fixed else 0
+    pat = np.r_[np.arange(nw), np.arange(nr)].astype(np.int64)
+    psign = np.r_[np.ones(nw, np.int8), -np.ones(nr, np.int8)]
     L = len(live) * len(pat)
     bsides = np.zeros((L, k), np.int8)
     bsides[:, 0] = np.tile(psign, len(live))

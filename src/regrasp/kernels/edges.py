@@ -18,6 +18,7 @@ ragged: ``Ar[start[p]:start[p + 1]], br[...]`` (see
 import numba as nb
 import numpy as np
 
+from .enumerate import find
 from .lp import cheb_one, cheb_work, fill_fixed, fill_pair, max_rows
 from . import njit
 
@@ -204,3 +205,36 @@ def edges_joint(Ar, br, start, box, node_pieces, cols, ca, cb, da, db, k, d1, ca
                     wp[g, 1] = q2[t]
                     break
             nlps[g] = n
+
+
+@njit(nogil=True)
+def forest_pick(parent, trial, a, b, live, pick):
+    """Candidate pairs that would grow a spanning forest.
+
+    For the ``live`` pairs ``(a[i], b[i])`` in order: a pair whose nodes the
+    union-find ``parent`` (the edges found) already joins is no longer live;
+    otherwise ``pick[i]`` when ``trial`` (a copy of ``parent`` that the
+    picks join tentatively, thrown away after) does not join them yet.
+    """
+    for i in range(a.shape[0]):
+        pick[i] = False
+        if not live[i]:
+            continue
+        if find(parent, a[i]) == find(parent, b[i]):
+            live[i] = False
+            continue
+        ra = find(trial, a[i])
+        rb = find(trial, b[i])
+        if ra != rb:
+            pick[i] = True
+            trial[ra] = rb
+
+
+@njit(nogil=True)
+def forest_join(parent, a, b):
+    """Join the found edges ``(a[i], b[i])`` in the union-find ``parent``."""
+    for i in range(a.shape[0]):
+        ra = find(parent, a[i])
+        rb = find(parent, b[i])
+        if ra != rb:
+            parent[ra] = rb
