@@ -425,8 +425,8 @@ def test_compiled_edge_search_gives_the_edges_highs_gives():
     # joint kernels, the lazy boxes and HiGHS must agree on every edge
     rng = np.random.default_rng(11)
     el = solid(trimesh.convex.convex_hull(rng.normal(size=(9, 3))))
-    a = C.build_graph(el, mu=0.7)
-    b = C.build_graph(el, mu=0.7, reference=True)
+    a = C.build_graph(el, mu=0.7, adapt=False)
+    b = C.build_graph(el, mu=0.7, reference=True, adapt=False)
     assert a.stats["edges"] > 100
     assert np.array_equal(a.node_tuple, b.node_tuple)
     assert np.array_equal(a.edges, b.edges)
@@ -500,20 +500,23 @@ def _recount_coverage(g, samples, seed):
     s, p = np.nonzero(ti[:, None] == g.pieces.tuple[None, :])
     inside, _ = C.contains(g, p, u[s])
     claimed = np.bincount(s[inside], minlength=samples) > 0
-    # the others, one at a time with HiGHS: where the grasp's own piece meets
-    # a stored piece, the meeting point is in that piece and the slide to it
-    # is force closure all the way
+    # the others, one at a time: where the grasp's trail of own pieces meets a
+    # stored piece, the meeting point is in that piece and every slide of the
+    # trail is force closure all the way (HiGHS)
     k, d1 = el.fingers, el.dim - 1
     for t in np.flatnonzero(~claimed):
-        piece, z = C.reach(g, ti[t:t + 1], u[t:t + 1], reference=True)
+        piece, z, trail = C.reach(g, ti[t:t + 1], u[t:t + 1])
         if piece[0] < 0:
             continue
         assert g.pieces.tuple[piece[0]] == ti[t]
         meet = z[0, :k * d1].reshape(1, k, d1)
         assert C.contains(g, piece, meet)[0][0]
-        path = (1 - np.linspace(0, 1, 9))[:, None, None] * u[t] + \
-            np.linspace(0, 1, 9)[:, None, None] * meet[0]
-        assert C.exact_fc(g, np.repeat(elements[t:t + 1], 9, 0), path, reference=True)[0].all()
+        way = np.vstack([u[t].reshape(1, -1), trail[0], meet.reshape(1, -1)])
+        s_ = np.linspace(0, 1, 9)[:, None]
+        path = np.concatenate([(1 - s_) * a + s_ * b for a, b in zip(way[:-1], way[1:])])
+        fc_path, _ = C.exact_fc(g, np.repeat(elements[t:t + 1], len(path), 0),
+                                path.reshape(-1, k, d1), reference=True)
+        assert fc_path.all()
         claimed[t] = True
     return fc, claimed
 

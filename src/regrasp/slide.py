@@ -297,12 +297,15 @@ def plan(graph, start, goal, max_snap=None, reach=True):
         out.reason = "start and goal are in different components"
         return out
     segments = _segments(graph, _node_path(graph, sn, gn), (se, sp, sz), (gp, gz))
-    # an end held through its own piece slides in it to where it meets the graph
+    # an end held through its own pieces slides along its trail to where it
+    # meets the graph (each slide inside one own piece)
     if sown is not None:
-        segments.insert(0, ("slide", -1, sown, sz, se))
-        sz = sown
+        way = sown + [sz]
+        segments[:0] = [("slide", -1, a, b, se) for a, b in zip(way[:-1], way[1:])]
+        sz = sown[0]
     if gown is not None:
-        segments.append(("slide", -1, gz, gown, ge))
+        way = [gz] + gown[::-1]
+        segments += [("slide", -1, a, b, ge) for a, b in zip(way[:-1], way[1:])]
     steps, checks, wide, dense = _steps(graph, segments, se, sz)
     out.switches = sum(s.action == "switch" for s in steps)
     out.slides = sum(s.action == "slide" for s in steps)
@@ -318,9 +321,9 @@ def _end(graph, name, pts, max_snap, reach=True):
 
     Returns (elements, piece, z, own, reason): the lifted point ``z`` in the
     first piece that contains the grasp; or, for a grasp no piece contains,
-    where its own piece meets a piece (:func:`continuous.reach.reach`), with
-    the grasp itself as ``own`` (a lifted point) to slide from; or piece -1
-    with the reason why there is none.
+    where its trail of own pieces meets a piece (:func:`continuous.reach.reach`),
+    with ``own`` the grasp and its waypoints (lifted points) to slide along;
+    or piece -1 with the reason why there is none.
     """
     elements, u, dist = snap(graph, pts)
     if dist > max_snap:
@@ -331,9 +334,11 @@ def _end(graph, name, pts, max_snap, reach=True):
         return elements, where[0][0], where[0][1], None, ""
     ti = _tuple_index(graph, elements) if reach else -1
     if ti >= 0:
-        piece, z = C.reach(graph, np.array([ti]), u[None])
+        piece, z, trail = C.reach(graph, np.array([ti]), u[None])
         if piece[0] >= 0:
-            return elements, int(piece[0]), z[0], np.r_[u.reshape(-1), np.zeros(graph.elements.dim)], ""
+            q = np.zeros(graph.elements.dim)
+            own = [np.r_[w, q] for w in np.vstack([u.reshape(1, -1), trail[0]])]
+            return elements, int(piece[0]), z[0], own, ""
     fc, _ = C.exact_fc(graph, elements[None], u[None], reference=True)
     why = MISSED if fc[0] else "not force closure"
     return elements, -1, None, None, f"{name} grasp is {why}"

@@ -54,7 +54,7 @@ def coverage(graph, samples=2000, seed=0, reach_pieces=True):
         np.logical_or.at(claimed, owner, inside)
     contained = int((claimed & fc).sum())
     rest = np.flatnonzero(~claimed) if reach_pieces else np.zeros(0, np.int64)
-    piece, _ = reach(graph, ti[rest], u[rest])
+    piece, _, _ = reach(graph, ti[rest], u[rest])
     claimed[rest] = piece >= 0
     n_fc = int(fc.sum())
     covered = int((claimed & fc).sum())

@@ -185,15 +185,23 @@ def _line_prone(normals, alpha, margin=LINE_MARGIN):
     return (dots >= math.cos(min(2 * alpha + margin, np.pi / 2))).all(axis=(1, 2))
 
 
+#: Grasps drawn for fitting handled at once (bounds memory).
+FIT_CHUNK = 65536
+
+
 def _fitted(el, cones, tuples, live, samples, rng):
     """Stresses fitted to sampled grasps of the ``live`` tuples.
 
     For ``samples`` uniform random grasps of every live tuple, the most
-    robust stress that balances forces strictly inside the whole sub-cones
-    (:func:`regrasp.kernels.pieces.fit_stresses`). Every 4 contacts in general
-    position have their equilibria exactly the stresses (6 of each), so a
-    grasp with equilibrium forces inside the cones always has one, and the
-    piece of that stress holds the grasp and the grasps around it.
+    robust stress that balances forces strictly inside the balance
+    pyramids (:func:`regrasp.kernels.pieces.fit_stresses`; grasps that have
+    none fail fast, so the pieces go where a tuple's force-closure mass
+    is: filtering them first with the compiled FC test cost more than it
+    saved, 2.1 s of wrenches against 0.9 s of fits on the banana). Every 4
+    contacts in general position have their equilibria exactly the
+    stresses (6 of each), so a grasp with equilibrium forces inside the
+    cones always has one, and the piece of that stress holds the grasp and
+    the grasps around it.
 
     Returns
     -------
@@ -203,25 +211,31 @@ def _fitted(el, cones, tuples, live, samples, rng):
         Symmetric stresses (zero diagonal).
     """
     k, D = el.fingers, el.dim
-    L = len(live) * samples
-    if L == 0:
-        return np.zeros(0, np.int64), np.zeros((0, k, k))
-    which = np.repeat(live, samples)
-    elements = tuples[which]
-    u = _sample_region(el, elements.reshape(-1), rng).reshape(L, k, D - 1)
-    x = el.origin[elements] + np.einsum("lkij,lkj->lki", el.basis[elements], u)
     npairs = k * (k - 1) // 2
-    status = np.zeros(L, dtype=np.int8)
-    radius = np.zeros(L)
-    cvec = np.zeros((L, npairs))
-    _kpieces.fit_stresses(_geometry(el, cones), np.ascontiguousarray(elements),
-                          np.ascontiguousarray(x), lp.CAP, status, radius, cvec)
-    ok = np.flatnonzero((status == 1) & (radius > FIT_MIN_RADIUS))
-    S = np.zeros((len(ok), k, k))
     iu, ju = np.triu_indices(k, 1)
-    S[:, iu, ju] = cvec[ok]
-    S[:, ju, iu] = cvec[ok]
-    return which[ok], S
+    out_w, out_s = [], []
+    per = max(1, FIT_CHUNK // max(int(samples), 1))
+    for lo in range(0, len(live) * (samples > 0), per):
+        which = np.repeat(live[lo:lo + per], samples)
+        L = len(which)
+        elements = tuples[which]
+        u = _sample_region(el, elements.reshape(-1), rng).reshape(L, k, D - 1)
+        x = el.origin[elements] + np.einsum("lkij,lkj->lki", el.basis[elements], u)
+        status = np.zeros(L, dtype=np.int8)
+        radius = np.zeros(L)
+        cvec = np.zeros((L, npairs))
+        if L:
+            _kpieces.fit_stresses(_geometry(el, cones), np.ascontiguousarray(elements),
+                                  np.ascontiguousarray(x), lp.CAP, status, radius, cvec)
+        ok = np.flatnonzero((status == 1) & (radius > FIT_MIN_RADIUS))
+        S = np.zeros((len(ok), k, k))
+        S[:, iu, ju] = cvec[ok]
+        S[:, ju, iu] = cvec[ok]
+        out_w.append(which[ok])
+        out_s.append(S)
+    if not out_w:
+        return np.zeros(0, np.int64), np.zeros((0, k, k))
+    return np.concatenate(out_w).astype(np.int64), np.concatenate(out_s)
 
 
 def _candidate_pieces(el, cones, tuples, max_choices=None, fit_samples=None, seed=0,

@@ -10,12 +10,14 @@ stored piece of the tuple (one joint LP with the positions tied,
 :func:`reach`), the straight slide from ``u`` to the meeting point stays in
 the grasp's own piece, and from there the graph takes over: the grasp is
 *held* by that piece's node. The meeting point is where the slide enters
-the graph.
+the graph. A grasp whose own piece meets none *hops* towards the tuple's
+widest stored piece, through the own pieces of waypoints, up to
+:data:`HOPS` times (:func:`reach`).
 
 Nothing is added to the graph: a node, as a set, is its stored pieces and
-every such own piece that meets them, and :func:`reach` is the membership
-test of that set (sufficient: it tries one stress per grasp, the most
-robust).
+every grasp joined to them by such a trail of own pieces, and
+:func:`reach` is the membership test of that set (sufficient: it tries one
+stress per waypoint, the most robust, and one direction).
 """
 
 import numpy as np
@@ -67,12 +69,8 @@ def own_pieces(graph, ti, u):
     S[:, ju, iu] = S[:, iu, ju]
     idx = np.flatnonzero(ok)
     if len(idx):
-        pieces = Pieces(ti[idx], np.full(len(idx), KIND_BALANCED, np.int8),
-                        np.zeros((len(idx), k), np.int8),
-                        np.eye(1, k, dtype=np.int8).repeat(len(idx), axis=0),
-                        np.full((len(idx), 2), -1, np.int8), np.arange(len(idx), dtype=np.int64),
-                        stresses=S[idx])
-        A, b = piece_rows(el, graph.cones, graph.tuples.astype(np.int64), pieces)
+        A, b = piece_rows(el, graph.cones, graph.tuples.astype(np.int64),
+                          _balanced(ti[idx], S[idx]))
         U = k * (D - 1)
         slack = b - np.einsum("pmu,pu->pm", A[:, :, :U], u[idx].reshape(-1, U))
         norm = np.linalg.norm(A, axis=2)
@@ -82,12 +80,25 @@ def own_pieces(graph, ti, u):
     return ok, S
 
 
-def reach(graph, ti, u, reference=False):
-    """Where grasps missed by the pieces enter the graph through their own piece.
+#: Hops a grasp may take toward a stored piece through its own pieces.
+HOPS = 8
+#: A hop goes this share of the way to its own piece's border.
+HOP_STEP = 0.9
 
-    For every grasp, the stored pieces of its tuple are tried widest first
-    against the grasp's own piece (:func:`own_pieces`); the first that meets
-    it is kept.
+
+def reach(graph, ti, u, reference=False, hops=HOPS):
+    """Where grasps missed by the pieces enter the graph through their own pieces.
+
+    A grasp's own piece (:func:`own_pieces`) is tried against the stored
+    pieces of its tuple, widest first (one joint LP each; the first that
+    meets it is kept). When none does, the grasp *hops*: it slides inside
+    its own piece straight towards the centre of the tuple's widest stored
+    piece, :data:`HOP_STEP` of the way to the piece's border (or to the
+    centre, when the piece holds it: then the grasp has arrived), and the
+    waypoint's own piece is tried in turn, up to ``hops`` times. Every
+    slide of the trail lies in one convex piece of force-closure grasps (the
+    waypoint is strictly inside the piece it leaves and inside its own), so
+    the whole trail is force closure.
 
     Parameters
     ----------
@@ -96,6 +107,7 @@ def reach(graph, ti, u, reference=False):
     u : (G, k, D - 1) float
     reference : bool
         HiGHS for every joint LP.
+    hops : int
 
     Returns
     -------
@@ -103,13 +115,77 @@ def reach(graph, ti, u, reference=False):
         The stored piece reached, -1 where none is.
     z : (G, V) float64
         The meeting point as a lifted point of that piece (positions, then
-        its concurrency point); the straight slide from ``u`` to its
-        positions lies in the grasp's own piece.
+        its concurrency point).
+    trail : list of (h, k (D - 1)) float64
+        Per grasp, the waypoints after it (none when its own piece met a
+        stored piece at once); the last slide goes from the last waypoint
+        (or the grasp) to the positions of ``z``.
+    """
+    el = graph.elements
+    k, d1 = el.fingers, el.dim - 1
+    U = k * d1
+    ti = np.asarray(ti, dtype=np.int64)
+    G = len(ti)
+    cur = np.asarray(u, dtype=np.float64).reshape(G, U).copy()
+    piece = np.full(G, -1, dtype=np.int64)
+    z = np.zeros((G, lifted_dim(el)))
+    trail = [[] for _ in range(G)]
+    pt = graph.pieces.tuple
+    first = np.searchsorted(pt, ti)
+    act = np.flatnonzero(np.searchsorted(pt, ti, side="right") > first)
+    for hop in range(hops + 1):
+        if not len(act):
+            break
+        p, zz, ok, S = _meet(graph, ti[act], cur[act], reference)
+        hit = p >= 0
+        piece[act[hit]] = p[hit]
+        z[act[hit]] = zz[hit]
+        go = ok & ~hit
+        act, S = act[go], S[go]
+        if hop == hops or not len(act):
+            break
+        # a hop towards the widest stored piece's centre, inside the own piece
+        target = graph.pieces.centre[first[act]]
+        d = target[:, :U] - cur[act]
+        pieces = _balanced(ti[act], S)
+        A, b = piece_rows(el, graph.cones, graph.tuples.astype(np.int64), pieces)
+        Ad = np.einsum("pmu,pu->pm", A[:, :, :U], d)
+        slack = b - np.einsum("pmu,pu->pm", A[:, :, :U], cur[act])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tmax = np.where(Ad > 1e-15, slack / Ad, np.inf).min(axis=1)
+        there = tmax >= 1.0
+        for i, g in enumerate(act):
+            if there[i]:
+                trail[g].append(target[i, :U].copy())
+            else:
+                trail[g].append(cur[g] + HOP_STEP * tmax[i] * d[i])
+        # the centre is in its stored piece: arrived
+        piece[act[there]] = first[act[there]]
+        z[act[there]] = target[there]
+        cur[act[~there]] = cur[act[~there]] + (HOP_STEP * tmax[~there])[:, None] * d[~there]
+        act = act[~there]
+    for g in np.flatnonzero(piece < 0):
+        trail[g] = []
+    return piece, z, [np.array(t).reshape(-1, U) for t in trail]
+
+
+def _balanced(ti, S):
+    """Balanced pieces of the stresses ``S (n, k, k)`` on tuples ``ti``."""
+    n, k = len(ti), S.shape[1]
+    return Pieces(np.asarray(ti, dtype=np.int64), np.full(n, KIND_BALANCED, np.int8),
+                  np.zeros((n, k), np.int8), np.eye(1, k, dtype=np.int8).repeat(n, axis=0),
+                  np.full((n, 2), -1, np.int8), np.arange(n, dtype=np.int64), stresses=S)
+
+
+def _meet(graph, ti, u, reference=False):
+    """Whether each grasp's own piece meets a stored piece of its tuple.
+
+    Returns piece (-1 where none), the meeting point z, whether the grasp
+    has an own piece (ok) and its stress.
     """
     el = graph.elements
     k, d1, D = el.fingers, el.dim - 1, el.dim
     U, V = k * d1, lifted_dim(el)
-    ti = np.asarray(ti, dtype=np.int64)
     G = len(ti)
     piece = np.full(G, -1, dtype=np.int64)
     z = np.zeros((G, V))
@@ -120,14 +196,13 @@ def reach(graph, ti, u, reference=False):
     hi = np.searchsorted(pt, ti[todo], side="right")
     todo, lo, hi = todo[hi > lo], lo[hi > lo], hi[hi > lo]
     if not len(todo):
-        return piece, z
+        return piece, z, ok, S
     # the own pieces after the stored pieces they are tried against
     stored = np.concatenate([np.arange(a, b) for a, b in zip(lo, hi)])
     n = len(todo)
     base = len(graph.pieces.stresses)
-    own = Pieces(ti[todo], np.full(n, KIND_BALANCED, np.int8), np.zeros((n, k), np.int8),
-                 np.eye(1, k, dtype=np.int8).repeat(n, axis=0), np.full((n, 2), -1, np.int8),
-                 base + np.arange(n, dtype=np.int64))
+    own = _balanced(ti[todo], S[todo])
+    own.weight = base + np.arange(n, dtype=np.int64)
     sub = graph.pieces.take(stored)
     both = Pieces(*[np.concatenate([getattr(sub, f), getattr(own, f)]) for f in
                     ("tuple", "kind", "choice", "sides", "pair", "weight")],
@@ -149,4 +224,4 @@ def reach(graph, ti, u, reference=False):
     j = first[got]
     piece[todo[got]] = stored[j]
     z[todo[got]] = np.concatenate([c[j, :U], c[j, U + D:U + 2 * D]], axis=1)
-    return piece, z
+    return piece, z, ok, S
