@@ -23,9 +23,8 @@ the way a user meets them, against the previous representation in the same run.
    agree).
 
 Each figure is measured for the current representation (balance pyramid,
-grasps held through their own piece) and for the previous one (balanced
-pieces in the sub-cone's inscribed hexagon, a grasp held only when a stored
-piece contains it), in the same run. Every build runs in its own process so
+fitted stresses, effort by tuple count, grasps held through their own
+pieces) and for the previous pieces (:data:`PREVIOUS`), in the same run. Every build runs in its own process so
 its peak RSS is its own.
 """
 
@@ -37,8 +36,14 @@ import time
 import numpy as np
 
 MU = 0.5
-CURRENT = {"balance": "pyramid", "sides": None, "reach": True}
-PREVIOUS = {"balance": "circle", "sides": 6, "reach": False}
+CURRENT = {"build": {}, "reach": True}
+#: The pieces before: balanced pieces in the hexagon inside the circle inside
+#: the exact pyramid, concurrent and fixed-pattern pieces in 3D too, 4 pieces
+#: per tuple whatever the object, and a grasp held only when a stored piece
+#: contains it. (Its edges are spanning forests too: the old search of every
+#: edge is gone; it cost 28 s and 0.5 GB of witnesses on the 40-facet prism.)
+PREVIOUS = {"build": {"balance": "circle", "sides": 6, "fixed": True, "adapt": False,
+                      "max_pieces": 4}, "reach": False}
 
 
 def shapes():
@@ -130,9 +135,9 @@ def _measure(job, out):
 
     m = prism(arg) if kind == "prism" else dict(shapes())[arg]
     el = elements(m)
-    C.build_graph(elements(prism(8)), mu=MU, balance=rep["balance"], sides=rep["sides"])
+    C.build_graph(elements(prism(8)), mu=MU, **rep["build"])
     t = time.perf_counter()
-    g = C.build_graph(el, mu=MU, balance=rep["balance"], sides=rep["sides"], **settings)
+    g = C.build_graph(el, mu=MU, **dict(rep["build"], **settings))
     build = time.perf_counter() - t
     t = time.perf_counter()
     cov = C.coverage(g, samples=samples, seed=1, reach_pieces=rep["reach"])

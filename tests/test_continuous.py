@@ -542,6 +542,76 @@ def test_cube_coverage(graphs):
         assert (n @ n.T < -0.99).any()
 
 
+def test_no_false_claims_on_ten_thousand_samples_of_a_random_polyhedron():
+    # the compiled exact test (HiGHS where undecided) on 10,000 uniform grasps
+    # of a polyhedron no other test uses: none that the graph holds fails it
+    rng = np.random.default_rng(2026)
+    g = C.build_graph(solid(trimesh.convex.convex_hull(rng.normal(size=(14, 3)) * [1, 0.8, 0.6])))
+    cov = C.coverage(g, samples=10000, seed=4)
+    assert cov["samples"] == 10000 and cov["fc"] > 1000
+    assert cov["false_claims"] == 0
+    assert cov["covered"] > cov["contained"]  # own pieces and hops hold more
+
+
+def test_bridging_pieces_join_nodes_and_are_force_closure():
+    # the regular tetrahedron's one tuple: its pieces fall into several
+    # nodes; trails of own pieces between them are stored and join some
+    from regrasp import shapes
+
+    g = C.build_graph(solid(shapes.regular_tetrahedron()))
+    nb = g.stats["bridge_pieces"]
+    assert nb >= 1
+    P = len(g.pieces)
+    # every piece's centre, the bridges' too, passes the exact test
+    k, d1 = g.elements.fingers, g.elements.dim - 1
+    u = g.pieces.centre[:, :k * d1].reshape(P, k, d1)
+    fc, _ = C.exact_fc(g, g.tuples[g.pieces.tuple], u, reference=True)
+    assert fc.all()
+    # a bridge piece is never a node of its own: it joins a node's pieces
+    sizes = np.bincount(g.piece_node)
+    bridged = np.flatnonzero(g.pieces.weight >= len(g.pieces.stresses) - nb)
+    assert (sizes[g.piece_node[bridged]] >= 2).all()
+    # every join point lies in both of its pieces
+    for (a, b), z in g.joins.items():
+        for p_, zz in zip((a, b), slide_join(g, a, b)):
+            assert C.contains(g, [p_], zz[None, :k * d1].reshape(1, k, d1))[0][0]
+
+
+def slide_join(g, a, b):
+    from regrasp import slide
+
+    return slide._join_point(g, a, b)
+
+
+def test_square_coverage_floor_from_the_pair_guarantee(graphs):
+    # two fingers on opposite sides whose segment lies in both (shrunk) cones
+    # are force closure on their own (Nguyen), and every triple of the
+    # square's sides holds one opposite pair, whose pair piece is stored:
+    # every sampled grasp meeting that closed-form condition must be held
+    g = graphs["square"]
+    el = g.elements
+    assert (g.pieces.kind == C.KIND_PAIR).sum() >= len(g.tuples)
+    rng = np.random.default_rng(0)
+    n = 3000
+    ti = rng.integers(0, len(g.tuples), size=n)
+    elements = g.tuples[ti].astype(np.int64)
+    u = EL._sample_region(el, elements.reshape(-1), rng).reshape(n, 3, 1)
+    x = el.world(elements, u)  # (n, 3, 2), the unit square
+    tan = C.SHRINK * 0.5 * (1 - 0.01)  # the graph's mu and margin (defaults)
+    floor = np.zeros(n, dtype=bool)
+    for i, j in itertools.combinations(range(3), 2):
+        d = x[:, j] - x[:, i]
+        opposite = (el.normal[elements[:, i]] * el.normal[elements[:, j]]).sum(axis=1) < -0.99
+        across = np.abs(d).max(axis=1)  # 1 between opposite sides
+        along = np.abs(d).min(axis=1)
+        floor |= opposite & (along < 0.999 * tan * across)
+    fc, claimed = _recount_coverage(g, samples=n, seed=0)
+    assert floor.sum() > 300
+    assert fc[floor].all() and claimed[floor].all()
+    cov = C.coverage(g, samples=n, seed=0)
+    assert cov["covered"] >= floor.sum()
+
+
 def test_polygon_coverage_is_high(graphs):
     for name in ("square", "L"):
         cov = C.coverage(graphs[name], samples=3000, seed=0)

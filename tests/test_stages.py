@@ -662,7 +662,8 @@ def test_a_facet_plan_failing_its_exact_check_is_reported_not_fatal(tmp_path, mo
 
 
 def test_facet_queries_missed_by_the_pieces_are_counted(box_stages, tmp_path):
-    """A user query from an FC grasp that no piece holds: reported as missed, and counted."""
+    """A user query from an FC grasp the graph does not hold (no piece contains it,
+    no trail of own pieces reaches one): reported as missed, and counted."""
     from regrasp import continuous, slide
     from regrasp.continuous.elements import _sample_region
 
@@ -672,11 +673,12 @@ def test_facet_queries_missed_by_the_pieces_are_counted(box_stages, tmp_path):
     g, _ = s_continuous._build(el, CONTINUOUS, FRICTION, 0)
     rng = np.random.default_rng(5)
     missed = None
-    for _ in range(200):  # the box's pieces hold a few % of its FC grasps
+    for _ in range(2000):  # the box's graph holds most of its FC grasps
         tup = g.tuples[rng.integers(len(g.tuples))]
         u = _sample_region(el, tup.astype(np.int64), rng).reshape(len(tup), 2)
         fc, _ = continuous.exact_fc(g, tup[None], u[None], reference=True)
-        if fc[0] and not slide.locate(g, tup, u):
+        ti = slide._tuple_index(g, tup)
+        if fc[0] and not slide.locate(g, tup, u) and continuous.reach(g, [ti], u[None])[0][0] < 0:
             missed = g.positions(tup, u)
             break
     assert missed is not None

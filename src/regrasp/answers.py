@@ -112,8 +112,10 @@ def node_positions(graph):
 def continuous_jobs(graph, node_pos, count, seed, user_path=None):
     """The switch-and-slide queries to answer: random ones, then the user's.
 
-    A random query goes from one node's witness to the centre of a random
-    piece of another node (of the same node when there is only one).
+    A random query goes from a random node's witness to the centre of a
+    random piece of another node of its component (of the same node when
+    its component has no other): queries across components would only say
+    what ``facet_components`` says.
 
     Returns
     -------
@@ -129,7 +131,9 @@ def continuous_jobs(graph, node_pos, count, seed, user_path=None):
     rng = np.random.default_rng(seed)
     jobs = []
     for _ in range(int(count) if N else 0):
-        a, b = rng.choice(N, size=2, replace=False) if N > 1 else (0, 0)
+        a = int(rng.integers(N))
+        mates = np.flatnonzero((g.node_component == g.node_component[a]) & (np.arange(N) != a))
+        b = int(rng.choice(mates)) if len(mates) else a
         pb = int(rng.choice(np.flatnonzero(g.piece_node == b)))
         ub = g.pieces.centre[pb, :k * d1].reshape(k, d1)
         jobs.append(("random", node_pos[a].reshape(k, 3),

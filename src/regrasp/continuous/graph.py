@@ -20,7 +20,8 @@ from ..kernels import edges as _kedges
 from .cones import PYRAMID_SIDES, SHRINK, Cones, cone_options
 from .edges import edges_of, find_edges
 from .elements import Elements
-from .pieces import FIT_SAMPLES, Pieces, _candidate_pieces
+from .pieces import FIT_SAMPLES, KIND_BALANCED, Pieces, _candidate_pieces
+from .reach import bridges
 from .rows import TOUCH, _joint_solve, _piece_cheb, _ragged_rows, lifted_dim
 
 #: A piece needs a Chebyshev radius above this (normalised units) to count.
@@ -241,6 +242,18 @@ def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=con
     ragged = _ragged_rows(el, cones, tuples, pieces)
     piece_node, node_tuple, node_piece, joins, join_lps, join_fallback = _nodes(
         el, pieces, ragged, max_pieces, reference)
+    # own pieces that bridge a tuple's nodes, then the nodes again
+    bt, bs = bridges(el, cones, tuples, pieces, piece_node, node_piece)
+    n_bridges = 0
+    if len(bt):
+        del ragged, joins
+        pieces, n_bridges, fb = _with_bridges(el, cones, tuples, pieces, bt, bs, reference)
+        fallback += fb
+        ragged = _ragged_rows(el, cones, tuples, pieces)
+        piece_node, node_tuple, node_piece, joins, more_lps, more_fallback = _nodes(
+            el, pieces, ragged, max_pieces, reference)
+        join_lps += more_lps
+        join_fallback += more_fallback
     t2 = time.perf_counter()
     arrays, counts, hinges = find_edges(el, cones, tuples, pieces, ragged, piece_node,
                                         node_tuple, reference)
@@ -251,7 +264,8 @@ def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=con
     counts["lp_fallback"] += fallback + join_fallback
     stats = _stats(el, tuples, cand, pieces, node_component, len(edges), counts,
                    (t0, t1, t2, t3))
-    stats.update(fit_samples=int(fit_samples), max_pieces=int(max_pieces))
+    stats.update(fit_samples=int(fit_samples), max_pieces=int(max_pieces),
+                 bridge_pieces=int(n_bridges))
     return ContinuousGraph(el, cones, float(mu), int(cone_edges), float(margin),
                            tuples.astype(np.int32), pieces, piece_node.astype(np.int64),
                            node_tuple, node_piece, node_component.astype(np.int64), edges,
@@ -292,6 +306,30 @@ def _widest_pieces(el, cones, tuples, cand, max_pieces, reference=False):
     return pieces, fallback
 
 
+def _with_bridges(el, cones, tuples, pieces, bt, bs, reference=False):
+    """The pieces with the bridging pieces ``(tuple bt, stress bs)`` of
+    :func:`.reach.bridges` added (those with an interior), after the pieces
+    of their tuple (whose first stays the widest): (pieces, added, LP
+    fallback)."""
+    k = el.fingers
+    n = len(bt)
+    base = len(pieces.stresses)
+    new = Pieces(bt, np.full(n, KIND_BALANCED, np.int8), np.zeros((n, k), np.int8),
+                 np.eye(1, k, dtype=np.int8).repeat(n, axis=0), np.full((n, 2), -1, np.int8),
+                 base + np.arange(n, dtype=np.int64), stresses=np.concatenate([pieces.stresses, bs]))
+    radius, centre, fallback = _piece_cheb(el, cones, tuples, new, reference)
+    ok = np.flatnonzero(radius > MIN_RADIUS)
+    fields = ("tuple", "kind", "choice", "sides", "pair", "weight", "radius", "centre")
+    new.radius, new.centre = radius, centre
+    new = new.take(ok)
+    both = Pieces(*[np.concatenate([getattr(pieces, f), getattr(new, f)]) for f in fields[:6]],
+                  stresses=new.stresses,
+                  radius=np.concatenate([pieces.radius, new.radius]),
+                  centre=np.concatenate([pieces.centre, new.centre]))
+    order = np.lexsort((np.arange(len(both)), both.tuple))
+    return both.take(order), len(ok), fallback
+
+
 def _nodes(el, pieces, ragged, max_pieces, reference=False):
     """Nodes: the pieces of one tuple that meet (pieces are grouped by tuple),
     joined by a spanning forest of the meetings (one LP over both pieces
@@ -306,7 +344,8 @@ def _nodes(el, pieces, ragged, max_pieces, reference=False):
     V = lifted_dim(el)
     P = len(pieces)
     ia, ib = [], []
-    for off in range(1, max(int(max_pieces), 1)):
+    most = int(np.bincount(pieces.tuple).max()) if P else 0
+    for off in range(1, max(most, 1)):
         same = np.flatnonzero(pieces.tuple[:-off] == pieces.tuple[off:]) if P > off else []
         ia.append(np.asarray(same, dtype=np.int64))
         ib.append(np.asarray(same, dtype=np.int64) + off)

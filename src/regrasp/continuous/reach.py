@@ -86,7 +86,7 @@ HOPS = 8
 HOP_STEP = 0.9
 
 
-def reach(graph, ti, u, reference=False, hops=HOPS):
+def reach(graph, ti, u, reference=False, hops=HOPS, exclude=None, stresses=False):
     """Where grasps missed by the pieces enter the graph through their own pieces.
 
     A grasp's own piece (:func:`own_pieces`) is tried against the stored
@@ -108,6 +108,12 @@ def reach(graph, ti, u, reference=False, hops=HOPS):
     reference : bool
         HiGHS for every joint LP.
     hops : int
+    exclude : (G,) int or None
+        A node per grasp whose pieces do not count (its target is then the
+        widest piece of the tuple's first other node); with ``graph.piece_node``.
+    stresses : bool
+        Also return, per grasp, the stresses (h, k, k) of the own pieces of
+        its trail, the grasp's first (for :func:`bridges`).
 
     Returns
     -------
@@ -133,10 +139,23 @@ def reach(graph, ti, u, reference=False, hops=HOPS):
     pt = graph.pieces.tuple
     first = np.searchsorted(pt, ti)
     act = np.flatnonzero(np.searchsorted(pt, ti, side="right") > first)
+    ex = None if exclude is None else np.asarray(exclude, dtype=np.int64)
+    if ex is not None:
+        # the target: the widest piece not of the excluded node
+        for i in act:
+            own = graph.piece_node[first[i]] == ex[i]
+            while own and first[i] + 1 < len(pt) and pt[first[i] + 1] == ti[i]:
+                first[i] += 1
+                own = graph.piece_node[first[i]] == ex[i]
+        act = act[graph.piece_node[first[act]] != ex[act]]
+    used = [[] for _ in range(G)]
     for hop in range(hops + 1):
         if not len(act):
             break
-        p, zz, ok, S = _meet(graph, ti[act], cur[act], reference)
+        p, zz, ok, S = _meet(graph, ti[act], cur[act], reference,
+                             None if ex is None else ex[act])
+        for i in np.flatnonzero(ok):
+            used[act[i]].append(S[i])
         hit = p >= 0
         piece[act[hit]] = p[hit]
         z[act[hit]] = zz[hit]
@@ -166,7 +185,12 @@ def reach(graph, ti, u, reference=False, hops=HOPS):
         act = act[~there]
     for g in np.flatnonzero(piece < 0):
         trail[g] = []
-    return piece, z, [np.array(t).reshape(-1, U) for t in trail]
+        used[g] = []
+    trail = [np.array(t).reshape(-1, U) for t in trail]
+    if stresses:
+        k = el.fingers
+        return piece, z, trail, [np.array(t).reshape(-1, k, k) for t in used]
+    return piece, z, trail
 
 
 def _balanced(ti, S):
@@ -177,8 +201,9 @@ def _balanced(ti, S):
                   np.full((n, 2), -1, np.int8), np.arange(n, dtype=np.int64), stresses=S)
 
 
-def _meet(graph, ti, u, reference=False):
-    """Whether each grasp's own piece meets a stored piece of its tuple.
+def _meet(graph, ti, u, reference=False, exclude=None):
+    """Whether each grasp's own piece meets a stored piece of its tuple (not
+    of its ``exclude`` node).
 
     Returns piece (-1 where none), the meeting point z, whether the grasp
     has an own piece (ok) and its stress.
@@ -199,6 +224,15 @@ def _meet(graph, ti, u, reference=False):
         return piece, z, ok, S
     # the own pieces after the stored pieces they are tried against
     stored = np.concatenate([np.arange(a, b) for a, b in zip(lo, hi)])
+    if exclude is not None:
+        keep = graph.piece_node[stored] != np.repeat(exclude[todo], hi - lo)
+        cnt = np.bincount(np.repeat(np.arange(len(todo)), hi - lo)[keep], minlength=len(todo))
+        stored = stored[keep]
+        todo = todo[cnt > 0]
+        lo = np.zeros(len(todo), np.int64)
+        hi = cnt[cnt > 0]
+        if not len(todo):
+            return piece, z, ok, S
     n = len(todo)
     base = len(graph.pieces.stresses)
     own = _balanced(ti[todo], S[todo])
@@ -210,6 +244,7 @@ def _meet(graph, ti, u, reference=False):
     ragged = _ragged_rows(el, graph.cones, graph.tuples.astype(np.int64), both)
     counts = hi - lo
     pa = np.repeat(len(stored) + np.arange(n), counts)  # own piece
+    # (stored is grouped by grasp, in tuple order: widest first)
     pb = np.arange(len(stored))                          # stored piece (in ``sub``)
     cols = np.arange(V)
     map_a = np.repeat(cols[None], len(pa), 0)                        # u, q_own
@@ -225,3 +260,36 @@ def _meet(graph, ti, u, reference=False):
     piece[todo[got]] = stored[j]
     z[todo[got]] = np.concatenate([c[j, :U], c[j, U + D:U + 2 * D]], axis=1)
     return piece, z, ok, S
+
+
+def bridges(el, cones, tuples, pieces, piece_node, node_piece, hops=HOPS):
+    """Own pieces that join a tuple's nodes: for every node but a tuple's
+    first (widest), the trail of own pieces from its witness (its widest
+    piece's centre) that reaches a piece of another node of the tuple
+    (:func:`reach` with the node excluded). The trail's pieces share its
+    waypoints, the first holds the witness and the last meets that piece,
+    so once they are stored the node joins them (one LP each) and the two
+    nodes become one.
+
+    Returns (tuple (B,) int64, stresses (B, k, k)) of the bridging pieces.
+    """
+    from types import SimpleNamespace
+
+    k, d1 = el.fingers, el.dim - 1
+    U = k * d1
+    N = len(node_piece)
+    ntup = pieces.tuple[node_piece] if N else np.zeros(0, np.int64)
+    first = np.r_[True, ntup[1:] != ntup[:-1]] if N else np.zeros(0, bool)
+    todo = np.flatnonzero(~first)
+    if not len(todo):
+        return np.zeros(0, np.int64), np.zeros((0, k, k))
+    ctx = SimpleNamespace(elements=el, cones=cones, tuples=tuples, pieces=pieces,
+                          piece_node=piece_node)
+    piece, _, _, used = reach(ctx, ntup[todo], pieces.centre[node_piece[todo], :U]
+                              .reshape(-1, k, d1), hops=hops, exclude=todo, stresses=True)
+    got = np.flatnonzero(piece >= 0)
+    if not len(got):
+        return np.zeros(0, np.int64), np.zeros((0, k, k))
+    counts = np.array([len(used[g]) for g in got])
+    return (np.repeat(ntup[todo[got]], counts).astype(np.int64),
+            np.concatenate([used[g] for g in got]))
