@@ -1,5 +1,6 @@
 """Continuous switching graphs of polygons and polyhedra (regrasp.continuous)."""
 
+import importlib
 import itertools
 
 import numpy as np
@@ -551,6 +552,37 @@ def test_no_false_claims_on_ten_thousand_samples_of_a_random_polyhedron():
     assert cov["samples"] == 10000 and cov["fc"] > 1000
     assert cov["false_claims"] == 0
     assert cov["covered"] > cov["contained"]  # own pieces and hops hold more
+
+
+@pytest.mark.parametrize("name", ["cube", "ico"])
+def test_solid_coverage_floor_from_the_own_piece_guarantee(graphs, name):
+    # a grasp whose own piece (its most robust stress) holds the centre of a
+    # stored piece of its tuple meets that piece, so the graph must hold it:
+    # decided here by evaluating the own piece's rows at the centres, not by
+    # the joint LPs of reach; every such sample must be held
+    RE = importlib.import_module("regrasp.continuous.reach")
+
+    g = graphs[name]
+    el = g.elements
+    k, d1 = el.fingers, el.dim - 1
+    n = 2000
+    rng = np.random.default_rng(0)
+    ti = rng.integers(0, len(g.tuples), size=n)
+    elements = g.tuples[ti].astype(np.int64)
+    u = EL._sample_region(el, elements.reshape(-1), rng).reshape(n, k, d1)
+    fc, claimed = _recount_coverage(g, samples=n, seed=0)
+    ok, S = C.own_pieces(g, ti, u)
+    idx = np.flatnonzero(ok)
+    A, b = C.piece_rows(el, g.cones, g.tuples, RE._balanced(ti[idx], S[idx]))
+    floor = np.zeros(n, dtype=bool)
+    pt = g.pieces.tuple
+    for j, t in enumerate(idx):
+        lo, hi = np.searchsorted(pt, ti[t]), np.searchsorted(pt, ti[t], side="right")
+        c = g.pieces.centre[lo:hi, :k * d1]
+        inside = (c @ A[j][:, :k * d1].T <= b[j][None] - 1e-9).all(axis=1)
+        floor[t] = inside.any()
+    assert floor.sum() > 20
+    assert fc[floor].all() and claimed[floor].all()
 
 
 def test_bridging_pieces_join_nodes_and_are_force_closure():
