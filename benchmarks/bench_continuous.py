@@ -29,6 +29,7 @@ its peak RSS is its own.
 """
 
 import argparse
+import itertools
 import multiprocessing as mp
 import resource
 import time
@@ -224,16 +225,17 @@ def compiled_vs_highs(facets, lps=2000, small=12):
 
     el = elements(prism(facets))
     cones = C.cone_options(el, MU)
-    tuples = np.array(list(__import__("itertools").combinations(range(len(el)), 4)))
-    cand = _candidate_pieces(el, cones, tuples[::50], 4)
+    # every 50th tuple: a sample of the candidate pieces
+    tuples = np.array(list(itertools.combinations(range(len(el)), 4)))[::50]
+    cand = _candidate_pieces(el, cones, tuples, 4)
     idx = np.random.default_rng(0).choice(len(cand), size=min(lps, len(cand)), replace=False)
     sub = cand.take(idx)
-    _piece_cheb(el, cones, tuples[::50], sub.take(np.arange(10)))
+    _piece_cheb(el, cones, tuples, sub.take(np.arange(10)))
     t = time.perf_counter()
-    r1, _, _ = _piece_cheb(el, cones, tuples[::50], sub)
+    r1, _, _ = _piece_cheb(el, cones, tuples, sub)
     tk = time.perf_counter() - t
     t = time.perf_counter()
-    r2, _, _ = _piece_cheb(el, cones, tuples[::50], sub, reference=True)
+    r2, _, _ = _piece_cheb(el, cones, tuples, sub, reference=True)
     th = time.perf_counter() - t
     print(f"piece LPs: kernel {len(idx) / tk:,.0f}/s, HiGHS {len(idx) / th:,.0f}/s "
           f"({th / tk:.0f}x); max |radius difference| {np.abs(r1 - r2).max():.1e}")

@@ -1,6 +1,5 @@
 """Continuous switching graphs of polygons and polyhedra (regrasp.continuous)."""
 
-import importlib
 import itertools
 
 import numpy as np
@@ -560,8 +559,6 @@ def test_solid_coverage_floor_from_the_own_piece_guarantee(graphs, name):
     # stored piece of its tuple meets that piece, so the graph must hold it:
     # decided here by evaluating the own piece's rows at the centres, not by
     # the joint LPs of reach; every such sample must be held
-    RE = importlib.import_module("regrasp.continuous.reach")
-
     g = graphs[name]
     el = g.elements
     k, d1 = el.fingers, el.dim - 1
@@ -573,7 +570,7 @@ def test_solid_coverage_floor_from_the_own_piece_guarantee(graphs, name):
     fc, claimed = _recount_coverage(g, samples=n, seed=0)
     ok, S = C.own_pieces(g, ti, u)
     idx = np.flatnonzero(ok)
-    A, b = C.piece_rows(el, g.cones, g.tuples, RE._balanced(ti[idx], S[idx]))
+    A, b = C.piece_rows(el, g.cones, g.tuples, PC._balanced(ti[idx], S[idx]))
     floor = np.zeros(n, dtype=bool)
     pt = g.pieces.tuple
     for j, t in enumerate(idx):

@@ -30,12 +30,9 @@ def find_edges(el, cones, tuples, pieces, ragged, piece_node, node_tuple, refere
     """A spanning forest of the graph's edges, and so its exact components.
 
     The candidate node pairs (nodes on tuples sharing ``k - 1`` elements)
-    are searched in rounds: each round picks, in the union-find of the
-    edges found so far, the pairs that would join two components (a forest
-    of them, :func:`regrasp.kernels.edges.forest_pick`) and searches them;
-    a pair whose nodes are already joined is never searched. When no
-    candidate pair joins two components any more, the components are those
-    of the whole graph. The other edges are not materialised: a plan finds
+    are searched by :func:`spanning_forest`: a pair whose nodes are already
+    joined is never searched, and the components are those of the whole
+    graph. The other edges are not materialised: a plan finds
     the ones it needs (:func:`edges_of`).
 
     Returns
@@ -53,7 +50,7 @@ def find_edges(el, cones, tuples, pieces, ragged, piece_node, node_tuple, refere
         What :func:`edges_of` needs to search more edges later.
     """
     boxes = _Boxes(el, cones, tuples, pieces, reference)
-    hinges = _Hinges(el, tuples, pieces, ragged, piece_node, node_tuple, boxes, reference)
+    hinges = _Hinges(el, cones, tuples, pieces, ragged, piece_node, node_tuple, boxes, reference)
     hn, hdrop = hinges.hn, hinges.hdrop
     chunks = list(_candidate_pairs(hinges.bounds, hn, node_tuple))
     ca = np.concatenate([c[0] for c in chunks]) if chunks else np.zeros(0, np.int64)
@@ -62,35 +59,63 @@ def find_edges(el, cones, tuples, pieces, ragged, piece_node, node_tuple, refere
     na, nb_ = np.ascontiguousarray(hn[ca]), np.ascontiguousarray(hn[cb])
     counts = {"candidate_pairs": len(ca), "searched_pairs": 0, "pair_lps": 0, "joint_lps": 0,
               "lp_fallback": 0}
-    parent = np.arange(len(node_tuple), dtype=np.int64)
-    live = np.ones(len(ca), dtype=bool)
-    pick = np.zeros(len(ca), dtype=bool)
     found_parts = []
-    while True:
-        _kedges.forest_pick(parent, parent.copy(), na, nb_, live, pick)
-        idx = np.flatnonzero(pick)
-        if not len(idx):
-            break
-        live[idx] = False
+
+    def search(idx):
+        hit = []
         for lo in range(0, len(idx), EDGE_CHUNK):
             sub = idx[lo:lo + EDGE_CHUNK]
-            res, nl, nj, fb = _edge_search(hinges.ctx, na[sub], nb_[sub], hdrop[ca[sub]],
-                                           hdrop[cb[sub]])
+            res, nl, nj, fb, h = _edge_search(hinges.ctx, na[sub], nb_[sub], hdrop[ca[sub]],
+                                              hdrop[cb[sub]])
             counts["searched_pairs"] += len(sub)
             counts["pair_lps"] += nl
             counts["joint_lps"] += nj
             counts["lp_fallback"] += fb
             found_parts.append(res)
-            _kedges.forest_join(parent, res[0], res[1])
+            hit.append(sub[h])
+        return np.concatenate(hit)
+
+    spanning_forest(len(node_tuple), na, nb_, search)
     counts["box_lps"] = boxes.lps
     return _edge_arrays(el, tuples, node_tuple, found_parts), counts, hinges
+
+
+def spanning_forest(n, a, b, search):
+    """A spanning forest of the pairs ``(a[i], b[i])`` of ``n`` vertices that
+    ``search`` finds joined, searching as few as it can.
+
+    In rounds: the pairs that would join two components of the union-find
+    of what was found so far, a forest of them
+    (:func:`regrasp.kernels.edges.forest_pick`), go to ``search(idx)``,
+    which returns the positions among ``idx`` it found joined; a pair whose
+    ends are already joined is never searched. When no pair joins two
+    components any more, the components are those of every pair ``search``
+    would find. Returns the positions found, in the order found.
+    """
+    a = np.ascontiguousarray(a, dtype=np.int64)
+    b = np.ascontiguousarray(b, dtype=np.int64)
+    parent = np.arange(n, dtype=np.int64)
+    live = np.ones(len(a), dtype=bool)
+    pick = np.zeros(len(a), dtype=bool)
+    found = []
+    while len(a):
+        _kedges.forest_pick(parent, parent.copy(), a, b, live, pick)
+        idx = np.flatnonzero(pick)
+        if not len(idx):
+            break
+        live[idx] = False
+        hit = np.asarray(search(idx), dtype=np.int64)
+        _kedges.forest_join(parent, a[hit], b[hit])
+        found.append(hit)
+    return np.concatenate(found) if found else np.zeros(0, np.int64)
 
 
 class _Hinges:
     """The hinge groups of the nodes and the search context, to find edges
     when a plan asks for them (:func:`edges_of`)."""
 
-    def __init__(self, el, tuples, pieces, ragged, piece_node, node_tuple, boxes, reference):
+    def __init__(self, el, cones, tuples, pieces, ragged, piece_node, node_tuple, boxes,
+                 reference):
         k, d1 = el.fingers, el.dim - 1
         self.hn, self.hdrop, self.bounds = _hinge_groups(tuples, node_tuple, len(el))
         # the hinge group of every (node, released finger)
@@ -101,7 +126,7 @@ class _Hinges:
         node_pieces = _node_pieces(piece_node, len(node_tuple))
         cols = np.array([[i * d1 + j for i in range(k) if i != drop for j in range(d1)]
                          for drop in range(k)], dtype=np.int64).reshape(k, (k - 1) * d1)
-        self.ctx = (el, boxes.args[1], tuples, pieces, boxes, node_pieces, cols, reference, ragged)
+        self.ctx = (el, cones, tuples, pieces, boxes, node_pieces, cols, reference, ragged)
         self.cache = {}
 
     def neighbours(self, node):
@@ -135,7 +160,7 @@ def edges_of(hinges, node):
     d_b = np.where(first, db, da)
     out = []
     if len(other):
-        res, _, _, _ = _edge_search(hinges.ctx, a, b, d_a, d_b)
+        res = _edge_search(hinges.ctx, a, b, d_a, d_b)[0]
         el, tuples, node_tuple = hinges.ctx[0], hinges.ctx[2], hinges.node_tuple
         e, ee, _, ep, ez = _edge_arrays(el, tuples, node_tuple, [res])
         for i in range(len(e)):
@@ -380,7 +405,8 @@ def _edge_search(ctx, ca, cb, da, db):
     where an LP needs it, and for all with ``reference``).
 
     Returns the found pairs (ca, cb, da, db, witness z, pieces), the LPs
-    solved, the joint LPs among them and the pairs HiGHS redid.
+    solved, the joint LPs among them, the pairs HiGHS redid and the
+    positions of the found pairs.
     """
     el, cones, tuples, pieces, boxes, node_pieces, cols, reference, ragged = ctx
     k, D = el.fingers, el.dim
@@ -422,4 +448,4 @@ def _edge_search(ctx, ca, cb, da, db):
         nl[g] += n
     hit = np.flatnonzero(status == 1)
     return ((ca[hit], cb[hit], da[hit], db[hit], wit[hit], wp[hit]), int(nl.sum()), joint,
-            0 if reference else len(todo))
+            0 if reference else len(todo), hit)

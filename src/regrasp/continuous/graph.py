@@ -16,11 +16,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import constants
-from ..kernels import edges as _kedges
 from .cones import PYRAMID_SIDES, SHRINK, Cones, cone_options
-from .edges import edges_of, find_edges
+from .edges import edges_of, find_edges, spanning_forest
 from .elements import Elements
-from .pieces import FIT_SAMPLES, KIND_BALANCED, Pieces, _candidate_pieces
+from .pieces import FIT_SAMPLES, Pieces, _balanced, _candidate_pieces, _concat
 from .reach import bridges
 from .rows import TOUCH, _joint_solve, _piece_cheb, _ragged_rows, lifted_dim
 
@@ -38,13 +37,15 @@ MOST_PIECES = 16
 def effort(tuples, fit_samples, max_pieces):
     """Fitted grasps and pieces per tuple for an object with ``tuples`` tuples.
 
-    The configured values are the least; an object with few tuples gets up
-    to :data:`FIT_BUDGET` fitted grasps and :data:`PIECE_BUDGET` pieces in
-    all (a 12-facet solid has 495 tuples, a 40-facet one 91,390), so its
+    The configured values are the least (and 0 fitted grasps stays 0); an
+    object with few tuples gets up to :data:`FIT_BUDGET` fitted grasps and
+    :data:`PIECE_BUDGET` pieces in all (a 12-facet solid has 495 tuples, a 40-facet one 91,390), so its
     build costs about what a big object's does and holds more.
     """
     T = max(int(tuples), 1)
-    return (max(int(fit_samples), min(MOST_FIT, FIT_BUDGET // T)),
+    fit = int(fit_samples)
+    # no fitted stresses stays none (2D, or fit_samples 0)
+    return (fit and max(fit, min(MOST_FIT, FIT_BUDGET // T)),
             max(int(max_pieces), min(MOST_PIECES, PIECE_BUDGET // T)))
 
 
@@ -228,14 +229,9 @@ def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=con
     tuples = _tuples(el, max_tuples)
     cones = cone_options(el, mu, cone_edges, margin, shrink,
                          PYRAMID_SIDES if sides is None else int(sides), balance)
-    if el.dim == 2:
-        fit_samples = 0
-    elif fit_samples is None:
-        fit_samples = FIT_SAMPLES
+    fit_samples = 0 if el.dim == 2 else FIT_SAMPLES if fit_samples is None else fit_samples
     if adapt:
         fit_samples, max_pieces = effort(len(tuples), fit_samples, max_pieces)
-        if el.dim == 2:
-            fit_samples = 0
     cand = _candidate_pieces(el, cones, tuples, max_choices, fit_samples, seed, fixed)
     pieces, fallback = _widest_pieces(el, cones, tuples, cand, max_pieces, reference)
     t1 = time.perf_counter()
@@ -311,21 +307,12 @@ def _with_bridges(el, cones, tuples, pieces, bt, bs, reference=False):
     :func:`.reach.bridges` added (those with an interior), after the pieces
     of their tuple (whose first stays the widest): (pieces, added, LP
     fallback)."""
-    k = el.fingers
-    n = len(bt)
-    base = len(pieces.stresses)
-    new = Pieces(bt, np.full(n, KIND_BALANCED, np.int8), np.zeros((n, k), np.int8),
-                 np.eye(1, k, dtype=np.int8).repeat(n, axis=0), np.full((n, 2), -1, np.int8),
-                 base + np.arange(n, dtype=np.int64), stresses=np.concatenate([pieces.stresses, bs]))
+    new = _balanced(bt, bs, pieces.stresses)
     radius, centre, fallback = _piece_cheb(el, cones, tuples, new, reference)
     ok = np.flatnonzero(radius > MIN_RADIUS)
-    fields = ("tuple", "kind", "choice", "sides", "pair", "weight", "radius", "centre")
     new.radius, new.centre = radius, centre
     new = new.take(ok)
-    both = Pieces(*[np.concatenate([getattr(pieces, f), getattr(new, f)]) for f in fields[:6]],
-                  stresses=new.stresses,
-                  radius=np.concatenate([pieces.radius, new.radius]),
-                  centre=np.concatenate([pieces.centre, new.centre]))
+    both = _concat([pieces, new], new.stresses)
     order = np.lexsort((np.arange(len(both)), both.tuple))
     return both.take(order), len(ok), fallback
 
@@ -352,34 +339,26 @@ def _nodes(el, pieces, ragged, max_pieces, reference=False):
     pa_all = np.concatenate(ia) if ia else np.zeros(0, np.int64)
     pb_all = np.concatenate(ib) if ib else np.zeros(0, np.int64)
     joins = {}
-    fallback = solved = 0
     base = np.arange(V)
     map_a = base  # u then q_a
     map_b = np.where(base < U, base, base + D)  # u then q_b
-    # a spanning forest of the joins, in rounds: a pair already joined
-    # through others is never solved (the components are the same)
-    parent = np.arange(P, dtype=np.int64)
-    live = np.ones(len(pa_all), dtype=bool)
-    pick = np.zeros(len(pa_all), dtype=bool)
-    found_a, found_b = [], []
-    while len(pa_all):
-        _kedges.forest_pick(parent, parent.copy(), pa_all, pb_all, live, pick)
-        idx = np.flatnonzero(pick)
-        if not len(idx):
-            break
-        live[idx] = False
+    # a spanning forest of the joins: a pair already joined through others is
+    # never solved (the components are the same)
+    lps = [0, 0]
+
+    def search(idx):
         r, c, fb = _joint_solve(ragged, pa_all[idx], pb_all[idx],
                                 np.repeat(map_a[None], len(idx), 0),
                                 np.repeat(map_b[None], len(idx), 0), U + 2 * D, reference)
-        fallback += fb
-        solved += len(idx)
-        hit = idx[r > -TOUCH]
-        joins.update(zip(zip(pa_all[hit].tolist(), pb_all[hit].tolist()), c[r > -TOUCH]))
-        _kedges.forest_join(parent, pa_all[hit], pb_all[hit])
-        found_a.append(pa_all[hit])
-        found_b.append(pb_all[hit])
-    fa = np.concatenate(found_a) if found_a else np.zeros(0, np.int64)
-    fb_ = np.concatenate(found_b) if found_b else np.zeros(0, np.int64)
+        lps[0] += len(idx)
+        lps[1] += fb
+        meet = r > -TOUCH
+        joins.update(zip(zip(pa_all[idx[meet]].tolist(), pb_all[idx[meet]].tolist()), c[meet]))
+        return idx[meet]
+
+    hit = spanning_forest(P, pa_all, pb_all, search)
+    solved, fallback = lps
+    fa, fb_ = pa_all[hit], pb_all[hit]
     piece_node = _components(P, fa, fb_)
     N = int(piece_node.max()) + 1 if P else 0
     node_piece = np.full(N, P, dtype=np.int64)

@@ -288,10 +288,32 @@ def _candidate_pieces(el, cones, tuples, max_choices=None, fit_samples=None, see
         parts.append(Pieces(np.repeat(np.arange(T), len(pairs)), np.full(n, KIND_PAIR, np.int8),
                             np.zeros((n, k), np.int8), np.zeros((n, k), np.int8),
                             np.tile(pairs, (T, 1)), np.full(n, -1, np.int64)))
-    out = Pieces(*[np.concatenate([getattr(p, f) for p in parts]) for f in
-                   ("tuple", "kind", "choice", "sides", "pair", "weight")], stresses=table)
+    out = _concat(parts, table)
     # grouped by tuple (stable: the kinds keep their order within a tuple)
     return out.take(np.argsort(out.tuple, kind="stable"))
+
+
+def _concat(parts, stresses):
+    """The pieces of ``parts`` end to end, with the stress table ``stresses``
+    (radii and centres too when every part has them)."""
+    out = Pieces(*[np.concatenate([getattr(p, f) for p in parts]) for f in
+                   ("tuple", "kind", "choice", "sides", "pair", "weight")], stresses=stresses)
+    if all(p.radius is not None for p in parts):
+        out.radius = np.concatenate([p.radius for p in parts])
+        out.centre = np.concatenate([p.centre for p in parts])
+    return out
+
+
+def _balanced(ti, S, table=None):
+    """Balanced pieces (global sign +1) of the stresses ``S (n, k, k)`` on
+    tuples ``ti``; with ``table``, the stresses go after that stress table
+    (and the pieces' weights with them)."""
+    n, k = len(ti), S.shape[1]
+    base = 0 if table is None else len(table)
+    return Pieces(np.asarray(ti, dtype=np.int64), np.full(n, KIND_BALANCED, np.int8),
+                  np.zeros((n, k), np.int8), np.eye(1, k, dtype=np.int8).repeat(n, axis=0),
+                  np.full((n, 2), -1, np.int8), base + np.arange(n, dtype=np.int64),
+                  stresses=S if table is None else np.concatenate([table, S]))
 
 
 def _geometry(el, cones, stresses=None):

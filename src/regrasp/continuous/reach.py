@@ -24,7 +24,7 @@ import numpy as np
 
 from .. import lp
 from ..kernels import pieces as _kpieces
-from .pieces import FIT_MIN_RADIUS, KIND_BALANCED, Pieces, _geometry
+from .pieces import FIT_MIN_RADIUS, _balanced, _concat, _geometry
 from .rows import TOUCH, _joint_solve, _ragged_rows, lifted_dim, piece_rows
 
 
@@ -193,14 +193,6 @@ def reach(graph, ti, u, reference=False, hops=HOPS, exclude=None, stresses=False
     return piece, z, trail
 
 
-def _balanced(ti, S):
-    """Balanced pieces of the stresses ``S (n, k, k)`` on tuples ``ti``."""
-    n, k = len(ti), S.shape[1]
-    return Pieces(np.asarray(ti, dtype=np.int64), np.full(n, KIND_BALANCED, np.int8),
-                  np.zeros((n, k), np.int8), np.eye(1, k, dtype=np.int8).repeat(n, axis=0),
-                  np.full((n, 2), -1, np.int8), np.arange(n, dtype=np.int64), stresses=S)
-
-
 def _meet(graph, ti, u, reference=False, exclude=None):
     """Whether each grasp's own piece meets a stored piece of its tuple (not
     of its ``exclude`` node).
@@ -234,13 +226,10 @@ def _meet(graph, ti, u, reference=False, exclude=None):
         if not len(todo):
             return piece, z, ok, S
     n = len(todo)
-    base = len(graph.pieces.stresses)
-    own = _balanced(ti[todo], S[todo])
-    own.weight = base + np.arange(n, dtype=np.int64)
+    own = _balanced(ti[todo], S[todo], graph.pieces.stresses)
     sub = graph.pieces.take(stored)
-    both = Pieces(*[np.concatenate([getattr(sub, f), getattr(own, f)]) for f in
-                    ("tuple", "kind", "choice", "sides", "pair", "weight")],
-                  stresses=np.concatenate([graph.pieces.stresses, S[todo]]))
+    sub.radius = sub.centre = None
+    both = _concat([sub, own], own.stresses)
     ragged = _ragged_rows(el, graph.cones, graph.tuples.astype(np.int64), both)
     counts = hi - lo
     pa = np.repeat(len(stored) + np.arange(n), counts)  # own piece
