@@ -37,11 +37,30 @@ friction:
   # relative friction margin: the cone used is mu * (1 - margin)
   margin: 0.01
 
+slides:
+  # finger slides on the decimated mesh for the contact sets (geodesic paths, potpourri3d)
+  enabled: true
+  # a contact slides to its this many nearest contacts (by geodesic distance) ...
+  neighbours: 6
+  # ... within this geodesic distance (a fraction of the object's radius)
+  radius: 0.5
+  # samples along a slide at most this far apart (a fraction of the object's radius),
+  # and both sides of every edge crossing
+  step: 0.05
+  # two fingers sliding at once (checked lazily during the search)
+  two_finger: true
+
+hand:
+  # true: a spare finger (4 + 1), switches and slides mix; false: a 4-finger hand, slides only
+  spare_finger: true
+
 plans:
   # random regrasp queries per object (half within one component, half across)
   queries: 20
-  # switches: fewest switches, then strongest weakest grasp; widest: strongest weakest grasp
-  objective: switches
+  # lifts: fewest finger lifts, then shortest total slide length (switches and slides);
+  # switches: fewest switches, then strongest weakest grasp; widest: strongest weakest
+  # grasp (both switches only, as without slides)
+  objective: lifts
   # switches beyond the minimum that may be spent for a stronger weakest grasp
   extra_switches: 0
 

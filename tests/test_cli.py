@@ -29,7 +29,8 @@ QUERIES_TYPES = {"query": pa.int32(), "start": pa.list_(pa.int32()),
                  "reason": pa.string()}
 PLANS_TYPES = {"query": pa.int32(), "step": pa.int32(), "action": pa.string(),
                "release": pa.int32(), "place": pa.int32(), "points": pa.list_(pa.int32()),
-               "score": pa.float64()}
+               "score": pa.float64(), "slide_from": pa.list_(pa.int32()),
+               "slide_to": pa.list_(pa.int32()), "path": pa.int32()}
 
 # the box of shapes.mesh("box") is centred at the origin; the frame goes in the
 # table's metadata (the LP depth is frame-invariant, so it must not matter)

@@ -74,5 +74,7 @@ def test_the_readme_documents_every_default():
         written = readme[key]
         if isinstance(value, str):
             assert written == value, key
+        elif isinstance(value, bool):
+            assert written == str(value).lower(), (key, written, value)
         else:
             assert float(written) == value, (key, written, value)

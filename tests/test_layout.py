@@ -14,7 +14,7 @@ LAYERS = {
     0: {"constants", "errors", "formats", "__init__"},
     1: {"kernels"},
     2: {"contact", "closure", "switching", "search", "lp", "polygon", "continuous", "slide",
-        "mesh", "shapes"},
+        "mesh", "shapes", "surface", "sliding"},
     3: {"tables", "files", "status", "discovery", "queries", "answers", "figures", "datasets"},
     4: {"stages", "cli"},
 }
@@ -104,7 +104,7 @@ def _cited_files():
 def test_every_design_citation_resolves():
     design = (REPO / "docs" / "design.md").read_text()
     sections = {int(n) for n in re.findall(r"^## (\d+)\. ", design, re.M)}
-    assert sections == set(range(1, 9))
+    assert sections == set(range(1, 10))
     cited = 0
     for path in _cited_files():
         text = path.read_text(errors="replace")

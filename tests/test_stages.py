@@ -30,6 +30,14 @@ SEGMENT = dict(threshold=0.1, max_parts=8, resolution=100, preprocess_resolution
                facet_angle_deg=1.0, facet_min_area=0.0, facet_faces=24, seed=0)
 FRICTION = dict(mu=0.5, cone_edges=8, margin=0.01)
 PLANS = dict(queries=4, objective="switches", extra_switches=0)
+HAND = dict(spare_finger=True)
+
+
+def run_plan(*args, **kw):
+    """The plan stage without slides (its plan_paths beside its status)."""
+    kw.setdefault("hand_cfg", HAND)
+    kw.setdefault("out_paths", str(args[9]) + ".paths.parquet")
+    s_plan.run(*args, **kw)
 BOX_EXTENTS = (2.0, 1.2, 0.8)
 
 
@@ -190,7 +198,7 @@ def box_stages(tmp_path_factory):
                  p["contacts.parquet"], p["sample.json"])
     s_graph.run(p["contacts.parquet"], p["sample.json"], FRICTION, p["grasps.parquet"],
                 p["stats.parquet"], p["graph.json"])
-    s_plan.run(p["contacts.parquet"], p["grasps.parquet"], p["stats.parquet"],
+    run_plan(p["contacts.parquet"], p["grasps.parquet"], p["stats.parquet"],
                p["graph.json"], PLANS, 0, None, p["queries.parquet"],
                p["plans.parquet"], p["plan.json"])
     p["dir"] = str(d)
@@ -290,10 +298,13 @@ QUERIES_TYPES = {"query": pa.int32(), "start": pa.list_(pa.int32()),
                  "goal": pa.list_(pa.int32()), "found": pa.bool_(), "switches": pa.int32(),
                  "reason": pa.string(), "source": pa.string(), "start_snap": pa.float64(),
                  "goal_snap": pa.float64(), "bottleneck": pa.float64(),
-                 "epsilon": pa.float64(), "verified": pa.bool_(), "seconds": pa.float64()}
+                 "epsilon": pa.float64(), "verified": pa.bool_(), "seconds": pa.float64(),
+                 "slides": pa.int32(), "lifts": pa.int32(), "slide_length": pa.float64(),
+                 "certified": pa.bool_(), "switch_only": pa.int32()}
 PLANS_TYPES = {"query": pa.int32(), "step": pa.int32(), "action": pa.string(),
                "release": pa.int32(), "place": pa.int32(), "points": pa.list_(pa.int32()),
-               "score": pa.float64()}
+               "score": pa.float64(), "slide_from": pa.list_(pa.int32()),
+               "slide_to": pa.list_(pa.int32()), "path": pa.int32()}
 
 
 def test_unexpected_error_in_plan_rejects_with_empty_valid_tables(box_stages, tmp_path,
@@ -307,7 +318,7 @@ def test_unexpected_error_in_plan_rejects_with_empty_valid_tables(box_stages, tm
 
     monkeypatch.setattr(search, "plan_rows", broken)
     queries, plans, st_path = (str(tmp_path / n) for n in ("q.parquet", "p.parquet", "p.json"))
-    s_plan.run(p["contacts.parquet"], p["grasps.parquet"], p["stats.parquet"],
+    run_plan(p["contacts.parquet"], p["grasps.parquet"], p["stats.parquet"],
                p["graph.json"], PLANS, 0, None, queries, plans, st_path)
     st = read_status(st_path)
     assert st["status"] == "rejected"
@@ -335,7 +346,7 @@ def test_rejection_upstream_flows_through_every_later_stage(box_stages, tmp_path
                  t["contacts.parquet"], t["sample.json"])
     s_graph.run(t["contacts.parquet"], t["sample.json"], FRICTION, t["grasps.parquet"],
                 t["stats.parquet"], t["graph.json"])
-    s_plan.run(t["contacts.parquet"], t["grasps.parquet"], t["stats.parquet"],
+    run_plan(t["contacts.parquet"], t["grasps.parquet"], t["stats.parquet"],
                t["graph.json"], PLANS, 0, None, t["queries.parquet"],
                t["plans.parquet"], t["plan.json"])
     for st in ("dec.json", "seg.json", "sample.json", "graph.json", "plan.json"):
@@ -372,7 +383,7 @@ def test_user_queries_in_the_plan_stage(box_stages, tmp_path):
     rows += [(5, "goal", *(points[i] - 1e-3)) for i in goal]
     user = write_queries(tmp_path / "box.queries.csv", rows)
     queries, plans, st_path = (str(tmp_path / n) for n in ("q.parquet", "p.parquet", "p.json"))
-    s_plan.run(p["contacts.parquet"], p["grasps.parquet"], p["stats.parquet"],
+    run_plan(p["contacts.parquet"], p["grasps.parquet"], p["stats.parquet"],
                p["graph.json"], PLANS, 0, user, queries, plans, st_path)
     st = read_status(st_path)
     assert st["status"] == "ok" and st["user_query_error"] == ""
@@ -393,7 +404,7 @@ def test_bad_user_query_file_is_noted_and_random_queries_still_answered(box_stag
     p = _copy_upstream(box_stages, tmp_path, "graph.json")
     user = write_queries(tmp_path / "box.queries.csv", [(0, "start", 0, 0, 0)])
     queries, plans, st_path = (str(tmp_path / n) for n in ("q.parquet", "p.parquet", "p.json"))
-    s_plan.run(p["contacts.parquet"], p["grasps.parquet"], p["stats.parquet"],
+    run_plan(p["contacts.parquet"], p["grasps.parquet"], p["stats.parquet"],
                p["graph.json"], PLANS, 0, user, queries, plans, st_path)
     st = read_status(st_path)
     assert st["status"] == "ok"
@@ -607,7 +618,7 @@ def test_a_plan_failing_the_exact_check_is_reported_not_fatal(box_stages, tmp_pa
     rows = [(1, "start", *points[i]) for i in bad] + [(1, "goal", *points[i]) for i in good]
     user = write_queries(tmp_path / "box.queries.csv", rows)
     queries, plans, st_path = (str(tmp_path / n) for n in ("q.parquet", "p.parquet", "p.json"))
-    s_plan.run(p["contacts.parquet"], corrupt, p["stats.parquet"], p["graph.json"], PLANS, 0,
+    run_plan(p["contacts.parquet"], corrupt, p["stats.parquet"], p["graph.json"], PLANS, 0,
                user, queries, plans, st_path)
     st = read_status(st_path)
     assert st["status"] == "ok"  # the object keeps its other results
@@ -696,3 +707,86 @@ def test_facet_queries_missed_by_the_pieces_are_counted(box_stages, tmp_path):
     assert mine[0]["reason"] == f"start grasp is {slide.MISSED}"
     assert st["facet_missed"] == 1 and st["facet_missed_share"] == pytest.approx(1 / len(q))
     assert st["facet_coverage_low"] <= st["facet_coverage"] <= st["facet_coverage_high"]
+
+
+# --------------------------------------------------------------------------- slides
+
+SLIDES = dict(enabled=True, neighbours=4, radius=2.0, step=0.05, two_finger=True)
+
+
+def _slides(p, tmp_path, mesh=None, contacts=None):
+    from regrasp.stages import slides as s_slides
+
+    out = {n: str(tmp_path / n) for n in ("slides.npz", "stats.parquet", "slides.json")}
+    s_slides.run(mesh or p["decimated.ply"], contacts or p["contacts.parquet"],
+                 p["grasps.parquet"], p["stats.parquet"], p["graph.json"], SLIDES, HAND,
+                 out["slides.npz"], out["stats.parquet"], out["slides.json"])
+    return out
+
+
+def _plan_with(p, tmp_path, out, objective="lifts"):
+    q, pl, st = (str(tmp_path / n) for n in ("q.parquet", "p.parquet", "plan.json"))
+    paths = str(tmp_path / "pp.parquet")
+    run_plan(p["contacts.parquet"], p["grasps.parquet"], out["stats.parquet"], p["graph.json"],
+             dict(PLANS, objective=objective), 0, None, q, pl, st, out_paths=paths,
+             slides={"npz": out["slides.npz"], "status": out["slides.json"], "cfg": SLIDES})
+    return (pq.read_table(q).to_pandas(), pq.read_table(pl).to_pandas(),
+            pq.read_table(paths).to_pandas(), read_status(st))
+
+
+def test_slides_stage_adds_its_columns_to_the_graphs_stats(box_stages, tmp_path):
+    p = box_stages
+    out = _slides(p, tmp_path)
+    st = read_status(out["slides.json"])
+    assert st["status"] == "ok" and st["slide1_edges"] > 0, st
+    stats = pq.read_table(out["stats.parquet"]).to_pylist()[0]
+    graph = pq.read_table(p["stats.parquet"]).to_pylist()[0]
+    assert {k: stats[k] for k in graph} == graph  # the graph's own figures, unchanged
+    assert stats["slides_status"] == "ok" and stats["slide1_edges"] == st["slide1_edges"]
+    assert stats["slide_components"] == graph["n_components"]
+    queries, plans, paths, status = _plan_with(p, tmp_path, out)
+    assert status["status"] == "ok" and status["slides_status"] == "ok"
+    assert queries.found.all() and queries.verified.all()
+    assert (queries.lifts <= queries.switch_only).all() and status["slide_plans"] > 0
+    slides = plans[plans.action == "slide"]
+    assert len(slides) and set(paths.path) >= set(slides.path.astype(int))
+    no_temp_files(tmp_path)
+
+
+@pytest.mark.parametrize("bad", ["off-surface", "non-manifold"])
+def test_bad_mesh_rejects_the_slides_only(box_stages, tmp_path, bad):
+    """Slides rejected with the file and the reason; the graph's results and the
+    switch-only plans stand."""
+    import trimesh
+
+    p = box_stages
+    mesh, contacts = p["decimated.ply"], p["contacts.parquet"]
+    if bad == "off-surface":
+        t = pq.read_table(contacts)
+        for c in "xyz":  # contact 0 pulled 5 % of the box's size off its face
+            v = t[c].to_numpy().copy()
+            v[0] -= 0.05 * t["n" + c][0].as_py()
+            t = t.set_column(t.column_names.index(c), c, pa.array(v))
+        contacts = str(tmp_path / "moved.parquet")
+        pq.write_table(t, contacts)
+        why = "contact 0 is off the surface"
+    else:
+        m = trimesh.load(mesh, process=False)
+        extra = m.copy()
+        extra.apply_translation(m.extents * [1.0, 1.0, 0.0])  # touching along one edge
+        both = trimesh.util.concatenate([m, extra])
+        both.merge_vertices()
+        mesh = str(tmp_path / "bad.ply")
+        both.export(mesh)
+        why = "geodesic library cannot use this mesh"
+    out = _slides(p, tmp_path, mesh=mesh, contacts=contacts)
+    st = read_status(out["slides.json"])
+    assert st["status"] == "rejected" and why in st["reason"] and mesh in st["reason"], st
+    stats = pq.read_table(out["stats.parquet"]).to_pylist()[0]
+    assert stats["slides_status"] == "rejected" and why in stats["slides_reason"]
+    assert stats["n_grasps"] == pq.read_table(p["grasps.parquet"]).num_rows
+    queries, plans, paths, status = _plan_with(p, tmp_path, out)
+    assert status["status"] == "ok" and status["slides_status"] == "rejected"
+    assert queries.found.any() and (queries.slides.fillna(0) == 0).all() and len(paths) == 0
+    assert set(plans.action) <= {"start", "switch"}
+    no_temp_files(tmp_path)

@@ -252,7 +252,12 @@ def test_schemas_of_design_section_6():
     assert _types(tables.schema("plans")) == {
         "query": pa.int32(), "step": pa.int32(), "action": pa.string(),
         "release": pa.int32(), "place": pa.int32(), "points": pa.list_(pa.int32()),
-        "score": pa.float64()}
+        "score": pa.float64(), "slide_from": pa.list_(pa.int32()),
+        "slide_to": pa.list_(pa.int32()), "path": pa.int32()}
+    assert _types(tables.schema("plan_paths")) == {
+        "query": pa.int32(), "path": pa.int32(), "step": pa.int32(),
+        "positions": pa.list_(pa.float64()), "normals": pa.list_(pa.float64()),
+        "faces": pa.list_(pa.int32()), "depth": pa.float64()}
     assert _types(tables.schema("contacts")) == {
         "point": pa.int32(), **{c: pa.float64() for c in ("x", "y", "z", "nx", "ny", "nz")}}
     with pytest.raises(ValueError, match="unknown table"):

@@ -42,10 +42,13 @@ FAST = {
     "continuous": {"coverage_samples": 300, "queries": 3},
     "contacts": {"count": COUNT},
     "plans": {"queries": QUERIES},
+    # 12 contacts are far apart: let them slide to their neighbours all the same
+    "slides": {"radius": 2.0},
 }
-STAGES = ("load", "decimate", "segment", "sample", "continuous", "graph", "plan")
+STAGES = ("load", "decimate", "segment", "sample", "continuous", "graph", "slides", "plan")
 OBJECT_RULES = STAGES + ("draw",)
-TABLES = ("contacts", "grasps", "stats", "queries", "plans", "facets", "facet_nodes",
+TABLES = ("contacts", "grasps", "stats", "queries", "plans", "plan_paths", "facets",
+          "facet_nodes",
           "facet_edges", "facet_queries", "facet_plans", "facet_stats")
 # the tables of a 2D object (no discrete chain)
 POLYGON_TABLES = ("facets", "facet_nodes", "facet_edges", "facet_queries", "facet_plans",
@@ -62,9 +65,13 @@ TYPES = {
     "queries": {"query": I32, "start": LIST_I32, "goal": LIST_I32, "found": pa.bool_(),
                 "switches": I32, "reason": pa.string(), "source": pa.string(),
                 "start_snap": F64, "goal_snap": F64, "bottleneck": F64, "epsilon": F64,
-                "verified": pa.bool_(), "seconds": F64},
+                "verified": pa.bool_(), "seconds": F64, "slides": I32, "lifts": I32,
+                "slide_length": F64, "certified": pa.bool_(), "switch_only": I32},
     "plans": {"query": I32, "step": I32, "action": pa.string(), "release": I32, "place": I32,
-              "points": LIST_I32, "score": F64},
+              "points": LIST_I32, "score": F64, "slide_from": LIST_I32, "slide_to": LIST_I32,
+              "path": I32},
+    "plan_paths": {"query": I32, "path": I32, "step": I32, "positions": pa.list_(F64),
+                   "normals": pa.list_(F64), "faces": LIST_I32, "depth": F64},
     "facets": {"facet": I32, "nx": F64, "ny": F64, "nz": F64, "area": F64,
                "vertices": pa.list_(F64)},
     "facet_nodes": {"node": I32, "facets": LIST_I32, "component": I32,
@@ -93,17 +100,24 @@ TYPES = {
 MORE = {
     "contacts": ("face", "part", "facet"),
     "stats": ("n_hinges", "degree_min", "degree_median", "degree_mean", "degree_max", "mu",
-              "cone_edges", "margin", "dim", "object_diagonal"),
+              "cone_edges", "margin", "dim", "object_diagonal", "slides_status",
+              "slides_reason", "slide_neighbours", "slide_radius", "slide_step", "slide_paths",
+              "slide_paths_along_edge", "slide_states", "slide1_candidates", "slide1_edges",
+              "slide1_tests", "slide1_undecided", "slide_regions", "slide_largest_region",
+              "slide_components", "slide_merged_components", "slides_seconds"),
 }
 # the documented order where docs/design.md §8 gives one
-FIRST = {t: list(TYPES[t]) for t in ("contacts", "grasps", "plans", "facets", "facet_nodes",
+FIRST = {t: list(TYPES[t]) for t in ("contacts", "grasps", "plans", "plan_paths", "facets",
+                                     "facet_nodes",
                                      "facet_edges", "facet_queries", "facet_plans",
                                      "facet_stats")}
 FIRST["stats"] = list(TYPES["stats"])
 FIRST["queries"] = list(TYPES["queries"])[:6]
 SUMMARY = ("object", "status", "reason", "extent_x", "extent_y", "extent_z", "diagonal",
            "volume", "faces", "parts", "facets", "contacts", "n_grasps", "n_edges",
-           "n_components", "queries", "found", "unverified", "switches_median", "facet_status",
+           "n_components", "queries", "found", "unverified", "switches_median",
+           "slides_status", "slides_reason", "slide1_edges", "slide_plans", "uncertified",
+           "lifts_saved", "fewer_lifts", "slide2_checked", "slide2_valid", "facet_status",
            "facet_reason", "facet_note", "facet_nodes", "facet_edges", "facet_components",
            "facet_coverage", "facet_coverage_low", "facet_coverage_high", "facet_false_claims",
            "facet_found", "facet_unverified", "facet_missed_share")
@@ -549,6 +563,67 @@ def test_contacts_lie_on_the_surface_with_inward_unit_normals(plain):
     assert np.allclose(np.abs(p).max(axis=1), 1.0)  # on the box's sides
 
 
+def _check_plan_paths(results, name):
+    """Every slide sample of an object's plans: FC by HiGHS with its depth, on the mesh,
+    each finger on the face it names with that face's inward normal. Returns the count."""
+    import trimesh
+
+    from regrasp import closure, contact, tables
+
+    pts = pq.read_table(results / "plan_paths" / f"object={name}" / "part-0.parquet").to_pandas()
+    plans = pq.read_table(results / "plans" / f"object={name}" / "part-0.parquet").to_pandas()
+    mesh = trimesh.load(results / "objects" / name / "decimated.ply", process=False)
+    _, _, center, radius = tables.read_contacts(results / "contacts" / f"object={name}" /
+                                                "part-0.parquet")
+    used = {(int(q), int(p)) for q, p in plans[plans.action == "slide"][["query", "path"]]
+            .to_numpy()}
+    assert {(int(q), int(p)) for q, p in pts[["query", "path"]].to_numpy()} == used
+    for row in pts.itertuples():
+        pos = np.asarray(row.positions).reshape(4, 3)
+        nor = np.asarray(row.normals).reshape(4, 3)
+        faces = np.asarray(row.faces)
+        assert np.allclose(nor, -mesh.face_normals[faces], atol=1e-9)
+        tri = mesh.triangles[faces]
+        # on the plane of its face, inside it (barycentric)
+        off = np.einsum("ij,ij->i", pos - tri[:, 0], mesh.face_normals[faces])
+        assert np.abs(off).max() < 1e-9 * mesh.scale
+        bary = trimesh.triangles.points_to_barycentric(tri, pos)
+        assert bary.min() > -1e-6
+        w = contact.primitive_wrenches(pos, nor, mu=0.5, edges=8, margin=0.01, center=center,
+                                       radius=radius)
+        fc, depth = closure.fc_reference(w.reshape(-1, w.shape[-1]))
+        assert fc and depth == pytest.approx(row.depth, rel=1e-6, abs=1e-12), (name, row)
+    return len(pts)
+
+
+@pytest.mark.slow
+def test_plan_paths_hold_and_lie_on_the_mesh(plain):
+    assert sum(_check_plan_paths(plain.results, name) for name in NAMES) > 0
+
+
+@pytest.fixture(scope="module")
+def bundled(tmp_path_factory):
+    """The bundled banana with its user queries, default slides and 30 contacts."""
+    root = Path(__file__).resolve().parents[1] / "data" / "objects"
+    folder = tmp_path_factory.mktemp("bundled-data")
+    for f in root.glob("011_banana.*"):
+        shutil.copy(f, folder / f.name)
+    ws = Workspace(tmp_path_factory.mktemp("bundled"), dataset=folder,
+                   contacts={"count": 30}, mesh={"target_faces": 2000},
+                   plans={"queries": 6})
+    ws.proc = ws.run()
+    return ws
+
+
+@pytest.mark.slow
+def test_bundled_plan_paths_hold_and_lie_on_the_mesh(bundled):
+    assert _check_plan_paths(bundled.results, "011_banana") > 0
+    q = pq.read_table(bundled.table("queries", "011_banana")).to_pandas()
+    assert q.found.all() and q.verified.all() and (q.slides > 0).all()
+    st = pq.read_table(bundled.table("stats", "011_banana")).to_pylist()[0]
+    assert st["slides_status"] == "ok" and st["slide1_edges"] > 0
+
+
 @pytest.mark.slow
 def test_grasps_are_ascending_distinct_contact_sets(plain):
     for name in NAMES:
@@ -591,12 +666,24 @@ def test_plans_are_valid_switch_sequences_of_listed_grasps(plain):
             assert first["action"] == "start" and first["release"] is None
             assert first["place"] is None and tuple(first["points"]) == start
             for prev, cur in zip(steps, steps[1:]):
-                assert cur["action"] == "switch", cur
                 before = set(prev["points"])
-                assert cur["release"] in before and cur["place"] not in before, cur
-                assert cur["points"] == sorted(before - {cur["release"]} | {cur["place"]}), cur
+                if cur["action"] == "switch":
+                    assert cur["release"] in before and cur["place"] not in before, cur
+                    assert cur["points"] == sorted(before - {cur["release"]} | {cur["place"]})
+                    assert cur["slide_from"] is None and cur["path"] is None
+                    continue
+                assert cur["action"] == "slide", cur
+                moved, to = cur["slide_from"], cur["slide_to"]
+                assert 1 <= len(moved) == len(to) <= 2 and cur["path"] is not None, cur
+                assert set(moved) <= before and not set(to) & before, cur
+                assert (cur["release"], cur["place"]) == (moved[0], to[0])
+                assert cur["points"] == sorted(before - set(moved) | set(to)), cur
             assert tuple(steps[-1]["points"]) == goal
-            assert q["switches"] == len(steps) - 1
+            kinds = [s["action"] for s in steps[1:]]
+            assert q["switches"] == q["lifts"] == kinds.count("switch")
+            assert q["slides"] == kinds.count("slide")
+            if q["switch_only"] is not None:
+                assert q["lifts"] <= q["switch_only"]  # slides never cost a lift
             comps = set()
             for s in steps:
                 g = grasps.get(tuple(s["points"]))
@@ -937,7 +1024,9 @@ def test_killed_run_resumes_and_completes(tmp_path, shared_dataset, plain, sig):
     rows = ws.summary()
     assert sorted(rows) == names and all(r["status"] == "ok" for r in rows.values())
     parquet = _parquet_files(ws.results)
-    assert len(parquet) == 1 + len(names) * len(TABLES)
+    # the tables, the summary, and each object's graph statistics before the slides' columns
+    assert len(parquet) == 1 + len(names) * (len(TABLES) + 1)
+    assert sum(p.endswith("graph_stats.parquet") for p in parquet) == len(names)
     for rel in parquet:  # every file named *.parquet is a complete table
         pq.read_table(ws.results / rel)
     _assert_same_tables(plain.results, ws.results, names=names)

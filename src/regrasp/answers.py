@@ -58,47 +58,124 @@ def first_failure(wrenches, grasps):
     return -1
 
 
-def answer_discrete(graph, wrenches, jobs, plans_cfg):
-    """Plan every job on a discrete graph; the ``queries`` and ``plans`` columns.
+def answer_discrete(graph, wrenches, jobs, plans_cfg, sg=None, hand=None):
+    """Plan every job on a discrete graph; the ``queries``, ``plans`` and ``plan_paths`` columns.
 
     ``wrenches`` are the contacts' primitive wrenches
     (:func:`regrasp.contact.primitive_wrenches`), for the exact re-check and
-    the Ferrari-Canny epsilon of each plan's weakest grasp.
+    the Ferrari-Canny epsilon of each plan's weakest grasp. ``sg`` is the
+    :class:`~regrasp.sliding.plan.SlideGraph` when slides are available: with
+    the objective ``lifts`` plans then mix switches and slides (docs/design.md §9),
+    and every slide is re-checked by HiGHS at every sample and certified where the
+    Ferrari-Canny bound covers it. ``hand`` is the config section (``spare_finger``).
     """
     from . import closure, contact, search
 
+    spare = True if hand is None else bool(hand["spare_finger"])
     qcols = {f.name: [] for f in tables.schema("object_queries")}
     pcols = {f.name: [] for f in tables.schema("plans")}
+    paths = {f.name: [] for f in tables.schema("plan_paths")}
+    sliding = sg is not None and plans_cfg["objective"] == "lifts"
     for qi, (source, s, g, sids, gids, snaps, reason) in enumerate(jobs):
         tq = time.perf_counter()
         found, switches, bottleneck, eps, verified = False, None, None, None, None
+        extra = dict(slides=None, lifts=None, slide_length=None, certified=None,
+                     switch_only=None)
+        if not reason and not spare and not sliding:
+            reason = ("a hand with no spare finger can only slide, and slides are not "
+                      "available" + ("" if sg is not None else " for this object"))
         if not reason:
-            p = search.plan_rows(graph, s, g, objective=plans_cfg["objective"],
-                                 extra_switches=plans_cfg["extra_switches"])
-            found, reason = p.found, p.reason
-            if p.found:
-                switches = p.switches
-                bottleneck = p.bottleneck(graph)
-                weakest = p.nodes[np.argmin(graph.score[p.nodes])]
+            if sliding:
+                rows, found, reason, switches, extra, verified = _answer_slides(
+                    sg, wrenches, qi, s, g, spare, pcols, paths)
+            else:
+                objective = "switches" if plans_cfg["objective"] == "lifts" else \
+                    plans_cfg["objective"]
+                p = search.plan_rows(graph, s, g, objective=objective,
+                                     extra_switches=plans_cfg["extra_switches"])
+                found, reason, rows = p.found, p.reason, p.nodes
+                if p.found:
+                    switches = p.switches
+                    extra.update(slides=0, lifts=switches, slide_length=0.0, switch_only=switches)
+                    bad = first_failure(wrenches, graph.grasps[p.nodes])
+                    verified = bad < 0
+                    if not verified:
+                        found = False
+                        reason = (f"step {bad}: grasp {graph.grasps[p.nodes[bad]].tolist()} "
+                                  "fails the exact force-closure test (HiGHS)")
+                    for row in p.steps(graph):
+                        pcols["query"].append(qi)
+                        for k in ("step", "action", "release", "place", "points", "score"):
+                            pcols[k].append(row[k])
+                        for k in ("slide_from", "slide_to", "path"):
+                            pcols[k].append(None)
+            if len(rows):
+                bottleneck = float(graph.score[rows].min())
+                weakest = rows[np.argmin(graph.score[rows])]
                 eps = closure.ferrari_canny(contact.grasp_wrenches(wrenches,
                                                                    graph.grasps[weakest]))
-                bad = first_failure(wrenches, graph.grasps[p.nodes])
-                verified = bad < 0
-                if not verified:
-                    found = False
-                    reason = (f"step {bad}: grasp {graph.grasps[p.nodes[bad]].tolist()} fails "
-                              "the exact force-closure test (HiGHS)")
-                for row in p.steps(graph):
-                    pcols["query"].append(qi)
-                    for k in ("step", "action", "release", "place", "points", "score"):
-                        pcols[k].append(row[k])
         for k, v in (("query", qi), ("start", sids), ("goal", gids), ("found", found),
                      ("switches", switches), ("reason", reason), ("source", source),
                      ("start_snap", snaps[0]), ("goal_snap", snaps[1]),
                      ("bottleneck", bottleneck), ("epsilon", eps), ("verified", verified),
-                     ("seconds", time.perf_counter() - tq)):
+                     ("seconds", time.perf_counter() - tq), *extra.items()):
             qcols[k].append(v)
-    return qcols, pcols
+    return qcols, pcols, paths
+
+
+def _answer_slides(sg, wrenches, qi, s, g, spare, pcols, paths):
+    """One query with slides: plan, exact re-check of every step and sample, the rows."""
+    from . import search
+    from .sliding import moves, plan as splan
+
+    graph, sp = sg.graph, sg.sp
+    r = splan.plan(sg, s, g)
+    extra = dict(slides=None, lifts=None, slide_length=None, certified=None, switch_only=None)
+    if spare:
+        extra["switch_only"] = search.min_switches(graph, s, g)
+        if extra["switch_only"] < 0:
+            extra["switch_only"] = None
+    if not r.found:
+        return np.zeros(0, np.int64), False, r.reason, None, extra, None
+    rows = np.array([st.row for st in r.steps], np.int64)
+    bad, certified, path_id = None, True, 0
+    for i, st in enumerate(r.steps):
+        grasp = graph.grasps[st.row]
+        row = {"query": qi, "step": i, "action": st.kind, "release": None, "place": None,
+               "points": grasp.tolist(), "score": float(graph.score[st.row]),
+               "slide_from": None, "slide_to": None, "path": None}
+        if st.kind == "switch":
+            row.update(release=int(st.release), place=int(st.place))
+        if st.kind in ("start", "switch") and bad is None and first_failure(
+                wrenches, grasp[None]) >= 0:
+            bad = f"step {i}: grasp {grasp.tolist()} fails the exact force-closure test (HiGHS)"
+        if st.kind == "slide":
+            before = graph.grasps[r.steps[i - 1].row]
+            states = moves.slide_states(sp, before, st.moves)
+            fc, depth, ok, _ = moves.certify(sp, states)
+            certified &= ok
+            if bad is None and not fc.all():
+                j = int(np.flatnonzero(~fc)[0])
+                bad = (f"step {i}: slide sample {j} of {len(fc)} fails the exact "
+                       "force-closure test (HiGHS)")
+            row.update(release=int(st.moves[0][0]), place=int(st.moves[0][1]),
+                       slide_from=[int(m[0]) for m in st.moves],
+                       slide_to=[int(m[1]) for m in st.moves], path=path_id)
+            for j in range(len(states)):
+                for k, v in (("query", qi), ("path", path_id), ("step", j),
+                             ("positions", states.pos[j].ravel().tolist()),
+                             ("normals", states.normal[j].ravel().tolist()),
+                             ("faces", states.face[j].tolist()), ("depth", float(depth[j]))):
+                    paths[k].append(v)
+            path_id += 1
+        for k, v in row.items():
+            pcols[k].append(v)
+    lifts = r.lifts()
+    extra.update(slides=r.slides(), lifts=lifts, slide_length=r.length(sp),
+                 certified=bool(certified) and bad is None)
+    if bad is not None:
+        return rows, False, bad, lifts, extra, False
+    return rows, True, "", lifts, extra, True
 
 
 def node_positions(graph):

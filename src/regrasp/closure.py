@@ -64,13 +64,16 @@ class _LP:
 
             h = highspy.Highs()
             h.setOptionValue("output_flag", False)
+            # presolve costs more than it saves on LPs this small (0.7 ms against 1.2 ms
+            # per depth LP; the optima agree to 1e-15)
+            h.setOptionValue("presolve", "off")
             h.setOptionValue("primal_feasibility_tolerance", 1e-10)
             h.setOptionValue("dual_feasibility_tolerance", 1e-10)
             cls._highs = h
         return cls._highs
 
 
-def lp_depth(wrenches):
+def lp_depth(wrenches, solution=False):
     """The LP depth ``t*`` of a stack of wrenches, solved by HiGHS.
 
     ``max t  s.t.  sum a_j w_j = 0, sum a_j = 1, a_j - t >= 0`` with ``a`` and
@@ -85,6 +88,9 @@ def lp_depth(wrenches):
     float
         ``t*``; ``-inf`` when the LP is infeasible (origin outside the
         affine hull of the wrenches).
+    a : (N,) float64
+        With ``solution``: the optimal coefficients (``sum a_j w_j = 0``,
+        ``sum a = 1``, every ``a_j >= t*``); None when infeasible.
     """
     import highspy
 
@@ -133,9 +139,12 @@ def lp_depth(wrenches):
     h.run()
     status = h.getModelStatus()
     if status == highspy.HighsModelStatus.kOptimal:
-        return float(h.getInfo().objective_function_value)
+        t = float(h.getInfo().objective_function_value)
+        if solution:
+            return t, np.asarray(h.getSolution().col_value[:n], dtype=np.float64)
+        return t
     if status == highspy.HighsModelStatus.kInfeasible:
-        return float("-inf")
+        return (float("-inf"), None) if solution else float("-inf")
     raise RuntimeError(f"HiGHS could not solve the depth LP: {h.modelStatusToString(status)}")
 
 
@@ -279,6 +288,49 @@ def fc_batch(wrenches, grasps, parallel=True):
     _kernel.fc_batch_kernel(wrenches, grasps, status, depth, constants.DEPTH_TOL, parallel)
     undecided = np.flatnonzero(status < 0)
     for i in undecided:  # rare: cycling or a singular basis
+        fc, t = fc_reference(contact.grasp_wrenches(wrenches, grasps[i]))
+        status[i] = fc
+        depth[i] = t if fc else 0.0
+    return status == 1, depth
+
+
+def fc_status(wrenches, grasps, parallel=True):
+    """The compiled kernel's own verdicts, no HiGHS: 1 FC, 0 or 2 not, -1 undecided.
+
+    For sufficient checks that may treat an undecided grasp as not FC (the slide
+    edges): conservative, and it spares a HiGHS solve per undecided grasp.
+    """
+    wrenches = np.ascontiguousarray(wrenches, dtype=np.float64)
+    grasps = _check_grasps(grasps, len(wrenches))
+    from .kernels import closure as _kernel
+
+    status = np.empty(len(grasps), dtype=np.int8)
+    depth = np.empty(len(grasps), dtype=np.float64)
+    _kernel.fc_batch_kernel(wrenches, grasps, status, depth, constants.DEPTH_TOL, parallel)
+    return status
+
+
+def fc_few(wrenches, grasps):
+    """:func:`fc_batch` for a few grasps at a time, serial.
+
+    The same compiled kernel with run-time sizes: :func:`fc_batch` dispatches on the
+    sizes as numba literals, which costs about 5 ms per call, more than a small batch
+    takes (slide checks during a plan search call this thousands of times).
+    """
+    wrenches = np.ascontiguousarray(wrenches, dtype=np.float64)
+    if wrenches.ndim != 3:
+        raise ValueError(f"wrenches must be (n, m, D), got {wrenches.shape}")
+    grasps = _check_grasps(grasps, len(wrenches))
+    from .kernels import closure as _kernel
+
+    k = len(grasps)
+    status = np.empty(k, dtype=np.int8)
+    depth = np.empty(k, dtype=np.float64)
+    if k:
+        Wt, S = _kernel.layout(wrenches)
+        _kernel._batch_range(Wt, S, grasps, 0, k, status, depth, constants.DEPTH_TOL,
+                             Wt.shape[1], Wt.shape[2], grasps.shape[1])
+    for i in np.flatnonzero(status < 0):
         fc, t = fc_reference(contact.grasp_wrenches(wrenches, grasps[i]))
         status[i] = fc
         depth[i] = t if fc else 0.0

@@ -58,3 +58,17 @@ def read_labels(path):
     """``face_part``, ``face_facet`` and ``part_faces`` arrays written by :func:`write_labels`."""
     with np.load(path) as data:
         return {k: data[k] for k in ("face_part", "face_facet", "part_faces")}
+
+
+def write_npz(path, arrays):
+    """Named arrays as an NPZ file, atomically (an empty file holds no arrays)."""
+    def write(tmp):
+        with open(tmp, "wb") as f:
+            np.savez(f, **arrays)
+    atomic_write(path, write)
+
+
+def read_npz(path):
+    """The named arrays of :func:`write_npz`, as a dict."""
+    with np.load(path) as data:
+        return {k: data[k] for k in data.files}

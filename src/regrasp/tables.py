@@ -31,7 +31,9 @@ def schema(name):
           discrete graph's tables (``stats`` is open: the listed columns
           come first; ``queries`` is the core that ``regrasp plan`` writes);
         - ``object_queries``: the pipeline's ``queries`` table (the core
-          plus source, snaps, bottleneck, epsilon, verified, seconds);
+          plus source, snaps, bottleneck, epsilon, verified, seconds, and the
+          slide columns slides, lifts, slide_length, certified, switch_only);
+        - ``plan_paths``: every sample of every slide of a plan;
         - ``facets``, ``facet_nodes``, ``facet_edges``, ``facet_queries``,
           ``facet_plans``, ``facet_stats``: the continuous graph's tables;
         - ``summary``: ``summary.parquet``.
@@ -81,10 +83,15 @@ _SCHEMAS = {
     "object_queries": _QUERIES + [
         ("source", "string"), ("start_snap", "float64"), ("goal_snap", "float64"),
         ("bottleneck", "float64"), ("epsilon", "float64"), ("verified", "bool"),
-        ("seconds", "float64")],
+        ("seconds", "float64"), ("slides", "int32"), ("lifts", "int32"),
+        ("slide_length", "float64"), ("certified", "bool"), ("switch_only", "int32")],
     "plans": [("query", "int32"), ("step", "int32"), ("action", "string"),
               ("release", "int32"), ("place", "int32"), ("points", "list<int32>"),
-              ("score", "float64")],
+              ("score", "float64"), ("slide_from", "list<int32>"), ("slide_to", "list<int32>"),
+              ("path", "int32")],
+    "plan_paths": [("query", "int32"), ("path", "int32"), ("step", "int32"),
+                   ("positions", "list<float64>"), ("normals", "list<float64>"),
+                   ("faces", "list<int32>"), ("depth", "float64")],
     "stats": [("n_points", "int64"), ("n_grasps", "int64"), ("n_edges", "int64"),
               ("n_components", "int64"), ("largest_component", "int64"),
               ("fc_tests", "int64"), ("seconds", "float64")],
@@ -112,6 +119,9 @@ _SCHEMAS = {
         ("contacts", "int64"), ("n_grasps", "int64"), ("n_edges", "int64"),
         ("n_components", "int64"), ("queries", "int64"), ("found", "int64"),
         ("unverified", "int64"), ("switches_median", "float64"),
+        ("slides_status", "string"), ("slides_reason", "string"), ("slide1_edges", "int64"),
+        ("slide_plans", "int64"), ("uncertified", "int64"), ("lifts_saved", "int64"),
+        ("fewer_lifts", "int64"), ("slide2_checked", "int64"), ("slide2_valid", "int64"),
         ("facet_status", "string"), ("facet_reason", "string"), ("facet_note", "string"),
         ("facet_nodes", "int64"), ("facet_edges", "int64"), ("facet_components", "int64"),
         ("facet_coverage", "float64"), ("facet_coverage_low", "float64"),
@@ -119,6 +129,12 @@ _SCHEMAS = {
         ("facet_found", "int64"), ("facet_unverified", "int64"),
         ("facet_missed_share", "float64")],
 }
+
+
+def column(values, type_name):
+    """An Arrow array of one of the schemas' type names (``int64``, ``list<int32>`` ...)."""
+    pa = _pa()
+    return pa.array(values, type=_type(pa, type_name))
 
 
 def table(name, columns):

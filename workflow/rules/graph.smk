@@ -7,7 +7,8 @@ rule graph:
         status=rules.sample.output.status,
     output:
         grasps=f"{RESULTS}/grasps/object={{name}}/part-0.parquet",
-        stats=f"{RESULTS}/stats/object={{name}}/part-0.parquet",
+        # the graph's own statistics; the slides rule adds its columns to make `stats`
+        stats=f"{RESULTS}/objects/{{name}}/graph_stats.parquet",
         status=f"{RESULTS}/objects/{{name}}/graph.json",
     params:
         friction=config["friction"],
@@ -23,19 +24,50 @@ rule graph:
         "../scripts/graph.py"
 
 
-rule plan:
+rule slides:
     input:
+        mesh=rules.decimate.output.mesh,
         contacts=rules.sample.output.contacts,
         grasps=rules.graph.output.grasps,
         stats=rules.graph.output.stats,
         status=rules.graph.output.status,
+    output:
+        slides=f"{RESULTS}/objects/{{name}}/slides.npz",
+        stats=f"{RESULTS}/stats/object={{name}}/part-0.parquet",
+        status=f"{RESULTS}/objects/{{name}}/slides.json",
+    params:
+        slides=config["slides"],
+        hand=config["hand"],
+    # the compiled FC kernel uses every thread it is given
+    threads: 2
+    conda:
+        "../envs/regrasp.yaml"
+    log:
+        f"{RESULTS}/logs/slides/{{name}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/slides/{{name}}.tsv"
+    script:
+        "../scripts/slides.py"
+
+
+rule plan:
+    input:
+        contacts=rules.sample.output.contacts,
+        grasps=rules.graph.output.grasps,
+        stats=rules.slides.output.stats,
+        status=rules.graph.output.status,
+        slides=rules.slides.output.slides,
+        slides_status=rules.slides.output.status,
         user=user_queries,
     output:
         queries=f"{RESULTS}/queries/object={{name}}/part-0.parquet",
         plans=f"{RESULTS}/plans/object={{name}}/part-0.parquet",
+        paths=f"{RESULTS}/plan_paths/object={{name}}/part-0.parquet",
         status=f"{RESULTS}/objects/{{name}}/plan.json",
     params:
         plans=config["plans"],
+        hand=config["hand"],
+        slides=config["slides"],
         seed=config["seed"],
     conda:
         "../envs/regrasp.yaml"

@@ -95,6 +95,40 @@ properties:
         minimum: 0
         exclusiveMaximum: 1
         default: 0.01
+  slides:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      enabled:
+        type: boolean
+        default: true
+      neighbours:
+        type: integer
+        minimum: 1
+        maximum: 64
+        default: 6
+      radius:
+        type: number
+        exclusiveMinimum: 0
+        maximum: 4
+        default: 0.5
+      step:
+        type: number
+        exclusiveMinimum: 0
+        maximum: 1
+        default: 0.05
+      two_finger:
+        type: boolean
+        default: true
+  hand:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      spare_finger:
+        type: boolean
+        default: true
   plans:
     type: object
     additionalProperties: false
@@ -107,8 +141,8 @@ properties:
         default: 20
       objective:
         type: string
-        enum: [switches, widest]
-        default: switches
+        enum: [lifts, switches, widest]
+        default: lifts
       extra_switches:
         type: integer
         minimum: 0

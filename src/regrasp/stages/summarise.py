@@ -15,6 +15,11 @@ FACET_COLUMNS = ("facet_note", "facet_nodes", "facet_edges", "facet_components",
                  "facet_false_claims", "facet_found", "facet_unverified", "facet_missed_share")
 
 
+#: Summary columns read from the plan stage's status (the slides and their effect).
+SLIDE_COLUMNS = ("slides_status", "slides_reason", "slide1_edges", "slide_plans",
+                 "uncertified", "lifts_saved", "fewer_lifts", "slide2_checked", "slide2_valid")
+
+
 def row(name, discrete, facet):
     """The summary row of one object from its last discrete status and its continuous status.
 
@@ -26,7 +31,7 @@ def row(name, discrete, facet):
     out = {"object": name, "status": st.get("status"), "reason": st.get("reason", "")}
     for key in ("source", "kind", "surface", "faces_in", "faces", "diagonal", "volume", "parts",
                 "facets", "contacts", "n_grasps", "n_edges", "n_components", "queries",
-                "found", "unverified", "switches_median"):
+                "found", "unverified", "switches_median", *SLIDE_COLUMNS):
         out[key] = st.get(key)
     out.update(extent_x=ext[0], extent_y=ext[1], extent_z=ext[2])
     good = ok(facet)

@@ -1,0 +1,209 @@
+"""One-finger slide edges of a discrete switching graph, and slide regions (docs/design.md §9).
+
+A one-finger slide keeps a hinge ``h = {a, b, c}`` and moves the fourth finger
+from ``d`` to ``e`` along their path: the grasps ``h + d`` and ``h + e`` must
+both be in the graph, the path must keep clear of ``a``, ``b`` and ``c``
+(:data:`~regrasp.sliding.paths.CLEARANCE`), and the slide must hold
+(:meth:`~regrasp.sliding.check.Checker.one_finger`). The candidates of a path
+are the hinges common to the grasps at its two ends, found by intersecting
+sorted integer keys; nothing is a Python object per grasp.
+
+A *slide region* is a set of grasps that one-finger slides connect (a node of the
+switching graph in the method's own sense): a union-find over the slide edges.
+"""
+
+import numpy as np
+
+
+class SlideEdges:
+    """The valid one-finger slide edges of a graph.
+
+    Attributes
+    ----------
+    a, b : (E,) int32
+        Grasp rows at the two ends (``a`` holds the path's first contact).
+    path : (E,) int32
+        Path of the moving finger.
+    candidates : int
+        Candidate slides checked (both ends FC, clear of the hinge).
+    region : (k,) int32
+        Slide region of every grasp (0 the largest).
+    """
+
+    def __init__(self, a, b, path, candidates, k):
+        self.a = np.asarray(a, np.int32)
+        self.b = np.asarray(b, np.int32)
+        self.path = np.asarray(path, np.int32)
+        self.candidates = int(candidates)
+        self.k = int(k)
+        self.region = regions(self.a, self.b, k)
+        self._csr = None
+
+    def __len__(self):
+        return len(self.a)
+
+    def adjacency(self):
+        """CSR of the slide edges by grasp: ``(start, other, path)``."""
+        if self._csr is None:
+            ends = np.concatenate([self.a, self.b]).astype(np.int64)
+            other = np.concatenate([self.b, self.a])
+            pid = np.concatenate([self.path, self.path])
+            order = np.argsort(ends, kind="stable")
+            start = np.searchsorted(ends[order], np.arange(self.k + 1)).astype(np.int64)
+            self._csr = (start, other[order], pid[order])
+        return self._csr
+
+    def of(self, row):
+        """Other ends and paths of the slide edges at grasp ``row``."""
+        start, other, pid = self.adjacency()
+        return other[start[row]:start[row + 1]], pid[start[row]:start[row + 1]]
+
+
+def regions(a, b, k):
+    """Components of ``k`` grasps under edges ``(a, b)``; 0 the largest, then by first member."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    if k == 0:
+        return np.zeros(0, np.int32)
+    m = coo_matrix((np.ones(len(a), np.int8), (np.asarray(a), np.asarray(b))), shape=(k, k))
+    _, lab = connected_components(m, directed=False)
+    uniq, first, inv, counts = np.unique(lab, return_index=True, return_inverse=True,
+                                         return_counts=True)
+    order = np.lexsort((first, -counts))
+    rank = np.empty(len(uniq), np.int64)
+    rank[order] = np.arange(len(uniq))
+    return rank[inv].astype(np.int32)
+
+
+def _contact_hinges(grasps, n):
+    """For every contact: rows holding it and the keys of their other three contacts (sorted)."""
+    k, d = grasps.shape
+    rows = np.repeat(np.arange(k, dtype=np.int64), d)
+    who = grasps.ravel().astype(np.int64)
+    rest = np.empty((k, d, d - 1), np.int64)
+    for r in range(d):
+        rest[:, r] = np.delete(grasps, r, axis=1)
+    key = np.zeros(k * d, np.int64)
+    for c in range(d - 1):
+        key = key * n + rest.reshape(k * d, d - 1)[:, c]
+    order = np.lexsort((key, who))
+    start = np.searchsorted(who[order], np.arange(n + 1))
+    return start, rows[order], key[order]
+
+
+def one_finger_candidates(graph, sp):
+    """Every candidate one-finger slide: both ends in the graph, the path clear of the hinge.
+
+    Returns
+    -------
+    a, b : (c,) int64
+        Grasp rows at the path's first and second contact.
+    hinge : (c, 3) int64
+    path : (c,) int64
+    """
+    G = graph.grasps
+    n = graph.n_points
+    start, rows, keys = _contact_hinges(G, n)
+    ca, cb, hinge, pid = [], [], [], []
+    for p, (d, e) in enumerate(sp.pairs):
+        kd, ke = keys[start[d]:start[d + 1]], keys[start[e]:start[e + 1]]
+        common, id_, ie = np.intersect1d(kd, ke, assume_unique=True, return_indices=True)
+        if not len(common):
+            continue
+        h = np.column_stack([common // (n * n), (common // n) % n, common % n])
+        near = sp.near[p]
+        if len(near):
+            clear = ~np.isin(h, near).any(axis=1)
+            h, id_, ie = h[clear], id_[clear], ie[clear]
+        ca.append(rows[start[d] + id_])
+        cb.append(rows[start[e] + ie])
+        hinge.append(h)
+        pid.append(np.full(len(h), p, np.int64))
+    if not ca:
+        z = np.zeros(0, np.int64)
+        return z, z, np.zeros((0, 3), np.int64), z
+    return np.concatenate(ca), np.concatenate(cb), np.concatenate(hinge), np.concatenate(pid)
+
+
+def one_finger_edges(graph, sp, checker):
+    """Every valid one-finger slide edge of ``graph`` on the paths ``sp``.
+
+    Returns
+    -------
+    SlideEdges
+    """
+    ca, cb, hinge, pid = one_finger_candidates(graph, sp)
+    ok = checker.one_finger(hinge, pid)
+    return SlideEdges(ca[ok], cb[ok], pid[ok], len(pid), len(graph.grasps))
+
+
+#: The slide columns of the ``stats`` table (null when slides are off or rejected).
+STATS = [
+    ("slides_status", "string"), ("slides_reason", "string"),
+    ("slide_neighbours", "int64"), ("slide_radius", "float64"), ("slide_step", "float64"),
+    ("slide_paths", "int64"), ("slide_paths_along_edge", "int64"), ("slide_states", "int64"),
+    ("slide1_candidates", "int64"), ("slide1_edges", "int64"), ("slide1_tests", "int64"),
+    ("slide1_undecided", "int64"), ("slide_regions", "int64"),
+    ("slide_largest_region", "int64"), ("slide_components", "int64"),
+    ("slide_merged_components", "int64"), ("slides_seconds", "float64"),
+]
+
+
+def build(graph, surface, normals, cfg, friction, center, scale, spare_finger=True):
+    """Slide paths, checker and one-finger slide edges of a graph, with their statistics.
+
+    ``cfg`` is the ``slides`` config section (``neighbours``, ``radius``, ``step``).
+
+    Returns
+    -------
+    sp : SlidePaths
+    edges : SlideEdges
+    stats : dict
+        The :data:`STATS` columns.
+    """
+    import time
+
+    from .check import Checker
+    from .paths import SlidePaths
+
+    t0 = time.perf_counter()
+    sp = SlidePaths.build(surface, normals, cfg["neighbours"], cfg["radius"], cfg["step"],
+                          friction, center, scale)
+    checker = Checker(sp)
+    e = one_finger_edges(graph, sp, checker)
+    comps = components_with(graph, e) if spare_finger else e.region
+    n_comp = int(comps.max()) + 1 if len(comps) else 0
+    n_reg = int(e.region.max()) + 1 if len(e.region) else 0
+    stats = {
+        "slides_status": "ok", "slides_reason": None,
+        "slide_neighbours": int(cfg["neighbours"]), "slide_radius": float(cfg["radius"]),
+        "slide_step": float(cfg["step"]),
+        "slide_paths": len(sp), "slide_paths_along_edge": int(sp.along_edge),
+        "slide_states": int(len(sp.pos)),
+        "slide1_candidates": e.candidates, "slide1_edges": len(e),
+        "slide1_tests": checker.tests, "slide1_undecided": checker.undecided,
+        "slide_regions": n_reg,
+        "slide_largest_region": int(np.bincount(e.region).max()) if n_reg else 0,
+        "slide_components": n_comp,
+        "slide_merged_components": (int(graph.component.max()) + 1 - n_comp
+                                    if spare_finger and len(comps) else 0),
+        "slides_seconds": time.perf_counter() - t0,
+    }
+    return sp, e, stats
+
+
+def components_with(graph, e):
+    """Components under switches and one-finger slides together.
+
+    A one-finger slide keeps a hinge, so it joins two grasps a switch joins too: with a
+    spare finger these are the switch components (computed, not assumed).
+    """
+    gr = graph.groups
+    k = len(graph.grasps)
+    h = np.repeat(np.arange(len(gr.sizes)), gr.sizes)
+    # a star per hinge group joins its members
+    first = gr.members[gr.starts[h]]
+    a = np.concatenate([first, e.a]).astype(np.int64)
+    b = np.concatenate([gr.members, e.b]).astype(np.int64)
+    return regions(a, b, k)

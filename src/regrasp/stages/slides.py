@@ -1,0 +1,74 @@
+"""Stage ``slides``: finger slides on the decimated mesh for the contact set (docs/design.md §9)."""
+
+import numpy as np
+
+from .. import tables
+from ..errors import Rejected
+from ..files import read_json, read_mesh, write_npz
+from ..status import guard
+
+
+def run(in_mesh, in_contacts, in_grasps, in_stats, in_json, slides_cfg, hand_cfg,
+        out_slides, out_stats, out_json):
+    """Slide paths and one-finger slide edges; the ``stats`` table with the slide columns.
+
+    ``in_stats`` is the graph's own statistics; ``out_stats`` repeats them with the
+    :data:`~regrasp.sliding.edges.STATS` columns. When the mesh defeats the geodesic
+    library (or contacts are off it) the slides are rejected with the reason; the
+    graph's results stand, and plans use switches only.
+    """
+    import pyarrow.parquet as pq
+
+    from .. import surface as surface_mod
+    from ..sliding import edges as edges_mod
+
+    status = read_json(in_json)
+    graph_stats = pq.read_table(in_stats)
+
+    def write_stats(row):
+        t = graph_stats
+        for name, typ in edges_mod.STATS:
+            col = tables.column([row.get(name)] * t.num_rows, typ)
+            t = t.append_column(name, col)
+        tables.write_table(t, out_stats, params=tables.read_params(in_stats))
+
+    def empty(reason=None, state="rejected"):
+        write_npz(out_slides, {})
+        write_stats({"slides_status": state if graph_stats.num_rows else None,
+                     "slides_reason": reason})
+
+    if not slides_cfg["enabled"]:
+        empty("slides.enabled is false", "off")
+        from ..files import write_json
+
+        write_json(out_json, dict(status, status="off", reason="slides.enabled is false"))
+        return
+
+    def work():
+        mesh = read_mesh(in_mesh)
+        ct = pq.read_table(in_contacts)
+        points, normals, center, radius = tables.read_contacts(in_contacts)
+        if "face" not in ct.column_names:
+            raise Rejected("no 'face' column: contacts must come from the mesh", in_contacts)
+        face = ct["face"].to_numpy()
+        graph = tables.read_graph(in_grasps, in_stats)
+        try:
+            surf = surface_mod.Surface(np.asarray(mesh.vertices), np.asarray(mesh.faces),
+                                       points, face)
+            sp, e, row = edges_mod.build(graph, surf, normals, slides_cfg, graph.params,
+                                         center, radius, hand_cfg["spare_finger"])
+        except ValueError as exc:
+            raise Rejected(str(exc), in_mesh) from None
+        arrays = dict(sp.arrays(), a=e.a, b=e.b, path=e.path, region=e.region,
+                      face_normals=surf.face_normals)
+        write_npz(out_slides, arrays)
+        write_stats(row)
+        return dict(status, **{k: v for k, v in row.items() if k != "slides_status"})
+
+    def rejected_outputs():
+        empty()
+
+    guard("slides", status, work, rejected_outputs, out_json)
+    done = read_json(out_json)
+    if done.get("status") != "ok" and status.get("status") == "ok":
+        write_stats({"slides_status": "rejected", "slides_reason": done.get("reason")})

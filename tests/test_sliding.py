@@ -1,0 +1,275 @@
+"""Finger slides for contact sets: checks, edges, certificates, plans (docs/design.md §9)."""
+
+import numpy as np
+import pytest
+import trimesh
+
+from regrasp import closure, contact, search, surface, switching
+from regrasp.mesh import sample_contacts
+from regrasp.sliding import check, edges, moves, paths, plan as splan
+
+FRICTION = {"mu": 0.5, "cone_edges": 8, "margin": 0.01}
+SLIDES = {"neighbours": 6, "radius": 0.8, "step": 0.05}
+
+
+def cube():
+    m = trimesh.creation.box(extents=(2.0, 2.0, 2.0))
+    return m.subdivide().subdivide()
+
+
+def build(mesh, points, normals, faces, cfg=SLIDES, spare=True, friction=FRICTION):
+    center = np.zeros(3)
+    radius = float(np.linalg.norm(points - center, axis=1).max())
+    g = switching.SwitchingGraph.from_contacts(points, normals, center=center, radius=radius,
+                                               **friction)
+    s = surface.Surface(mesh.vertices, mesh.faces, points, faces)
+    sp, e, stats = edges.build(g, s, normals, cfg, friction, center, radius, spare)
+    return g, sp, e, stats
+
+
+def exact(sp, pos, nor):
+    w = sp.state_wrenches(pos, nor)
+    return closure.fc_reference(w.reshape(-1, w.shape[-1]))
+
+
+# --------------------------------------------------------------------------- the box
+
+
+# less friction, so that the region is smaller than the top face
+BOX_FRICTION = {"mu": 0.25, "cone_edges": 8, "margin": 0.01}
+BOTTOM = np.array([[-0.53, -0.41, -1.0], [0.61, -0.33, -1.0], [0.03, 0.67, -1.0]])
+
+
+def box_contacts():
+    rng = np.random.default_rng(5)
+    top = np.column_stack([rng.uniform(-0.93, 0.93, (40, 2)), np.ones(40)])
+    p = np.vstack([BOTTOM, top])
+    n = np.where(p[:, 2:] > 0, [0.0, 0.0, -1.0], [0.0, 0.0, 1.0])
+    m = cube()
+    _, _, face = trimesh.proximity.closest_point(m, p)
+    return m, p, n, face
+
+
+def region(xy):
+    """The analytic necessary condition for a top finger with the three bottom ones.
+
+    In a strictly positive equilibrium the bottom forces push up, so the top force's line
+    meets the bottom plane at a strictly positive combination of the bottom contacts
+    (moments about horizontal axes in that plane): inside the triangle. That line runs
+    inside the top finger's pyramid, so it meets the plane inside the octagon of radius
+    2 mu' around the finger. FC needs the two to overlap (by more than a sliver).
+    """
+    from shapely.geometry import Polygon
+
+    mu = BOX_FRICTION["mu"] * (1 - BOX_FRICTION["margin"])
+    u, v = contact.tangent_basis(np.array([[0.0, 0.0, -1.0]]))
+    t = 2 * np.pi * np.arange(8) / 8
+    ring = 2.0 * mu * (np.cos(t)[:, None] * u[0][:2] + np.sin(t)[:, None] * v[0][:2])
+    tri = Polygon(BOTTOM[:, :2])
+    return Polygon(xy + ring).intersection(tri).area > 0
+
+
+@pytest.fixture(scope="module")
+def box():
+    m, p, n, face = box_contacts()
+    g, sp, e, stats = build(m, p, n, face, friction=BOX_FRICTION)
+    return m, p, n, g, sp, e, stats
+
+
+def test_box_slides_stay_inside_the_analytic_force_closure_region(box):
+    m, p, n, g, sp, e, stats = box
+    hinge = (0, 1, 2)
+    ab = np.c_[e.a, e.b]
+    kept = [k for k in range(len(e)) if set(hinge) <= set(g.grasps[e.a[k]].tolist())]
+    assert len(kept) >= 20 and stats["slide1_edges"] == len(e)
+    inside = outside_seen = 0
+    for k in kept:
+        pid = int(e.path[k])
+        states = sp.states(pid)
+        for s in states:
+            xy = sp.pos[s, :2]
+            assert region(xy), (k, xy)  # an accepted slide never leaves the region
+            inside += 1
+        a, b = (int(x) for x in sp.pairs[pid])
+        assert {a, b} == set(g.grasps[ab[k, 0]]) ^ set(g.grasps[ab[k, 1]])
+    # top contacts outside the region exist, and none is in a grasp with the bottom three
+    for c in range(3, len(p)):
+        if not region(p[c, :2]):
+            outside_seen += 1
+            assert g.index([0, 1, 2, c]) < 0
+    assert inside > 100 and outside_seen >= 3
+
+
+def test_box_slide_that_must_leave_the_region_is_rejected(box):
+    m, p, n, g, sp, e, stats = box
+    ins = [c for c in range(3, len(p)) if g.index([0, 1, 2, c]) >= 0]
+    a, b = ins[0], ins[1]
+    # a detour over the top face through a point outside the region
+    far = np.array([0.95, 0.95, 1.0]) if not region([0.95, 0.95]) else np.array([-0.95, 0.95, 1])
+    assert not region(far[:2])
+    pts = np.array([p[a], far, p[b]])
+    mids = 0.5 * (pts[1:] + pts[:-1])
+    _, _, faces = trimesh.proximity.closest_point(m, mids)
+    # split the detour at the faces it crosses is not needed: the top is one plane
+    detour = surface.Path(a, b, pts, faces, -m.face_normals[faces])
+    straight = next(q for q in sp.paths if {q.a, q.b} == {a, b}) if sp.path_of(a, b) >= 0 \
+        else None
+    test = paths.SlidePaths(p, n, sp.contact_faces, [detour] + ([straight] if straight else []),
+                            SLIDES["step"], BOX_FRICTION, sp.center, sp.scale)
+    chk = check.Checker(test)
+    ok = chk.one_finger(np.array([[0, 1, 2]] * len(test)), np.arange(len(test)))
+    assert not ok[0]
+    if straight is not None:
+        assert ok[1]  # the straight slide between the same contacts holds (a convex region)
+    # HiGHS agrees where it fails: exactly the samples outside the region are not FC
+    for s in test.states(0):
+        pos = np.vstack([p[[0, 1, 2]], test.pos[s]])
+        nor = np.vstack([n[[0, 1, 2]], test.normal[s]])
+        fc, _ = exact(test, pos, nor)
+        if not region(test.pos[s, :2]):
+            assert not fc
+
+
+# --------------------------------------------------------------------------- fast paths
+
+
+@pytest.fixture(scope="module", params=[0, 1])
+def sphere(request):
+    m = trimesh.creation.icosphere(subdivisions=3)
+    m.apply_scale([1.0, 0.8, 0.6])
+    p, n, face, _, _ = sample_contacts(m, 18, seed=request.param)
+    g, sp, e, stats = build(m, p, n, face, cfg={"neighbours": 4, "radius": 1.0, "step": 0.1})
+    return m, p, n, g, sp, e, stats
+
+
+def test_one_finger_slide_edges_hold_under_highs_at_every_state(sphere):
+    """The compiled check (with merged crossings) never claims a slide HiGHS rejects."""
+    m, p, n, g, sp, e, stats = sphere
+    assert len(e) > 50
+    rng = np.random.default_rng(0)
+    for k in rng.choice(len(e), size=40, replace=False):
+        ga, gb = g.grasps[e.a[k]], g.grasps[e.b[k]]
+        hinge = np.intersect1d(ga, gb)
+        pid = int(e.path[k])
+        assert set(np.setxor1d(ga, gb)) == set(sp.pairs[pid].tolist())
+        for s in sp.states(pid):
+            pos = np.vstack([p[hinge], sp.pos[s]])
+            nor = np.vstack([n[hinge], sp.normal[s]])
+            assert exact(sp, pos, nor)[0], (k, s)
+        assert not np.isin(hinge, sp.near[pid]).any()
+
+
+def test_candidates_are_every_hinge_common_to_both_ends(sphere):
+    m, p, n, g, sp, e, stats = sphere
+    got = {(min(a, b), max(a, b)) for a, b in zip(e.a.tolist(), e.b.tolist())}
+    rows = {tuple(r): i for i, r in enumerate(g.grasps.tolist())}
+    want = set()
+    for pid, (a, b) in enumerate(sp.pairs.tolist()):
+        for r, gr in enumerate(g.grasps.tolist()):
+            if a in gr and b not in gr:
+                h = sorted(set(gr) - {a})
+                other = rows.get(tuple(sorted(h + [b])))
+                if other is not None and not np.isin(h, sp.near[pid]).any():
+                    want.add((min(r, other), max(r, other)))
+    assert got <= want
+    assert stats["slide1_candidates"] == len(want)
+
+
+def test_fc_few_and_fc_status_match_the_reference():
+    rng = np.random.default_rng(3)
+    pts = rng.normal(size=(30, 3))
+    w = contact.primitive_wrenches(pts, -pts / np.linalg.norm(pts, axis=1)[:, None])
+    rows = np.array([rng.choice(30, 4, replace=False) for _ in range(400)])
+    ref, depth = closure.fc_reference_batch(w, rows)
+    fc, d = closure.fc_few(w, rows)
+    st = closure.fc_status(w, rows)
+    assert (fc == ref).all() and np.allclose(d[fc], depth[fc], atol=1e-9)
+    assert not ((st == 1) & ~ref).any() and ((st == 1) == ref)[st >= 0].all()
+
+
+def test_certified_slides_are_fc_at_dense_points(sphere):
+    m, p, n, g, sp, e, stats = sphere
+    rng = np.random.default_rng(1)
+    certified = 0
+    for k in rng.choice(len(e), size=12, replace=False):
+        ga, gb = g.grasps[e.a[k]], g.grasps[e.b[k]]
+        pid = int(e.path[k])
+        frm = int(np.setdiff1d(ga, gb)[0])
+        st = moves.slide_states(sp, ga, [(frm, int(np.setdiff1d(gb, ga)[0]), pid)])
+        fc, depth, ok, extra = moves.certify(sp, st)
+        assert fc.all()
+        if not ok:
+            continue
+        certified += 1
+        for i in range(len(st) - 1):
+            if (st.run[i] != st.run[i + 1]).any():
+                continue
+            for lam in np.linspace(0, 1, 25):
+                pos = st.pos[i] + lam * (st.pos[i + 1] - st.pos[i])
+                assert exact(sp, pos, st.normal[i])[0], (k, i, lam)
+    assert certified >= 10
+
+
+def test_two_finger_slides_hold_at_every_state(sphere):
+    m, p, n, g, sp, e, stats = sphere
+    sg = splan.SlideGraph(g, sp, e)
+    found = 0
+    for row in range(0, len(g.grasps), max(1, len(g.grasps) // 40)):
+        targets, mv = sg.two_finger_moves(row)
+        for t, mm in zip(targets[:3], mv[:3]):
+            ok = sg.two_finger_valid(row, mm)
+            st = moves.slide_states(sp, g.grasps[row], [tuple(int(x) for x in r) for r in mm])
+            fc, _ = moves.sampled_fc(sp, st, exact=True)
+            if ok:
+                found += 1
+                assert fc.all()
+                assert sorted(st.pos[-1].tolist()) == sorted(p[g.grasps[t]].tolist())
+    assert found >= 5
+
+
+# --------------------------------------------------------------------------- plans
+
+
+def test_plans_mix_slides_and_switches_and_never_lift_more(sphere):
+    m, p, n, g, sp, e, stats = sphere
+    sg = splan.SlideGraph(g, sp, e)
+    for s, t in search.random_queries(g, 8, seed=2):
+        r = splan.plan(sg, int(s), int(t))
+        base = search.min_switches(g, int(s), int(t))
+        assert r.found == (base >= 0)
+        if not r.found:
+            continue
+        assert r.lifts() <= base
+        rows = [st.row for st in r.steps]
+        assert rows[0] == s and rows[-1] == t
+        for a, st in zip(rows, r.steps[1:]):
+            before, after = set(g.grasps[a].tolist()), set(g.grasps[st.row].tolist())
+            if st.kind == "switch":
+                assert len(before - after) == 1 and st.release in before
+            else:
+                moved = {m_[0] for m_ in st.moves}
+                assert before - after == moved
+                assert after - before == {m_[1] for m_ in st.moves}
+
+
+def test_four_finger_hand_slides_only_and_names_a_needed_lift():
+    m = trimesh.creation.icosphere(subdivisions=3)
+    m.apply_scale([1.0, 0.8, 0.6])
+    p, n, face, _, _ = sample_contacts(m, 18, seed=0)
+    # few, short slides: several slide regions
+    g, sp, e, stats = build(m, p, n, face, cfg={"neighbours": 2, "radius": 0.7, "step": 0.1})
+    reg = e.region
+    assert stats["slide_regions"] == reg.max() + 1 >= 2
+    sg = splan.SlideGraph(g, sp, e, spare_finger=False, two_finger=False)
+    big = np.flatnonzero(reg == 0)
+    r = splan.plan(sg, int(big[0]), int(big[-1]))
+    assert r.found and r.lifts() == 0 and r.slides() >= 1
+    assert all(st.kind == "slide" for st in r.steps[1:])
+    other = np.flatnonzero((reg != 0) & (g.component == g.component[big[0]]))
+    assert len(other)
+    r = splan.plan(sg, int(big[0]), int(other[0]))
+    assert not r.found and "needs a finger lift" in r.reason
+    # with a spare finger the same query is answered, with a lift
+    sg2 = splan.SlideGraph(g, sp, e, spare_finger=True, two_finger=False)
+    r2 = splan.plan(sg2, int(big[0]), int(other[0]))
+    assert r2.found and r2.lifts() >= 1
