@@ -34,8 +34,13 @@ def _surface(ax, mesh, alpha=0.15):
     ax.set_axis_off()
 
 
-def object_figure(name, mesh_path, contacts_path, plans_path, status, out_png, max_steps=5):
+def object_figure(name, mesh_path, contacts_path, plans_path, status, out_png, max_steps=5,
+                  paths_path=None):
     """Picture of one object, its contacts and one plan, step by step.
+
+    A switch shows the finger placed (green) and the one released (red cross); a slide
+    draws the path of every moving finger on the surface (orange, from ``paths_path``,
+    the ``plan_paths`` table) to the contact it reaches (green).
 
     Parameters
     ----------
@@ -63,6 +68,7 @@ def object_figure(name, mesh_path, contacts_path, plans_path, status, out_png, m
     ct = pq.read_table(contacts_path).to_pandas()
     pts = ct[["x", "y", "z"]].to_numpy()
     plans = pq.read_table(plans_path).to_pandas()
+    samples = pq.read_table(paths_path).to_pandas() if paths_path else None
     steps = []
     if len(plans):
         lengths = plans.groupby("query")["step"].max()
@@ -85,6 +91,19 @@ def object_figure(name, mesh_path, contacts_path, plans_path, status, out_png, m
             ax.scatter(*pts[[int(st["release"])]].T, s=70, c="tab:red", marker="x",
                        depthshade=False)
             title = f"step {st['step']}: place {int(st['place'])}, release {int(st['release'])}"
+        elif st["action"] == "slide":
+            before = steps[i - 1]["points"] if i else st["points"]
+            if samples is not None:
+                rows = samples[(samples["query"] == q) & (samples["path"] == st["path"])]
+                rows = rows.sort_values("step")
+                pos = np.stack([np.asarray(r).reshape(-1, 3) for r in rows["positions"]])
+                for f in st["slide_from"]:
+                    k = list(before).index(f)  # fingers in the start grasp's order
+                    ax.plot(*pos[:, k].T, c="tab:orange", lw=2)
+            ax.scatter(*pts[np.asarray(st["slide_to"], dtype=np.int64)].T, s=70,
+                       c="tab:green", depthshade=False)
+            moved = ", ".join(f"{a}->{b}" for a, b in zip(st["slide_from"], st["slide_to"]))
+            title = f"step {st['step']}: slide {moved}"
         else:
             title = "start"
         ax.set_title(f"{title}\nscore {st['score']:.4f}", fontsize=8)

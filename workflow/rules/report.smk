@@ -6,6 +6,7 @@ rule draw:
         mesh=rules.decimate.output.mesh,
         contacts=rules.sample.output.contacts,
         plans=rules.plan.output.plans,
+        paths=rules.plan.output.paths,
         status=rules.plan.output.status,
     output:
         report(
