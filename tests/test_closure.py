@@ -1,4 +1,5 @@
 import itertools
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -265,3 +266,20 @@ def test_kernel_agrees_with_reference_on_100k_grasps():
     # HiGHS settled at most one grasp in a thousand
     assert pruned < 0.5 * not_fc_clear
     assert undecided <= 0.001 * generated
+
+
+def test_depth_lp_solved_when_highs_without_presolve_gives_up():
+    """A slide sample of the YCB bowl whose depth LP HiGHS 1.16 left "Unknown" without
+    presolve (it stopped bench_slides.py): lp_depth solves it again with presolve, restores
+    the option, and agrees with the compiled kernel."""
+    import highspy
+
+    w = np.load(Path(__file__).parent / "data" / "highs_unknown_without_presolve.npy")
+    h = closure._LP.highs()
+    assert h.getOptionValue("presolve")[1] == "off"
+    fc, depth = closure.fc_reference(w)
+    assert h.getOptionValue("presolve")[1] == "off"  # restored
+    assert fc and depth > 0.01
+    lp_fc, lp_depth = closure.fc_few(w.reshape(4, 8, 6), np.arange(4)[None])
+    assert lp_fc[0] and lp_depth[0] == pytest.approx(depth, rel=1e-7)
+    assert highspy.HighsModelStatus.kOptimal == h.getModelStatus()

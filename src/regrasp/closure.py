@@ -65,7 +65,8 @@ class _LP:
             h = highspy.Highs()
             h.setOptionValue("output_flag", False)
             # presolve costs more than it saves on LPs this small (0.7 ms against 1.2 ms
-            # per depth LP; the optima agree to 1e-15)
+            # per depth LP; the optima agree to 1e-15); lp_depth retries with it on the
+            # rare LP left unsolved without
             h.setOptionValue("presolve", "off")
             h.setOptionValue("primal_feasibility_tolerance", 1e-10)
             h.setOptionValue("dual_feasibility_tolerance", 1e-10)
@@ -138,6 +139,17 @@ def lp_depth(wrenches, solution=False):
     h.passModel(lp)
     h.run()
     status = h.getModelStatus()
+    if status not in (highspy.HighsModelStatus.kOptimal, highspy.HighsModelStatus.kInfeasible):
+        # without presolve HiGHS leaves a few degenerate LPs unsolved ("Unknown"): again
+        # with it
+        h.setOptionValue("presolve", "on")
+        try:
+            h.clearSolver()
+            h.passModel(lp)
+            h.run()
+            status = h.getModelStatus()
+        finally:
+            h.setOptionValue("presolve", "off")
     if status == highspy.HighsModelStatus.kOptimal:
         t = float(h.getInfo().objective_function_value)
         if solution:
