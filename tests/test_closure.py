@@ -283,3 +283,41 @@ def test_depth_lp_solved_when_highs_without_presolve_gives_up():
     lp_fc, lp_depth = closure.fc_few(w.reshape(4, 8, 6), np.arange(4)[None])
     assert lp_fc[0] and lp_depth[0] == pytest.approx(depth, rel=1e-7)
     assert highspy.HighsModelStatus.kOptimal == h.getModelStatus()
+
+
+def test_warm_started_runs_agree_with_the_reference():
+    """``fc_status(runs=True)`` (each grasp from the basis of the one before with the same
+    first three contacts: a slide's states) against HiGHS on runs of random grasps whose
+    fourth contact walks along a random polyline on the shape."""
+    cases = [("sphere", 0.5, 8), ("box", 0.5, 8), ("torus", 0.4, 8), ("ellipsoid", 0.3, 8)]
+    rng = np.random.default_rng(7)
+    compared = fc_seen = warm_only = 0
+    for i, (name, mu, edges) in enumerate(cases):
+        p, n = shapes.sample_shape(name, 400, seed=300 + i)
+        w = contact.primitive_wrenches(p, n, mu=mu, edges=edges)
+        rows = []
+        for _ in range(60):
+            hinge = rng.choice(400, 3, replace=False)
+            start = int(rng.integers(400))
+            # a walk: each next contact among the 8 nearest of the last one
+            walk = [start]
+            for _ in range(24):
+                d = np.linalg.norm(p - p[walk[-1]], axis=1)
+                walk.append(int(rng.choice(np.argsort(d)[1:9])))
+            walk = [c for c in walk if c not in hinge]
+            rows += [[*hinge, c] for c in walk]
+        rows = np.array(rows)
+        warm = closure.fc_status(w, rows, runs=True)
+        cold = closure.fc_status(w, rows)
+        ref, depth = closure.fc_reference_batch(w, rows)
+        clear = np.abs(np.nan_to_num(depth, neginf=-1.0)) > constants.AGREEMENT_BAND
+        assert not ((warm == 1) & ~ref).any()  # never FC where HiGHS says not
+        decided = clear & (warm >= 0)
+        assert ((warm[decided] == 1) == ref[decided]).all()
+        # where both kernels decide, they agree
+        both = (warm >= 0) & (cold >= 0)
+        assert ((warm[both] == 1) == (cold[both] == 1)).all()
+        compared += int(decided.sum())
+        fc_seen += int((decided & ref).sum())
+        warm_only += int(((warm >= 0) & (cold < 0)).sum())
+    assert compared > 4000 and 0.1 * compared < fc_seen < 0.9 * compared

@@ -306,11 +306,14 @@ def fc_batch(wrenches, grasps, parallel=True):
     return status == 1, depth
 
 
-def fc_status(wrenches, grasps, parallel=True):
+def fc_status(wrenches, grasps, parallel=True, runs=False):
     """The compiled kernel's own verdicts, no HiGHS: 1 FC, 0 or 2 not, -1 undecided.
 
     For sufficient checks that may treat an undecided grasp as not FC (the slide
-    edges): conservative, and it spares a HiGHS solve per undecided grasp.
+    edges): conservative, and it spares a HiGHS solve per undecided grasp. With
+    ``runs``, consecutive grasps with the same first ``d - 1`` contacts start from
+    the optimal basis of the one before (a slide's states): verified optimal, the
+    same verdicts, fewer pivots.
     """
     wrenches = np.ascontiguousarray(wrenches, dtype=np.float64)
     grasps = _check_grasps(grasps, len(wrenches))
@@ -318,7 +321,10 @@ def fc_status(wrenches, grasps, parallel=True):
 
     status = np.empty(len(grasps), dtype=np.int8)
     depth = np.empty(len(grasps), dtype=np.float64)
-    _kernel.fc_batch_kernel(wrenches, grasps, status, depth, constants.DEPTH_TOL, parallel)
+    if runs:
+        _kernel.fc_runs_kernel(wrenches, grasps, status, depth, constants.DEPTH_TOL)
+    else:
+        _kernel.fc_batch_kernel(wrenches, grasps, status, depth, constants.DEPTH_TOL, parallel)
     return status
 
 

@@ -202,6 +202,116 @@ def _batch_serial(Wt, S, grasps, status, depth, tol_depth, D, M, DG):
     _batch_range(Wt, S, grasps, 0, grasps.shape[0], status, depth, tol_depth, D, M, DG)
 
 
+@njit(nogil=True, error_model="numpy", _nrt=False)
+def _warm(Wt, S, g, D, M, DG, thr, X, mc, c, y, act, Q, B, tmp):
+    """Decide a grasp from another's optimal basis ``act`` (the same rows, new wrenches).
+
+    The basis is rebuilt from the grasp's own centred wrenches; when its vertex
+    ``y = B 1`` is feasible (every row ``x_j . y <= 1``) and its multipliers ``B^T c``
+    are all >= 0, it is optimal (primal and dual feasible), and the verdict is exact:
+    the same optimum a full solve would reach. Returns (status, depth), status -2 when
+    the basis is not optimal here (the caller solves from scratch).
+    """
+    N = DG * M
+    for i in range(D):
+        t = 0.0
+        for a in range(DG):
+            t += S[g[a], i]
+        mc[i] = t / N
+        c[i] = -mc[i]
+    for a in range(DG):
+        p = g[a]
+        for i in range(D):
+            mi = mc[i]
+            for e in range(M):
+                X[i, a * M + e] = Wt[p, i, e] - mi
+    for a in range(D):
+        for i in range(D):
+            Q[a, i] = X[i, act[a]]
+    if not _simplex.invert(Q, B, D):
+        return -2, 0.0
+    gamma = 0.0
+    for i in range(D):
+        yi = 0.0
+        for a in range(D):
+            yi += B[i, a]
+        y[i] = yi
+        gamma += c[i] * yi
+    for a in range(D):  # dual feasibility: the multipliers B^T c
+        v = 0.0
+        for i in range(D):
+            v += B[i, a] * c[i]
+        if v < 0.0:
+            return -2, 0.0
+    _dots(X, N, D, y, tmp)
+    for j in range(N):  # primal feasibility of the vertex
+        if tmp[j] > 1.0 + 1e-9:
+            return -2, 0.0
+    if gamma < thr:
+        return 1, (1.0 - gamma) / N
+    return 0, 0.0
+
+
+@njit(parallel=True)
+def _batch_warm(Wt, S, grasps, status, depth, tol_depth, D, M, DG):
+    """:func:`_batch_parallel` for runs of grasps that differ a little from one to the next
+    (a slide's states with its fixed fingers): each grasp first tries the optimal basis of
+    the one before it in the same run (the same first ``DG - 1`` contacts)."""
+    literally(D)
+    literally(M)
+    literally(DG)
+    k = grasps.shape[0]
+    N = DG * M
+    thr = 1.0 - N * tol_depth
+    chunk = 256
+    nchunks = (k + chunk - 1) // chunk
+    for ch in nb.prange(nchunks):
+        lo = ch * chunk
+        hi = min(k, lo + chunk)
+        X = np.empty((D, N))
+        mc = np.empty(D + 1)
+        c = np.empty(D + 1)
+        y = np.empty(D + 1)
+        d = np.empty(D + 1)
+        tmp = np.empty(D)
+        pc = np.empty(D)
+        r = np.empty(N)
+        s = np.empty(N)
+        active = np.empty(D, dtype=np.int64)
+        act = np.empty(D, dtype=np.int64)
+        isact = np.empty(N, dtype=np.bool_)
+        Q = np.empty((D, D))
+        B = np.empty((D, D))
+        have = False
+        for g in range(lo, hi):
+            if have:
+                for a in range(DG - 1):
+                    if grasps[g, a] != grasps[g - 1, a]:
+                        have = False
+            st = -2
+            t = 0.0
+            if have:
+                st, t = _warm(Wt, S, grasps[g], D, M, DG, thr, X, mc, c, y, act, Q, B, s)
+            if st == -2:
+                st, t = solve_grasp(Wt, S, grasps[g], D, M, DG, tol_depth, X, mc, c, y, r, s,
+                                    d, tmp, pc, active, isact, Q, B)
+                have = st == 1
+                if have:
+                    for a in range(D):
+                        act[a] = active[a]
+            status[g] = st
+            depth[g] = t
+
+
+def fc_runs_kernel(W, grasps, status, depth, tol_depth):
+    """:func:`fc_batch_kernel` (parallel) warm-started along runs of similar grasps."""
+    if len(grasps) == 0:
+        return
+    Wt, S = layout(W)
+    _batch_warm(Wt, S, grasps, status, depth, tol_depth, Wt.shape[1], Wt.shape[2],
+                grasps.shape[1])
+
+
 def layout(W):
     """Kernel layout of primitive wrenches (n, m, D): ``Wt (n, D, m)``, ``S (n, D)``."""
     W = np.asarray(W, dtype=np.float64)

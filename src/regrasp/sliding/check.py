@@ -139,7 +139,7 @@ class Checker:
     def _fc(self, rows):
         """Compiled verdicts; a grasp the kernel leaves undecided counts as not FC."""
         self.tests += len(rows)
-        status = closure.fc_status(self.wrenches, rows)
+        status = closure.fc_status(self.wrenches, rows, runs=True)
         self.undecided += int((status < 0).sum())
         return status == 1
 
