@@ -98,8 +98,10 @@ class Path:
             normal.append(np.repeat(self.normals[k][None], len(t), axis=0))
             face.append(np.full(len(t), self.faces[k]))
             run.append(np.full(len(t), r))
-        return (np.concatenate(frac), np.concatenate(pos), np.concatenate(normal),
-                np.concatenate(face), np.concatenate(run))
+        frac = np.concatenate(frac)
+        frac[0], frac[-1] = 0.0, 1.0  # exactly, whatever the rounding of the sums
+        return (frac, np.concatenate(pos), np.concatenate(normal), np.concatenate(face),
+                np.concatenate(run))
 
 
 class Surface:

@@ -37,15 +37,29 @@ def _finger_track(sp, p, forward):
     return frac, sp.pos[s], sp.normal[s], sp.face[s], sp.run[s]
 
 
-def _at(track, t):
-    """States of a track at fraction ``t``: its own (one or two) or one interpolated."""
+def _options(track, events):
+    """A finger's states at every event fraction: its own (one or two: a crossing), or
+    one interpolated inside the run that holds the fraction.
+
+    Returns the count per event and, for every option in event order, the position,
+    normal, face and run.
+    """
     frac, pos, normal, face, run = track
-    hit = np.flatnonzero(np.abs(frac - t) <= 1e-12)
-    if len(hit):
-        return [(pos[i], normal[i], face[i], run[i]) for i in hit]
-    k = int(np.searchsorted(frac, t, side="right")) - 1
-    lam = (t - frac[k]) / (frac[k + 1] - frac[k])
-    return [(pos[k] + lam * (pos[k + 1] - pos[k]), normal[k], face[k], run[k])]
+    lo = np.searchsorted(frac, events, side="left")
+    hi = np.searchsorted(frac, events, side="right")
+    own = hi - lo
+    count = np.maximum(own, 1)
+    ev = np.repeat(np.arange(len(events)), count)
+    first = np.repeat(np.cumsum(count) - count, count)
+    k = np.repeat(lo, count) + (np.arange(len(ev)) - first)  # own states
+    interp = np.repeat(own == 0, count)
+    k0 = np.clip(np.repeat(lo, count) - 1, 0, len(frac) - 2)
+    t = events[ev]
+    den = frac[k0 + 1] - frac[k0]
+    lam = np.clip(np.where(interp, (t - frac[k0]) / np.where(den > 0, den, 1.0), 0.0), 0, 1)
+    idx = np.where(interp, k0, np.minimum(k, len(frac) - 1))
+    p = np.where(interp[:, None], pos[k0] + lam[:, None] * (pos[k0 + 1] - pos[k0]), pos[idx])
+    return count, p, normal[idx], face[idx], run[idx]
 
 
 def slide_states(sp, grasp, moves):
@@ -65,27 +79,28 @@ def slide_states(sp, grasp, moves):
     """
     grasp = np.asarray(grasp, np.int64)
     d = len(grasp)
-    cf = sp.contact_faces
-    base = [(sp.points[c], sp.normals[c], cf[c], -1) for c in grasp]
     slot = [int(np.flatnonzero(grasp == a)[0]) for a, _, _ in moves]
     tracks = [_finger_track(sp, p, sp.forward(p, a)) for a, _, p in moves]
     events = np.unique(np.concatenate([tr[0] for tr in tracks]))
-    out = []
-    for t in events:
-        options = [_at(tr, t) for tr in tracks]
-        if len(options) == 1:
-            combos = [(o,) for o in options[0]]
-        else:
-            combos = [(o1, o2) for o1 in options[0] for o2 in options[1]]
-        for combo in combos:
-            row = list(base)
-            for sl, st in zip(slot, combo):
-                row[sl] = st
-            out.append(row)
-    pos = np.array([[r[0] for r in row] for row in out], dtype=np.float64).reshape(-1, d, 3)
-    normal = np.array([[r[1] for r in row] for row in out], dtype=np.float64).reshape(-1, d, 3)
-    face = np.array([[r[2] for r in row] for row in out], dtype=np.int64).reshape(-1, d)
-    run = np.array([[r[3] for r in row] for row in out], dtype=np.int64).reshape(-1, d)
+    opts = [_options(tr, events) for tr in tracks]
+    # every combination of the moving fingers' options at each event, in event order
+    if len(opts) == 1:
+        sel = [np.arange(len(opts[0][1]))]
+    else:
+        (c1, *_), (c2, *_) = opts
+        n = c1 * c2
+        ev = np.repeat(np.arange(len(events)), n)
+        r = np.arange(len(ev)) - np.repeat(np.cumsum(n) - n, n)
+        sel = [np.repeat(np.cumsum(c1) - c1, n) + r // np.repeat(c2, n),
+               np.repeat(np.cumsum(c2) - c2, n) + r % np.repeat(c2, n)]
+    T = len(sel[0])
+    pos = np.repeat(sp.points[grasp][None], T, axis=0)
+    normal = np.repeat(sp.normals[grasp][None], T, axis=0)
+    face = np.repeat(sp.contact_faces[grasp][None], T, axis=0)
+    run = np.full((T, d), -1, np.int64)
+    for sl, o, ix in zip(slot, opts, sel):
+        pos[:, sl], normal[:, sl], face[:, sl], run[:, sl] = o[1][ix], o[2][ix], o[3][ix], \
+            o[4][ix]
     return SlideStates(pos, normal, face, run)
 
 

@@ -72,8 +72,20 @@ class SlideGraph:
         self.two_finger = bool(two_finger)
         self._region_adj = None
         self._two_cache = {}
+        k = len(graph.grasps)
+        #: search state reused by every search (valid where stamped with its number)
+        self.best_l = np.zeros(k, np.int64)
+        self.best_d = np.zeros(k)
+        self.seen = np.zeros(k, np.int64)
+        self.done = np.zeros(k, np.int64)
+        self._searches = 0
         self.two_checked = 0
         self.two_valid = 0
+
+    def new_search(self):
+        """The number of a new search (stamps its entries in the reused arrays)."""
+        self._searches += 1
+        return self._searches
 
     def region_adjacency(self):
         """CSR of the regions that one switch joins (regions sharing a hinge)."""
@@ -224,7 +236,10 @@ def plan(sg, s, g, max_expansions=MAX_EXPANSIONS):
         return hl, _len_bounds(dist, G[rows], hl)
 
     tie = itertools.count()
-    best = {s: (0, 0.0)}  # best cost pushed with a checked move
+    # best cost pushed with a checked move, and the grasps done, valid where stamped with
+    # this search's number (arrays reused by every search on the graph)
+    q = sg.new_search()
+    best_l, best_d, seen, done = sg.best_l, sg.best_d, sg.seen, sg.done
     parent = {}
     hl, hd = bounds(np.array([s]))
     heap = [(int(hl[0]), float(hd[0]), next(tie), 0, 0.0, s, None, Move("start", s), True)]
@@ -234,21 +249,24 @@ def plan(sg, s, g, max_expansions=MAX_EXPANSIONS):
         if not len(rows):
             return
         dl, dd = gl + dl, gd + dd
+        fresh = seen[rows] != q
+        bl = np.where(fresh, 1 << 60, best_l[rows])
+        bd = np.where(fresh, np.inf, best_d[rows])
+        better = (done[rows] != q) & ((dl < bl) | ((dl == bl) & (dd < bd)))
+        idx = np.flatnonzero(better)
+        if not len(idx):
+            return
+        rows, dl, dd, kind, aux = rows[idx], dl[idx], dd[idx], kind[idx], aux[idx]
         hl, hd = bounds(rows)
         fl, fd = dl + hl, dd + hd
-        for i in np.flatnonzero([v not in parent for v in rows.tolist()]):
-            v = int(rows[i])
-            cost = (int(dl[i]), float(dd[i]))
-            if cost >= best.get(v, (1 << 60, np.inf)):
-                continue
+        chk = kind != 2
+        r = rows[chk]
+        seen[r], best_l[r], best_d[r] = q, dl[chk], dd[chk]
+        for i in range(len(rows)):
             k = int(kind[i])
-            if k == 2:
-                mv = m2[aux[i]]
-            else:
-                best[v] = cost
-                mv = int(aux[i])
-            heapq.heappush(heap, (int(fl[i]), float(fd[i]), next(tie), cost[0], cost[1], v, u,
-                                  (k, mv), k != 2))
+            mv = m2[aux[i]] if k == 2 else int(aux[i])
+            heapq.heappush(heap, (int(fl[i]), float(fd[i]), next(tie), int(dl[i]),
+                                  float(dd[i]), int(rows[i]), u, (k, mv), k != 2))
 
     while heap:
         _, _, _, gl, gd, u, par, move, checked = heapq.heappop(heap)
@@ -257,13 +275,14 @@ def plan(sg, s, g, max_expansions=MAX_EXPANSIONS):
             push(u, gl - 1, gd, nb.astype(np.int64), np.ones(len(nb), np.int64),
                  np.zeros(len(nb)), np.ones(len(nb), np.int8), rel.astype(np.int64), None)
             continue
-        if u in parent:
+        if done[u] == q:
             continue
         if par is not None:
             move = _move(sg, par, u, *move)
             if not checked and not sg.two_finger_valid(par, move.moves):
                 continue  # a lazy two-finger slide, checked when first taken off the queue
         parent[u] = (par, move)
+        done[u] = q
         if u == g:
             return SlidePlan(True, _unwind(parent, g), expansions=expansions,
                              checks=sg.two_checked)
