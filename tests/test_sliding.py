@@ -214,9 +214,9 @@ def test_two_finger_slides_hold_at_every_state(sphere):
     m, p, n, g, sp, e, stats = sphere
     sg = splan.SlideGraph(g, sp, e)
     found = 0
-    for row in range(0, len(g.grasps), max(1, len(g.grasps) // 40)):
+    for row in range(0, len(g.grasps), max(1, len(g.grasps) // 200)):
         targets, mv = sg.two_finger_moves(row)
-        for t, mm in zip(targets[:3], mv[:3]):
+        for t, mm in zip(targets[:4], mv[:4]):
             ok = sg.two_finger_valid(row, mm)
             st = moves.slide_states(sp, g.grasps[row], [tuple(int(x) for x in r) for r in mm])
             fc, _ = moves.sampled_fc(sp, st, exact=True)

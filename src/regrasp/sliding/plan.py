@@ -71,6 +71,7 @@ class SlideGraph:
         self.spare_finger = bool(spare_finger)
         self.two_finger = bool(two_finger)
         self._region_adj = None
+        self._edge_keys = None
         self._two_cache = {}
         k = len(graph.grasps)
         #: search state reused by every search (valid where stamped with its number)
@@ -160,7 +161,29 @@ class SlideGraph:
         c = c[ok]
         rows = rows_of(self.graph, c[:, [6, 7, 1, 4]])
         hit = rows >= 0
-        return rows[hit], c[hit][:, :6].reshape(-1, 2, 3)
+        c, rows = c[hit], rows[hit]
+        # a two-finger slide that two one-finger slide edges make, one finger after the
+        # other, at the same length and no lift, adds nothing: left out
+        keep = np.ones(len(rows), bool)
+        for first, second in ((1, 3), (4, 0)):  # move c to e first, or d to f first
+            mid = rows_of(self.graph, np.column_stack([c[:, 6], c[:, 7], c[:, first],
+                                                      c[:, second]]))
+            has = mid >= 0
+            via = np.zeros(len(rows), bool)
+            via[has] = self._edge(np.full(has.sum(), row), mid[has]) & self._edge(
+                mid[has], rows[has])
+            keep &= ~via
+        return rows[keep], c[keep][:, :6].reshape(-1, 2, 3)
+
+    def _edge(self, a, b):
+        """Whether grasp rows ``a`` and ``b`` are joined by a one-finger slide edge."""
+        if self._edge_keys is None:
+            k = len(self.graph.grasps)
+            ea, eb = self.edges.a.astype(np.int64), self.edges.b.astype(np.int64)
+            self._edge_keys = np.sort(np.concatenate([ea * k + eb, eb * k + ea]))
+        key = np.asarray(a, np.int64) * len(self.graph.grasps) + np.asarray(b, np.int64)
+        i = np.minimum(np.searchsorted(self._edge_keys, key), max(len(self._edge_keys) - 1, 0))
+        return (self._edge_keys[i] == key) if len(self._edge_keys) else np.zeros(len(key), bool)
 
     def two_finger_valid(self, row, moves):
         moves = [tuple(int(x) for x in m) for m in moves]
