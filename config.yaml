@@ -46,7 +46,7 @@ slides:
   radius: 0.5
   # samples along a slide at most this far apart (a fraction of the object's radius),
   # and both sides of every edge crossing
-  step: 0.05
+  step: 0.1
   # two fingers sliding at once (checked lazily during the search)
   two_finger: true
 

@@ -36,7 +36,7 @@ from _common import ycb_mesh  # noqa: E402
 
 OBJECTS = "006_mustard_bottle,013_apple,024_bowl,035_power_drill"
 FRICTION = {"mu": 0.5, "cone_edges": 8, "margin": 0.01}
-SLIDES = {"neighbours": 6, "radius": 0.5, "step": 0.05}
+SLIDES = {"neighbours": 6, "radius": 0.5, "step": 0.1}
 
 
 def prepare(name, count, faces=2000, seed=0):
@@ -130,6 +130,7 @@ def one_object(name, count, queries, steps):
         cert += ok_all
         saved.append(base.switches - r.lifts())
         sl.append(r.slides())
+    t_s = t_s or [np.nan]
     out.update(search_ms_median=round(1e3 * float(np.median(t_s)), 1),
                search_ms_p90=round(1e3 * float(np.percentile(t_s, 90)), 1),
                switch_only_ms_median=round(1e3 * float(np.median(t_ref)), 2),
@@ -144,7 +145,8 @@ def one_object(name, count, queries, steps):
 
 
 def step_study(graph, surf, n, center, radius):
-    """Edges valid at each step, and how many a 4x finer step rejects."""
+    """Edges valid at each step, and how many of them fail at a 4x finer one (HiGHS)."""
+    from regrasp import closure, contact
     from regrasp.sliding import check, edges, paths
 
     rows = []
@@ -157,11 +159,22 @@ def step_study(graph, surf, n, center, radius):
             ca, cb, hinge, pid = edges.one_finger_candidates(graph, sp)
             t0 = time.perf_counter()
             ok = chk.one_finger(hinge, pid)
-            res[s] = (ok, chk.tests, time.perf_counter() - t0, len(sp.pos))
+            res[s] = (ok, chk.tests, time.perf_counter() - t0, len(sp.pos), sp, hinge, pid)
         ok, fine = res[step][0], res[step / 4][0]
+        differ = np.flatnonzero(ok & ~fine)
+        # the finer check may only have met a state its kernel left undecided: HiGHS decides
+        _, _, _, _, sp, hinge, pid = res[step / 4]
+        missed = 0
+        for c in differ:
+            st = sp.states(int(pid[c]))[1:-1]
+            w = sp.wrenches
+            if not all(closure.fc_reference(contact.grasp_wrenches(w, [*hinge[c], sp.n + x]))[0]
+                       for x in st):
+                missed += 1
         rows.append({"step": step, "edges": int(ok.sum()), "states": res[step][3],
                      "tests": res[step][1], "check_s": round(res[step][2], 2),
-                     "rejected_at_step_over_4": int((ok & ~fine).sum())})
+                     "rejected_at_step_over_4": int(len(differ)),
+                     "missed_by_sampling_highs": missed})
     return rows
 
 

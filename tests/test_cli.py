@@ -696,3 +696,41 @@ def test_polygon_bad_file_is_one_line(tmp_path, capsys):
     assert cli.main(["polygon", str(src), "--out", str(tmp_path / "c.parquet")]) == 2
     err = capsys.readouterr().err.strip()
     assert "bad.wkt" in err and "\n" not in err
+
+
+def test_plan_with_slides_on_the_mesh(tmp_path, capsys):
+    """``regrasp plan --mesh``: plans that slide on the mesh, with their samples."""
+    import trimesh
+
+    from regrasp import tables
+    from regrasp.mesh import sample_contacts
+
+    m = trimesh.creation.icosphere(subdivisions=3)
+    m.apply_scale([1.0, 0.8, 0.6])
+    p, n, face, _, _ = sample_contacts(m, 16, seed=4)
+    mesh = tmp_path / "mesh.ply"
+    m.export(mesh)
+    contacts = tmp_path / "contacts.parquet"
+    tables.write_table(tables.contacts_table(p, n, extra={"face": face}), contacts)
+    out = tmp_path / "g"
+    assert run(["graph", contacts, "--out", out], capsys)[0] == 0
+    rc, text, err = run(["plan", out, "--random", 4, "--mesh", mesh, "--radius", 1.5], capsys)
+    assert rc == 0, err
+    assert "one-finger slide edges" in text
+    q = pq.read_table(out / "queries.parquet").to_pandas()
+    plans = pq.read_table(out / "plans.parquet").to_pandas()
+    paths = pq.read_table(out / "plan_paths.parquet").to_pandas()
+    assert q.found.all() and q.verified.all() and (q.slides > 0).any()
+    assert (q.lifts <= q.switch_only).all()
+    assert set(plans.action) >= {"start", "slide"} and len(paths) > 0
+    # a 4-finger hand slides only
+    rc, _, err = run(["plan", out, "--random", 4, "--mesh", mesh, "--radius", 1.5,
+                      "--no-spare-finger"], capsys)
+    assert rc == 0, err
+    plans = pq.read_table(out / "plans.parquet").to_pandas()
+    assert "switch" not in set(plans.action)
+    # bad input: one line, exit 2
+    rc, _, err = run(["plan", out, "--random", 2, "--mesh", tmp_path / "none.ply"], capsys)
+    assert rc == 2 and "no such file" in err
+    rc, _, err = run(["plan", out, "--random", 2, "--objective", "lifts"], capsys)
+    assert rc == 2 and "needs --mesh" in err

@@ -121,9 +121,9 @@ def build_parser():
     q.add_argument("--radius", type=_positive_float, default=0.5,
                    help="within this geodesic distance, a fraction of the object's radius "
                         "(default 0.5)")
-    q.add_argument("--step", type=_positive_float, default=0.05,
+    q.add_argument("--step", type=_positive_float, default=0.1,
                    help="slide samples at most this far apart, a fraction of the object's "
-                        "radius (default 0.05)")
+                        "radius (default 0.1)")
     q.add_argument("--no-spare-finger", action="store_true",
                    help="a 4-finger hand: plans may only slide (with --mesh)")
     q.add_argument("--extra-switches", type=_int_at_least(0), default=0,
@@ -341,8 +341,9 @@ def _plan_with_slides(args, graph, queries):
     cfg = {"objective": args.objective, "extra_switches": args.extra_switches}
     qcols, pcols, paths = answers.answer_discrete(
         graph, w, jobs, cfg, sg, {"spare_finger": not args.no_spare_finger})
-    params = dict(p, objective=args.objective, mesh=os.path.abspath(args.mesh),
-                  spare_finger=not args.no_spare_finger, **cfg,
+    params = dict(p, **cfg, mesh=os.path.abspath(args.mesh),
+                  spare_finger=not args.no_spare_finger, neighbours=args.neighbours,
+                  radius=args.radius, step=args.step,
                   seed=args.seed if args.random is not None else None)
     for name, cols, file in (("object_queries", qcols, "queries.parquet"),
                              ("plans", pcols, "plans.parquet"),

@@ -117,7 +117,7 @@ properties:
         type: number
         exclusiveMinimum: 0
         maximum: 1
-        default: 0.05
+        default: 0.1
       two_finger:
         type: boolean
         default: true
