@@ -38,6 +38,7 @@ bench: system-deps $(STAMP)
 	$(PY) benchmarks/bench_closure.py
 	$(PY) benchmarks/bench_graph.py
 	$(PY) benchmarks/bench_continuous.py
+	$(PY) benchmarks/bench_slides.py
 
 clean:
 	rm -rf results .snakemake report.html

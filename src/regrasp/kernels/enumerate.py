@@ -127,3 +127,19 @@ def union_find_components(members, starts, k):
     for i in range(k):
         parent[i] = find(parent, i)
     return parent
+
+
+@njit()
+def join_edges(parent, a, b):
+    """Join the edges ``(a[i], b[i])`` into the union-find ``parent``, then point every
+    element at its root (the smallest id of its component). Returns ``parent``."""
+    for i in range(a.shape[0]):
+        ra = find(parent, a[i])
+        rb = find(parent, b[i])
+        if ra < rb:
+            parent[rb] = ra
+        elif rb < ra:
+            parent[ra] = rb
+    for i in range(parent.shape[0]):
+        parent[i] = find(parent, i)
+    return parent

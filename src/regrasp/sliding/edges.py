@@ -59,16 +59,19 @@ class SlideEdges:
         return other[start[row]:start[row + 1]], pid[start[row]:start[row + 1]]
 
 
-def regions(a, b, k):
-    """Components of ``k`` grasps under edges ``(a, b)``; 0 the largest, then by first member."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
+def regions(a, b, k, parent=None):
+    """Components of ``k`` grasps under edges ``(a, b)``; 0 the largest, then by first member.
+
+    ``parent`` is a union-find to start from (its roots, e.g. the switch components).
+    A compiled union-find: no edge list is copied.
+    """
+    from ..kernels import enumerate as _enumerate
 
     if k == 0:
         return np.zeros(0, np.int32)
-    m = coo_matrix((np.ones(len(a), np.int8), (np.asarray(a), np.asarray(b))), shape=(k, k))
-    _, lab = connected_components(m, directed=False)
-    uniq, first, inv, counts = np.unique(lab, return_index=True, return_inverse=True,
+    parent = np.arange(k, dtype=np.int64) if parent is None else parent.astype(np.int64)
+    root = _enumerate.join_edges(parent, np.asarray(a), np.asarray(b))
+    uniq, first, inv, counts = np.unique(root, return_index=True, return_inverse=True,
                                          return_counts=True)
     order = np.lexsort((first, -counts))
     rank = np.empty(len(uniq), np.int64)
@@ -77,23 +80,33 @@ def regions(a, b, k):
 
 
 def _contact_hinges(grasps, n):
-    """For every contact: rows holding it and the keys of their other three contacts (sorted)."""
+    """For every contact: rows holding it and the keys of their other three contacts (sorted).
+
+    Returns ``start`` (CSR by contact), ``rows`` (int32) and ``keys`` (int64): contact
+    ``i``'s grasps are ``rows[start[i]:start[i + 1]]``, the rest of each encoded
+    ``a n^2 + b n + c``, ascending.
+    """
     k, d = grasps.shape
-    rows = np.repeat(np.arange(k, dtype=np.int64), d)
-    who = grasps.ravel().astype(np.int64)
-    rest = np.empty((k, d, d - 1), np.int64)
+    G = grasps.astype(np.int64)
+    keys = np.empty(k * d, np.int64)
     for r in range(d):
-        rest[:, r] = np.delete(grasps, r, axis=1)
-    key = np.zeros(k * d, np.int64)
-    for c in range(d - 1):
-        key = key * n + rest.reshape(k * d, d - 1)[:, c]
-    order = np.lexsort((key, who))
+        rest = [c for c in range(d) if c != r]
+        keys[r::d] = (G[:, rest[0]] * n + G[:, rest[1]]) * n + G[:, rest[2]]
+    who = grasps.ravel()
+    order = np.lexsort((keys, who))
+    keys = keys[order]
+    rows = (order // d).astype(np.int32)
     start = np.searchsorted(who[order], np.arange(n + 1))
-    return start, rows[order], key[order]
+    return start, rows, keys
 
 
-def one_finger_candidates(graph, sp):
+def one_finger_candidates(graph, sp, paths=None, _index=None):
     """Every candidate one-finger slide: both ends in the graph, the path clear of the hinge.
+
+    Parameters
+    ----------
+    paths : iterable of int, optional
+        Only these paths (all when None).
 
     Returns
     -------
@@ -104,9 +117,10 @@ def one_finger_candidates(graph, sp):
     """
     G = graph.grasps
     n = graph.n_points
-    start, rows, keys = _contact_hinges(G, n)
+    start, rows, keys = _index if _index is not None else _contact_hinges(G, n)
     ca, cb, hinge, pid = [], [], [], []
-    for p, (d, e) in enumerate(sp.pairs):
+    for p in (range(len(sp.pairs)) if paths is None else paths):
+        d, e = sp.pairs[p]
         kd, ke = keys[start[d]:start[d + 1]], keys[start[e]:start[e + 1]]
         common, id_, ie = np.intersect1d(kd, ke, assume_unique=True, return_indices=True)
         if not len(common):
@@ -126,16 +140,42 @@ def one_finger_candidates(graph, sp):
     return np.concatenate(ca), np.concatenate(cb), np.concatenate(hinge), np.concatenate(pid)
 
 
+#: Candidate slides checked at a time (bounds the memory of the edge build).
+CANDIDATES = 1 << 20
+
+
 def one_finger_edges(graph, sp, checker):
     """Every valid one-finger slide edge of ``graph`` on the paths ``sp``.
+
+    Paths are taken in groups of about :data:`CANDIDATES` candidates, checked, and only
+    the valid edges kept (three int32 each), so the memory is the graph's and the edges'.
 
     Returns
     -------
     SlideEdges
     """
-    ca, cb, hinge, pid = one_finger_candidates(graph, sp)
-    ok = checker.one_finger(hinge, pid)
-    return SlideEdges(ca[ok], cb[ok], pid[ok], len(pid), len(graph.grasps))
+    index = _contact_hinges(graph.grasps, graph.n_points)
+    start, _, _ = index
+    d, e = sp.pairs[:, 0], sp.pairs[:, 1]
+    # a path's candidates are at most the grasps at its sparser end
+    size = np.minimum(np.diff(start)[d], np.diff(start)[e]) if len(sp.pairs) else np.zeros(0)
+    out_a, out_b, out_p, total = [], [], [], 0
+    lo = 0
+    while lo < len(sp.pairs):
+        hi = lo + 1
+        acc = size[lo]
+        while hi < len(sp.pairs) and acc + size[hi] <= CANDIDATES:
+            acc += size[hi]
+            hi += 1
+        ca, cb, hinge, pid = one_finger_candidates(graph, sp, range(lo, hi), index)
+        total += len(pid)
+        ok = checker.one_finger(hinge, pid)
+        out_a.append(ca[ok].astype(np.int32))
+        out_b.append(cb[ok].astype(np.int32))
+        out_p.append(pid[ok].astype(np.int32))
+        lo = hi
+    cat = (lambda x: np.concatenate(x) if x else np.zeros(0, np.int32))
+    return SlideEdges(cat(out_a), cat(out_b), cat(out_p), total, len(graph.grasps))
 
 
 #: The slide columns of the ``stats`` table (null when slides are off or rejected).
@@ -199,11 +239,11 @@ def components_with(graph, e):
     A one-finger slide keeps a hinge, so it joins two grasps a switch joins too: with a
     spare finger these are the switch components (computed, not assumed).
     """
+    from ..kernels import enumerate as _enumerate
+
     gr = graph.groups
     k = len(graph.grasps)
-    h = np.repeat(np.arange(len(gr.sizes)), gr.sizes)
-    # a star per hinge group joins its members
-    first = gr.members[gr.starts[h]]
-    a = np.concatenate([first, e.a]).astype(np.int64)
-    b = np.concatenate([gr.members, e.b]).astype(np.int64)
-    return regions(a, b, k)
+    if k == 0:
+        return np.zeros(0, np.int32)
+    root = _enumerate.union_find_components(gr.members, gr.starts, k)
+    return regions(e.a, e.b, k, parent=root)
