@@ -790,3 +790,20 @@ def test_bad_mesh_rejects_the_slides_only(box_stages, tmp_path, bad):
     assert queries.found.any() and (queries.slides.fillna(0) == 0).all() and len(paths) == 0
     assert set(plans.action) <= {"start", "switch"}
     no_temp_files(tmp_path)
+
+
+def test_slides_off_keeps_the_graphs_stats_and_plans_switch(box_stages, tmp_path, monkeypatch):
+    from regrasp.stages import slides as s_slides
+
+    p = box_stages
+    off = dict(SLIDES, enabled=False)
+    out = {n: str(tmp_path / n) for n in ("slides.npz", "stats.parquet", "slides.json")}
+    s_slides.run(p["decimated.ply"], p["contacts.parquet"], p["grasps.parquet"],
+                 p["stats.parquet"], p["graph.json"], off, HAND, out["slides.npz"],
+                 out["stats.parquet"], out["slides.json"])
+    assert read_status(out["slides.json"])["status"] == "off"
+    stats = pq.read_table(out["stats.parquet"]).to_pylist()[0]
+    assert stats["slides_status"] == "off" and stats["slide1_edges"] is None
+    queries, plans, paths, status = _plan_with(p, tmp_path, out)
+    assert status["slides_status"] == "off" and queries.found.any() and len(paths) == 0
+    assert set(plans.action) <= {"start", "switch"}
