@@ -11,15 +11,9 @@ when the pyramid of half-angle ``alpha - theta / 2`` around the normals' bisecto
 ``theta`` the angle between the normals) is FC: it lies inside both sides' pyramids,
 so both grasps hold a fortiori. When that test fails, both sides are tested.
 
-**Certificate** (what a plan's ``certified`` means). Inside one face a finger's force
-edges are fixed and its wrenches move by at most ``sqrt(1 + mu'^2) |dx| / rho``
-when it moves by ``dx``; the convex hull of the wrenches then moves by at most as
-much (support functions), so a grasp whose hull holds an origin-centred ball of
-radius ``eps`` (Ferrari-Canny) stays FC while every finger moves less than
-``eps rho / sqrt(1 + mu'^2)``. Two consecutive states of one face are joined by a
-certified interval when ``eps_k + eps_{k+1} > L max_i |dx_i|``: every point between
-is within reach of one of them. A slide is certified when every state passes HiGHS
-and every interval is certified: it is FC at every point, not only at the samples.
+The certificate a plan's slides get (FC at every point, not only at the samples) is
+:func:`regrasp.sliding.moves.certify`; the states of one candidate are decided in order,
+each warm-started from the optimal basis of the one before (``closure.fc_status(runs=True)``).
 """
 
 import numpy as np
