@@ -28,6 +28,8 @@ from .moves import two_finger_ok
 
 #: Grasps a search may take off its queue before it gives up.
 MAX_EXPANSIONS = 5000
+#: The same across switch components, where only a two-finger slide can join the ends.
+CROSS_EXPANSIONS = 500
 
 _SWITCHES = "switches"  # a queue entry that stands for a grasp's switch moves
 _PERMS = np.array(list(itertools.permutations(range(4))), np.int64)
@@ -250,6 +252,8 @@ def plan(sg, s, g, max_expansions=MAX_EXPANSIONS):
                              f"{int(sg.graph.component[s])}, goal in "
                              f"{int(sg.graph.component[g])})")
         rl = np.maximum(rl, 0)
+        if sg.graph.component[s] != sg.graph.component[g]:
+            max_expansions = min(max_expansions, CROSS_EXPANSIONS)
     else:
         rl = np.zeros(int(reg.max()) + 1, np.int64)
     dist = _finger_distances(sp, G[g])
