@@ -31,6 +31,10 @@ MAX_EXPANSIONS = 5000
 #: The same across switch components, where only a two-finger slide can join the ends.
 CROSS_EXPANSIONS = 500
 
+#: The two fingers that stay when fingers i and j move (rows i < j of a 4-finger grasp).
+_REST = np.zeros((4, 4, 2), np.int64)
+for _i, _j in itertools.combinations(range(4), 2):
+    _REST[_i, _j] = [k for k in range(4) if k not in (_i, _j)]
 _SWITCHES = "switches"  # a queue entry that stands for a grasp's switch moves
 _PERMS = np.array(list(itertools.permutations(range(4))), np.int64)
 
@@ -144,23 +148,23 @@ class SlideGraph:
         """
         g = self.graph.grasps[row].astype(np.int64)
         sp = self.sp
-        parts = []
-        for i, j in itertools.combinations(range(len(g)), 2):
-            oi, pi = sp.neighbours(g[i])
-            oj, pj = sp.neighbours(g[j])
-            if not len(oi) or not len(oj):
-                continue
-            ei, fj = np.repeat(oi, len(oj)), np.tile(oj, len(oi))
-            ppi, ppj = np.repeat(pi, len(oj)), np.tile(pj, len(oi))
-            rest = np.delete(g, [i, j])
-            m = len(ei)
-            parts.append(np.column_stack([np.full(m, g[i]), ei, ppi, np.full(m, g[j]), fj, ppj,
-                                          np.full(m, rest[0]), np.full(m, rest[1])]))
-        if not parts:
+        lo, hi = sp.nbr_start[g], sp.nbr_start[g + 1]
+        cnt = hi - lo
+        # every slide path at every finger, then every pair on two different fingers
+        idx = np.concatenate([np.arange(a, b) for a, b in zip(lo, hi)])
+        fing = np.repeat(np.arange(len(g)), cnt)
+        x, y = np.triu_indices(len(idx), 1)
+        x, y = x[fing[x] < fing[y]], y[fing[x] < fing[y]]
+        if not len(x):
             return np.zeros(0, np.int64), np.zeros((0, 2, 3), np.int64)
-        c = np.concatenate(parts)
-        ok = ~((c[:, 1:2] == g).any(axis=1) | (c[:, 4:5] == g).any(axis=1) | (c[:, 1] == c[:, 4]))
-        c = c[ok]
+        fi, fj = fing[x], fing[y]
+        e, f = sp.nbr_other[idx[x]], sp.nbr_other[idx[y]]
+        ok = ~((e[:, None] == g).any(axis=1) | (f[:, None] == g).any(axis=1) | (e == f))
+        x, y, fi, fj, e, f = x[ok], y[ok], fi[ok], fj[ok], e[ok], f[ok]
+        rest = _REST[fi, fj]  # the two fingers that stay
+        r0, r1 = g[rest[:, 0]], g[rest[:, 1]]
+        c = np.column_stack([g[fi], e, sp.nbr_path[idx[x]], g[fj], f, sp.nbr_path[idx[y]],
+                             r0, r1])
         rows = rows_of(self.graph, c[:, [6, 7, 1, 4]])
         hit = rows >= 0
         c, rows = c[hit], rows[hit]
