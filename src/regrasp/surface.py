@@ -59,10 +59,6 @@ class Path:
         """Length of the polyline."""
         return float(self.seg_lengths.sum())
 
-    def reversed(self):
-        return Path(self.b, self.a, self.points[::-1], self.faces[::-1], self.normals[::-1],
-                    self.along_edge)
-
     def samples(self, step):
         """States along the path at spacing at most ``step``, both sides of every crossing.
 

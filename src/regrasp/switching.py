@@ -278,9 +278,20 @@ def components(groups, k):
     if k == 0:
         return np.zeros(0, np.int32), np.zeros(0, np.int64)
     root = _enumerate.union_find_components(groups.members, groups.starts, k)
+    return rank_roots(root)
+
+
+def rank_roots(root):
+    """Component labels from union-find roots: 0 the largest, ties by the smallest member.
+
+    Returns
+    -------
+    labels : (k,) int32
+    sizes : (C,) int64
+        Members per component, descending.
+    """
     uniq, first, inv, counts = np.unique(root, return_index=True, return_inverse=True,
                                          return_counts=True)
-    # order components by size descending, then by smallest member
     order = np.lexsort((first, -counts))
     rank = np.empty(len(uniq), np.int64)
     rank[order] = np.arange(len(uniq))

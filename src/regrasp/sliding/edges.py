@@ -70,13 +70,9 @@ def regions(a, b, k, parent=None):
     if k == 0:
         return np.zeros(0, np.int32)
     parent = np.arange(k, dtype=np.int64) if parent is None else parent.astype(np.int64)
-    root = _enumerate.join_edges(parent, np.asarray(a), np.asarray(b))
-    uniq, first, inv, counts = np.unique(root, return_index=True, return_inverse=True,
-                                         return_counts=True)
-    order = np.lexsort((first, -counts))
-    rank = np.empty(len(uniq), np.int64)
-    rank[order] = np.arange(len(uniq))
-    return rank[inv].astype(np.int32)
+    from ..switching import rank_roots
+
+    return rank_roots(_enumerate.join_edges(parent, np.asarray(a), np.asarray(b)))[0]
 
 
 def _contact_hinges(grasps, n):

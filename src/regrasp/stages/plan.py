@@ -46,7 +46,7 @@ def run(in_contacts, in_grasps, in_stats, in_json, plans_cfg, seed, user_queries
         sg = None
         if slides_status.get("status") == "ok":
             sg = slide_graph(graph, read_npz(slides["npz"]), in_contacts, slides["cfg"],
-                             hand_cfg)
+                             hand_cfg, (points, normals, center, radius))
         qcols, pcols, paths = answers.answer_discrete(graph, w, jobs, plans_cfg, sg, hand_cfg)
         meta = dict(plans_cfg, seed=seed, spare_finger=hand_cfg["spare_finger"])
         for name, cols, out in (("object_queries", qcols, out_queries),
@@ -73,14 +73,18 @@ def run(in_contacts, in_grasps, in_stats, in_json, plans_cfg, seed, user_queries
     guard("plan", status, work, empty, out_json)
 
 
-def slide_graph(graph, arrays, in_contacts, slides_cfg, hand_cfg):
-    """The :class:`~regrasp.sliding.plan.SlideGraph` of the slides stage's arrays."""
+def slide_graph(graph, arrays, in_contacts, slides_cfg, hand_cfg, contacts):
+    """The :class:`~regrasp.sliding.plan.SlideGraph` of the slides stage's arrays.
+
+    ``contacts`` are the ``contacts`` table's points, normals, centre and radius (read by
+    the caller); their faces are read here.
+    """
     import pyarrow.parquet as pq
 
     from ..sliding import edges, paths, plan
 
-    points, normals, center, radius = tables.read_contacts(in_contacts)
-    face = pq.read_table(in_contacts)["face"].to_numpy()
+    points, normals, center, radius = contacts
+    face = pq.read_table(in_contacts, columns=["face"])["face"].to_numpy()
     sp = paths.SlidePaths.from_arrays(arrays, points, normals, face, arrays["face_normals"],
                                       slides_cfg["step"], graph.params, center, radius)
     e = edges.SlideEdges(arrays["a"], arrays["b"], arrays["path"], 0, len(graph.grasps))

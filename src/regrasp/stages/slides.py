@@ -32,15 +32,12 @@ def run(in_mesh, in_contacts, in_grasps, in_stats, in_json, slides_cfg, hand_cfg
             t = t.append_column(name, col)
         tables.write_table(t, out_stats, params=tables.read_params(in_stats))
 
-    def empty(reason=None, state="rejected"):
-        write_npz(out_slides, {})
-        write_stats({"slides_status": state if graph_stats.num_rows else None,
-                     "slides_reason": reason})
-
     if not slides_cfg["enabled"]:
-        empty("slides.enabled is false", "off")
         from ..files import write_json
 
+        write_npz(out_slides, {})
+        write_stats({"slides_status": "off" if graph_stats.num_rows else None,
+                     "slides_reason": "slides.enabled is false"})
         write_json(out_json, dict(status, status="off", reason="slides.enabled is false"))
         return
 
@@ -59,16 +56,15 @@ def run(in_mesh, in_contacts, in_grasps, in_stats, in_json, slides_cfg, hand_cfg
                                          center, radius, hand_cfg["spare_finger"])
         except ValueError as exc:
             raise Rejected(str(exc), in_mesh) from None
-        arrays = dict(sp.arrays(), a=e.a, b=e.b, path=e.path, region=e.region,
-                      face_normals=surf.face_normals)
+        arrays = dict(sp.arrays(), a=e.a, b=e.b, path=e.path, face_normals=surf.face_normals)
         write_npz(out_slides, arrays)
         write_stats(row)
         return dict(status, **{k: v for k, v in row.items() if k != "slides_status"})
 
-    def rejected_outputs():
-        empty()
-
-    guard("slides", status, work, rejected_outputs, out_json)
+    # rejected here or upstream: no slides, and the graph's statistics with the reason
+    guard("slides", status, work, lambda: write_npz(out_slides, {}), out_json)
     done = read_json(out_json)
-    if done.get("status") != "ok" and status.get("status") == "ok":
-        write_stats({"slides_status": "rejected", "slides_reason": done.get("reason")})
+    if done.get("status") != "ok":
+        upstream = status.get("status") != "ok"
+        write_stats({"slides_status": None if upstream else "rejected",
+                     "slides_reason": None if upstream else done.get("reason")})
