@@ -24,6 +24,8 @@ Grasps the kernel cannot settle (cycling, a singular basis) are handed to the
 reference LP, so every verdict is exact up to :data:`constants.AGREEMENT_BAND`.
 """
 
+import functools
+
 import numpy as np
 
 from . import constants, contact
@@ -74,6 +76,35 @@ class _LP:
         return cls._highs
 
 
+@functools.lru_cache(maxsize=16)
+def _depth_lp(n, dim):
+    """The depth LP of ``n`` wrenches in ``dim`` dimensions, values to be filled in.
+
+    Rows: ``dim`` equality rows (``W a = 0``), one row ``sum a = 1``, ``n`` rows
+    ``a_j - t >= 0``; columns ``a_1 .. a_n, t`` (column-wise sparse).
+    """
+    import highspy
+
+    inf = highspy.kHighsInf
+    index = np.empty((n, dim + 2), np.int32)
+    index[:, :dim + 1] = np.arange(dim + 1)
+    index[:, dim + 1] = dim + 1 + np.arange(n)
+    lp = highspy.HighsLp()
+    lp.num_col_ = n + 1
+    lp.num_row_ = dim + 1 + n
+    lp.sense_ = highspy.ObjSense.kMaximize
+    lp.col_cost_ = np.r_[np.zeros(n), 1.0]
+    lp.col_lower_ = np.full(n + 1, -inf)
+    lp.col_upper_ = np.full(n + 1, inf)
+    lp.row_lower_ = np.r_[np.zeros(dim), 1.0, np.zeros(n)]
+    lp.row_upper_ = np.r_[np.zeros(dim), 1.0, np.full(n, inf)]
+    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+    lp.a_matrix_.start_ = np.r_[np.arange(n + 1) * (dim + 2), n * (dim + 2) + n].astype(np.int32)
+    lp.a_matrix_.index_ = np.concatenate([index.ravel(),
+                                          np.arange(dim + 1, dim + 1 + n, dtype=np.int32)])
+    return lp
+
+
 def lp_depth(wrenches, solution=False):
     """The LP depth ``t*`` of a stack of wrenches, solved by HiGHS.
 
@@ -99,40 +130,12 @@ def lp_depth(wrenches, solution=False):
     if w.ndim != 2 or len(w) == 0:
         raise ValueError(f"wrenches must be (N, D) with N > 0, got {w.shape}")
     n, dim = w.shape
-    inf = highspy.kHighsInf
-    # rows: D equality rows (W a = 0), one row sum a = 1, N rows a_j - t >= 0
-    # columns: a_1 .. a_N, t  (column-wise sparse matrix)
-    starts, index, value = [], [], []
-    row_ids = np.arange(dim)
-    pos = 0
-    for j in range(n):
-        starts.append(pos)
-        index.extend(row_ids.tolist())
-        value.extend(w[j].tolist())
-        index.append(dim)
-        value.append(1.0)
-        index.append(dim + 1 + j)
-        value.append(1.0)
-        pos += dim + 2
-    starts.append(pos)
-    index.extend(range(dim + 1, dim + 1 + n))
-    value.extend([-1.0] * n)
-    pos += n
-    starts.append(pos)
-
-    lp = highspy.HighsLp()
-    lp.num_col_ = n + 1
-    lp.num_row_ = dim + 1 + n
-    lp.sense_ = highspy.ObjSense.kMaximize
-    lp.col_cost_ = np.r_[np.zeros(n), 1.0]
-    lp.col_lower_ = np.full(n + 1, -inf)
-    lp.col_upper_ = np.full(n + 1, inf)
-    lp.row_lower_ = np.r_[np.zeros(dim), 1.0, np.zeros(n)]
-    lp.row_upper_ = np.r_[np.zeros(dim), 1.0, np.full(n, inf)]
-    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-    lp.a_matrix_.start_ = np.asarray(starts, dtype=np.int32)
-    lp.a_matrix_.index_ = np.asarray(index, dtype=np.int32)
-    lp.a_matrix_.value_ = np.asarray(value, dtype=np.float64)
+    lp = _depth_lp(n, dim)
+    # column j: its wrench (rows 0..D-1), 1 in the sum row, 1 in its own row a_j - t
+    value = np.empty((n, dim + 2))
+    value[:, :dim] = w
+    value[:, dim:] = 1.0
+    lp.a_matrix_.value_ = np.concatenate([value.ravel(), np.full(n, -1.0)])
 
     h = _LP.highs()
     h.clearSolver()

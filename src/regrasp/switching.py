@@ -72,7 +72,7 @@ def enumerate_grasps(wrenches, d, block=1 << 22, parallel=True):
     import numba
 
     from . import closure
-    from .kernels import closure as _kernel, enumerate as _enumerate
+    from .kernels import call_literal, closure as _kernel, enumerate as _enumerate
 
     wrenches = np.ascontiguousarray(wrenches, dtype=np.float64)
     n = len(wrenches)
@@ -102,8 +102,9 @@ def enumerate_grasps(wrenches, d, block=1 << 22, parallel=True):
             status = np.empty(size, np.int8)
             depth = np.empty(size)
             perm = rng.permutation(h1 - h0) + h0
-            _enumerate.decide_heads(Wt, S, hd[perm], offsets[perm], base, status, depth,
-                                    constants.DEPTH_TOL, Wt.shape[1], Wt.shape[2], d)
+            call_literal(_enumerate.decide_heads, Wt, S, hd[perm], offsets[perm], base,
+                         status, depth, constants.DEPTH_TOL, Wt.shape[1], Wt.shape[2], d,
+                         literal=3)
             for pos in np.flatnonzero(status < 0):  # undecided by the kernel: exact LP
                 g = _unrank(hd[h0:h1], offsets[h0:h1 + 1], n, int(pos) + base)
                 fc, t = closure.fc_reference(contact.grasp_wrenches(wrenches, g))

@@ -78,3 +78,25 @@ def njit(**options):
         finally:
             numba.config.CACHE_DIR = old
     return decorate
+
+
+def call_literal(kernel, *args, literal=0):
+    """Call ``kernel(*args)`` whose last ``literal`` arguments it specialises on as
+    ``numba.literally`` integers (the sizes that fix its trip counts).
+
+    numba re-types such a call each time before it finds the compiled
+    specialisation, which costs 35--140 ms a call (more than a slide group's tests
+    take). This looks the specialisation up by its argument types and calls it
+    directly; the first call of a specialisation goes through numba (compiling or
+    loading it from the cache).
+    """
+    from numba import typeof
+    from numba.core import types
+
+    head = len(args) - literal
+    key = tuple(typeof(a) for a in args[:head]) + tuple(types.literal(int(a))
+                                                       for a in args[head:])
+    compiled = kernel.overloads.get(key)
+    if compiled is None:
+        return kernel(*args)
+    return compiled.entry_point(*args)

@@ -36,7 +36,7 @@ import numpy as np
 from numba import literally
 
 from . import simplex as _simplex
-from . import njit
+from . import call_literal, njit
 
 # The helpers below take many arrays and run millions of times: _nrt=False
 # drops the reference counting of their array arguments (they never allocate),
@@ -308,8 +308,8 @@ def fc_runs_kernel(W, grasps, status, depth, tol_depth):
     if len(grasps) == 0:
         return
     Wt, S = layout(W)
-    _batch_warm(Wt, S, grasps, status, depth, tol_depth, Wt.shape[1], Wt.shape[2],
-                grasps.shape[1])
+    call_literal(_batch_warm, Wt, S, grasps, status, depth, tol_depth, Wt.shape[1],
+                 Wt.shape[2], grasps.shape[1], literal=3)
 
 
 def layout(W):
@@ -325,6 +325,8 @@ def fc_batch_kernel(W, grasps, status, depth, tol_depth, parallel=True):
     Wt, S = layout(W)
     sizes = (Wt.shape[1], Wt.shape[2], grasps.shape[1])
     if parallel:
-        _batch_parallel(Wt, S, grasps, status, depth, tol_depth, *sizes)
+        call_literal(_batch_parallel, Wt, S, grasps, status, depth, tol_depth, *sizes,
+                     literal=3)
     else:
-        _batch_serial(Wt, S, grasps, status, depth, tol_depth, *sizes)
+        call_literal(_batch_serial, Wt, S, grasps, status, depth, tol_depth, *sizes,
+                     literal=3)

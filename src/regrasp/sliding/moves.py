@@ -155,7 +155,8 @@ def certify(sp, states):
         States added by bisection (each passed HiGHS when ``certified``).
     """
     T, d = states.face.shape
-    sol = [_exact(sp, states.pos[i], states.normal[i]) for i in range(T)]
+    w = sp.state_wrenches(states.pos.reshape(-1, 3), states.normal.reshape(-1, 3))
+    sol = [_solve(w[i * d:(i + 1) * d]) for i in range(T)]
     fc = np.array([s[0] for s in sol])
     depth = np.array([s[1] for s in sol])
     if not fc.all():
@@ -185,7 +186,11 @@ def certify(sp, states):
 
 def _exact(sp, pos, normal):
     """HiGHS verdict, depth, coefficients, wrench matrix and its least singular value."""
-    w = sp.state_wrenches(pos, normal)
+    return _solve(sp.state_wrenches(pos, normal))
+
+
+def _solve(w):
+    """:func:`_exact` of a grasp's primitive wrenches ``(d, m, D)``."""
     W = w.reshape(-1, w.shape[-1])
     t, a = closure.lp_depth(W, solution=True)
     sv = np.linalg.svd(W, compute_uv=False)
