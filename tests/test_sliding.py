@@ -1,5 +1,7 @@
 """Finger slides for contact sets: checks, edges, certificates, plans (docs/design.md §9)."""
 
+import itertools
+
 import numpy as np
 import pytest
 import trimesh
@@ -208,6 +210,40 @@ def test_certified_slides_are_fc_at_dense_points(sphere):
                 pos = st.pos[i] + lam * (st.pos[i + 1] - st.pos[i])
                 assert exact(sp, pos, st.normal[i])[0], (k, i, lam)
     assert certified >= 10
+
+
+def test_two_finger_candidates_are_every_pair_of_paths_to_an_fc_grasp(sphere):
+    """The compiled candidates against a brute force over sets of contacts."""
+    m, p, n, g, sp, e, stats = sphere
+    sg = splan.SlideGraph(g, sp, e)
+    row_of = {frozenset(r.tolist()): i for i, r in enumerate(g.grasps)}
+    joined = {frozenset(x) for x in zip(e.a.tolist(), e.b.tolist())}
+    checked = 0
+    for row in range(0, len(g.grasps), max(1, len(g.grasps) // 150)):
+        gs = g.grasps[row].tolist()
+        want = []
+        # in the kernel's order: finger, its path, a later finger, its path
+        for i in range(4):
+            for (ea, pa), j in itertools.product(zip(*sp.neighbours(gs[i])), range(i + 1, 4)):
+                stay = [gs[r] for r in range(4) if r not in (i, j)]
+                for fb, pb in zip(*sp.neighbours(gs[j])):
+                    ea, fb = int(ea), int(fb)
+                    if ea in gs or fb in gs or ea == fb:
+                        continue
+                    to = row_of.get(frozenset(stay + [ea, fb]))
+                    if to is None:
+                        continue
+                    # one finger after the other, along two one-finger slide edges
+                    via = [row_of.get(frozenset(stay + x)) for x in ([ea, gs[j]], [fb, gs[i]])]
+                    if any(v is not None and {row, v} in joined and {v, to} in joined
+                           for v in via):
+                        continue
+                    want.append((to, gs[i], ea, int(pa), gs[j], fb, int(pb)))
+        rows, mv = sg.two_finger_moves(row)
+        got = [(int(t),) + tuple(int(x) for x in mm.ravel()) for t, mm in zip(rows, mv)]
+        assert got == want, row
+        checked += len(want)
+    assert checked > 100
 
 
 def test_two_finger_slides_hold_at_every_state(sphere):

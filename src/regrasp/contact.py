@@ -107,10 +107,18 @@ def tangent_basis(normals):
     # cross with the coordinate axis least aligned with the normal
     axis = np.zeros_like(normals)
     axis[np.arange(len(normals)), np.argmin(np.abs(normals), axis=1)] = 1.0
-    u = np.cross(normals, axis)
+    u = _cross(normals, axis)
     u /= np.linalg.norm(u, axis=1)[:, None]
-    v = np.cross(normals, u)
+    v = _cross(normals, u)
     return u, v
+
+
+def _cross(a, b):
+    """``np.cross`` of 3-vectors along the last axis (the same products, without its
+    per-call overhead, which dominated the wrenches of a slide's few states)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 def cone_edges(normals, mu=constants.MU, edges=constants.CONE_EDGES,
@@ -215,7 +223,7 @@ def primitive_wrenches(points, normals, mu=constants.MU, edges=constants.CONE_ED
     if points.shape[1] == 2:
         torque = (arm[..., 0] * forces[..., 1] - arm[..., 1] * forces[..., 0])[..., None]
     else:
-        torque = np.cross(np.broadcast_to(arm, forces.shape), forces)
+        torque = _cross(arm, forces)
     return np.ascontiguousarray(np.concatenate([forces, torque / radius], axis=-1))
 
 

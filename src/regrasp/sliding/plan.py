@@ -31,10 +31,6 @@ MAX_EXPANSIONS = 5000
 #: The same across switch components, where only a two-finger slide can join the ends.
 CROSS_EXPANSIONS = 500
 
-#: The two fingers that stay when fingers i and j move (rows i < j of a 4-finger grasp).
-_REST = np.zeros((4, 4, 2), np.int64)
-for _i, _j in itertools.combinations(range(4), 2):
-    _REST[_i, _j] = [k for k in range(4) if k not in (_i, _j)]
 _SWITCHES = "switches"  # a queue entry that stands for a grasp's switch moves
 _PERMS = np.array(list(itertools.permutations(range(4))), np.int64)
 
@@ -146,50 +142,21 @@ class SlideGraph:
         moves : (c, 2, 3) int64
             ``(from contact, to contact, path)`` of the two moving fingers.
         """
-        g = self.graph.grasps[row].astype(np.int64)
-        sp = self.sp
-        lo, hi = sp.nbr_start[g], sp.nbr_start[g + 1]
-        cnt = hi - lo
-        # every slide path at every finger, then every pair on two different fingers
-        idx = np.concatenate([np.arange(a, b) for a, b in zip(lo, hi)])
-        fing = np.repeat(np.arange(len(g)), cnt)
-        x, y = np.triu_indices(len(idx), 1)
-        x, y = x[fing[x] < fing[y]], y[fing[x] < fing[y]]
-        if not len(x):
-            return np.zeros(0, np.int64), np.zeros((0, 2, 3), np.int64)
-        fi, fj = fing[x], fing[y]
-        e, f = sp.nbr_other[idx[x]], sp.nbr_other[idx[y]]
-        ok = ~((e[:, None] == g).any(axis=1) | (f[:, None] == g).any(axis=1) | (e == f))
-        x, y, fi, fj, e, f = x[ok], y[ok], fi[ok], fj[ok], e[ok], f[ok]
-        rest = _REST[fi, fj]  # the two fingers that stay
-        r0, r1 = g[rest[:, 0]], g[rest[:, 1]]
-        c = np.column_stack([g[fi], e, sp.nbr_path[idx[x]], g[fj], f, sp.nbr_path[idx[y]],
-                             r0, r1])
-        rows = rows_of(self.graph, c[:, [6, 7, 1, 4]])
-        hit = rows >= 0
-        c, rows = c[hit], rows[hit]
-        # a two-finger slide that two one-finger slide edges make, one finger after the
-        # other, at the same length and no lift, adds nothing: left out
-        keep = np.ones(len(rows), bool)
-        for first, second in ((1, 3), (4, 0)):  # move c to e first, or d to f first
-            mid = rows_of(self.graph, np.column_stack([c[:, 6], c[:, 7], c[:, first],
-                                                      c[:, second]]))
-            has = mid >= 0
-            via = np.zeros(len(rows), bool)
-            via[has] = self._edge(np.full(has.sum(), row), mid[has]) & self._edge(
-                mid[has], rows[has])
-            keep &= ~via
-        return rows[keep], c[keep][:, :6].reshape(-1, 2, 3)
+        from ..kernels import slides as _kernel
 
-    def _edge(self, a, b):
-        """Whether grasp rows ``a`` and ``b`` are joined by a one-finger slide edge."""
+        sp = self.sp
+        return _kernel.two_finger_moves(self.graph.grasps[row].astype(np.int64), int(row),
+                                        sp.nbr_start, sp.nbr_other, sp.nbr_path,
+                                        self.graph._keys, self.graph.n_points,
+                                        self.edge_keys(), len(self.graph.grasps))
+
+    def edge_keys(self):
+        """Sorted keys ``a k + b`` of the one-finger slide edges, both directions."""
         if self._edge_keys is None:
             k = len(self.graph.grasps)
             ea, eb = self.edges.a.astype(np.int64), self.edges.b.astype(np.int64)
             self._edge_keys = np.sort(np.concatenate([ea * k + eb, eb * k + ea]))
-        key = np.asarray(a, np.int64) * len(self.graph.grasps) + np.asarray(b, np.int64)
-        i = np.minimum(np.searchsorted(self._edge_keys, key), max(len(self._edge_keys) - 1, 0))
-        return (self._edge_keys[i] == key) if len(self._edge_keys) else np.zeros(len(key), bool)
+        return self._edge_keys
 
     def two_finger_valid(self, row, moves):
         moves = [tuple(int(x) for x in m) for m in moves]
@@ -200,17 +167,6 @@ class SlideGraph:
             self.two_valid += ok
             self._two_cache[key] = ok
         return self._two_cache[key]
-
-
-def rows_of(graph, grasps):
-    """Graph rows of many grasps (any order of ids in a row), -1 where not FC."""
-    from ..switching import grasp_keys
-
-    g = np.sort(np.asarray(grasps, np.int64), axis=1)
-    key = grasp_keys(g, graph.n_points)
-    i = np.minimum(np.searchsorted(graph._keys, key), max(len(graph._keys) - 1, 0))
-    hit = graph._keys[i] == key if len(graph._keys) else np.zeros(len(key), bool)
-    return np.where(hit, i, -1)
 
 
 def _finger_distances(sp, goal):
