@@ -315,8 +315,9 @@ def fc_status(wrenches, grasps, parallel=True, runs=False):
     For sufficient checks that may treat an undecided grasp as not FC (the slide
     edges): conservative, and it spares a HiGHS solve per undecided grasp. With
     ``runs``, consecutive grasps with the same first ``d - 1`` contacts start from
-    the optimal basis of the one before (a slide's states): verified optimal, the
-    same verdicts, fewer pivots.
+    the optimal basis of the one before (a slide's states): kept when still optimal,
+    pivoted on when still feasible, the optimum checked as a full solve's; the same
+    verdicts, fewer pivots.
     """
     wrenches = np.ascontiguousarray(wrenches, dtype=np.float64)
     grasps = _check_grasps(grasps, len(wrenches))

@@ -203,14 +203,17 @@ def _batch_serial(Wt, S, grasps, status, depth, tol_depth, D, M, DG):
 
 
 @njit(nogil=True, error_model="numpy", _nrt=False)
-def _warm(Wt, S, g, D, M, DG, thr, X, mc, c, y, act, Q, B, tmp):
+def _warm(Wt, S, g, D, M, DG, thr, X, mc, c, y, act, Q, B, tmp, r, s, d, active, isact):
     """Decide a grasp from another's optimal basis ``act`` (the same rows, new wrenches).
 
-    The basis is rebuilt from the grasp's own centred wrenches; when its vertex
-    ``y = B 1`` is feasible (every row ``x_j . y <= 1``) and its multipliers ``B^T c``
-    are all >= 0, it is optimal (primal and dual feasible), and the verdict is exact:
-    the same optimum a full solve would reach. Returns (status, depth), status -2 when
-    the basis is not optimal here (the caller solves from scratch).
+    The basis is rebuilt from the grasp's own centred wrenches. When its vertex
+    ``y = B 1`` is feasible (every row ``x_j . y <= 1``) it is a start as good as the
+    crash's: when its multipliers ``B^T c`` are all >= 0 it is optimal already, else the
+    pivots of :func:`.simplex.pivots` go on from it. Either way the optimum is checked as
+    :func:`solve_grasp` checks its own, so the verdict is the one a full solve reaches.
+    Returns (status, depth) with the optimal rows in ``active``; status -2 when the
+    vertex is not feasible here or the pivots fail numerically (the caller solves from
+    scratch).
     """
     N = DG * M
     for i in range(D):
@@ -230,23 +233,50 @@ def _warm(Wt, S, g, D, M, DG, thr, X, mc, c, y, act, Q, B, tmp):
             Q[a, i] = X[i, act[a]]
     if not _simplex.invert(Q, B, D):
         return -2, 0.0
-    gamma = 0.0
     for i in range(D):
         yi = 0.0
         for a in range(D):
             yi += B[i, a]
         y[i] = yi
-        gamma += c[i] * yi
+    _dots(X, N, D, y, tmp)
+    for j in range(N):  # primal feasibility of the vertex
+        if tmp[j] > 1.0 + 1e-9:
+            return -2, 0.0
+    optimal = True
     for a in range(D):  # dual feasibility: the multipliers B^T c
         v = 0.0
         for i in range(D):
             v += B[i, a] * c[i]
         if v < 0.0:
-            return -2, 0.0
-    _dots(X, N, D, y, tmp)
-    for j in range(N):  # primal feasibility of the vertex
-        if tmp[j] > 1.0 + 1e-9:
-            return -2, 0.0
+            optimal = False
+    for a in range(D):
+        active[a] = act[a]
+    if not optimal:
+        # pivots from this vertex: slacks 1 - x_j . y (the active rows tight)
+        for j in range(N):
+            r[j] = 1.0 - tmp[j]
+            isact[j] = False
+        for a in range(D):
+            r[active[a]] = 0.0
+            isact[active[a]] = True
+        st = _simplex.pivots(_dots, _row, X, c, N, D, True, thr, y, r, s, d, tmp, active,
+                             isact, B)
+        if st == 0:  # unbounded, or the objective reached thr: not FC
+            return 0, 0.0
+        if st != 1:
+            return -2, 0.0  # a numerical failure: the caller solves from scratch
+        for i in range(D):  # the optimum, recomputed and checked as solve_grasp does
+            yi = 0.0
+            for a in range(D):
+                yi += B[i, a]
+            y[i] = yi
+        _dots(X, N, D, y, s)
+        for j in range(N):
+            if s[j] > 1.0 + 1e-9:
+                return -2, 0.0
+    gamma = 0.0
+    for i in range(D):
+        gamma += c[i] * y[i]
     if gamma < thr:
         return 1, (1.0 - gamma) / N
     return 0, 0.0
@@ -277,6 +307,7 @@ def _batch_warm(Wt, S, grasps, status, depth, tol_depth, D, M, DG):
         pc = np.empty(D)
         r = np.empty(N)
         s = np.empty(N)
+        s2 = np.empty(N)
         active = np.empty(D, dtype=np.int64)
         act = np.empty(D, dtype=np.int64)
         isact = np.empty(N, dtype=np.bool_)
@@ -291,7 +322,11 @@ def _batch_warm(Wt, S, grasps, status, depth, tol_depth, D, M, DG):
             st = -2
             t = 0.0
             if have:
-                st, t = _warm(Wt, S, grasps[g], D, M, DG, thr, X, mc, c, y, act, Q, B, s)
+                st, t = _warm(Wt, S, grasps[g], D, M, DG, thr, X, mc, c, y, act, Q, B, s2, r,
+                              s, d, active, isact)
+                if st == 1:  # its optimal rows (pivoted to, or the same)
+                    for a in range(D):
+                        act[a] = active[a]
             if st == -2:
                 st, t = solve_grasp(Wt, S, grasps[g], D, M, DG, tol_depth, X, mc, c, y, r, s,
                                     d, tmp, pc, active, isact, Q, B)
