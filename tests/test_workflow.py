@@ -407,6 +407,8 @@ def test_every_rule_declares_a_benchmark_log_and_environment():
             continue
         assert "benchmark:" in block, name
         assert "log:" in block, name
+        if not block.startswith("use rule"):  # the others inherit them
+            assert "threads:" in block and "**needs(" in block, name
 
 
 def test_the_discrete_chain_never_waits_for_the_continuous_graph(tmp_path, shared_dataset):
@@ -818,6 +820,57 @@ def test_side_outputs_logs_benchmarks_and_pictures(plain):
     for bench in (r / "benchmarks" / "continuous" / f"{POLYGON}.tsv",
                   r / "benchmarks" / "summarise.tsv", r / "benchmarks" / "overview.tsv"):
         assert bench.read_text().startswith("s\t"), bench
+
+
+def _declared(output):
+    """Every job of a run's log: benchmark file -> (rule, threads, mem_mb, runtime)."""
+    jobs = {}
+    for block in re.split(r"\n(?=(?:local)?rule \w+:\n)", output):
+        rule = re.match(r"(?:local)?rule (\w+):", block)
+        bench = re.search(r"^\s+benchmark: (\S+)$", block, flags=re.M)
+        res = re.search(r"^\s+resources: (.*)$", block, flags=re.M)
+        if not (rule and bench and res):
+            continue
+        kv = dict(x.strip().split("=", 1) for x in res.group(1).split(",") if "=" in x)
+        threads = re.search(r"^\s+threads: (\d+)$", block, flags=re.M)
+        jobs[bench.group(1)] = (rule.group(1), int(threads.group(1)) if threads else 1,
+                                int(kv["mem_mb"]), int(kv["runtime"]))
+    return jobs
+
+
+#: Measured peaks must stay this far under the declared memory.
+MEM_MARGIN = 0.9
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("run", ["plain", "bundled"])
+def test_every_job_peaks_under_its_declared_memory(run, request):
+    """The scheduler can trust the rules: each job's measured max_rss (its benchmark file)
+    is at most 90 % of the mem_mb it declared, on the synthetic solids and polygon and on
+    the bundled banana with slides; every rule of the run declares threads, memory and
+    time, and the slides' and plans' memory grows with the object's grasps."""
+    ws = request.getfixturevalue(run)
+    jobs = _declared(ws.proc.output)
+    assert len(jobs) >= 8
+    seen = set()
+    for bench, (rule, threads, mem, minutes) in jobs.items():
+        path = ws.root / bench
+        row = path.read_text().splitlines()[1].split("\t")
+        rss = float(row[2])
+        assert rss <= MEM_MARGIN * mem, (bench, rss, mem)
+        assert minutes >= 1 and threads >= 1
+        assert float(row[0]) <= 60 * minutes, (bench, row[0], minutes)
+        seen.add(rule)
+        if rule in ("slides", "plan"):
+            from regrasp import resources
+
+            name = Path(bench).stem
+            k = pq.ParquetFile(ws.table("grasps", name)).metadata.num_rows
+            assert k > 0 and mem == resources.mem_mb(rule, grasps=k), (bench, k, mem)
+    want = {"load", "decimate", "segment", "sample", "graph", "slides", "plan", "draw"}
+    if run == "plain":
+        want |= {"continuous", "continuous_polygon", "summarise", "overview"}
+    assert want <= seen, want - seen
 
 
 @pytest.mark.slow

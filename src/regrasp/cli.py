@@ -200,9 +200,13 @@ def cmd_graph(args):
         import numba
 
         numba.set_num_threads(min(args.threads, numba.config.NUMBA_NUM_THREADS))
-    graph = switching.SwitchingGraph.from_contacts(
-        points, normals, mu=args.mu, cone_edges=args.cone_edges, margin=args.margin,
-        center=center, radius=radius)
+    from .progress import Progress
+
+    # a bar on a terminal, a line every few seconds otherwise
+    with Progress("graph", 0, "subsets", stream=sys.stderr) as bar:
+        graph = switching.SwitchingGraph.from_contacts(
+            points, normals, mu=args.mu, cone_edges=args.cone_edges, margin=args.margin,
+            center=center, radius=radius, progress=bar.update)
     os.makedirs(args.out, exist_ok=True)
     params = dict(graph.params, n_points=graph.n_points, source=os.path.abspath(args.contacts))
     tables.write_table(tables.grasps_table(graph), os.path.join(args.out, "grasps.parquet"),

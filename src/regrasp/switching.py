@@ -47,7 +47,7 @@ def heads(n, d):
     return np.ascontiguousarray(h), rest * (rest - 1) // 2
 
 
-def enumerate_grasps(wrenches, d, block=1 << 22, parallel=True):
+def enumerate_grasps(wrenches, d, block=1 << 22, parallel=True, progress=None):
     """Every force-closure d-subset of a contact set, decided exactly.
 
     Parameters
@@ -59,6 +59,8 @@ def enumerate_grasps(wrenches, d, block=1 << 22, parallel=True):
     block : int
         Subsets decided per parallel batch (bounds memory: 9 bytes each).
     parallel : bool
+    progress : callable, optional
+        ``progress(done, total)`` after every block (subsets decided so far, of all).
 
     Returns
     -------
@@ -118,6 +120,8 @@ def enumerate_grasps(wrenches, d, block=1 << 22, parallel=True):
             out_g.append(g)
             out_t.append(t)
             h0 = h1
+            if progress is not None:
+                progress(int(offsets[h1]), total)
     finally:
         numba.set_num_threads(old_threads)
     return np.concatenate(out_g), np.concatenate(out_t), total - pruned
@@ -348,7 +352,8 @@ class SwitchingGraph:
 
     @classmethod
     def from_contacts(cls, points, normals, mu=constants.MU, cone_edges=constants.CONE_EDGES,
-                      margin=constants.MARGIN, center=None, radius=None, parallel=True):
+                      margin=constants.MARGIN, center=None, radius=None, parallel=True,
+                      progress=None):
         """Build the graph of a contact set.
 
         Parameters
@@ -358,6 +363,8 @@ class SwitchingGraph:
             Inward normals.
         mu, cone_edges, margin, center, radius
             See :func:`contact.primitive_wrenches`.
+        progress : callable, optional
+            See :func:`enumerate_grasps`.
 
         Returns
         -------
@@ -371,7 +378,7 @@ class SwitchingGraph:
             raise ValueError(f"a {dim}D grasp needs {d} contacts, got {len(points)}")
         w = contact.primitive_wrenches(points, normals, mu=mu, edges=cone_edges, margin=margin,
                                        center=center, radius=radius)
-        grasps, depth, tests = enumerate_grasps(w, d, parallel=parallel)
+        grasps, depth, tests = enumerate_grasps(w, d, parallel=parallel, progress=progress)
         params = {"dim": dim, "mu": float(mu), "cone_edges": int(cone_edges) if dim == 3 else 2,
                   "margin": float(margin)}
         g = cls(len(points), grasps, depth, params=params, fc_tests=tests,

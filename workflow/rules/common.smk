@@ -6,7 +6,7 @@ import jsonschema
 from snakemake.exceptions import WorkflowError
 from snakemake.utils import validate
 
-from regrasp import discovery, formats, queries
+from regrasp import discovery, formats, queries, resources
 
 
 def _validate_config():
@@ -84,3 +84,55 @@ def report_rejected():
     print(f"regrasp: {good} object(s) processed, {len(bad)} rejected", file=sys.stderr)
     for r in bad:
         print(f"  rejected {r['object']}: {r['reason']}", file=sys.stderr)
+
+
+def _file_mb(path):
+    return os.path.getsize(path) / 2**20 if os.path.exists(str(path)) else 0.0
+
+
+def _rows(path):
+    """Rows of a Parquet table, from its footer (0 when it cannot be read)."""
+    import pyarrow.parquet as pq
+
+    try:
+        return pq.ParquetFile(str(path)).metadata.num_rows
+    except Exception:
+        return 0
+
+
+def needs(stage, size=None):
+    """``resources:`` of a stage's jobs: ``mem_mb`` and ``runtime`` (minutes), from
+    ``size(wildcards, input)`` (the stage's unit, see regrasp.resources), times the
+    attempt when a job is retried."""
+
+    def measure(wildcards, input):
+        return size(wildcards, input) if size else {}
+
+    def mem_mb(wildcards, input, attempt):
+        return resources.mem_mb(stage, attempt, **measure(wildcards, input))
+
+    def runtime(wildcards, input, attempt):
+        return resources.runtime(stage, attempt, **measure(wildcards, input))
+
+    return {"mem_mb": mem_mb, "runtime": runtime}
+
+
+def file_size(key):
+    """The size of input ``key`` (an index or a name) in MB."""
+    return lambda wildcards, input: {"file_mb": _file_mb(input[key])}
+
+
+def grasp_rows(wildcards, input):
+    return {"grasps": _rows(input.grasps)}
+
+
+def graph_subsets(wildcards, input):
+    return {"subsets": resources.subsets(config["contacts"]["count"])}
+
+
+def facet_budget(wildcards, input):
+    return {"facets": config["continuous"]["max_facets"]}
+
+
+def object_count(wildcards, input):
+    return {"objects": len(OBJECTS)}

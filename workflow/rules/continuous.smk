@@ -18,6 +18,8 @@ rule continuous:
         friction=config["friction"],
         seed=config["seed"],
     threads: 2
+    resources:
+        **needs("continuous", facet_budget),
     conda:
         "../envs/regrasp.yaml"
     log:

@@ -14,6 +14,8 @@ rule graph:
         friction=config["friction"],
     # the compiled FC kernel uses every thread it is given
     threads: 2
+    resources:
+        **needs("graph", graph_subsets),
     conda:
         "../envs/regrasp.yaml"
     log:
@@ -40,6 +42,8 @@ rule slides:
         hand=config["hand"],
     # the compiled FC kernel uses every thread it is given
     threads: 2
+    resources:
+        **needs("slides", grasp_rows),
     conda:
         "../envs/regrasp.yaml"
     log:
@@ -69,6 +73,9 @@ rule plan:
         hand=config["hand"],
         slides=config["slides"],
         seed=config["seed"],
+    threads: 1
+    resources:
+        **needs("plan", grasp_rows),
     conda:
         "../envs/regrasp.yaml"
     log:

@@ -7,6 +7,9 @@ rule load:
     output:
         mesh=f"{RESULTS}/objects/{{name}}/loaded.ply",
         status=f"{RESULTS}/objects/{{name}}/load.json",
+    threads: 1
+    resources:
+        **needs("load", file_size(0)),
     conda:
         "../envs/regrasp.yaml"
     log:
@@ -26,6 +29,9 @@ rule decimate:
         status=f"{RESULTS}/objects/{{name}}/decimate.json",
     params:
         target_faces=config["mesh"]["target_faces"],
+    threads: 1
+    resources:
+        **needs("decimate", file_size("mesh")),
     conda:
         "../envs/regrasp.yaml"
     log:
@@ -48,6 +54,9 @@ rule segment:
         status=f"{RESULTS}/objects/{{name}}/segment.json",
     params:
         segment={**config["segment"], "seed": config["seed"]},
+    threads: 1
+    resources:
+        **needs("segment"),
     conda:
         "../envs/regrasp.yaml"
     log:
@@ -69,6 +78,9 @@ rule sample:
     params:
         n_contacts=config["contacts"]["count"],
         seed=config["seed"],
+    threads: 1
+    resources:
+        **needs("sample"),
     conda:
         "../envs/regrasp.yaml"
     log:

@@ -15,6 +15,9 @@ rule draw:
             subcategory="{name}",
             caption="../report/object.rst",
         ),
+    threads: 1
+    resources:
+        **needs("draw"),
     conda:
         "../envs/regrasp.yaml"
     log:
@@ -35,6 +38,9 @@ rule overview:
             category="Dataset",
             caption="../report/overview.rst",
         ),
+    threads: 1
+    resources:
+        **needs("overview", object_count),
     conda:
         "../envs/regrasp.yaml"
     log:

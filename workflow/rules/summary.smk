@@ -12,6 +12,9 @@ rule summarise:
         names=list(OBJECTS),
         problems=PROBLEMS,
         config=config,
+    threads: 1
+    resources:
+        **needs("summarise", object_count),
     conda:
         "../envs/regrasp.yaml"
     log:

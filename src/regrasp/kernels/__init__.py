@@ -14,6 +14,7 @@ that the tests compare them with.
   (:mod:`regrasp.continuous.pieces`, :mod:`regrasp.continuous.rows`)
 - :mod:`.edges`      the edge search: witness extension, joint LPs
   (:mod:`regrasp.continuous.edges`)
+- :mod:`.slides`     candidate two-finger slides of a grasp (:mod:`regrasp.sliding.plan`)
 
 Every kernel is decorated with :func:`njit` (``numba.njit(cache=True)``),
 which caches it under a folder named by a hash of all the kernels' sources

@@ -140,11 +140,12 @@ def one_finger_candidates(graph, sp, paths=None, _index=None):
 CANDIDATES = 1 << 20
 
 
-def one_finger_edges(graph, sp, checker):
+def one_finger_edges(graph, sp, checker, progress=None):
     """Every valid one-finger slide edge of ``graph`` on the paths ``sp``.
 
     Paths are taken in groups of about :data:`CANDIDATES` candidates, checked, and only
     the valid edges kept (three int32 each), so the memory is the graph's and the edges'.
+    ``progress(done, total)`` follows the paths checked.
 
     Returns
     -------
@@ -170,6 +171,8 @@ def one_finger_edges(graph, sp, checker):
         out_b.append(cb[ok].astype(np.int32))
         out_p.append(pid[ok].astype(np.int32))
         lo = hi
+        if progress is not None:
+            progress(lo, len(sp.pairs))
     cat = (lambda x: np.concatenate(x) if x else np.zeros(0, np.int32))
     return SlideEdges(cat(out_a), cat(out_b), cat(out_p), total, len(graph.grasps))
 
@@ -186,10 +189,12 @@ STATS = [
 ]
 
 
-def build(graph, surface, normals, cfg, friction, center, scale, spare_finger=True):
+def build(graph, surface, normals, cfg, friction, center, scale, spare_finger=True,
+          progress=None):
     """Slide paths, checker and one-finger slide edges of a graph, with their statistics.
 
-    ``cfg`` is the ``slides`` config section (``neighbours``, ``radius``, ``step``).
+    ``cfg`` is the ``slides`` config section (``neighbours``, ``radius``, ``step``);
+    ``progress`` as :func:`one_finger_edges`'s.
 
     Returns
     -------
@@ -207,7 +212,7 @@ def build(graph, surface, normals, cfg, friction, center, scale, spare_finger=Tr
     sp = SlidePaths.build(surface, normals, cfg["neighbours"], cfg["radius"], cfg["step"],
                           friction, center, scale)
     checker = Checker(sp)
-    e = one_finger_edges(graph, sp, checker)
+    e = one_finger_edges(graph, sp, checker, progress)
     comps = components_with(graph, e) if spare_finger else e.region
     n_comp = int(comps.max()) + 1 if len(comps) else 0
     n_reg = int(e.region.max()) + 1 if len(e.region) else 0

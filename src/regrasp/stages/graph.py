@@ -4,6 +4,7 @@ import numpy as np
 
 from .. import tables
 from ..files import read_json
+from ..progress import Progress
 from ..status import guard
 
 
@@ -23,9 +24,10 @@ def run(in_contacts, in_json, friction, out_grasps, out_stats, out_json):
 
     def work():
         points, normals, center, radius = tables.read_contacts(in_contacts)
-        graph = switching.SwitchingGraph.from_contacts(
-            points, normals, mu=friction["mu"], cone_edges=friction["cone_edges"],
-            margin=friction["margin"], center=center, radius=radius)
+        with Progress("graph", 0, "subsets") as bar:
+            graph = switching.SwitchingGraph.from_contacts(
+                points, normals, mu=friction["mu"], cone_edges=friction["cone_edges"],
+                margin=friction["margin"], center=center, radius=radius, progress=bar.update)
         params = dict(graph.params, n_points=graph.n_points)
         st = graph.stats()
         st["object_diagonal"] = float(status.get("diagonal", np.nan))

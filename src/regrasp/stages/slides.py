@@ -5,6 +5,7 @@ import numpy as np
 from .. import tables
 from ..errors import Rejected
 from ..files import read_json, read_mesh, write_npz
+from ..progress import Progress
 from ..status import guard
 
 
@@ -52,8 +53,10 @@ def run(in_mesh, in_contacts, in_grasps, in_stats, in_json, slides_cfg, hand_cfg
         try:
             surf = surface_mod.Surface(np.asarray(mesh.vertices), np.asarray(mesh.faces),
                                        points, face)
-            sp, e, row = edges_mod.build(graph, surf, normals, slides_cfg, graph.params,
-                                         center, radius, hand_cfg["spare_finger"])
+            with Progress("slides", 0, "paths") as bar:
+                sp, e, row = edges_mod.build(graph, surf, normals, slides_cfg, graph.params,
+                                             center, radius, hand_cfg["spare_finger"],
+                                             progress=bar.update)
         except ValueError as exc:
             raise Rejected(str(exc), in_mesh) from None
         arrays = dict(sp.arrays(), a=e.a, b=e.b, path=e.path, face_normals=surf.face_normals)

@@ -1,0 +1,83 @@
+"""What each stage's job needs: peak memory and run time, from the sizes of its inputs.
+
+The workflow's rules declare these (``resources: mem_mb, runtime``) so that a scheduler
+can trust them: a cluster job asks for what it will use, and a local run with
+``--resources mem_mb=N`` never starts jobs that together exceed N. Each estimate is a
+base (the interpreter, numpy, numba's kernels, the libraries a stage imports) plus a
+term in what the stage's memory grows with, fitted to measured peaks (the ``max_rss``
+of Snakemake's benchmark files and ``/usr/bin/time -v``) with headroom:
+
+========== ============================================== ==========================
+stage      grows with                                     measured (2 cores)
+========== ============================================== ==========================
+load       the object file's size (a point cloud: normals) 66-257 MB (bundled files)
+decimate   the loaded mesh's file size                     69-263 MB
+segment    CoACD on the decimated mesh (``target_faces``)  149-403 MB
+sample     the decimated mesh                              153-175 MB
+graph      ``C(count, 4)`` subsets                          268-379 MB at 60 contacts,
+                                                           1.04 GB at 150
+slides     FC grasps (paths, candidates, valid edges)      706-877 MB at 112-326 k
+                                                           grasps, 2.7 GB at 4.65 M
+plan       FC grasps (the graph, the slide edges)          349-509 MB at 112-326 k
+continuous facets (``max_facets``)                          286-1,208 MB at 40 facets
+draw etc.  fixed                                           219-237 MB
+========== ============================================== ==========================
+
+The tests run the workflow and check every job's measured peak against its declared
+``mem_mb``. ``runtime`` (minutes) is a generous bound, for schedulers that kill jobs
+past it; a retried job (``--retries``) gets ``attempt`` times both.
+"""
+
+import math
+
+#: Per stage: (base MB, MB per unit of what it grows with, the unit's name).
+MEMORY = {
+    "load": (350.0, 25.0, "file_mb"),
+    "decimate": (350.0, 25.0, "file_mb"),
+    "segment": (600.0, 0.0, None),
+    "sample": (300.0, 0.0, None),
+    "graph": (450.0, 40e-6, "subsets"),
+    "slides": (1000.0, 0.45e-3, "grasps"),
+    "plan": (600.0, 0.7e-3, "grasps"),
+    "continuous": (800.0, 25.0, "facets"),
+    "draw": (400.0, 0.0, None),
+    "summarise": (400.0, 1.0, "objects"),
+    "overview": (400.0, 1.0, "objects"),
+}
+
+#: Per stage: (base minutes, minutes per unit), the same units.
+RUNTIME = {
+    "load": (5.0, 0.5),
+    "decimate": (5.0, 0.5),
+    "segment": (30.0, 0.0),
+    "sample": (5.0, 0.0),
+    "graph": (5.0, 2e-7),
+    "slides": (10.0, 5e-6),
+    "plan": (15.0, 2e-6),
+    "continuous": (30.0, 0.5),
+    "draw": (5.0, 0.0),
+    "summarise": (5.0, 0.02),
+    "overview": (5.0, 0.02),
+}
+
+
+def subsets(count, d=4):
+    """``C(count, d)``: the subsets the graph stage decides."""
+    return math.comb(int(count), d)
+
+
+def mem_mb(stage, attempt=1, **size):
+    """Declared peak memory of a stage's job, in MB (an int).
+
+    ``size`` gives the stage's unit (see :data:`MEMORY`): ``file_mb``, ``subsets``,
+    ``grasps``, ``facets`` or ``objects``; a missing one counts as 0.
+    """
+    base, per, unit = MEMORY[stage]
+    return int(math.ceil((base + per * float(size.get(unit, 0) if unit else 0.0)) * attempt))
+
+
+def runtime(stage, attempt=1, **size):
+    """Declared run time of a stage's job, in minutes (an int)."""
+    base, per = RUNTIME[stage]
+    unit = MEMORY[stage][2]
+    return int(math.ceil((base + per * float(size.get(unit, 0) if unit else 0.0)) * attempt))
