@@ -98,6 +98,7 @@ def one_object(name, count, queries, steps):
     e = edges.SlideEdges(ca[ok], cb[ok], pid[ok], len(pid), len(graph.grasps))
     t_slides = time.perf_counter() - t0
     n_bad, where, first = failures(graph, sp, chk, hinge, pid, ok)
+    rates = kernel_rates(chk, hinge, pid)
     out = {"object": fname, "contacts": count, "neighbours": SLIDES["neighbours"],
            "grasps": len(graph.grasps),
            "graph_s": round(t_graph, 2), "slides_s": round(t_slides, 2),
@@ -106,7 +107,7 @@ def one_object(name, count, queries, steps):
            "tests_per_candidate": round(chk.tests / max(len(pid), 1), 1),
            "undecided": chk.undecided, "failed": n_bad, "first_failure": where,
            "first_failure_median_fraction": first,
-           "regions": int(e.region.max()) + 1}
+           "regions": int(e.region.max()) + 1, "kernel_us_per_test": rates}
     sg = splan.SlideGraph(graph, sp, e)
     qs = search.random_queries(graph, queries, seed=1)
     t_s, t_v, t_ref, saved, cert, sl = [], [], [], [], 0, []
@@ -142,6 +143,33 @@ def one_object(name, count, queries, steps):
     if steps:
         out["steps"] = step_study(graph, surf, n, center, radius)
     print(json.dumps(out), flush=True)
+
+
+def kernel_rates(chk, hinge, pid, limit=2_000_000):
+    """Microseconds per slide test on the object's own states, on all threads: from scratch
+    (``cold``), warm-started as the slides stage runs (``runs``), and the floor when every
+    state's basis stays optimal (``floor``: each state repeated, so no pivot is needed)."""
+    from regrasp.kernels import closure as kern
+
+    per = np.array([len(chk.items[p]) for p in pid])
+    last = int(np.searchsorted(np.cumsum(per), limit))
+    per, hinge, pid = per[:last], hinge[:last], pid[:last]
+    cand = np.repeat(np.arange(len(pid)), per)
+    rows = np.column_stack([hinge[cand], np.concatenate([chk.items[p] for p in pid])])
+    first = np.concatenate([[0], np.cumsum(per)[:-1]])
+    same = rows.copy()
+    same[:, 3] = rows[first[cand], 3]
+    st, dp = np.empty(len(rows), np.int8), np.empty(len(rows))
+    out = {}
+    for key, run, r in (("cold", kern.fc_batch_kernel, rows), ("runs", kern.fc_runs_kernel, rows),
+                        ("floor", kern.fc_runs_kernel, same)):
+        best = np.inf
+        for _ in range(2):
+            t0 = time.perf_counter()
+            run(chk.wrenches, r, st, dp, 1e-9)
+            best = min(best, time.perf_counter() - t0)
+        out[key] = round(1e6 * best / len(rows), 3)
+    return out
 
 
 def step_study(graph, surf, n, center, radius):
