@@ -31,6 +31,11 @@ contacts:
   # contacts sampled per object (the discrete graph tests C(count, 4) grasps)
   count: 60
 
+graph:
+  # jobs per object's graph enumeration (equal rank ranges of the C(count, 4) subsets,
+  # joined by one gather job into the same tables); more than 1 for many contacts
+  shards: 1
+
 friction:
   mu: 0.5
   cone_edges: 8

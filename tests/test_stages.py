@@ -293,6 +293,84 @@ def test_unreadable_contacts_reject_the_graph_stage(box_stages, tmp_path):
     assert pq.read_table(grasps).num_rows == 0 and pq.read_table(stats).num_rows == 0
 
 
+@pytest.fixture(scope="module")
+def ellipsoid_contacts(tmp_path_factory):
+    """30 contacts on an ellipsoid (27,405 subsets) and an accepted status."""
+    d = tmp_path_factory.mktemp("shards")
+    pts, nrm = shapes.sample_shape("ellipsoid", 30, seed=3)
+    tables.write_table(tables.contacts_table(pts, nrm), str(d / "contacts.parquet"))
+    files.write_json(str(d / "sample.json"), {"status": "ok", "diagonal": 2.0})
+    return d
+
+
+def _sharded(d, shards):
+    """The graph stage through ``shards`` shard jobs and the gather; the output paths."""
+    out = {k: str(d / f"{k}-{shards}.{ext}") for k, ext in (("grasps", "parquet"),
+                                                            ("stats", "parquet"),
+                                                            ("graph", "json"))}
+    parts = []
+    for i in range(1, shards + 1):
+        parts.append(str(d / f"shard-{i}-of-{shards}.npz"))
+        s_graph.run_shard(str(d / "contacts.parquet"), str(d / "sample.json"), FRICTION,
+                          f"{i}-of-{shards}", parts[-1])
+    s_graph.run_gather(parts, str(d / "contacts.parquet"), str(d / "sample.json"), FRICTION,
+                       out["grasps"], out["stats"], out["graph"])
+    return out
+
+
+def test_sharded_graphs_write_the_same_tables_as_one_job(ellipsoid_contacts):
+    d = ellipsoid_contacts
+    ref = {k: str(d / f"ref.{k}") for k in ("grasps", "stats", "json")}
+    s_graph.run(str(d / "contacts.parquet"), str(d / "sample.json"), FRICTION, ref["grasps"],
+                ref["stats"], ref["json"])
+    want_g = pq.read_table(ref["grasps"]).to_pandas()
+    want_s = pq.read_table(ref["stats"]).to_pylist()[0]
+    assert len(want_g) > 1000 and want_s["shards"] == 1
+    timing = {"seconds", "shards", "shard_seconds"}
+    for shards in (1, 3, 8):
+        out = _sharded(d, shards)
+        got_g = pq.read_table(out["grasps"]).to_pandas()
+        got_s = pq.read_table(out["stats"]).to_pylist()[0]
+        # the same rows in the same order (the enumeration's rank order), so sorted too
+        assert got_g.equals(want_g), shards
+        assert {k: v for k, v in got_s.items() if k not in timing} == {
+            k: v for k, v in want_s.items() if k not in timing}, shards
+        assert got_s["shards"] == shards and len(got_s["shard_seconds"]) == shards
+        assert read_status(out["graph"])["status"] == "ok"
+        assert pq.read_table(out["stats"]).schema.field("shard_seconds").type == pa.list_(
+            pa.float64())
+
+
+def test_shards_cover_every_subset_once_in_rank_order():
+    from regrasp import switching
+
+    for n, shards in ((30, 8), (9, 5), (5, 4)):
+        spans = switching.shard_spans(n, 4, shards)
+        assert spans[0][0] == 0 and spans[-1][1] == __import__("math").comb(n, 4)
+        assert all(a[1] == b[0] for a, b in zip(spans, spans[1:]))
+        sizes = [hi - lo for lo, hi in spans]
+        assert max(sizes) - min(sizes) <= 1
+
+
+def test_a_shard_of_bad_contacts_rejects_the_object_with_the_reason(ellipsoid_contacts,
+                                                                      tmp_path):
+    t = pq.read_table(str(ellipsoid_contacts / "contacts.parquet"))
+    cols = {n: t[n].to_numpy().copy() for n in t.column_names}
+    for c in ("nx", "ny", "nz"):
+        cols[c][4] = 0.0  # a zero normal
+    bad = tmp_path / "contacts.parquet"
+    pq.write_table(pa.table(cols), str(bad))
+    files.write_json(str(tmp_path / "sample.json"), {"status": "ok"})
+    parts = [str(tmp_path / f"s{i}.npz") for i in (1, 2)]
+    for i, part in enumerate(parts, 1):
+        s_graph.run_shard(str(bad), str(tmp_path / "sample.json"), FRICTION, f"{i}-of-2", part)
+    out = [str(tmp_path / n) for n in ("g.parquet", "s.parquet", "g.json")]
+    s_graph.run_gather(parts, str(bad), str(tmp_path / "sample.json"), FRICTION, *out)
+    st = read_status(out[2])
+    assert st["status"] == "rejected" and "zero length" in st["reason"]
+    assert pq.read_table(out[0]).num_rows == 0 and pq.read_table(out[1]).num_rows == 0
+
+
 # the queries and plans tables of the plan stage, written out (docs/design.md §8)
 QUERIES_TYPES = {"query": pa.int32(), "start": pa.list_(pa.int32()),
                  "goal": pa.list_(pa.int32()), "found": pa.bool_(), "switches": pa.int32(),

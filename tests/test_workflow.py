@@ -100,8 +100,8 @@ TYPES = {
 MORE = {
     "contacts": ("face", "part", "facet"),
     "stats": ("n_hinges", "degree_min", "degree_median", "degree_mean", "degree_max", "mu",
-              "cone_edges", "margin", "dim", "object_diagonal", "slides_status",
-              "slides_reason", "slide_neighbours", "slide_radius", "slide_step", "slide_paths",
+              "cone_edges", "margin", "dim", "object_diagonal", "shards", "shard_seconds",
+              "slides_status", "slides_reason", "slide_neighbours", "slide_radius", "slide_step", "slide_paths",
               "slide_paths_along_edge", "slide_states", "slide1_candidates", "slide1_edges",
               "slide1_tests", "slide1_undecided", "slide_regions", "slide_largest_region",
               "slide_components", "slide_merged_components", "slides_seconds"),
@@ -395,13 +395,14 @@ def test_dry_run_plans_every_job_of_every_object(tmp_path, shared_dataset):
 def test_every_rule_declares_a_benchmark_log_and_environment():
     text = SNAKEFILE.read_text() + "".join(
         p.read_text() for p in sorted((REPO / "workflow" / "rules").glob("*.smk")))
-    blocks = re.split(r"^(?=rule |use rule )", text, flags=re.M)[1:]
+    # rules at the top level, and inside the `if` of graph.shards
+    blocks = re.split(r"^[ \t]*(?=rule |use rule )", text, flags=re.M)[1:]
     rules = {}
     for block in blocks:
         name = re.match(r"(?:use rule \S+ as |rule )(\w+)", block).group(1)
-        rules[name] = block
-    assert {"load", "decimate", "segment", "sample", "graph", "plan", "continuous",
-            "continuous_polygon", "summarise", "draw", "overview"} <= set(rules)
+        rules.setdefault(name, block)
+    assert {"load", "decimate", "segment", "sample", "graph", "graph_shard", "slides", "plan",
+            "continuous", "continuous_polygon", "summarise", "draw", "overview"} <= set(rules)
     for name, block in rules.items():
         if name == "all":
             continue
@@ -871,6 +872,28 @@ def test_every_job_peaks_under_its_declared_memory(run, request):
     if run == "plain":
         want |= {"continuous", "continuous_polygon", "summarise", "overview"}
     assert want <= seen, want - seen
+
+
+@pytest.mark.slow
+def test_sharded_graphs_give_the_tables_of_one_job(tmp_path, shared_dataset, plain):
+    """graph.shards = 3: three shard jobs per object and a gather, Snakemake's own
+    scatter/gather; the same grasps and graph statistics as the unsharded run."""
+    data = _subset_dataset(tmp_path, shared_dataset, ["box.obj", "box.queries.csv"])
+    ws = Workspace(tmp_path / "ws", dataset=data, graph={"shards": 3})
+    proc = ws.run()
+    assert proc.output.count("rule graph_shard:") == 3
+    want = pq.read_table(plain.table("grasps", "box")).to_pandas()
+    got = pq.read_table(ws.table("grasps", "box")).to_pandas()
+    assert len(got) > 0 and got.equals(want)
+    timing = {"seconds", "shards", "shard_seconds", "slides_seconds"}
+    st = pq.read_table(ws.table("stats", "box")).to_pylist()[0]
+    ref = pq.read_table(plain.table("stats", "box")).to_pylist()[0]
+    assert {k: v for k, v in st.items() if k not in timing} == {
+        k: v for k, v in ref.items() if k not in timing}
+    assert st["shards"] == 3 and len(st["shard_seconds"]) == 3 and ref["shards"] == 1
+    # the shards are temporary; each job has its benchmark
+    assert not list((ws.results / "objects" / "box").glob("shards/*.npz"))
+    assert len(list((ws.results / "benchmarks" / "graph_shard" / "box").glob("*.tsv"))) == 3
 
 
 @pytest.mark.slow

@@ -16,6 +16,7 @@ segment    CoACD on the decimated mesh (``target_faces``)  149-403 MB
 sample     the decimated mesh                              153-175 MB
 graph      ``C(count, 4)`` subsets                          268-379 MB at 60 contacts,
                                                            1.04 GB at 150
+graph_shard its share of the subsets (FC rows only)
 slides     FC grasps (paths, candidates, valid edges)      706-877 MB at 112-326 k
                                                            grasps, 2.7 GB at 4.65 M
 plan       FC grasps (the graph, the slide edges)          349-509 MB at 112-326 k
@@ -37,6 +38,7 @@ MEMORY = {
     "segment": (600.0, 0.0, None),
     "sample": (300.0, 0.0, None),
     "graph": (450.0, 40e-6, "subsets"),
+    "graph_shard": (400.0, 10e-6, "subsets"),
     "slides": (1000.0, 0.45e-3, "grasps"),
     "plan": (600.0, 0.7e-3, "grasps"),
     "continuous": (800.0, 25.0, "facets"),
@@ -52,6 +54,7 @@ RUNTIME = {
     "segment": (30.0, 0.0),
     "sample": (5.0, 0.0),
     "graph": (5.0, 2e-7),
+    "graph_shard": (5.0, 2e-7),
     "slides": (10.0, 5e-6),
     "plan": (15.0, 2e-6),
     "continuous": (30.0, 0.5),

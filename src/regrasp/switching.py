@@ -47,7 +47,22 @@ def heads(n, d):
     return np.ascontiguousarray(h), rest * (rest - 1) // 2
 
 
-def enumerate_grasps(wrenches, d, block=1 << 22, parallel=True, progress=None):
+def shard_spans(n, d, shards):
+    """Rank ranges ``[lo, hi)`` of ``shards`` nearly equal parts of the ``C(n, d)`` subsets.
+
+    The cuts are at equal shares of the ranks; :func:`enumerate_grasps` with ``span``
+    decides the heads that start in the range, so the parts together are every subset
+    once, in rank order.
+    """
+    shards = int(shards)
+    if shards < 1:
+        raise ValueError(f"shards must be >= 1, got {shards}")
+    total = math.comb(int(n), d)
+    cuts = [total * i // shards for i in range(shards + 1)]
+    return list(zip(cuts[:-1], cuts[1:]))
+
+
+def enumerate_grasps(wrenches, d, block=1 << 22, parallel=True, progress=None, span=None):
     """Every force-closure d-subset of a contact set, decided exactly.
 
     Parameters
@@ -61,6 +76,9 @@ def enumerate_grasps(wrenches, d, block=1 << 22, parallel=True, progress=None):
     parallel : bool
     progress : callable, optional
         ``progress(done, total)`` after every block (subsets decided so far, of all).
+    span : (lo, hi), optional
+        Only the heads whose first subset's rank is in ``[lo, hi)`` (a shard of
+        :func:`shard_spans`): their subsets, in rank order.
 
     Returns
     -------
@@ -85,7 +103,10 @@ def enumerate_grasps(wrenches, d, block=1 << 22, parallel=True, progress=None):
     keep = counts > 0
     hd, counts = hd[keep], counts[keep]
     offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-    total = int(offsets[-1])
+    first, last = 0, len(hd)
+    if span is not None:  # the heads that start in the rank range
+        first, last = (int(np.searchsorted(offsets[:-1], x, side="left")) for x in span)
+    total = int(offsets[last] - offsets[first])
     rng = np.random.default_rng(0)
 
     out_g, out_t = [], []
@@ -94,11 +115,11 @@ def enumerate_grasps(wrenches, d, block=1 << 22, parallel=True, progress=None):
     old_threads = numba.get_num_threads()
     numba.set_num_threads(threads)
     try:
-        h0 = 0
-        while h0 < len(hd):
+        h0 = first
+        while h0 < last:
             h1 = int(np.searchsorted(offsets, offsets[h0] + block, side="right")) - 1
             h1 = max(h1, h0 + 1)
-            h1 = min(h1, len(hd))
+            h1 = min(h1, last)
             base = int(offsets[h0])
             size = int(offsets[h1] - base)
             status = np.empty(size, np.int8)
@@ -121,9 +142,11 @@ def enumerate_grasps(wrenches, d, block=1 << 22, parallel=True, progress=None):
             out_t.append(t)
             h0 = h1
             if progress is not None:
-                progress(int(offsets[h1]), total)
+                progress(int(offsets[h1] - offsets[first]), total)
     finally:
         numba.set_num_threads(old_threads)
+    if not out_g:
+        return np.zeros((0, d), np.int32), np.zeros(0), 0
     return np.concatenate(out_g), np.concatenate(out_t), total - pruned
 
 
@@ -303,6 +326,24 @@ def rank_roots(root):
     return rank[inv].astype(np.int32), counts[order].astype(np.int64)
 
 
+def graph_wrenches(points, normals, mu=constants.MU, cone_edges=constants.CONE_EDGES,
+                   margin=constants.MARGIN, center=None, radius=None):
+    """The primitive wrenches a graph is enumerated over, its fingers and its ``params``.
+
+    Raises ValueError for bad contacts or fewer contacts than fingers.
+    """
+    points, normals = contact.check_contacts(points, normals)
+    dim = points.shape[1]
+    d = contact.fingers(dim)
+    if len(points) < d:
+        raise ValueError(f"a {dim}D grasp needs {d} contacts, got {len(points)}")
+    w = contact.primitive_wrenches(points, normals, mu=mu, edges=cone_edges, margin=margin,
+                                   center=center, radius=radius)
+    params = {"dim": dim, "mu": float(mu), "cone_edges": int(cone_edges) if dim == 3 else 2,
+              "margin": float(margin)}
+    return w, d, params
+
+
 class SwitchingGraph:
     """The discrete switching graph of a contact set (thin layer over arrays).
 
@@ -371,20 +412,21 @@ class SwitchingGraph:
         SwitchingGraph
         """
         t0 = time.perf_counter()
-        points, normals = contact.check_contacts(points, normals)
-        dim = points.shape[1]
-        d = contact.fingers(dim)
-        if len(points) < d:
-            raise ValueError(f"a {dim}D grasp needs {d} contacts, got {len(points)}")
-        w = contact.primitive_wrenches(points, normals, mu=mu, edges=cone_edges, margin=margin,
-                                       center=center, radius=radius)
+        w, d, params = graph_wrenches(points, normals, mu, cone_edges, margin, center, radius)
         grasps, depth, tests = enumerate_grasps(w, d, parallel=parallel, progress=progress)
-        params = {"dim": dim, "mu": float(mu), "cone_edges": int(cone_edges) if dim == 3 else 2,
-                  "margin": float(margin)}
-        g = cls(len(points), grasps, depth, params=params, fc_tests=tests,
-                pruned=math.comb(len(points), d) - tests)
+        g = cls(len(w), grasps, depth, params=params, fc_tests=tests,
+                pruned=math.comb(len(w), d) - tests)
         g.seconds = time.perf_counter() - t0
         return g
+
+    @classmethod
+    def from_shards(cls, n_points, grasps, depth, params, fc_tests, seconds=0.0):
+        """The graph of shards' grasps (:func:`shard_spans`), concatenated in shard order:
+        the same rows as :meth:`from_contacts`, whose hinge groups and components are
+        built once over all of them."""
+        d = np.asarray(grasps).shape[1]
+        return cls(n_points, grasps, depth, params=params, fc_tests=fc_tests,
+                   pruned=math.comb(int(n_points), d) - int(fc_tests), seconds=seconds)
 
     def __len__(self):
         return len(self.grasps)

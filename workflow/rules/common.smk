@@ -9,8 +9,38 @@ from snakemake.utils import validate
 from regrasp import discovery, formats, queries, resources
 
 
+def _typed(value, spec):
+    """A ``--config`` value as the schema's type: Snakemake reads nested values
+    (``--config contacts='{count: 100}'``) as strings."""
+    if isinstance(value, dict) and spec.get("type") == "object":
+        props = spec.get("properties", {})
+        return {k: _typed(v, props.get(k, {})) for k, v in value.items()}
+    if not isinstance(value, str):
+        return value
+    kind = spec.get("type")
+    try:
+        if kind == "integer":
+            return int(value)
+        if kind == "number":
+            return float(value)
+    except ValueError:
+        return value
+    if kind == "boolean" and value.lower() in ("true", "false"):
+        return value.lower() == "true"
+    return value
+
+
 def _validate_config():
     schema = os.path.join(workflow.basedir, "workflow", "schemas", "config.schema.yaml")
+    import yaml
+
+    with open(schema) as f:
+        props = yaml.safe_load(f)["properties"]
+    # only what the command line gave: a config file's wrong types stay wrong
+    for key, value in dict(workflow.config_settings.config).items():
+        if key in config and key in props:
+            config[key] = _typed(config[key], props[key]) if isinstance(value, dict) else \
+                _typed(value, props[key])
     try:
         validate(config, schema, set_default=True)
     except WorkflowError as exc:
@@ -120,6 +150,11 @@ def needs(stage, size=None):
 def file_size(key):
     """The size of input ``key`` (an index or a name) in MB."""
     return lambda wildcards, input: {"file_mb": _file_mb(input[key])}
+
+
+def shard_subsets(wildcards, input):
+    return {"subsets": resources.subsets(config["contacts"]["count"])
+            / config["graph"]["shards"]}
 
 
 def grasp_rows(wildcards, input):

@@ -1,29 +1,81 @@
 # The discrete switching graph of each object and its regrasp plans.
 
+# graph.shards > 1 splits each object's enumeration into that many jobs (equal rank
+# ranges of the C(n, 4) subsets); a gather job joins them into the same tables.
+scattergather:
+    graph=config["graph"]["shards"],
 
-rule graph:
-    input:
-        contacts=rules.sample.output.contacts,
-        status=rules.sample.output.status,
-    output:
-        grasps=f"{RESULTS}/grasps/object={{name}}/part-0.parquet",
-        # the graph's own statistics; the slides rule adds its columns to make `stats`
-        stats=f"{RESULTS}/objects/{{name}}/graph_stats.parquet",
-        status=f"{RESULTS}/objects/{{name}}/graph.json",
-    params:
-        friction=config["friction"],
-    # the compiled FC kernel uses every thread it is given
-    threads: 2
-    resources:
-        **needs("graph", graph_subsets),
-    conda:
-        "../envs/regrasp.yaml"
-    log:
-        f"{RESULTS}/logs/graph/{{name}}.log",
-    benchmark:
-        f"{RESULTS}/benchmarks/graph/{{name}}.tsv"
-    script:
-        "../scripts/graph.py"
+
+if config["graph"]["shards"] == 1:
+
+    rule graph:
+        input:
+            contacts=rules.sample.output.contacts,
+            status=rules.sample.output.status,
+        output:
+            grasps=f"{RESULTS}/grasps/object={{name}}/part-0.parquet",
+            # the graph's own statistics; the slides rule adds its columns to make `stats`
+            stats=f"{RESULTS}/objects/{{name}}/graph_stats.parquet",
+            status=f"{RESULTS}/objects/{{name}}/graph.json",
+        params:
+            friction=config["friction"],
+        # the compiled FC kernel uses every thread it is given
+        threads: 2
+        resources:
+            **needs("graph", graph_subsets),
+        conda:
+            "../envs/regrasp.yaml"
+        log:
+            f"{RESULTS}/logs/graph/{{name}}.log",
+        benchmark:
+            f"{RESULTS}/benchmarks/graph/{{name}}.tsv"
+        script:
+            "../scripts/graph.py"
+
+else:
+
+    rule graph_shard:
+        input:
+            contacts=rules.sample.output.contacts,
+            status=rules.sample.output.status,
+        output:
+            shard=temp(f"{RESULTS}/objects/{{name}}/shards/{{scatteritem}}.npz"),
+        params:
+            friction=config["friction"],
+        threads: 2
+        resources:
+            **needs("graph_shard", shard_subsets),
+        conda:
+            "../envs/regrasp.yaml"
+        log:
+            f"{RESULTS}/logs/graph_shard/{{name}}/{{scatteritem}}.log",
+        benchmark:
+            f"{RESULTS}/benchmarks/graph_shard/{{name}}/{{scatteritem}}.tsv"
+        script:
+            "../scripts/graph_shard.py"
+
+    rule graph:
+        input:
+            shards=gather.graph(f"{RESULTS}/objects/{{{{name}}}}/shards/{{scatteritem}}.npz"),
+            contacts=rules.sample.output.contacts,
+            status=rules.sample.output.status,
+        output:
+            grasps=f"{RESULTS}/grasps/object={{name}}/part-0.parquet",
+            stats=f"{RESULTS}/objects/{{name}}/graph_stats.parquet",
+            status=f"{RESULTS}/objects/{{name}}/graph.json",
+        params:
+            friction=config["friction"],
+        threads: 1
+        resources:
+            **needs("graph", graph_subsets),
+        conda:
+            "../envs/regrasp.yaml"
+        log:
+            f"{RESULTS}/logs/graph/{{name}}.log",
+        benchmark:
+            f"{RESULTS}/benchmarks/graph/{{name}}.tsv"
+        script:
+            "../scripts/graph_gather.py"
 
 
 rule slides:

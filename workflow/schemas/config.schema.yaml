@@ -75,6 +75,17 @@ properties:
         minimum: 4
         maximum: 400
         default: 60
+  graph:
+    type: object
+    additionalProperties: false
+    default: {}
+    properties:
+      shards:
+        type: integer
+        minimum: 1
+        maximum: 4096
+        default: 1
+        description: jobs per object's graph enumeration (scatter/gather)
   friction:
     type: object
     additionalProperties: false

@@ -1,9 +1,12 @@
 """Stage ``graph``: the discrete switching graph of the sampled contacts."""
 
+import time
+
 import numpy as np
 
 from .. import tables
-from ..files import read_json
+from ..errors import Rejected
+from ..files import read_json, write_npz
 from ..progress import Progress
 from ..status import guard
 
@@ -28,12 +31,107 @@ def run(in_contacts, in_json, friction, out_grasps, out_stats, out_json):
             graph = switching.SwitchingGraph.from_contacts(
                 points, normals, mu=friction["mu"], cone_edges=friction["cone_edges"],
                 margin=friction["margin"], center=center, radius=radius, progress=bar.update)
-        params = dict(graph.params, n_points=graph.n_points)
-        st = graph.stats()
-        st["object_diagonal"] = float(status.get("diagonal", np.nan))
-        tables.write_table(tables.grasps_table(graph), out_grasps, params=params)
-        tables.write_table(tables.stats_table(st), out_stats, params=params)
-        return dict(status, n_grasps=st["n_grasps"], n_edges=st["n_edges"],
-                    n_components=st["n_components"], seconds=st["seconds"])
+        return _write(graph, status, [graph.seconds], out_grasps, out_stats)
+
+    guard("graph", status, work, empty, out_json)
+
+
+def _write(graph, status, shard_seconds, out_grasps, out_stats):
+    params = dict(graph.params, n_points=graph.n_points)
+    st = graph.stats()
+    st["object_diagonal"] = float(status.get("diagonal", np.nan))
+    st["shards"] = len(shard_seconds)
+    st["shard_seconds"] = [float(x) for x in shard_seconds]
+    tables.write_table(tables.grasps_table(graph), out_grasps, params=params)
+    tables.write_table(tables.stats_table(st), out_stats, params=params)
+    return dict(status, n_grasps=st["n_grasps"], n_edges=st["n_edges"],
+                n_components=st["n_components"], seconds=st["seconds"],
+                shards=len(shard_seconds))
+
+
+def _shard(item):
+    """``"i-of-n"`` (Snakemake's scatter item) as ``(i, n)``."""
+    i, n = (int(x) for x in str(item).split("-of-"))
+    if not 1 <= i <= n:
+        raise ValueError(f"bad shard {item!r}")
+    return i, n
+
+
+def run_shard(in_contacts, in_json, friction, shard, out_shard):
+    """One shard (``"i-of-n"``) of the graph's enumeration: the FC grasps of its rank range
+    (:func:`regrasp.switching.shard_spans`), their depths and tests, as an NPZ.
+
+    An object rejected upstream gets an empty shard; one whose contacts fail here gets
+    a shard holding only the ``reason``, which the gather turns into the rejection.
+    """
+    from .. import switching
+
+    i, n = _shard(shard)
+    status = read_json(in_json)
+    if status.get("status") != "ok":
+        write_npz(out_shard, {})
+        return
+    t0 = time.perf_counter()
+    try:
+        points, normals, center, radius = tables.read_contacts(in_contacts)
+        w, d, _ = switching.graph_wrenches(points, normals, friction["mu"],
+                                           friction["cone_edges"], friction["margin"],
+                                           center, radius)
+    except (ValueError, Rejected) as exc:
+        write_npz(out_shard, {"reason": np.array(str(exc))})
+        return
+    span = switching.shard_spans(len(w), d, n)[i - 1]
+    with Progress(f"graph shard {i} of {n}", 0, "subsets") as bar:
+        grasps, depth, tests = switching.enumerate_grasps(w, d, progress=bar.update, span=span)
+    write_npz(out_shard, {"grasps": grasps, "depth": depth, "tests": np.int64(tests),
+                          "k": np.int64(len(grasps)), "span": np.asarray(span, np.int64),
+                          "seconds": np.float64(time.perf_counter() - t0)})
+
+
+def run_gather(in_shards, in_contacts, in_json, friction, out_grasps, out_stats, out_json):
+    """The graph of all shards (in shard order): the same ``grasps`` and ``stats`` as
+    :func:`run`, with ``shards`` and the per-shard ``shard_seconds``.
+
+    The shards are read one at a time into arrays of the whole graph's size, so the
+    memory is the graph's whatever the number of shards; hinge groups and components
+    (a union-find over them) are built once over all rows.
+    """
+    from .. import switching
+
+    status = read_json(in_json)
+
+    def empty():
+        tables.write_table(tables.empty("grasps"), out_grasps, params={"status": "rejected"})
+        tables.write_table(tables.empty("stats"), out_stats, params={"status": "rejected"})
+
+    def work():
+        t0 = time.perf_counter()
+        sizes, tests, seconds, spans = [], 0, [], []
+        for path in in_shards:
+            with np.load(path) as z:
+                if "reason" in z.files:
+                    raise Rejected(str(z["reason"]), in_contacts)
+                sizes.append(int(z["k"]))
+                tests += int(z["tests"])
+                seconds.append(float(z["seconds"]))
+                spans.append(tuple(int(x) for x in z["span"]))
+        points, normals, center, radius = tables.read_contacts(in_contacts)
+        _, d, params = switching.graph_wrenches(points, normals, friction["mu"],
+                                                friction["cone_edges"], friction["margin"],
+                                                center, radius)
+        want = switching.shard_spans(len(points), d, len(in_shards))
+        if spans != want:
+            raise ValueError(f"the shards cover {spans}, not {want}")
+        grasps = np.empty((sum(sizes), d), np.int32)
+        depth = np.empty(sum(sizes))
+        at = 0
+        for path, k in zip(in_shards, sizes):  # one shard in memory at a time
+            with np.load(path) as z:
+                grasps[at:at + k] = z["grasps"]
+                depth[at:at + k] = z["depth"]
+            at += k
+        graph = switching.SwitchingGraph.from_shards(len(points), grasps, depth, params, tests)
+        graph.seconds = sum(seconds) + time.perf_counter() - t0
+        return _write(graph, status, seconds, out_grasps, out_stats)
 
     guard("graph", status, work, empty, out_json)
