@@ -20,6 +20,9 @@ segment:
   # CoACD sampling and pre-processing resolutions
   resolution: 1000
   preprocess_resolution: 30
+  # iterations of CoACD's tree search per cut (its own default is 150; 60 gives parts of
+  # the same total hull volume on the mug, in 24 s instead of 40 s)
+  mcts_iterations: 60
   # planar facets: normals within this angle (degrees) are coplanar
   facet_angle_deg: 1.0
   # facets smaller than this share of the surface area are dropped

@@ -30,3 +30,12 @@ def test_graph_memory_covers_the_measured_150_contacts():
     assert resources.mem_mb("graph", subsets=resources.subsets(150)) >= 1042 / 0.9
     # its slides at 2,701 MB for 4.65 M grasps
     assert resources.mem_mb("slides", grasps=4_645_979) >= 2701 / 0.9
+
+
+def test_kernels_take_two_threads_only_for_large_inputs():
+    # the defaults (60 contacts) take one; 150 contacts take two
+    assert resources.threads("graph", subsets=resources.subsets(60)) == 1
+    assert resources.threads("graph", subsets=resources.subsets(150)) == 2
+    assert resources.threads("slides", grasps=150_000) == 1
+    assert resources.threads("slides", grasps=4_645_979) == 2
+    assert resources.threads("plan", grasps=10**9) == 1

@@ -27,6 +27,7 @@ from regrasp.stages import segment as s_segment
 from regrasp.stages import summarise as s_summarise
 
 SEGMENT = dict(threshold=0.1, max_parts=8, resolution=100, preprocess_resolution=10,
+               mcts_iterations=60,
                facet_angle_deg=1.0, facet_min_area=0.0, facet_faces=24, seed=0)
 FRICTION = dict(mu=0.5, cone_edges=8, margin=0.01)
 PLANS = dict(queries=4, objective="switches", extra_switches=0)

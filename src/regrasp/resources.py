@@ -84,3 +84,19 @@ def runtime(stage, attempt=1, **size):
     base, per = RUNTIME[stage]
     unit = MEMORY[stage][2]
     return int(math.ceil((base + per * float(size.get(unit, 0) if unit else 0.0)) * attempt))
+
+
+#: Per stage: the size from which its job takes 2 threads (its kernels run in parallel).
+PARALLEL_FROM = {"graph": 2_000_000, "graph_shard": 2_000_000, "slides": 1_000_000}
+
+
+def threads(stage, **size):
+    """Threads a stage's job asks for: 2 from :data:`PARALLEL_FROM` on, else 1.
+
+    At the defaults (60 contacts: 0.49 M subsets, 0.1-0.3 M grasps) the graph and the
+    slides take 1: their jobs kept only 1.1 and 1.45 cores busy of the 2 they held.
+    """
+    if stage not in PARALLEL_FROM:
+        return 1
+    unit = MEMORY[stage][2]
+    return 2 if float(size.get(unit, 0) if unit else 0) >= PARALLEL_FROM[stage] else 1

@@ -171,3 +171,15 @@ def facet_budget(wildcards, input):
 
 def object_count(wildcards, input):
     return {"objects": len(OBJECTS)}
+
+
+def kernel_threads(stage, size=None):
+    """``threads:`` of a stage whose compiled kernels use every thread they get: 2 when
+    its input is large (``resources.parallel``), else 1, so that on a few cores small
+    jobs of several objects run side by side instead of one job leaving a core idle
+    (the kernels' share of a small job is too short to use it)."""
+
+    def threads(wildcards, input):
+        return resources.threads(stage, **(size(wildcards, input) if size else {}))
+
+    return threads

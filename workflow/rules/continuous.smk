@@ -17,7 +17,7 @@ rule continuous:
         continuous=config["continuous"],
         friction=config["friction"],
         seed=config["seed"],
-    threads: 2
+    threads: 1
     resources:
         **needs("continuous", facet_budget),
     conda:

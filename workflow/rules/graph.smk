@@ -19,8 +19,9 @@ if config["graph"]["shards"] == 1:
             status=f"{RESULTS}/objects/{{name}}/graph.json",
         params:
             friction=config["friction"],
+        priority: 1
         # the compiled FC kernel uses every thread it is given
-        threads: 2
+        threads: kernel_threads("graph", graph_subsets)
         resources:
             **needs("graph", graph_subsets),
         conda:
@@ -42,7 +43,8 @@ else:
             shard=temp(f"{RESULTS}/objects/{{name}}/shards/{{scatteritem}}.npz"),
         params:
             friction=config["friction"],
-        threads: 2
+        priority: 1
+        threads: kernel_threads("graph_shard", shard_subsets)
         resources:
             **needs("graph_shard", shard_subsets),
         conda:
@@ -65,6 +67,7 @@ else:
             status=f"{RESULTS}/objects/{{name}}/graph.json",
         params:
             friction=config["friction"],
+        priority: 1
         threads: 1
         resources:
             **needs("graph", graph_subsets),
@@ -92,8 +95,10 @@ rule slides:
     params:
         slides=config["slides"],
         hand=config["hand"],
+    # the discrete chain first (see sample)
+    priority: 1
     # the compiled FC kernel uses every thread it is given
-    threads: 2
+    threads: kernel_threads("slides", grasp_rows)
     resources:
         **needs("slides", grasp_rows),
     conda:
@@ -125,6 +130,8 @@ rule plan:
         hand=config["hand"],
         slides=config["slides"],
         seed=config["seed"],
+    # the discrete chain first (see sample)
+    priority: 1
     threads: 1
     resources:
         **needs("plan", grasp_rows),

@@ -54,6 +54,8 @@ rule segment:
         status=f"{RESULTS}/objects/{{name}}/segment.json",
     params:
         segment={**config["segment"], "seed": config["seed"]},
+    # CoACD is the longest job of most objects: started first, it keeps both cores busy
+    priority: 2
     threads: 1
     resources:
         **needs("segment"),
@@ -78,6 +80,9 @@ rule sample:
     params:
         n_contacts=config["contacts"]["count"],
         seed=config["seed"],
+    # an object's discrete chain goes before the continuous graphs (only the summary
+    # waits for those): the last jobs of a run are not one object's chain alone
+    priority: 1
     threads: 1
     resources:
         **needs("sample"),

@@ -50,6 +50,11 @@ properties:
         type: integer
         minimum: 10
         default: 30
+      mcts_iterations:
+        type: integer
+        minimum: 1
+        maximum: 10000
+        default: 60
       facet_angle_deg:
         type: number
         exclusiveMinimum: 0

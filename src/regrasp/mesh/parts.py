@@ -15,7 +15,7 @@ PART_CONTAIN_RTOL = 1e-3
 
 
 def convex_parts(mesh, threshold=0.05, max_convex_hull=-1, preprocess_mode="auto",
-                 resolution=2000, preprocess_resolution=50, seed=0):
+                 resolution=2000, preprocess_resolution=50, seed=0, mcts_iterations=150):
     """Approximate convex decomposition with CoACD.
 
     Parameters
@@ -34,6 +34,8 @@ def convex_parts(mesh, threshold=0.05, max_convex_hull=-1, preprocess_mode="auto
         Voxel resolution of the pre-processing.
     seed : int
         Random seed of CoACD's search (same seed, same parts).
+    mcts_iterations : int
+        Iterations of CoACD's tree search for each cut (its own default 150).
 
     Returns
     -------
@@ -51,8 +53,8 @@ def convex_parts(mesh, threshold=0.05, max_convex_hull=-1, preprocess_mode="auto
         raise ValueError(f"max_convex_hull must be -1 or >= 1, got {max_convex_hull}")
     if preprocess_mode not in ("auto", "on", "off"):
         raise ValueError(f"preprocess_mode must be 'auto', 'on' or 'off', got {preprocess_mode!r}")
-    if int(resolution) < 1 or int(preprocess_resolution) < 1:
-        raise ValueError("resolution and preprocess_resolution must be >= 1")
+    if int(resolution) < 1 or int(preprocess_resolution) < 1 or int(mcts_iterations) < 1:
+        raise ValueError("resolution, preprocess_resolution and mcts_iterations must be >= 1")
     if len(mesh.faces) == 0:
         raise ValueError("mesh has no faces")
     coacd.set_log_level("off")
@@ -61,7 +63,7 @@ def convex_parts(mesh, threshold=0.05, max_convex_hull=-1, preprocess_mode="auto
                    np.asarray(mesh.faces, dtype=np.int32)),
         threshold=threshold, max_convex_hull=max_convex_hull,
         preprocess_mode=preprocess_mode, preprocess_resolution=int(preprocess_resolution),
-        resolution=int(resolution), seed=int(seed))
+        resolution=int(resolution), seed=int(seed), mcts_iterations=int(mcts_iterations))
     parts = []
     for v, _ in result:
         try:

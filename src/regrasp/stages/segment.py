@@ -36,7 +36,8 @@ def run(in_mesh, in_json, params, out_parts, out_labels, out_facets, out_coarse,
         parts = mesh.convex_parts(
             surface, threshold=params["threshold"], max_convex_hull=params["max_parts"],
             resolution=params["resolution"],
-            preprocess_resolution=params["preprocess_resolution"], seed=params["seed"])
+            preprocess_resolution=params["preprocess_resolution"], seed=params["seed"],
+            mcts_iterations=params["mcts_iterations"])
         t1 = time.perf_counter()
         face_part = mesh.part_of_faces(surface, parts)
         coarse, facets = mesh.coarse_model(surface, params["facet_faces"],
