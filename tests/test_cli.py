@@ -734,3 +734,38 @@ def test_plan_with_slides_on_the_mesh(tmp_path, capsys):
     assert rc == 2 and "no such file" in err
     rc, _, err = run(["plan", out, "--random", 2, "--objective", "lifts"], capsys)
     assert rc == 2 and "needs --mesh" in err
+
+
+def test_graph_shows_a_progress_bar_on_a_terminal(workdir, tmp_path, capsys, monkeypatch):
+    class Tty:
+        def __init__(self):
+            self.text = ""
+
+        def write(self, s):
+            self.text += s
+
+        def flush(self):
+            pass
+
+        def isatty(self):
+            return True
+
+    tty = Tty()
+    monkeypatch.setattr(sys, "stderr", tty)
+
+
+    assert cli.main(["graph", str(workdir / "lshape.parquet"), "--out", str(tmp_path / "g")]) == 0
+    assert tty.text.startswith("\r[") and "graph: 100.0 %" in tty.text
+    assert tty.text.endswith("\n") and tty.text.count("\n") == 1
+
+
+def test_add_ycb_all_adds_every_object_and_refuses_names_with_it(tmp_path, capsys, monkeypatch):
+    from regrasp import datasets
+
+    added = []
+    monkeypatch.setattr(datasets, "add_ycb", lambda name, to, **kw: added.append(name) or
+                        os.path.join(to, name + ".stl"))
+    assert cli.main(["add-ycb", "--all", "--to", str(tmp_path)]) == 0
+    assert added == datasets.ycb_names() and len(added) == 78
+    rc, out, err = run(["add-ycb", "mug", "--all", "--to", tmp_path], capsys)
+    assert rc == 2 and "not both" in err
