@@ -897,6 +897,22 @@ def test_sharded_graphs_give_the_tables_of_one_job(tmp_path, shared_dataset, pla
 
 
 @pytest.mark.slow
+def test_sharded_graph_through_the_local_cluster_profile(tmp_path, shared_dataset, plain):
+    """Every job its own detached process (profiles/local-cluster, the submit command a
+    cluster's would be), sharing nothing but files: the same grasps as one local job."""
+    data = _subset_dataset(tmp_path, shared_dataset, ["box.obj"])
+    ws = Workspace(tmp_path / "ws", dataset=data, graph={"shards": 2})
+    proc = ws.snakemake("--profile", REPO / "profiles" / "local-cluster",
+                        "--cluster-generic-submit-cmd", REPO / "workflow" / "scripts" /
+                        "local_submit.sh")
+    assert proc.returncode == 0, _tail(proc)
+    assert proc.output.count("rule graph_shard:") == 2 and "local-" in proc.output
+    got = pq.read_table(ws.table("grasps", "box")).to_pandas()
+    assert len(got) > 0 and got.equals(pq.read_table(plain.table("grasps", "box")).to_pandas())
+    assert pq.read_table(ws.table("stats", "box")).to_pylist()[0]["shards"] == 2
+
+
+@pytest.mark.slow
 def test_report_is_written(plain):
     report = plain.root / "report.html"
     proc = plain.snakemake("--report", report)
