@@ -321,3 +321,28 @@ def test_warm_started_runs_agree_with_the_reference():
         fc_seen += int((decided & ref).sum())
         warm_only += int(((warm >= 0) & (cold < 0)).sum())
     assert compared > 4000 and 0.1 * compared < fc_seen < 0.9 * compared
+
+
+def test_kernel_coefficients_are_an_equilibrium_at_the_highs_depth():
+    """closure.depth_coefficients: the kernel's dual solution turned into coefficients,
+    sum a_j w_j = 0, sum a = 1, every a_j >= t*, with t* HiGHS's; None where not FC."""
+    rng = np.random.default_rng(11)
+    checked = rejected = 0
+    for name, mu in (("sphere", 0.5), ("box", 0.4), ("ellipsoid", 0.3)):
+        p, n = shapes.sample_shape(name, 60, seed=5)
+        w = contact.primitive_wrenches(p, n, mu=mu, edges=8)
+        for _ in range(150):
+            g = rng.choice(60, 4, replace=False)
+            t, a = closure.depth_coefficients(w[g])
+            W = contact.grasp_wrenches(w, g)
+            fc, depth = closure.fc_reference(W)
+            if t is None:
+                rejected += 1
+                # never None where HiGHS finds the grasp clearly FC
+                assert not (fc and depth > constants.AGREEMENT_BAND)
+                continue
+            checked += 1
+            assert fc and abs(t - depth) <= 1e-9
+            assert np.abs(W.T @ a).max() <= 1e-9 and abs(a.sum() - 1.0) <= 1e-9
+            assert a.min() >= t - 1e-12
+    assert checked > 100 and rejected > 50

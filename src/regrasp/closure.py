@@ -332,6 +332,34 @@ def fc_status(wrenches, grasps, parallel=True, runs=False):
     return status
 
 
+def depth_coefficients(wrenches):
+    """The compiled kernel's LP depth of one grasp, with coefficients that prove it.
+
+    Parameters
+    ----------
+    wrenches : (d, m, D) float
+        The grasp's primitive wrenches, contact by contact.
+
+    Returns
+    -------
+    depth : float or None
+        ``t*``; None when the kernel does not find the grasp FC (or cannot decide).
+    a : (d * m,) float64 or None
+        ``sum_j a_j w_j = 0`` (rows of ``wrenches.reshape(-1, D)``), ``sum a = 1``,
+        every ``a_j >= t*``, as computed: a caller that relies on them checks the
+        residual itself (the slide certificate does).
+    """
+    from .kernels import call_literal, closure as _kernel
+
+    w = np.ascontiguousarray(wrenches, dtype=np.float64)
+    d, m, D = w.shape
+    Wt, S = _kernel.layout(w)
+    out = np.empty(d * m)
+    st, t = call_literal(_kernel.depth_coefficients, Wt, S, np.arange(d, dtype=np.int64),
+                         constants.DEPTH_TOL, out, D, m, d, literal=3)
+    return (float(t), out) if st == 1 else (None, None)
+
+
 def fc_few(wrenches, grasps):
     """:func:`fc_batch` for a few grasps at a time, serial.
 

@@ -180,6 +180,47 @@ def _batch_range(Wt, S, grasps, lo, hi, status, depth, tol_depth, D, M, DG):
         depth[g] = t
 
 
+@njit()
+def depth_coefficients(Wt, S, g, tol_depth, out, D, M, DG):
+    """The depth LP of one grasp and its equilibrium coefficients.
+
+    With the optimal basis ``B`` of the active rows and the multipliers
+    ``lam = B^T c`` (the dual solution), ``sum_j (lam_j + t*) w_j = 0`` with every
+    coefficient ``>= t* = (1 - gamma) / N`` and their sum 1: ``out[a * M + e]`` for
+    contact ``g[a]``'s edge ``e``. Returns (status, depth) as :func:`solve_grasp`;
+    ``out`` is set only when the status is 1.
+    """
+    literally(D)
+    literally(M)
+    literally(DG)
+    N = DG * M
+    X = np.empty((D, N))
+    mc = np.empty(D + 1)
+    c = np.empty(D + 1)
+    y = np.empty(D + 1)
+    d = np.empty(D + 1)
+    tmp = np.empty(D)
+    pc = np.empty(D)
+    r = np.empty(N)
+    s = np.empty(N)
+    active = np.empty(D, dtype=np.int64)
+    isact = np.empty(N, dtype=np.bool_)
+    Q = np.empty((D, D))
+    B = np.empty((D, D))
+    st, t = solve_grasp(Wt, S, g, D, M, DG, tol_depth, X, mc, c, y, r, s, d, tmp, pc, active,
+                        isact, Q, B)
+    if st != 1:
+        return st, 0.0
+    for j in range(N):
+        out[j] = t
+    for a in range(D):
+        v = 0.0
+        for i in range(D):
+            v += B[i, a] * c[i]
+        out[active[a]] += v
+    return st, t
+
+
 @njit(parallel=True)
 def _batch_parallel(Wt, S, grasps, status, depth, tol_depth, D, M, DG):
     literally(D)

@@ -141,7 +141,8 @@ def certify(sp, states):
     so ``a + c`` stays a strictly positive equilibrium of full rank (FC) while
     ``s < r_k = t sigma_k / (|dW^T a| + t |dW|_F)``. The interval is certified when the
     radii from both ends cover it, ``r_k + r_{k+1} >= 1``; otherwise it is bisected
-    (a new state, tested by HiGHS), up to :data:`CERTIFY_DEPTH` times. At a crossing
+    (a new state, its coefficients from the compiled kernel, HiGHS when the kernel does not
+    find it FC), up to :data:`CERTIFY_DEPTH` times. At a crossing
     the position does not change, and both sides are states.
 
     Returns
@@ -152,7 +153,8 @@ def certify(sp, states):
         LP depth of every state.
     certified : bool
     extra : int
-        States added by bisection (each passed HiGHS when ``certified``).
+        States added by bisection (each certified FC by its own radius when
+        ``certified``).
     """
     T, d = states.face.shape
     w = sp.state_wrenches(states.pos.reshape(-1, 3), states.normal.reshape(-1, 3))
@@ -171,7 +173,7 @@ def certify(sp, states):
         if level >= CERTIFY_DEPTH:
             return False
         pm = 0.5 * (p0 + p1)
-        sm = _exact(sp, pm, n0)
+        sm = _solve(sp.state_wrenches(pm, n0), kernel=True)
         added[0] += 1
         return sm[0] and holds(p0, pm, n0, s0, sm, level + 1) and holds(pm, p1, n0, sm, s1,
                                                                        level + 1)
@@ -184,15 +186,15 @@ def certify(sp, states):
     return fc, depth, True, added[0]
 
 
-def _exact(sp, pos, normal):
-    """HiGHS verdict, depth, coefficients, wrench matrix and its least singular value."""
-    return _solve(sp.state_wrenches(pos, normal))
-
-
-def _solve(w):
-    """:func:`_exact` of a grasp's primitive wrenches ``(d, m, D)``."""
+def _solve(w, kernel=False):
+    """Verdict, depth, coefficients, wrench matrix and its least singular value, of a
+    grasp's primitive wrenches ``(d, m, D)``: by HiGHS, or with ``kernel`` (a bisection
+    state, not a sample) from the compiled kernel's solution, whose coefficients the
+    certificate checks itself (HiGHS when the kernel does not find the state FC)."""
     W = w.reshape(-1, w.shape[-1])
-    t, a = closure.lp_depth(W, solution=True)
+    t, a = closure.depth_coefficients(w) if kernel else (None, None)
+    if t is None:
+        t, a = closure.lp_depth(W, solution=True)
     sv = np.linalg.svd(W, compute_uv=False)
     full = sv[0] > 0 and (sv > constants.RANK_RTOL * sv[0]).all() and len(sv) == W.shape[1]
     fc = bool(full and t > constants.DEPTH_TOL)
