@@ -853,12 +853,13 @@ def test_every_job_peaks_under_its_declared_memory(run, request):
     ws = request.getfixturevalue(run)
     jobs = _declared(ws.proc.output)
     assert len(jobs) >= 8
-    seen = set()
+    seen, over = set(), []
     for bench, (rule, threads, mem, minutes) in jobs.items():
         path = ws.root / bench
         row = path.read_text().splitlines()[1].split("\t")
         rss = float(row[2])
-        assert rss <= MEM_MARGIN * mem, (bench, rss, mem)
+        if rss > MEM_MARGIN * mem:
+            over.append((bench, rss, mem))
         assert minutes >= 1 and threads >= 1
         assert float(row[0]) <= 60 * minutes, (bench, row[0], minutes)
         seen.add(rule)
@@ -868,6 +869,7 @@ def test_every_job_peaks_under_its_declared_memory(run, request):
             name = Path(bench).stem
             k = pq.ParquetFile(ws.table("grasps", name)).metadata.num_rows
             assert k > 0 and mem == resources.mem_mb(rule, grasps=k), (bench, k, mem)
+    assert not over, over  # every job over its declaration at once
     want = {"load", "decimate", "segment", "sample", "graph", "slides", "plan", "draw"}
     if run == "plain":
         want |= {"continuous", "continuous_polygon", "summarise", "overview"}

@@ -10,7 +10,8 @@ of Snakemake's benchmark files and ``/usr/bin/time -v``) with headroom:
 ========== ============================================== ==========================
 stage      grows with                                     measured (2 cores)
 ========== ============================================== ==========================
-load       the object file's size (a point cloud: normals) 66-257 MB (bundled files)
+load       the object file's size (a point cloud: normals) 66-257 MB (bundled files),
+                                                           338 MB (a test's point cloud, CI)
 decimate   the loaded mesh's file size                     69-263 MB
 segment    CoACD on the decimated mesh (``target_faces``)  149-403 MB
 sample     the decimated mesh                              153-175 MB
@@ -33,16 +34,16 @@ import math
 
 #: Per stage: (base MB, MB per unit of what it grows with, the unit's name).
 MEMORY = {
-    "load": (350.0, 25.0, "file_mb"),
-    "decimate": (350.0, 25.0, "file_mb"),
+    "load": (550.0, 25.0, "file_mb"),
+    "decimate": (550.0, 25.0, "file_mb"),
     "segment": (600.0, 0.0, None),
-    "sample": (300.0, 0.0, None),
-    "graph": (450.0, 40e-6, "subsets"),
+    "sample": (400.0, 0.0, None),
+    "graph": (550.0, 40e-6, "subsets"),
     "graph_shard": (400.0, 10e-6, "subsets"),
     "slides": (1000.0, 0.45e-3, "grasps"),
     "plan": (600.0, 0.7e-3, "grasps"),
     "continuous": (800.0, 25.0, "facets"),
-    "draw": (400.0, 0.0, None),
+    "draw": (500.0, 0.0, None),
     "summarise": (400.0, 1.0, "objects"),
     "overview": (400.0, 1.0, "objects"),
 }
