@@ -70,21 +70,26 @@ def subsets(count, d=4):
     return math.comb(int(count), d)
 
 
+def _amount(stage, size):
+    """How much of its unit (:data:`MEMORY`) a stage's input has; 0 when not given."""
+    unit = MEMORY[stage][2]
+    return float(size.get(unit, 0)) if unit else 0.0
+
+
 def mem_mb(stage, attempt=1, **size):
     """Declared peak memory of a stage's job, in MB (an int).
 
     ``size`` gives the stage's unit (see :data:`MEMORY`): ``file_mb``, ``subsets``,
     ``grasps``, ``facets`` or ``objects``; a missing one counts as 0.
     """
-    base, per, unit = MEMORY[stage]
-    return int(math.ceil((base + per * float(size.get(unit, 0) if unit else 0.0)) * attempt))
+    base, per, _ = MEMORY[stage]
+    return int(math.ceil((base + per * _amount(stage, size)) * attempt))
 
 
 def runtime(stage, attempt=1, **size):
     """Declared run time of a stage's job, in minutes (an int)."""
     base, per = RUNTIME[stage]
-    unit = MEMORY[stage][2]
-    return int(math.ceil((base + per * float(size.get(unit, 0) if unit else 0.0)) * attempt))
+    return int(math.ceil((base + per * _amount(stage, size)) * attempt))
 
 
 #: Per stage: the size from which its job takes 2 threads (its kernels run in parallel).
@@ -99,5 +104,4 @@ def threads(stage, **size):
     """
     if stage not in PARALLEL_FROM:
         return 1
-    unit = MEMORY[stage][2]
-    return 2 if float(size.get(unit, 0) if unit else 0) >= PARALLEL_FROM[stage] else 1
+    return 2 if _amount(stage, size) >= PARALLEL_FROM[stage] else 1

@@ -37,10 +37,9 @@ def _validate_config():
     with open(schema) as f:
         props = yaml.safe_load(f)["properties"]
     # only what the command line gave: a config file's wrong types stay wrong
-    for key, value in dict(workflow.config_settings.config).items():
+    for key in dict(workflow.config_settings.config):
         if key in config and key in props:
-            config[key] = _typed(config[key], props[key]) if isinstance(value, dict) else \
-                _typed(value, props[key])
+            config[key] = _typed(config[key], props[key])
     try:
         validate(config, schema, set_default=True)
     except WorkflowError as exc:

@@ -21,10 +21,6 @@ def run(in_contacts, in_json, friction, out_grasps, out_stats, out_json):
 
     status = read_json(in_json)
 
-    def empty():
-        tables.write_table(tables.empty("grasps"), out_grasps, params={"status": "rejected"})
-        tables.write_table(tables.empty("stats"), out_stats, params={"status": "rejected"})
-
     def work():
         points, normals, center, radius = tables.read_contacts(in_contacts)
         with Progress("graph", 0, "subsets") as bar:
@@ -33,7 +29,13 @@ def run(in_contacts, in_json, friction, out_grasps, out_stats, out_json):
                 margin=friction["margin"], center=center, radius=radius, progress=bar.update)
         return _write(graph, status, [graph.seconds], out_grasps, out_stats)
 
-    guard("graph", status, work, empty, out_json)
+    guard("graph", status, work, lambda: _empty(out_grasps, out_stats), out_json)
+
+
+def _empty(out_grasps, out_stats):
+    """Valid empty ``grasps`` and ``stats`` tables of a rejected object."""
+    tables.write_table(tables.empty("grasps"), out_grasps, params={"status": "rejected"})
+    tables.write_table(tables.empty("stats"), out_stats, params={"status": "rejected"})
 
 
 def _write(graph, status, shard_seconds, out_grasps, out_stats):
@@ -100,10 +102,6 @@ def run_gather(in_shards, in_contacts, in_json, friction, out_grasps, out_stats,
 
     status = read_json(in_json)
 
-    def empty():
-        tables.write_table(tables.empty("grasps"), out_grasps, params={"status": "rejected"})
-        tables.write_table(tables.empty("stats"), out_stats, params={"status": "rejected"})
-
     def work():
         t0 = time.perf_counter()
         sizes, tests, seconds, spans = [], 0, [], []
@@ -134,4 +132,4 @@ def run_gather(in_shards, in_contacts, in_json, friction, out_grasps, out_stats,
         graph.seconds = sum(seconds) + time.perf_counter() - t0
         return _write(graph, status, seconds, out_grasps, out_stats)
 
-    guard("graph", status, work, empty, out_json)
+    guard("graph", status, work, lambda: _empty(out_grasps, out_stats), out_json)
