@@ -92,6 +92,78 @@ def test_serial_equals_parallel_and_small_blocks():
     assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1]) and a[2] == b[2]
 
 
+@pytest.mark.parametrize("seed", range(12))
+def test_kept_separating_directions_reject_only_what_highs_rejects(seed):
+    """The per-head cache of separating directions rejects subsets without an LP: on
+    random contact sets every verdict is still the reference LP's."""
+    rng = np.random.default_rng(seed)
+    name, dim = [("box", 3), ("torus", 3), ("capsule", 3), ("lshape", 2)][seed % 4]
+    n = 13 if dim == 3 else 16
+    p, nn = sample(name, dim, n, seed=seed)
+    p = p + rng.normal(scale=0.05, size=p.shape)  # off the closed forms
+    mu = float(rng.uniform(0.2, 0.8))
+    w = contact.primitive_wrenches(p, nn, mu=mu)
+    d = contact.fingers(dim)
+    grasps, depth, tests = switching.enumerate_grasps(w, d)
+    ref, ref_depth, _ = brute_graph(p, nn, mu=mu)
+    assert np.array_equal(grasps, ref)
+    assert np.allclose(depth, ref_depth, atol=1e-8)
+    g0, t0, tests0 = switching.enumerate_grasps(w, d, cache=0)
+    assert np.array_equal(grasps, g0) and np.array_equal(depth, t0)
+    assert len(grasps) <= tests <= tests0
+
+
+@pytest.mark.parametrize("name,dim,n", [("box", 3, 40), ("capsule", 3, 36), ("lshape", 2, 90)])
+def test_kept_directions_change_no_grasp_and_save_lps(name, dim, n):
+    """Same grasps and bitwise the same depths with the cache as without (every LP the
+    force condition leaves), and far fewer LPs."""
+    p, nn = sample(name, dim, n, seed=4)
+    w = contact.primitive_wrenches(p, nn, mu=0.5)
+    d = contact.fingers(dim)
+    a = switching.enumerate_grasps(w, d)
+    b = switching.enumerate_grasps(w, d, cache=0)
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+    assert a[2] < 0.8 * b[2]
+
+
+@pytest.mark.parametrize("name,dim,n,blocks", [("capsule", 3, 30, 1), ("capsule", 3, 30, 7),
+                                               ("cube", 3, 28, 3), ("hexagon", 2, 60, 5)])
+def test_streamed_hinge_counts_equal_the_hinge_groups(name, dim, n, blocks):
+    """Components, edges, hinges and every degree statistic of the dense-hinge union-find,
+    fed in blocks, equal those of the sorted hinge groups."""
+    p, nn = sample(name, dim, n, seed=5)
+    mu = 0.5 if name != "cube" else 0.1
+    graph = switching.SwitchingGraph.from_contacts(p, nn, mu=mu)
+    k = len(graph)
+    hc = switching.HingeCounts(n, graph.d, k)
+    cuts = np.linspace(0, k, blocks + 1).astype(int)
+    for a, b in zip(cuts[:-1], cuts[1:]):
+        hc.add(graph.grasps[a:b])
+    labels, sizes = hc.components()
+    for a, b in zip(cuts[:-1], cuts[1:]):
+        hc.degrees(graph.grasps[a:b])
+    groups = switching.HingeGroups(graph.grasps, n)
+    ref_labels, ref_sizes = switching.components(groups, k)
+    assert np.array_equal(labels, ref_labels) and np.array_equal(sizes, ref_sizes)
+    deg = groups.degrees()
+    st = hc.stats()
+    assert st["n_edges"] == groups.n_edges() and st["n_hinges"] == len(groups.sizes)
+    assert st["n_components"] == len(ref_sizes) and st["largest_component"] == ref_sizes[0]
+    assert (st["degree_min"], st["degree_max"]) == (deg.min(), deg.max())
+    assert st["degree_median"] == float(np.median(deg))
+    assert np.isclose(st["degree_mean"], deg.mean(), rtol=1e-12)
+    assert graph.stats()["n_edges"] == groups.n_edges()
+
+
+def test_streamed_hinge_counts_check_their_use():
+    hc = switching.HingeCounts(10, 4, 3)
+    hc.add(np.array([[0, 1, 2, 3], [0, 1, 2, 4]]))
+    with pytest.raises(ValueError, match="2 of 3 grasps"):
+        hc.components()
+    with pytest.raises(ValueError, match="more than the 3"):
+        hc.add(np.array([[0, 1, 2, 5], [0, 1, 2, 6]]))
+
+
 def test_unrank_follows_enumeration_order():
     n = 9
     for d in (3, 4):

@@ -28,6 +28,9 @@ DEPTH_TOL = 1e-9
 #: The compiled kernel and the reference LP agree on every grasp whose depth
 #: is farther than this from zero (the documented tolerance band).
 AGREEMENT_BAND = 1e-6
+#: Separating directions the graph enumeration keeps per head (most recently useful
+#: first) to reject later subsets of the head without an LP (kernels.enumerate).
+CERT_CACHE = 8
 #: Relative tolerance of the rank check on the wrench matrix.
 RANK_RTOL = 1e-9
 

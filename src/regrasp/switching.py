@@ -62,7 +62,8 @@ def shard_spans(n, d, shards):
     return list(zip(cuts[:-1], cuts[1:]))
 
 
-def enumerate_grasps(wrenches, d, block=1 << 22, parallel=True, progress=None, span=None):
+def enumerate_grasps(wrenches, d, block=1 << 22, parallel=True, progress=None, span=None,
+                     cache=constants.CERT_CACHE):
     """Every force-closure d-subset of a contact set, decided exactly.
 
     Parameters
@@ -79,6 +80,11 @@ def enumerate_grasps(wrenches, d, block=1 << 22, parallel=True, progress=None, s
     span : (lo, hi), optional
         Only the heads whose first subset's rank is in ``[lo, hi)`` (a shard of
         :func:`shard_spans`): their subsets, in rank order.
+    cache : int
+        Separating directions kept per head: a subset that one of them proves not
+        force closure (exactly what the LP's early stop proves) needs no LP. 0 runs
+        the LP on every subset the force condition does not prune (the reference the
+        tests compare with).
 
     Returns
     -------
@@ -87,7 +93,8 @@ def enumerate_grasps(wrenches, d, block=1 << 22, parallel=True, progress=None, s
     depth : (k,) float64
         LP depth of each.
     fc_tests : int
-        Exact LP tests run (subsets pruned by the force condition excluded).
+        Exact LP tests run (subsets rejected without one, by the force condition or a
+        kept separating direction, excluded).
     """
     import numba
 
@@ -126,14 +133,14 @@ def enumerate_grasps(wrenches, d, block=1 << 22, parallel=True, progress=None, s
             depth = np.empty(size)
             perm = rng.permutation(h1 - h0) + h0
             call_literal(_enumerate.decide_heads, Wt, S, hd[perm], offsets[perm], base,
-                         status, depth, constants.DEPTH_TOL, Wt.shape[1], Wt.shape[2], d,
-                         literal=3)
+                         status, depth, constants.DEPTH_TOL, int(cache), Wt.shape[1],
+                         Wt.shape[2], d, literal=3)
             for pos in np.flatnonzero(status < 0):  # undecided by the kernel: exact LP
                 g = _unrank(hd[h0:h1], offsets[h0:h1 + 1], n, int(pos) + base)
                 fc, t = closure.fc_reference(contact.grasp_wrenches(wrenches, g))
                 status[pos] = 1 if fc else 0
                 depth[pos] = t if fc else 0.0
-            pruned += int((status == 2).sum())
+            pruned += int((status >= 2).sum())
             kfc = int((status == 1).sum())
             g = np.empty((kfc, d), np.int32)
             t = np.empty(kfc)
@@ -284,6 +291,12 @@ class HingeGroups:
         return np.concatenate(out), np.concatenate(rel)
 
 
+def _enumerate_mod():
+    from .kernels import enumerate as _enumerate
+
+    return _enumerate
+
+
 def components(groups, k):
     """Connected components of the switching graph.
 
@@ -326,6 +339,101 @@ def rank_roots(root):
     return rank[inv].astype(np.int32), counts[order].astype(np.int64)
 
 
+class HingeCounts:
+    """Hinge counts, components and degrees of a graph's grasps, fed in blocks of rows.
+
+    The streamed counterpart of :class:`HingeGroups` for what the tables record: every
+    hinge is a dense index (its colex rank in ``[0, C(n, d - 1))``), so nothing is
+    sorted and the memory is 4 bytes per grasp (the union-find, then the labels) plus 8
+    per possible hinge, whatever the number of blocks (a sharded graph's shards).
+
+    Use: :meth:`add` every block in grasp order, :meth:`components` once, then
+    :meth:`degrees` every block again (degrees need every hinge's final count), then
+    :meth:`stats`.
+    """
+
+    def __init__(self, n, d, k):
+        self.n, self.d, self.k = int(n), int(d), int(k)
+        x = np.arange(self.n + 1, dtype=np.int64)
+        self._comb = np.zeros((self.n + 1, d), np.int64)  # C(x, j)
+        for j in range(d):
+            self._comb[:, j] = [math.comb(int(v), j) for v in x]
+        hinges = math.comb(self.n, d - 1)
+        self.count = np.zeros(hinges, np.int32)
+        self._first = np.full(hinges, -1, np.int32)
+        self._parent = np.arange(self.k, dtype=np.int32)
+        self._at = 0
+        self._hist = np.zeros(d * self.n + 1, np.int64)
+        self.labels = self.sizes = None
+
+    def add(self, grasps):
+        """Count the hinges of the next rows and join them with the grasps seen so far."""
+        from .kernels import enumerate as _enumerate
+
+        g = np.ascontiguousarray(grasps, dtype=np.int32).reshape(-1, self.d)
+        if self._at + len(g) > self.k:
+            raise ValueError(f"more than the {self.k} grasps announced")
+        _enumerate.join_hinges(g, self._at, self._comb, self.count, self._first, self._parent)
+        self._at += len(g)
+
+    def components(self):
+        """Every grasp's component (0 the largest, ties by the smallest member) and the
+        sizes, descending; the union-find becomes the labels, in place.
+
+        Returns
+        -------
+        labels : (k,) int32
+        sizes : (C,) int64
+        """
+        from .kernels import enumerate as _enumerate
+
+        if self._at != self.k:
+            raise ValueError(f"{self._at} of {self.k} grasps were added")
+        if self.labels is None:
+            self._first = None
+            self.sizes = _enumerate.label_components(self._parent)
+            self.labels, self._parent = self._parent, None
+        return self.labels, self.sizes
+
+    def degrees(self, grasps):
+        """Add the degrees of these rows (a second pass, after :meth:`components`)."""
+        from .kernels import enumerate as _enumerate
+
+        g = np.ascontiguousarray(grasps, dtype=np.int32).reshape(-1, self.d)
+        _enumerate.hinge_degrees(g, self._comb, self.count, self._hist)
+
+    def stats(self):
+        """``n_edges``, ``n_hinges``, ``n_components``, ``largest_component`` and the
+        degree statistics of :meth:`SwitchingGraph.stats`."""
+        c = self.count.astype(np.int64)
+        hist = self._hist
+        if hist.sum() != self.k:
+            raise ValueError(f"degrees of {hist.sum()} of {self.k} grasps were added")
+        row = {"n_edges": int((c * (c - 1) // 2).sum()), "n_hinges": int((c > 0).sum())}
+        if self.k == 0:
+            return dict(row, n_components=0, largest_component=0, degree_min=0,
+                        degree_median=0.0, degree_mean=0.0, degree_max=0)
+        values = np.flatnonzero(hist)
+        cum = np.cumsum(hist)
+        lo = int(np.searchsorted(cum, (self.k - 1) // 2, side="right"))
+        hi = int(np.searchsorted(cum, self.k // 2, side="right"))
+        return dict(row, n_components=int(len(self.sizes)),
+                    largest_component=int(self.sizes[0]),
+                    degree_min=int(values[0]), degree_median=(lo + hi) / 2,
+                    degree_mean=float((hist * np.arange(len(hist))).sum() / self.k),
+                    degree_max=int(values[-1]))
+
+
+def hinge_counts(grasps, n):
+    """:class:`HingeCounts` of one block holding every grasp, finished."""
+    grasps = np.asarray(grasps)
+    hc = HingeCounts(n, grasps.shape[1], len(grasps))
+    hc.add(grasps)
+    hc.components()
+    hc.degrees(grasps)
+    return hc
+
+
 def graph_wrenches(points, normals, mu=constants.MU, cone_edges=constants.CONE_EDGES,
                    margin=constants.MARGIN, center=None, radius=None):
     """The primitive wrenches a graph is enumerated over, its fingers and its ``params``.
@@ -358,11 +466,14 @@ class SwitchingGraph:
         LP depth of each grasp.
     component : (k,) int32
     groups : HingeGroups
+        Built when first asked for (the search's neighbours); the components and the
+        statistics come from :class:`HingeCounts`.
     params : dict
     fc_tests : int
         Exact LP tests run.
     pruned : int
-        Subsets rejected by the cheap force condition (no LP).
+        Subsets rejected without an LP (the force condition, or a separating
+        direction kept from an earlier subset of the same head).
     seconds : float
     """
 
@@ -379,17 +490,31 @@ class SwitchingGraph:
         self.fc_tests = int(fc_tests)
         self.pruned = int(pruned)
         self.seconds = float(seconds)
-        self._keys = grasp_keys(self.grasps, self.n_points)
-        if len(self._keys) > 1 and not (np.diff(self._keys) > 0).all():
-            order = np.argsort(self._keys)
+        self._keys = self._groups = self._counts = None
+        if len(self.grasps) > 1 and not _enumerate_mod().lex_sorted(self.grasps):
+            order = np.argsort(self.keys)
             self.grasps, self.score, self._keys = (self.grasps[order], self.score[order],
                                                    self._keys[order])
             if component is not None:
                 component = np.asarray(component)[order]
-        self.groups = HingeGroups(self.grasps, self.n_points)
         if component is None:
-            component, _ = components(self.groups, len(self.grasps))
+            self._counts = hinge_counts(self.grasps, self.n_points)
+            component = self._counts.labels
         self.component = np.asarray(component, dtype=np.int32)
+
+    @property
+    def keys(self):
+        """:func:`grasp_keys` of the rows (ascending), computed once."""
+        if self._keys is None:
+            self._keys = grasp_keys(self.grasps, self.n_points)
+        return self._keys
+
+    @property
+    def groups(self):
+        """The :class:`HingeGroups` (the search's neighbours), built once when asked for."""
+        if self._groups is None:
+            self._groups = HingeGroups(self.grasps, self.n_points)
+        return self._groups
 
     @classmethod
     def from_contacts(cls, points, normals, mu=constants.MU, cone_edges=constants.CONE_EDGES,
@@ -419,15 +544,6 @@ class SwitchingGraph:
         g.seconds = time.perf_counter() - t0
         return g
 
-    @classmethod
-    def from_shards(cls, n_points, grasps, depth, params, fc_tests, seconds=0.0):
-        """The graph of shards' grasps (:func:`shard_spans`), concatenated in shard order:
-        the same rows as :meth:`from_contacts`, whose hinge groups and components are
-        built once over all of them."""
-        d = np.asarray(grasps).shape[1]
-        return cls(n_points, grasps, depth, params=params, fc_tests=fc_tests,
-                   pruned=math.comb(int(n_points), d) - int(fc_tests), seconds=seconds)
-
     def __len__(self):
         return len(self.grasps)
 
@@ -456,30 +572,24 @@ class SwitchingGraph:
         if len(np.unique(g)) != self.d:
             raise ValueError(f"a grasp needs {self.d} distinct contacts, got {g.tolist()}")
         key = grasp_keys(g[None], self.n_points)[0]
-        i = int(np.searchsorted(self._keys, key))
-        if i < len(self._keys) and self._keys[i] == key:
+        keys = self.keys
+        i = int(np.searchsorted(keys, key))
+        if i < len(keys) and keys[i] == key:
             return i
         return -1
 
     def stats(self):
         """One row of statistics (docs/design.md §8), as a dict."""
-        deg = self.groups.degrees() if len(self.grasps) else np.zeros(1, np.int64)
-        sizes = np.bincount(self.component) if len(self.grasps) else np.zeros(1, np.int64)
-        row = {
-            "n_points": self.n_points,
-            "n_grasps": len(self.grasps),
-            "n_edges": self.groups.n_edges(),
-            "n_hinges": len(self.groups.sizes),
-            "n_components": int(len(np.unique(self.component))),
-            "largest_component": int(sizes.max()),
-            "degree_min": int(deg.min()),
-            "degree_median": float(np.median(deg)),
-            "degree_mean": float(deg.mean()),
-            "degree_max": int(deg.max()),
-            "fc_tests": self.fc_tests,
-            "pruned": self.pruned,
-            "seconds": self.seconds,
-        }
-        for k, v in self.params.items():
-            row[k] = v
-        return row
+        if self._counts is None:  # components given (read from a table)
+            self._counts = hinge_counts(self.grasps, self.n_points)
+        return stats_row(self.n_points, self._counts, self.fc_tests, self.pruned,
+                         self.seconds, self.params)
+
+
+def stats_row(n_points, counts, fc_tests, pruned, seconds, params):
+    """The statistics of :meth:`SwitchingGraph.stats` from a finished :class:`HingeCounts`."""
+    row = {"n_points": int(n_points), "n_grasps": counts.k}
+    row.update(counts.stats())
+    row.update({"fc_tests": int(fc_tests), "pruned": int(pruned), "seconds": float(seconds)})
+    row.update(params)
+    return row

@@ -173,13 +173,31 @@ def write_table(table, path, params=None):
     """
     import pyarrow.parquet as pq
 
-    path = os.fspath(path)
-    meta = dict(table.schema.metadata or {})
+    table = table.replace_schema_metadata(_metadata(table.schema, params))
+    atomic_write(os.fspath(path), lambda tmp: pq.write_table(table, tmp))
+
+
+def write_blocks(blocks, table_schema, path, params=None):
+    """Write the tables of an iterable as one Parquet file, atomically, one block in memory
+    at a time (each block a row group or more): the same file as :func:`write_table` of
+    their concatenation. Metadata as :func:`write_table`'s."""
+    import pyarrow.parquet as pq
+
+    table_schema = table_schema.with_metadata(_metadata(table_schema, params))
+
+    def write(tmp):
+        with pq.ParquetWriter(tmp, table_schema) as writer:
+            for block in blocks:
+                writer.write_table(block.cast(table_schema))
+    atomic_write(os.fspath(path), write)
+
+
+def _metadata(table_schema, params):
+    meta = dict(table_schema.metadata or {})
     meta[b"regrasp.versions"] = json.dumps(versions()).encode()
     if params is not None:
         meta[b"regrasp.params"] = json.dumps(params, sort_keys=True, default=json_default).encode()
-    table = table.replace_schema_metadata(meta)
-    atomic_write(path, lambda tmp: pq.write_table(table, tmp))
+    return meta
 
 
 def atomic_write(path, write):
@@ -357,14 +375,29 @@ def read_contacts(path):
 
 def grasps_table(graph):
     """The ``grasps`` table of a :class:`~regrasp.switching.SwitchingGraph`."""
+    return grasps_block(graph.grasps, graph.component, graph.score)
+
+
+def grasps_block(grasps, component, score, first=0):
+    """Rows ``first, first + 1, ...`` of a ``grasps`` table."""
     pa = _pa()
-    k = len(graph.grasps)
+    grasps = np.asarray(grasps)
+    k = len(grasps)
     return pa.table({
-        "grasp": pa.array(np.arange(k, dtype=np.int64)),
-        "points": list_array(graph.grasps.reshape(k, graph.d)),
-        "component": pa.array(graph.component.astype(np.int32)),
-        "score": pa.array(graph.score.astype(np.float64)),
+        "grasp": pa.array(np.arange(first, first + k, dtype=np.int64)),
+        "points": list_array(grasps.reshape(k, -1)),
+        "component": pa.array(np.asarray(component, dtype=np.int32)),
+        "score": pa.array(np.asarray(score, dtype=np.float64)),
     }, schema=schema("grasps"))
+
+
+def write_grasps(graph, path, params=None, rows=1 << 22):
+    """The ``grasps`` table of a graph, written ``rows`` rows at a time (:func:`write_blocks`),
+    so that no whole-table copy of the graph's arrays is ever made."""
+    k = len(graph.grasps)
+    blocks = (grasps_block(graph.grasps[a:a + rows], graph.component[a:a + rows],
+                           graph.score[a:a + rows], a) for a in range(0, k, rows))
+    write_blocks(blocks if k else iter([grasps_table(graph)]), schema("grasps"), path, params)
 
 
 def stats_table(row):

@@ -147,7 +147,7 @@ class SlideGraph:
         sp = self.sp
         return _kernel.two_finger_moves(self.graph.grasps[row].astype(np.int64), int(row),
                                         sp.nbr_start, sp.nbr_other, sp.nbr_path,
-                                        self.graph._keys, self.graph.n_points,
+                                        self.graph.keys, self.graph.n_points,
                                         self.edge_keys(), len(self.graph.grasps))
 
     def edge_keys(self):

@@ -1,5 +1,6 @@
 """Stage ``graph``: the discrete switching graph of the sampled contacts."""
 
+import math
 import time
 
 import numpy as np
@@ -40,11 +41,14 @@ def _empty(out_grasps, out_stats):
 
 def _write(graph, status, shard_seconds, out_grasps, out_stats):
     params = dict(graph.params, n_points=graph.n_points)
-    st = graph.stats()
+    tables.write_grasps(graph, out_grasps, params=params)
+    return _write_stats(graph.stats(), status, shard_seconds, params, out_stats)
+
+
+def _write_stats(st, status, shard_seconds, params, out_stats):
     st["object_diagonal"] = float(status.get("diagonal", np.nan))
     st["shards"] = len(shard_seconds)
     st["shard_seconds"] = [float(x) for x in shard_seconds]
-    tables.write_table(tables.grasps_table(graph), out_grasps, params=params)
     tables.write_table(tables.stats_table(st), out_stats, params=params)
     return dict(status, n_grasps=st["n_grasps"], n_edges=st["n_edges"],
                 n_components=st["n_components"], seconds=st["seconds"],
@@ -94,9 +98,11 @@ def run_gather(in_shards, in_contacts, in_json, friction, out_grasps, out_stats,
     """The graph of all shards (in shard order): the same ``grasps`` and ``stats`` as
     :func:`run`, with ``shards`` and the per-shard ``shard_seconds``.
 
-    The shards are read one at a time into arrays of the whole graph's size, so the
-    memory is the graph's whatever the number of shards; hinge groups and components
-    (a union-find over them) are built once over all rows.
+    Streamed: the shards are read one at a time, twice. The first pass joins their grasps
+    in a union-find over dense hinge indices (:class:`regrasp.switching.HingeCounts`);
+    the second adds the degrees and writes the ``grasps`` rows with their components. The
+    memory is 4 bytes per grasp of the whole graph plus one shard, whatever the number of
+    shards.
     """
     from .. import switching
 
@@ -117,19 +123,29 @@ def run_gather(in_shards, in_contacts, in_json, friction, out_grasps, out_stats,
         _, d, params = switching.graph_wrenches(points, normals, friction["mu"],
                                                 friction["cone_edges"], friction["margin"],
                                                 center, radius)
-        want = switching.shard_spans(len(points), d, len(in_shards))
+        n = len(points)
+        want = switching.shard_spans(n, d, len(in_shards))
         if spans != want:
             raise ValueError(f"the shards cover {spans}, not {want}")
-        grasps = np.empty((sum(sizes), d), np.int32)
-        depth = np.empty(sum(sizes))
-        at = 0
-        for path, k in zip(in_shards, sizes):  # one shard in memory at a time
+        counts = switching.HingeCounts(n, d, sum(sizes))
+        for path in in_shards:
             with np.load(path) as z:
-                grasps[at:at + k] = z["grasps"]
-                depth[at:at + k] = z["depth"]
-            at += k
-        graph = switching.SwitchingGraph.from_shards(len(points), grasps, depth, params, tests)
-        graph.seconds = sum(seconds) + time.perf_counter() - t0
-        return _write(graph, status, seconds, out_grasps, out_stats)
+                counts.add(z["grasps"])
+        labels, _ = counts.components()
+
+        def blocks():
+            at = 0
+            for path, k in zip(in_shards, sizes):
+                with np.load(path) as z:
+                    g, depth = z["grasps"], z["depth"]
+                counts.degrees(g)
+                yield tables.grasps_block(g, labels[at:at + k], depth, at)
+                at += k
+
+        params = dict(params, n_points=n)
+        tables.write_blocks(blocks(), tables.schema("grasps"), out_grasps, params=params)
+        st = switching.stats_row(n, counts, tests, math.comb(n, d) - tests,
+                                 sum(seconds) + time.perf_counter() - t0, params)
+        return _write_stats(st, status, seconds, params, out_stats)
 
     guard("graph", status, work, lambda: _empty(out_grasps, out_stats), out_json)
