@@ -152,9 +152,19 @@ def enumerate_grasps(wrenches, d, block=1 << 22, parallel=True, progress=None, s
                 progress(int(offsets[h1] - offsets[first]), total)
     finally:
         numba.set_num_threads(old_threads)
-    if not out_g:
-        return np.zeros((0, d), np.int32), np.zeros(0), 0
-    return np.concatenate(out_g), np.concatenate(out_t), total - pruned
+    return _join(out_g, (0, d), np.int32), _join(out_t, (0,), np.float64), total - pruned
+
+
+def _join(blocks, shape, dtype):
+    """The blocks' concatenation, each block freed once copied: the peak is the result and
+    one block, not twice the result (``np.empty`` takes pages only as they are written)."""
+    out = np.empty((sum(len(b) for b in blocks),) + shape[1:], dtype)
+    at = 0
+    for i in range(len(blocks)):
+        b, blocks[i] = blocks[i], None
+        out[at:at + len(b)] = b
+        at += len(b)
+    return out
 
 
 def _unrank(hd, offsets, n, pos):
