@@ -224,6 +224,30 @@ def test_grasps_table_empty_graph(tmp_path):
     assert tables.list_column_to_array(back["points"], 4).shape == (0, 4)
 
 
+@pytest.mark.parametrize("rows", [1, 7, 10 ** 6])
+def test_grasps_written_in_blocks_equal_one_table(tmp_path, box_graph, rows):
+    """write_grasps (blocks of ``rows``) gives the rows, types and metadata of write_table."""
+    g = box_graph
+    params = dict(g.params, n_points=g.n_points)
+    tables.write_table(tables.grasps_table(g), tmp_path / "one.parquet", params=params)
+    tables.write_grasps(g, tmp_path / "blocks.parquet", params=params, rows=rows)
+    one, blocks = pq.read_table(tmp_path / "one.parquet"), pq.read_table(tmp_path / "blocks.parquet")
+    assert blocks.equals(one)
+    assert tables.read_params(tmp_path / "blocks.parquet") == params
+    assert b"regrasp.versions" in blocks.schema.metadata
+
+
+def test_write_blocks_failure_leaves_nothing(tmp_path, box_graph):
+    def blocks():
+        yield tables.grasps_block(box_graph.grasps[:3], box_graph.component[:3],
+                                  box_graph.score[:3])
+        raise RuntimeError("disk on fire")
+    target = tmp_path / "out.parquet"
+    with pytest.raises(RuntimeError, match="disk on fire"):
+        tables.write_blocks(blocks(), tables.schema("grasps"), target)
+    assert not target.exists() and _listing(tmp_path) == []
+
+
 def test_stats_table_round_trip(tmp_path, box_graph):
     row = box_graph.stats()
     t = tables.stats_table(row)

@@ -385,7 +385,7 @@ def grasps_block(grasps, component, score, first=0):
     k = len(grasps)
     return pa.table({
         "grasp": pa.array(np.arange(first, first + k, dtype=np.int64)),
-        "points": list_array(grasps.reshape(k, -1)),
+        "points": list_array(grasps),
         "component": pa.array(np.asarray(component, dtype=np.int32)),
         "score": pa.array(np.asarray(score, dtype=np.float64)),
     }, schema=schema("grasps"))
