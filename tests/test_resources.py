@@ -13,15 +13,32 @@ def test_every_stage_has_memory_and_time():
         assert resources.mem_mb(stage) >= 300 and resources.runtime(stage) >= 5
 
 
-@pytest.mark.parametrize("stage,unit", [("graph", "subsets"), ("slides", "grasps"),
-                                        ("plan", "grasps"), ("load", "file_mb"),
-                                        ("continuous", "facets")])
-def test_needs_grow_with_the_input_and_the_attempt(stage, unit):
+@pytest.mark.parametrize("stage,unit,time_unit", [
+    ("graph", "grasps", "subsets"), ("graph_shard", "grasps", "subsets"),
+    ("graph_gather", "shard_mb", "shard_mb"), ("slides", "grasps", "grasps"),
+    ("plan", "grasps", "grasps"), ("load", "file_mb", "file_mb"),
+    ("continuous", "facets", "facets")])
+def test_needs_grow_with_the_input_and_the_attempt(stage, unit, time_unit):
     small, large = resources.mem_mb(stage, **{unit: 10}), resources.mem_mb(stage, **{unit: 1e7})
     assert large > small
     assert resources.mem_mb(stage, attempt=2, **{unit: 10}) == pytest.approx(2 * small, abs=1)
-    assert resources.runtime(stage, **{unit: 1e7}) > resources.runtime(stage, **{unit: 10})
+    assert (resources.runtime(stage, **{time_unit: 1e7})
+            > resources.runtime(stage, **{time_unit: 10}))
     assert isinstance(large, int)
+
+
+def test_grasps_bound_covers_the_share_and_never_exceeds_the_subsets():
+    assert resources.grasps_bound(1000) == 1000  # nothing measured: every subset
+    assert resources.grasps_bound(1000, 0.2, 0) == 1000
+    b = resources.grasps_bound(10**6, 0.2, 400)
+    assert 0.2 * 10**6 < b < 0.3 * 10**6
+    assert resources.grasps_bound(10**6, 0.99, 400) == 10**6
+    assert resources.grasps_bound(10**6, 0.0, 400) == pytest.approx(10**6 * 3 / 400)
+
+
+def test_gather_holds_a_third_of_all_shards_and_the_largest_twice():
+    assert resources.gather_mb([30, 30, 60]) == pytest.approx(40 + 120)
+    assert resources.gather_mb([]) == 0
 
 
 def test_graph_memory_covers_the_measured_150_contacts():

@@ -196,7 +196,7 @@ def box_stages(tmp_path_factory):
     s_segment.run(p["decimated.ply"], p["decimate.json"], SEGMENT, p["parts.ply"],
                   p["labels.npz"], p["facets.parquet"], p["coarse.ply"], p["segment.json"])
     s_sample.run(p["decimated.ply"], p["labels.npz"], p["segment.json"], 10, 0,
-                 p["contacts.parquet"], p["sample.json"])
+                 p["contacts.parquet"], p["sample.json"], friction=FRICTION)
     s_graph.run(p["contacts.parquet"], p["sample.json"], FRICTION, p["grasps.parquet"],
                 p["stats.parquet"], p["graph.json"])
     run_plan(p["contacts.parquet"], p["grasps.parquet"], p["stats.parquet"],
@@ -213,6 +213,11 @@ def test_stages_on_a_box(box_stages):
         assert st["status"] == "ok", (stage, st)
     st = read_status(p["plan.json"])
     assert st["contacts"] == 10 and st["facets"] == 6 and st["queries"] == 4
+    # the sampled share of FC subsets, from which the graph job declares its memory
+    share, samples = st["fc_share"], st["fc_share_samples"]
+    assert samples == 400 and 0 < share < 1
+    exact = st["n_grasps"] / 210  # C(10, 4)
+    assert abs(share - exact) <= 4 * (exact * (1 - exact) / samples) ** 0.5
     assert st["n_grasps"] == pq.read_table(p["grasps.parquet"]).num_rows > 0
     assert st["user_query_error"] == ""
     assert pq.read_table(p["contacts.parquet"]).num_rows == 10

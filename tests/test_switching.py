@@ -164,6 +164,23 @@ def test_streamed_hinge_counts_check_their_use():
         hc.add(np.array([[0, 1, 2, 5], [0, 1, 2, 6]]))
 
 
+@pytest.mark.parametrize("name,mu", [("box", 0.5), ("capsule", 0.8), ("cube", 0.1)])
+def test_fc_share_estimate_and_its_bound_cover_the_graph(name, mu):
+    """The sampled share of FC subsets is within 4 standard errors of the exact share, and
+    the memory bound built from it covers the graph's grasps."""
+    from regrasp import resources
+
+    p, nn = sample(name, 3, 24, seed=6)
+    w = contact.primitive_wrenches(p, nn, mu=mu)
+    share, m = switching.fc_share(w, 4)
+    grasps, _, _ = switching.enumerate_grasps(w, 4)
+    exact = len(grasps) / resources.subsets(24)
+    assert m == 400
+    assert abs(share - exact) <= 4 * np.sqrt(max(exact * (1 - exact), 1e-4) / m)
+    assert resources.grasps_bound(resources.subsets(24), share, m) >= len(grasps)
+    assert switching.fc_share(w[:3], 4) == (0.0, 0)
+
+
 def test_unrank_follows_enumeration_order():
     n = 9
     for d in (3, 4):

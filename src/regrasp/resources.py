@@ -7,23 +7,25 @@ base (the interpreter, numpy, numba's kernels, the libraries a stage imports) pl
 term in what the stage's memory grows with, fitted to measured peaks (the ``max_rss``
 of Snakemake's benchmark files and ``/usr/bin/time -v``) with headroom:
 
-========== ============================================== ==========================
-stage      grows with                                     measured (2 cores)
-========== ============================================== ==========================
-load       the object file's size (a point cloud: normals) 66-257 MB (bundled files),
-                                                           338 MB (a test's point cloud, CI)
-decimate   the loaded mesh's file size                     69-263 MB
-segment    CoACD on the decimated mesh (``target_faces``)  149-403 MB
-sample     the decimated mesh                              153-175 MB
-graph      ``C(count, 4)`` subsets                          268-379 MB at 60 contacts,
-                                                           1.04 GB at 150
-graph_shard its share of the subsets (FC rows only)
-slides     FC grasps (paths, candidates, valid edges)      706-877 MB at 112-326 k
-                                                           grasps, 2.7 GB at 4.65 M
-plan       FC grasps (the graph, the slide edges)          349-509 MB at 112-326 k
-continuous facets (``max_facets``)                          286-1,208 MB at 40 facets
-draw etc.  fixed                                           219-237 MB
-========== ============================================== ==========================
+============ ============================================ ==========================
+stage        grows with                                   measured (2 cores)
+============ ============================================ ==========================
+load         the object file's size (a point cloud:        66-257 MB (bundled files),
+             normals)                                     338 MB (a test's point cloud, CI)
+decimate     the loaded mesh's file size                  69-263 MB
+segment      CoACD on the decimated mesh (``target_faces``) 149-403 MB
+sample       the decimated mesh                           153-175 MB
+graph        its FC grasps (bounded from ``fc_share``,     268-379 MB at 60 contacts,
+             the sample stage's estimate)                 MEASURED_300
+graph_shard  its share of the FC grasps                   MEASURED_SHARD
+graph_gather its shards' files (4 bytes per grasp of the  MEASURED_GATHER
+             graph, plus one shard)
+slides       FC grasps (paths, candidates, valid edges)   706-877 MB at 112-326 k
+                                                          grasps, 2.7 GB at 4.65 M
+plan         FC grasps (the graph, the slide edges)       349-509 MB at 112-326 k
+continuous   facets (``max_facets``)                       286-1,208 MB at 40 facets
+draw etc.    fixed                                        219-237 MB
+============ ============================================ ==========================
 
 The tests run the workflow and check every job's measured peak against its declared
 ``mem_mb``. ``runtime`` (minutes) is a generous bound, for schedulers that kill jobs
@@ -38,8 +40,9 @@ MEMORY = {
     "decimate": (550.0, 25.0, "file_mb"),
     "segment": (600.0, 0.0, None),
     "sample": (400.0, 0.0, None),
-    "graph": (550.0, 40e-6, "subsets"),
-    "graph_shard": (400.0, 10e-6, "subsets"),
+    "graph": (550.0, 40e-6, "grasps"),
+    "graph_shard": (400.0, 30e-6, "grasps"),
+    "graph_gather": (450.0, 1.0, "shard_mb"),
     "slides": (1000.0, 0.45e-3, "grasps"),
     "plan": (600.0, 0.7e-3, "grasps"),
     "continuous": (800.0, 25.0, "facets"),
@@ -48,14 +51,15 @@ MEMORY = {
     "overview": (400.0, 1.0, "objects"),
 }
 
-#: Per stage: (base minutes, minutes per unit), the same units.
+#: Per stage: (base minutes, minutes per unit[, the unit when not the memory's]).
 RUNTIME = {
     "load": (5.0, 0.5),
     "decimate": (5.0, 0.5),
     "segment": (30.0, 0.0),
     "sample": (5.0, 0.0),
-    "graph": (5.0, 2e-7),
-    "graph_shard": (5.0, 2e-7),
+    "graph": (5.0, 2e-7, "subsets"),
+    "graph_shard": (5.0, 2e-7, "subsets"),
+    "graph_gather": (5.0, 0.01),
     "slides": (10.0, 5e-6),
     "plan": (15.0, 2e-6),
     "continuous": (30.0, 0.5),
@@ -70,17 +74,37 @@ def subsets(count, d=4):
     return math.comb(int(count), d)
 
 
-def _amount(stage, size):
+def grasps_bound(subsets, share=None, samples=0):
+    """At most how many FC grasps ``subsets`` subsets hold, from a share of FC subsets
+    measured on ``samples`` random ones (:func:`regrasp.switching.fc_share`): the share
+    plus three standard errors and ``3 / samples``; every subset when nothing was
+    measured."""
+    if not samples or share is None:
+        return float(subsets)
+    p = float(share)
+    bound = p + 3.0 * math.sqrt(p * (1.0 - p) / samples) + 3.0 / samples
+    return float(subsets) * min(1.0, bound)
+
+
+def gather_mb(shard_mb):
+    """What the gather of shard files of these sizes (MB) holds: the union-find and the
+    labels of every grasp (8 of the 24 bytes a shard stores per grasp) and one shard
+    read at a time, with its table block."""
+    shard_mb = [float(x) for x in shard_mb] or [0.0]
+    return sum(shard_mb) / 3.0 + 2.0 * max(shard_mb)
+
+
+def _amount(stage, size, unit=None):
     """How much of its unit (:data:`MEMORY`) a stage's input has; 0 when not given."""
-    unit = MEMORY[stage][2]
+    unit = unit or MEMORY[stage][2]
     return float(size.get(unit, 0)) if unit else 0.0
 
 
 def mem_mb(stage, attempt=1, **size):
     """Declared peak memory of a stage's job, in MB (an int).
 
-    ``size`` gives the stage's unit (see :data:`MEMORY`): ``file_mb``, ``subsets``,
-    ``grasps``, ``facets`` or ``objects``; a missing one counts as 0.
+    ``size`` gives the stage's unit (see :data:`MEMORY`): ``file_mb``, ``grasps``,
+    ``shard_mb``, ``facets`` or ``objects``; a missing one counts as 0.
     """
     base, per, _ = MEMORY[stage]
     return int(math.ceil((base + per * _amount(stage, size)) * attempt))
@@ -88,12 +112,13 @@ def mem_mb(stage, attempt=1, **size):
 
 def runtime(stage, attempt=1, **size):
     """Declared run time of a stage's job, in minutes (an int)."""
-    base, per = RUNTIME[stage]
-    return int(math.ceil((base + per * _amount(stage, size)) * attempt))
+    base, per, *unit = RUNTIME[stage]
+    return int(math.ceil((base + per * _amount(stage, size, *unit)) * attempt))
 
 
 #: Per stage: the size from which its job takes 2 threads (its kernels run in parallel).
-PARALLEL_FROM = {"graph": 2_000_000, "graph_shard": 2_000_000, "slides": 1_000_000}
+PARALLEL_FROM = {"graph": (2_000_000, "subsets"), "graph_shard": (2_000_000, "subsets"),
+                 "slides": (1_000_000, "grasps")}
 
 
 def threads(stage, **size):
@@ -104,4 +129,5 @@ def threads(stage, **size):
     """
     if stage not in PARALLEL_FROM:
         return 1
-    return 2 if _amount(stage, size) >= PARALLEL_FROM[stage] else 1
+    start, unit = PARALLEL_FROM[stage]
+    return 2 if _amount(stage, size, unit) >= start else 1

@@ -349,6 +349,29 @@ def rank_roots(root):
     return rank[inv].astype(np.int32), counts[order].astype(np.int64)
 
 
+def fc_share(wrenches, d, samples=400, seed=0):
+    """The share of force-closure d-subsets, estimated from ``samples`` random ones decided
+    by the exact test (HiGHS, no compiled kernel: about 0.2 s). What the graph's job will
+    hold is ``C(n, d)`` times it (:func:`regrasp.resources.grasps_bound`).
+
+    Returns
+    -------
+    share : float
+    samples : int
+        Subsets tested (0 when there are fewer than d contacts).
+    """
+    from . import closure
+
+    n = len(wrenches)
+    if n < d:
+        return 0.0, 0
+    rng = np.random.default_rng(seed)
+    subsets = np.sort(np.array([rng.choice(n, d, replace=False) for _ in range(samples)]),
+                      axis=1)
+    fc, _ = closure.fc_reference_batch(wrenches, subsets)
+    return float(fc.mean()), int(samples)
+
+
 class HingeCounts:
     """Hinge counts, components and degrees of a graph's grasps, fed in blocks of rows.
 

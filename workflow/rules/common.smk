@@ -151,17 +151,35 @@ def file_size(key):
     return lambda wildcards, input: {"file_mb": _file_mb(input[key])}
 
 
+def graph_subsets(wildcards, input, share=1.0):
+    """An object's graph (or its share of it): the subsets to decide, and at most how
+    many FC grasps they hold, from the sample stage's ``fc_share`` (every subset when
+    the status cannot be read yet)."""
+    import json
+
+    subsets = resources.subsets(config["contacts"]["count"]) * share
+    try:
+        with open(input.status) as f:
+            st = json.load(f)
+    except (OSError, ValueError):
+        st = {}
+    return {"subsets": subsets,
+            "grasps": resources.grasps_bound(subsets, st.get("fc_share"),
+                                             st.get("fc_share_samples", 0))}
+
+
 def shard_subsets(wildcards, input):
-    return {"subsets": resources.subsets(config["contacts"]["count"])
-            / config["graph"]["shards"]}
+    return graph_subsets(wildcards, input, 1.0 / config["graph"]["shards"])
+
+
+def shard_files(wildcards, input):
+    return {"shard_mb": resources.gather_mb([_file_mb(p) for p in input.shards])}
 
 
 def grasp_rows(wildcards, input):
     return {"grasps": _rows(input.grasps)}
 
 
-def graph_subsets(wildcards, input):
-    return {"subsets": resources.subsets(config["contacts"]["count"])}
 
 
 def facet_budget(wildcards, input):

@@ -70,7 +70,7 @@ else:
         priority: 1
         threads: 1
         resources:
-            **needs("graph", graph_subsets),
+            **needs("graph_gather", shard_files),
         conda:
             "../envs/regrasp.yaml"
         log:

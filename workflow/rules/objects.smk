@@ -80,6 +80,8 @@ rule sample:
     params:
         n_contacts=config["contacts"]["count"],
         seed=config["seed"],
+        # the share of FC subsets (sampled) that the graph job's memory comes from
+        friction=config["friction"],
     # an object's discrete chain goes before the continuous graphs (only the summary
     # waits for those): the last jobs of a run are not one object's chain alone
     priority: 1

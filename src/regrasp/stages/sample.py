@@ -10,9 +10,14 @@ from ..files import read_json, read_labels, read_mesh
 from ..status import guard
 
 
-def run(in_mesh, in_labels, in_json, count, seed, out_contacts, out_json):
-    """``count`` contacts spread over the surface and its parts; the ``contacts`` table."""
-    from .. import mesh
+def run(in_mesh, in_labels, in_json, count, seed, out_contacts, out_json, friction=None):
+    """``count`` contacts spread over the surface and its parts; the ``contacts`` table.
+
+    With ``friction`` (the config section), the status also gets ``fc_share``: the share
+    of FC 4-subsets of the contacts, from a random sample (``fc_share_samples``), from
+    which the graph's job declares its memory.
+    """
+    from .. import mesh, switching
 
     status = read_json(in_json)
 
@@ -40,7 +45,12 @@ def run(in_mesh, in_labels, in_json, count, seed, out_contacts, out_json):
             "face": face.astype(np.int64), "part": part.astype(np.int32),
             "facet": facet.astype(np.int32)}, center=center, radius=radius)
         tables.write_table(table, out_contacts, params={"count": int(count), "seed": int(seed)})
-        return dict(status, contacts=int(len(points)), contact_radius=radius,
-                    seconds=time.perf_counter() - t0)
+        out = dict(status, contacts=int(len(points)), contact_radius=radius)
+        if friction is not None:
+            w, d, _ = switching.graph_wrenches(points, normals, friction["mu"],
+                                               friction["cone_edges"], friction["margin"],
+                                               center, radius)
+            out["fc_share"], out["fc_share_samples"] = switching.fc_share(w, d, seed=int(seed))
+        return dict(out, seconds=time.perf_counter() - t0)
 
     guard("sample", status, work, empty, out_json)
