@@ -64,7 +64,8 @@ def report(results, wall=None):
     import pandas as pd
 
     js = pd.DataFrame(jobs(results), columns=["stage", "object", "s", "max_rss"])
-    stages = {st: {"jobs": int(len(g)), "median_s": round(float(g.s.median()), 2),
+    stages = {st: {"jobs": int(len(g)), "total_s": round(float(g.s.sum()), 1),
+                   "median_s": round(float(g.s.median()), 2),
                    "max_s": round(float(g.s.max()), 2),
                    "slowest": g.sort_values("s").object.iloc[-1],
                    "max_rss_mb": round(float(g.max_rss.max()), 0)}
@@ -77,6 +78,13 @@ def report(results, wall=None):
                for o, t in slow.items()]
     s = pd.read_parquet(os.path.join(results, "summary.parquet"))
     rejected = s[s.status != "ok"][["object", "reason"]].to_dict("records")
+    why = s.set_index("object")
+    for row in slowest:  # what the slow stage grew with
+        if row["object"] in why.index:
+            r = why.loc[row["object"]]
+            row.update({k: (int(r[k]) if pd.notna(r[k]) else None)
+                        for k in ("faces_in", "parts", "facets", "n_grasps", "slide1_edges")
+                        if k in r})
     out = {"wall_s": None if wall is None else round(wall, 1), "objects": int(len(s)),
            "ok": int((s.status == "ok").sum()), "rejected": rejected,
            "job_seconds": round(float(js.s.sum()), 1), "stages": stages,

@@ -7,3 +7,7 @@ keep-going: true
 printshellcmds: false
 # let a shared file system catch up before checking outputs
 latency-wait: 5
+# Snakemake re-runs its job selection once per rate-limit timespan besides every job's end
+# (the default 100/1s: every second, over every waiting job's inputs and resources); on
+# the YCB set that loop kept 38 % of a core busy. Jobs still start as soon as others end.
+max-jobs-per-timespan: 1000/30s

@@ -42,7 +42,7 @@ MEMORY = {
     "sample": (400.0, 0.0, None),
     "graph": (550.0, 40e-6, "grasps"),
     "graph_shard": (400.0, 30e-6, "grasps"),
-    "graph_gather": (450.0, 1.0, "shard_mb"),
+    "graph_gather": (550.0, 1.0, "shard_mb"),
     "slides": (1000.0, 0.45e-3, "grasps"),
     "plan": (600.0, 0.7e-3, "grasps"),
     "continuous": (800.0, 25.0, "facets"),
