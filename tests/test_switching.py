@@ -232,3 +232,14 @@ def test_unsorted_input_is_sorted_with_components():
     assert np.array_equal(again.grasps, graph.grasps)
     assert np.array_equal(again.component, graph.component)
     assert np.array_equal(again.score, graph.score)
+
+
+def test_rows_gathered_in_small_chunks_join_in_order(monkeypatch):
+    """The enumeration's FC rows, gathered in chunks of 7 rows, join to the same arrays."""
+    p, nn = shapes.sample_shape("capsule", 22, seed=3)
+    w = contact.primitive_wrenches(p, nn)
+    ref = switching.enumerate_grasps(w, 4, block=101)
+    monkeypatch.setattr(switching._Rows, "CHUNK", 7)
+    got = switching.enumerate_grasps(w, 4, block=101)
+    assert np.array_equal(got[0], ref[0]) and np.array_equal(got[1], ref[1])
+    assert got[2] == ref[2] and len(ref[0]) > 50

@@ -116,7 +116,7 @@ def enumerate_grasps(wrenches, d, block=1 << 22, parallel=True, progress=None, s
     total = int(offsets[last] - offsets[first])
     rng = np.random.default_rng(0)
 
-    out_g, out_t = [], []
+    rows = _Rows(d)
     pruned = 0
     threads = numba.get_num_threads() if parallel else 1
     old_threads = numba.get_num_threads()
@@ -145,26 +145,58 @@ def enumerate_grasps(wrenches, d, block=1 << 22, parallel=True, progress=None, s
             g = np.empty((kfc, d), np.int32)
             t = np.empty(kfc)
             _enumerate.compact_heads(hd[h0:h1], offsets[h0:h1 + 1], n, status, depth, g, t)
-            out_g.append(g)
-            out_t.append(t)
+            rows.append(g, t)
             h0 = h1
             if progress is not None:
                 progress(int(offsets[h1] - offsets[first]), total)
     finally:
         numba.set_num_threads(old_threads)
-    return _join(out_g, (0, d), np.int32), _join(out_t, (0,), np.float64), total - pruned
+    grasps, depth = rows.join()
+    return grasps, depth, total - pruned
 
 
-def _join(blocks, shape, dtype):
-    """The blocks' concatenation, each block freed once copied: the peak is the result and
-    one block, not twice the result (``np.empty`` takes pages only as they are written)."""
-    out = np.empty((sum(len(b) for b in blocks),) + shape[1:], dtype)
-    at = 0
-    for i in range(len(blocks)):
-        b, blocks[i] = blocks[i], None
-        out[at:at + len(b)] = b
-        at += len(b)
-    return out
+class _Rows:
+    """FC rows gathered in chunks of :attr:`CHUNK` rows, joined once at the end.
+
+    A chunk (128 MB of grasps, 64 MB of depths) is above the allocator's mmap threshold,
+    so each one goes back to the system as soon as it is copied into the result: the
+    peak is the result and one chunk, where a list of the kernel's small blocks (kept
+    by the allocator once freed) peaked at twice the result (3.5 GB for the 72 M grasps
+    of 300 contacts).
+    """
+
+    CHUNK = 1 << 23
+
+    def __init__(self, d):
+        self.d = d
+        self.chunks = []  # (grasps, depth, rows used)
+        self.k = 0
+
+    def append(self, g, t):
+        at = 0
+        while at < len(g):
+            if not self.chunks or self.chunks[-1][2] == self.CHUNK:
+                self.chunks.append([np.empty((self.CHUNK, self.d), np.int32),
+                                    np.empty(self.CHUNK), 0])
+            cg, ct, used = self.chunks[-1]
+            m = min(len(g) - at, self.CHUNK - used)
+            cg[used:used + m] = g[at:at + m]
+            ct[used:used + m] = t[at:at + m]
+            self.chunks[-1][2] = used + m
+            at += m
+        self.k += len(g)
+
+    def join(self):
+        grasps = np.empty((self.k, self.d), np.int32)
+        depth = np.empty(self.k)
+        at = 0
+        while self.chunks:
+            cg, ct, used = self.chunks.pop(0)
+            grasps[at:at + used] = cg[:used]
+            depth[at:at + used] = ct[:used]
+            at += used
+            del cg, ct
+        return grasps, depth
 
 
 def _unrank(hd, offsets, n, pos):
