@@ -41,11 +41,19 @@ def test_gather_holds_a_third_of_all_shards_and_the_largest_twice():
     assert resources.gather_mb([]) == 0
 
 
-def test_graph_memory_covers_the_measured_150_contacts():
-    # the 150-contact banana's graph peaked at 1,042 MB (benchmarks/bench_slides.py --scale)
-    assert resources.subsets(150) == math.comb(150, 4)
-    assert resources.mem_mb("graph", subsets=resources.subsets(150)) >= 1042 / 0.9
-    # its slides at 2,701 MB for 4.65 M grasps
+def test_graph_memory_covers_the_measured_300_contacts():
+    """The peaks benchmarks/bench_scale.py measured on the banana (docs/scale.md), against
+    the declarations from its sampled share of FC subsets (0.2275 of 400)."""
+    assert resources.subsets(300) == math.comb(300, 4)
+    bound = resources.grasps_bound(resources.subsets(300), 0.2275, 400)
+    assert bound >= 72_145_719  # the graph's FC grasps
+    assert resources.mem_mb("graph", grasps=bound) >= 2261 / 0.9
+    assert resources.mem_mb("graph_shard", grasps=bound / 8) >= 583 / 0.9
+    # 8 shard files of 24 bytes a grasp; the gather peaked at 1127
+    shard_mb = [72_145_719 * 24 / 8 / 2**20] * 8
+    assert resources.mem_mb("graph_gather", shard_mb=resources.gather_mb(shard_mb)) >= (
+        1127 / 0.9)
+    # the 150-contact banana's slides at 2,701 MB for 4.65 M grasps
     assert resources.mem_mb("slides", grasps=4_645_979) >= 2701 / 0.9
 
 

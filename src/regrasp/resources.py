@@ -16,10 +16,10 @@ decimate     the loaded mesh's file size                  69-263 MB
 segment      CoACD on the decimated mesh (``target_faces``) 149-403 MB
 sample       the decimated mesh                           153-175 MB
 graph        its FC grasps (bounded from ``fc_share``,     268-379 MB at 60 contacts,
-             the sample stage's estimate)                 MEASURED_300
-graph_shard  its share of the FC grasps                   MEASURED_SHARD
-graph_gather its shards' files (4 bytes per grasp of the  MEASURED_GATHER
-             graph, plus one shard)
+             the sample stage's estimate)                 2.26 GB at 300 (72.1 M)
+graph_shard  its share of the FC grasps                   410-583 MB at 300, 8 shards
+graph_gather its shards' files (8 bytes per grasp of the  1.13 GB at 300, 8 shards
+             graph, plus one shard)                       2.22 GB at 400, 8 shards
 slides       FC grasps (paths, candidates, valid edges)   706-877 MB at 112-326 k
                                                           grasps, 2.7 GB at 4.65 M
 plan         FC grasps (the graph, the slide edges)       349-509 MB at 112-326 k
@@ -40,8 +40,8 @@ MEMORY = {
     "decimate": (550.0, 25.0, "file_mb"),
     "segment": (600.0, 0.0, None),
     "sample": (400.0, 0.0, None),
-    "graph": (550.0, 40e-6, "grasps"),
-    "graph_shard": (400.0, 30e-6, "grasps"),
+    "graph": (550.0, 30e-6, "grasps"),
+    "graph_shard": (400.0, 35e-6, "grasps"),
     "graph_gather": (550.0, 1.0, "shard_mb"),
     "slides": (1000.0, 0.45e-3, "grasps"),
     "plan": (600.0, 0.7e-3, "grasps"),
