@@ -13,7 +13,7 @@ PKG = REPO / "src" / "regrasp"
 LAYERS = {
     0: {"constants", "errors", "formats", "progress", "resources", "__init__"},
     1: {"kernels"},
-    2: {"contact", "closure", "switching", "search", "lp", "polygon", "continuous", "slide",
+    2: {"contact", "closure", "hinges", "switching", "search", "lp", "polygon", "continuous", "slide",
         "mesh", "shapes", "surface", "sliding"},
     3: {"tables", "files", "status", "discovery", "queries", "answers", "figures", "datasets"},
     4: {"stages", "cli"},

@@ -5,7 +5,7 @@ import pytest
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
-from regrasp import closure, contact, shapes, switching
+from regrasp import closure, contact, hinges, shapes, switching
 
 
 def brute_graph(points, normals, mu=0.5, **kw):
@@ -135,15 +135,15 @@ def test_streamed_hinge_counts_equal_the_hinge_groups(name, dim, n, blocks):
     mu = 0.5 if name != "cube" else 0.1
     graph = switching.SwitchingGraph.from_contacts(p, nn, mu=mu)
     k = len(graph)
-    hc = switching.HingeCounts(n, graph.d, k)
+    hc = hinges.HingeCounts(n, graph.d, k)
     cuts = np.linspace(0, k, blocks + 1).astype(int)
     for a, b in zip(cuts[:-1], cuts[1:]):
         hc.add(graph.grasps[a:b])
     labels, sizes = hc.components()
     for a, b in zip(cuts[:-1], cuts[1:]):
         hc.degrees(graph.grasps[a:b])
-    groups = switching.HingeGroups(graph.grasps, n)
-    ref_labels, ref_sizes = switching.components(groups, k)
+    groups = hinges.HingeGroups(graph.grasps, n)
+    ref_labels, ref_sizes = hinges.components(groups, k)
     assert np.array_equal(labels, ref_labels) and np.array_equal(sizes, ref_sizes)
     deg = groups.degrees()
     st = hc.stats()
@@ -156,7 +156,7 @@ def test_streamed_hinge_counts_equal_the_hinge_groups(name, dim, n, blocks):
 
 
 def test_streamed_hinge_counts_check_their_use():
-    hc = switching.HingeCounts(10, 4, 3)
+    hc = hinges.HingeCounts(10, 4, 3)
     hc.add(np.array([[0, 1, 2, 3], [0, 1, 2, 4]]))
     with pytest.raises(ValueError, match="2 of 3 grasps"):
         hc.components()

@@ -226,11 +226,14 @@ def test_grasps_table_empty_graph(tmp_path):
 
 @pytest.mark.parametrize("rows", [1, 7, 10 ** 6])
 def test_grasps_written_in_blocks_equal_one_table(tmp_path, box_graph, rows):
-    """write_grasps (blocks of ``rows``) gives the rows, types and metadata of write_table."""
+    """write_blocks of grasps blocks of ``rows`` rows gives the rows, types and metadata of
+    write_table."""
     g = box_graph
     params = dict(g.params, n_points=g.n_points)
     tables.write_table(tables.grasps_table(g), tmp_path / "one.parquet", params=params)
-    tables.write_grasps(g, tmp_path / "blocks.parquet", params=params, rows=rows)
+    blocks = (tables.grasps_block(g.grasps[a:a + rows], g.component[a:a + rows],
+                                  g.score[a:a + rows], a) for a in range(0, len(g), rows))
+    tables.write_blocks(blocks, tables.schema("grasps"), tmp_path / "blocks.parquet", params)
     one, blocks = pq.read_table(tmp_path / "one.parquet"), pq.read_table(tmp_path / "blocks.parquet")
     assert blocks.equals(one)
     assert tables.read_params(tmp_path / "blocks.parquet") == params

@@ -246,16 +246,8 @@ def read_params(path):
 
 
 def list_array(rows, dtype=np.int32):
-    """A list<int32> Arrow array from a (k, d) integer array, without Python loops.
-
-    Parameters
-    ----------
-    rows : (k, d) int
-
-    Returns
-    -------
-    pyarrow.ListArray
-    """
+    """A list<int32> Arrow array (``pyarrow.ListArray``) from a (k, d) integer array,
+    without Python loops."""
     pa = _pa()
     rows = np.ascontiguousarray(rows, dtype=dtype)
     k, d = rows.shape
@@ -389,15 +381,6 @@ def grasps_block(grasps, component, score, first=0):
         "component": pa.array(np.asarray(component, dtype=np.int32)),
         "score": pa.array(np.asarray(score, dtype=np.float64)),
     }, schema=schema("grasps"))
-
-
-def write_grasps(graph, path, params=None, rows=1 << 22):
-    """The ``grasps`` table of a graph, written ``rows`` rows at a time (:func:`write_blocks`),
-    so that no whole-table copy of the graph's arrays is ever made."""
-    k = len(graph.grasps)
-    blocks = (grasps_block(graph.grasps[a:a + rows], graph.component[a:a + rows],
-                           graph.score[a:a + rows], a) for a in range(0, k, rows))
-    write_blocks(blocks if k else iter([grasps_table(graph)]), schema("grasps"), path, params)
 
 
 def stats_table(row):

@@ -70,7 +70,7 @@ def regions(a, b, k, parent=None):
     if k == 0:
         return np.zeros(0, np.int32)
     parent = np.arange(k, dtype=np.int64) if parent is None else parent.astype(np.int64)
-    from ..switching import rank_roots
+    from ..hinges import rank_roots
 
     return rank_roots(_enumerate.join_edges(parent, np.asarray(a), np.asarray(b)))[0]
 

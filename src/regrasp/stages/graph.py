@@ -41,7 +41,11 @@ def _empty(out_grasps, out_stats):
 
 def _write(graph, status, shard_seconds, out_grasps, out_stats):
     params = dict(graph.params, n_points=graph.n_points)
-    tables.write_grasps(graph, out_grasps, params=params)
+    k, rows = len(graph.grasps), 1 << 22  # no whole-table copy of the graph's arrays
+    blocks = (tables.grasps_block(graph.grasps[a:a + rows], graph.component[a:a + rows],
+                                  graph.score[a:a + rows], a) for a in range(0, k, rows))
+    tables.write_blocks(blocks if k else iter([tables.grasps_table(graph)]),
+                        tables.schema("grasps"), out_grasps, params=params)
     return _write_stats(graph.stats(), status, shard_seconds, params, out_stats)
 
 
@@ -99,12 +103,12 @@ def run_gather(in_shards, in_contacts, in_json, friction, out_grasps, out_stats,
     :func:`run`, with ``shards`` and the per-shard ``shard_seconds``.
 
     Streamed: the shards are read one at a time, twice. The first pass joins their grasps
-    in a union-find over dense hinge indices (:class:`regrasp.switching.HingeCounts`);
+    in a union-find over dense hinge indices (:class:`regrasp.hinges.HingeCounts`);
     the second adds the degrees and writes the ``grasps`` rows with their components. The
     memory is 4 bytes per grasp of the whole graph plus one shard, whatever the number of
     shards.
     """
-    from .. import switching
+    from .. import hinges, switching
 
     status = read_json(in_json)
 
@@ -127,7 +131,7 @@ def run_gather(in_shards, in_contacts, in_json, friction, out_grasps, out_stats,
         want = switching.shard_spans(n, d, len(in_shards))
         if spans != want:
             raise ValueError(f"the shards cover {spans}, not {want}")
-        counts = switching.HingeCounts(n, d, sum(sizes))
+        counts = hinges.HingeCounts(n, d, sum(sizes))
         for path in in_shards:
             with np.load(path) as z:
                 counts.add(z["grasps"])
