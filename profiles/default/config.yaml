@@ -9,5 +9,6 @@ printshellcmds: false
 latency-wait: 5
 # Snakemake re-runs its job selection once per rate-limit timespan besides every job's end
 # (the default 100/1s: every second, over every waiting job's inputs and resources); on
-# the YCB set that loop kept 38 % of a core busy. Jobs still start as soon as others end.
-max-jobs-per-timespan: 1000/30s
+# the YCB set that loop kept 38 % of a core busy. Jobs still start as soon as others end;
+# a run ends up to one timespan after its last job (the timer's thread), so it stays short.
+max-jobs-per-timespan: 500/5s
