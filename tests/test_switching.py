@@ -6,6 +6,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
 from regrasp import closure, contact, hinges, shapes, switching
+from regrasp.kernels import enumerate as _enumerate
 
 
 def brute_graph(points, normals, mu=0.5, **kw):
@@ -143,7 +144,8 @@ def test_streamed_hinge_counts_equal_the_hinge_groups(name, dim, n, blocks):
     for a, b in zip(cuts[:-1], cuts[1:]):
         hc.degrees(graph.grasps[a:b])
     groups = hinges.HingeGroups(graph.grasps, n)
-    ref_labels, ref_sizes = hinges.components(groups, k)
+    ref_labels, ref_sizes = hinges.rank_roots(
+        _enumerate.union_find_components(groups.members, groups.starts, k))
     assert np.array_equal(labels, ref_labels) and np.array_equal(sizes, ref_sizes)
     deg = groups.degrees()
     st = hc.stats()

@@ -116,31 +116,6 @@ class HingeGroups:
         return np.concatenate(out), np.concatenate(rel)
 
 
-def components(groups, k):
-    """Connected components of the switching graph.
-
-    Parameters
-    ----------
-    groups : HingeGroups
-    k : int
-        Grasps.
-
-    Returns
-    -------
-    labels : (k,) int32
-        Component of every grasp; 0 is the largest, ties broken by the
-        smallest grasp id.
-    sizes : (C,) int64
-        Grasps per component, descending.
-    """
-    from .kernels import enumerate as _enumerate
-
-    if k == 0:
-        return np.zeros(0, np.int32), np.zeros(0, np.int64)
-    root = _enumerate.union_find_components(groups.members, groups.starts, k)
-    return rank_roots(root)
-
-
 def rank_roots(root):
     """Component labels from union-find roots: 0 the largest, ties by the smallest member.
 
