@@ -31,3 +31,8 @@ rule all:
 
 onsuccess:
     report_rejected()
+    stop_timers()
+
+
+onerror:
+    stop_timers()

@@ -418,6 +418,29 @@ def test_convex_parts_cover_an_l_prism():
         np.testing.assert_array_equal(a.vertices, b.vertices)
 
 
+def test_convex_parts_do_not_depend_on_coacd_threads(tmp_path):
+    """The segment job gives CoACD its own thread count (OMP_NUM_THREADS): the parts must be
+    the same whatever the count, bit for bit."""
+    import os
+    import subprocess
+    import sys
+
+    path = tmp_path / "l.ply"
+    lprism().export(path)
+    code = ("import sys, numpy as np, trimesh; from regrasp import mesh as M; "
+            "parts = M.convex_parts(trimesh.load(sys.argv[1], process=False), threshold=0.05, "
+            "seed=3); np.savez(sys.argv[2], *[p.vertices for p in parts])")
+    out = {}
+    for threads in (1, 2):
+        out[threads] = tmp_path / f"parts{threads}.npz"
+        subprocess.run([sys.executable, "-c", code, str(path), str(out[threads])], check=True,
+                       env=dict(os.environ, OMP_NUM_THREADS=str(threads)))
+    with np.load(out[1]) as a, np.load(out[2]) as b:
+        assert len(a.files) >= 2 and a.files == b.files
+        for k in a.files:
+            np.testing.assert_array_equal(a[k], b[k])
+
+
 def test_convex_parts_of_a_convex_mesh_is_itself():
     box = shapes.mesh("box")
     parts = M.convex_parts(box)

@@ -10,5 +10,5 @@ latency-wait: 5
 # Snakemake re-runs its job selection once per rate-limit timespan besides every job's end
 # (the default 100/1s: every second, over every waiting job's inputs and resources); on
 # the YCB set that loop kept 38 % of a core busy. Jobs still start as soon as others end;
-# a run ends up to one timespan after its last job (the timer's thread), so it stays short.
+# the Snakefile cancels the last pending wake-up when the run ends (else it would wait for it).
 max-jobs-per-timespan: 500/5s

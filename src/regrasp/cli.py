@@ -312,10 +312,9 @@ def cmd_plan(args):
 def _plan_with_slides(args, graph, queries):
     """``regrasp plan --mesh``: slides on the mesh, then the pipeline's own answers."""
     import pyarrow as pa
-    import pyarrow.parquet as pq
 
     from . import answers, contact, surface, tables
-    from .files import read_mesh
+    from .files import read_mesh_arrays, read_parquet
     from .sliding import edges, plan as splan
 
     source = graph.params.get("source")
@@ -326,15 +325,14 @@ def _plan_with_slides(args, graph, queries):
     if not os.path.exists(args.mesh):
         raise UserError(f"{args.mesh}: no such file")
     points, normals, center, radius = tables.read_contacts(source)
-    ct = pq.read_table(source)
+    ct = read_parquet(source)
     if "face" not in ct.column_names:
         raise UserError(f"{source}: no 'face' column: --mesh needs contacts sampled from the "
                         "mesh (the pipeline's contacts table)")
-    mesh = read_mesh(args.mesh)
+    vertices, faces = read_mesh_arrays(args.mesh)
     center, radius = contact.frame(points, center, radius)
     try:
-        surf = surface.Surface(np.asarray(mesh.vertices), np.asarray(mesh.faces), points,
-                               ct["face"].to_numpy())
+        surf = surface.Surface(vertices, faces, points, ct["face"].to_numpy())
         cfg = {"neighbours": args.neighbours, "radius": args.radius, "step": args.step}
         sp, e, st = edges.build(graph, surf, normals, cfg, graph.params, center, radius,
                                 not args.no_spare_finger)

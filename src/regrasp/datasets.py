@@ -51,7 +51,7 @@ def add_ycb(name, folder, target_faces=2000, overwrite=False):
         The path written.
     """
     from . import mesh as meshmod
-    from .tables import atomic_write
+    from .files import atomic_write
 
     src = ycb_path(name)
     stem = os.path.splitext(os.path.basename(src))[0]

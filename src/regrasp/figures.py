@@ -20,12 +20,14 @@ def _plt():
 
 
 def _surface(ax, mesh, alpha=0.15):
-    tri = mesh.triangles
+    vertices, faces = mesh
+    tri = vertices[faces]
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
     ax.add_collection3d(Poly3DCollection(tri, facecolor=(0.6, 0.65, 0.75, alpha),
                                          edgecolor=(0.4, 0.45, 0.55, 0.05), linewidths=0.2))
-    lo, hi = mesh.bounds
+    used = vertices[np.unique(faces)] if len(faces) else vertices
+    lo, hi = used.min(axis=0), used.max(axis=0)
     c = (lo + hi) / 2
     r = (hi - lo).max() / 2
     for set_lim, k in ((ax.set_xlim, 0), (ax.set_ylim, 1), (ax.set_zlim, 2)):
@@ -53,8 +55,7 @@ def object_figure(name, mesh_path, contacts_path, plans_path, status, out_png, m
     max_steps : int
         Steps of the plan drawn (the longest plan found is chosen).
     """
-    import pyarrow.parquet as pq
-    import trimesh
+    from .files import read_mesh_arrays, read_parquet
 
     plt = _plt()
     if status.get("status") != "ok":
@@ -64,11 +65,11 @@ def object_figure(name, mesh_path, contacts_path, plans_path, status, out_png, m
         fig.savefig(out_png, dpi=80)
         plt.close(fig)
         return
-    mesh = trimesh.load(mesh_path, force="mesh", process=False)
-    ct = pq.read_table(contacts_path).to_pandas()
+    mesh = read_mesh_arrays(mesh_path)
+    ct = read_parquet(contacts_path).to_pandas()
     pts = ct[["x", "y", "z"]].to_numpy()
-    plans = pq.read_table(plans_path).to_pandas()
-    samples = pq.read_table(paths_path).to_pandas() if paths_path else None
+    plans = read_parquet(plans_path).to_pandas()
+    samples = read_parquet(paths_path).to_pandas() if paths_path else None
     steps = []
     if len(plans):
         lengths = plans.groupby("query")["step"].max()
@@ -123,12 +124,13 @@ def overview_figure(summary_path, queries_paths, out_png):
     out_png : str
     """
     import pandas as pd
-    import pyarrow.parquet as pq
+
+    from .files import read_parquet
 
     plt = _plt()
-    summary = pq.read_table(summary_path).to_pandas()
+    summary = read_parquet(summary_path).to_pandas()
     okd = summary[summary["status"] == "ok"]
-    qs = [pq.read_table(p).to_pandas() for p in queries_paths]
+    qs = [read_parquet(p).to_pandas() for p in queries_paths]
     qs = pd.concat(qs) if qs else pd.DataFrame({"found": [], "switches": []})
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
     names = okd["object"].tolist()

@@ -1,15 +1,55 @@
 """The small files between stages: JSON statuses, meshes (PLY) and face labels (NPZ).
 
-Every writer goes through :func:`regrasp.tables.atomic_write` (a temporary
+Every writer goes through :func:`atomic_write` (a temporary
 file beside the target, renamed into place), so a killed job never leaves a
 partial file. Parquet tables have their own writer in :mod:`regrasp.tables`.
+
+Two readers spare a job an import it does not need (each job is a new process):
+:func:`read_parquet` (``pyarrow.parquet.read_table`` imports ``pyarrow.dataset``,
+about 0.4 s) and :func:`read_mesh_arrays` (trimesh takes 0.7 s to import).
 """
 
 import json
+import os
+import tempfile
 
 import numpy as np
 
-from .tables import atomic_write, json_default
+
+def atomic_write(path, write):
+    """Call ``write(tmp)`` on a temporary file beside ``path``, then rename it to ``path``.
+
+    The temporary name starts with ``.tmp-`` and ends with ``.tmp`` (never
+    ``.parquet``: a job killed mid-write leaves it behind, and a glob such as
+    ``results/<table>/*/*.parquet`` must not pick it up). On any failure it is
+    removed and an existing ``path`` is left untouched. The result gets the
+    usual mode for the umask (mkstemp makes 0600).
+    """
+    path = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".tmp-{os.path.basename(path)}-", suffix=".tmp",
+                               dir=folder)
+    os.close(fd)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def json_default(value):
+    """numpy scalars and arrays as JSON values (``json.dump(..., default=json_default)``)."""
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"cannot write {type(value).__name__} as JSON")
 
 
 def write_json(path, data):
@@ -44,6 +84,87 @@ def read_mesh(path):
     import trimesh
 
     return trimesh.load(path, force="mesh", process=False)
+
+
+#: PLY scalar types (the names of the PLY 1.0 specification and their aliases)
+_PLY_TYPES = {"char": "i1", "uchar": "u1", "short": "i2", "ushort": "u2", "int": "i4",
+              "uint": "u4", "float": "f4", "double": "f8", "int8": "i1", "uint8": "u1",
+              "int16": "i2", "uint16": "u2", "int32": "i4", "uint32": "u4",
+              "float32": "f4", "float64": "f8"}
+
+
+def read_mesh_arrays(path):
+    """Vertices ``(v, 3)`` float64 and triangles ``(f, 3)`` int64 of a mesh file.
+
+    The binary little-endian PLY that :func:`write_mesh` writes (scalar vertex
+    properties, one list of 3 indices per face) is read with numpy; any other file
+    goes through :func:`read_mesh`. Both give the same arrays.
+    """
+    with open(path, "rb") as f:
+        head = f.read(4096)
+        end = head.find(b"end_header\n")
+        parsed = _ply_layout(head[:end].decode("ascii", "replace").splitlines()) \
+            if head.startswith(b"ply\n") and end > 0 else None
+        if parsed is not None:
+            vdtype, nv, fdtype, nf = parsed
+            f.seek(end + len(b"end_header\n"))
+            data = f.read()
+            vbytes = vdtype.itemsize * nv
+            if len(data) == vbytes + fdtype.itemsize * nf:
+                v = np.frombuffer(data, vdtype, nv)
+                fc = np.frombuffer(data, fdtype, nf, offset=vbytes)
+                if (fc["n"] == 3).all():
+                    vertices = np.column_stack([v["x"], v["y"], v["z"]]).astype(np.float64)
+                    return vertices, fc["i"].astype(np.int64).reshape(-1, 3)
+    mesh = read_mesh(path)
+    return (np.asarray(mesh.vertices, dtype=np.float64).reshape(-1, 3),
+            np.asarray(mesh.faces, dtype=np.int64).reshape(-1, 3))
+
+
+def _ply_layout(lines):
+    """(vertex dtype, vertices, face dtype, faces) of a binary little-endian PLY header
+    with a vertex element of scalars and a face element of one index list; else None."""
+    if len(lines) < 2 or lines[1].split() != ["format", "binary_little_endian", "1.0"]:
+        return None
+    elements = []  # [name, count, [(field, type) ...]]
+    for line in lines[2:]:
+        words = line.split()
+        if not words or words[0] in ("comment", "obj_info"):
+            continue
+        if words[0] == "element" and len(words) == 3 and words[2].isdigit():
+            elements.append([words[1], int(words[2]), []])
+        elif words[0] == "property" and elements:
+            elements[-1][2].append(words[1:])
+        else:
+            return None
+    if [e[0] for e in elements] != ["vertex", "face"]:
+        return None
+    (_, nv, vprops), (_, nf, fprops) = elements
+    vfields = []
+    for prop in vprops:
+        if len(prop) != 2 or prop[0] not in _PLY_TYPES:
+            return None
+        vfields.append((prop[1], "<" + _PLY_TYPES[prop[0]]))
+    names = [name for name, _ in vfields]
+    if not {"x", "y", "z"} <= set(names) or len(set(names)) != len(names):
+        return None
+    if len(fprops) != 1 or len(fprops[0]) != 4 or fprops[0][0] != "list" \
+            or fprops[0][1] not in _PLY_TYPES or fprops[0][2] not in _PLY_TYPES:
+        return None
+    fdtype = np.dtype([("n", "<" + _PLY_TYPES[fprops[0][1]]),
+                       ("i", "<" + _PLY_TYPES[fprops[0][2]], (3,))])
+    return np.dtype(vfields), nv, fdtype, nf
+
+
+def read_parquet(path, columns=None):
+    """One Parquet file as an Arrow table, with its schema's metadata."""
+    import pyarrow.parquet as pq
+
+    f = pq.ParquetFile(path)
+    try:
+        return f.read(columns=columns)
+    finally:
+        f.close()
 
 
 def write_labels(path, face_part, face_facet, part_faces):

@@ -8,11 +8,11 @@ the versions of the packages that made the table.
 
 import json
 import os
-import tempfile
 
 import numpy as np
 
 from . import __version__
+from .files import atomic_write, json_default, read_parquet
 
 
 def _pa():
@@ -200,42 +200,6 @@ def _metadata(table_schema, params):
     return meta
 
 
-def atomic_write(path, write):
-    """Call ``write(tmp)`` on a temporary file beside ``path``, then rename it to ``path``.
-
-    The temporary name starts with ``.tmp-`` and ends with ``.tmp`` (never
-    ``.parquet``: a job killed mid-write leaves it behind, and a glob such as
-    ``results/<table>/*/*.parquet`` must not pick it up). On any failure it is
-    removed and an existing ``path`` is left untouched. The result gets the
-    usual mode for the umask (mkstemp makes 0600).
-    """
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".tmp-{os.path.basename(path)}-", suffix=".tmp",
-                               dir=folder)
-    os.close(fd)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
-def json_default(value):
-    """numpy scalars and arrays as JSON values (``json.dump(..., default=json_default)``)."""
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    raise TypeError(f"cannot write {type(value).__name__} as JSON")
-
-
 def read_params(path):
     """The ``regrasp.params`` metadata of a Parquet file (empty dict if none)."""
     import pyarrow.parquet as pq
@@ -327,11 +291,9 @@ def read_contacts(path):
         With the file's name and the reason: unreadable file, missing
         columns, point ids that are not 0..n-1.
     """
-    import pyarrow.parquet as pq
-
     path = os.fspath(path)
     try:
-        table = pq.read_table(path)
+        table = read_parquet(path)
     except FileNotFoundError:
         raise ValueError(f"{path}: no such file") from None
     except Exception as exc:  # pyarrow raises several types for bad files
@@ -405,13 +367,11 @@ def read_graph(grasps_path, stats_path):
         Naming the file and what is wrong: unreadable, missing columns, not
         one stats row, rows of the wrong length, contact ids out of range.
     """
-    import pyarrow.parquet as pq
-
     from . import switching
 
     try:
-        gt = pq.read_table(grasps_path)
-        st = pq.read_table(stats_path)
+        gt = read_parquet(grasps_path)
+        st = read_parquet(stats_path)
     except Exception as exc:  # pyarrow raises several types for bad files
         folder = os.path.dirname(os.fspath(grasps_path)) or "."
         raise ValueError(f"{folder}: unreadable graph tables ({exc})") from None
@@ -452,9 +412,7 @@ def facets_table(normals, areas, polygons):
 
 def read_facets(path):
     """The inward normals (f, 3) and vertex rings (list of (v, 3)) of a ``facets`` table."""
-    import pyarrow.parquet as pq
-
-    t = pq.read_table(path).to_pydict()
+    t = read_parquet(path).to_pydict()
     normals = np.column_stack([t["nx"], t["ny"], t["nz"]]).astype(np.float64).reshape(-1, 3)
     return normals, [np.asarray(v, dtype=np.float64).reshape(-1, 3) for v in t["vertices"]]
 

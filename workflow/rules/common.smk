@@ -100,14 +100,25 @@ def user_facet_queries(wildcards):
     return [path] if os.path.exists(path) else []
 
 
+def stop_timers():
+    """Cancel the timers Snakemake's scheduler left behind (``threading.Timer``, one per
+    pass of its loop, each a wake-up ``max-jobs-per-timespan`` later): they are not daemon
+    threads, so the finished run would wait for the last one (up to 5 s) before exiting."""
+    import threading
+
+    for thread in threading.enumerate():
+        if isinstance(thread, threading.Timer):
+            thread.cancel()
+
+
 def report_rejected():
     """Name the rejected objects at the end of the run."""
-    import pyarrow.parquet as pq
+    from regrasp.files import read_parquet
 
     path = f"{RESULTS}/summary.parquet"
     if not os.path.exists(path):
         return
-    t = pq.read_table(path, columns=["object", "status", "reason"]).to_pylist()
+    t = read_parquet(path, columns=["object", "status", "reason"]).to_pylist()
     bad = [r for r in t if r["status"] != "ok"]
     good = len(t) - len(bad)
     print(f"regrasp: {good} object(s) processed, {len(bad)} rejected", file=sys.stderr)

@@ -17,6 +17,8 @@ rule continuous:
         continuous=config["continuous"],
         friction=config["friction"],
         seed=config["seed"],
+    # right after its segment (see segment)
+    priority: 2
     threads: 1
     resources:
         **needs("continuous", facet_budget),

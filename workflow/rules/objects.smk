@@ -7,6 +7,8 @@ rule load:
     output:
         mesh=f"{RESULTS}/objects/{{name}}/loaded.ply",
         status=f"{RESULTS}/objects/{{name}}/load.json",
+    # load and decimate unlock every other job of an object (docs/design.md, job order)
+    priority: 3
     threads: 1
     resources:
         **needs("load", file_size(0)),
@@ -29,6 +31,7 @@ rule decimate:
         status=f"{RESULTS}/objects/{{name}}/decimate.json",
     params:
         target_faces=config["mesh"]["target_faces"],
+    priority: 3
     threads: 1
     resources:
         **needs("decimate", file_size("mesh")),
@@ -54,7 +57,8 @@ rule segment:
         status=f"{RESULTS}/objects/{{name}}/segment.json",
     params:
         segment={**config["segment"], "seed": config["seed"]},
-    # CoACD is the longest job of most objects: started first, it keeps both cores busy
+    # CoACD and the continuous graph are an object's longest single-thread chain: started
+    # first, the discrete chains fill the cores around them
     priority: 2
     threads: 1
     resources:

@@ -1,7 +1,11 @@
 """Snakemake script: convex parts and planar facets (regrasp.stages.segment)."""
+import os
 import sys
 
 sys.stderr = open(snakemake.log[0], "w", buffering=1)  # noqa: F821
+# CoACD's OpenMP loops take every core unless told; the job has `threads` of them (the
+# parts do not depend on the number)
+os.environ["OMP_NUM_THREADS"] = str(snakemake.threads)  # noqa: F821
 from regrasp.stages import segment  # noqa: E402
 
 out = snakemake.output

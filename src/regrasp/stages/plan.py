@@ -5,7 +5,7 @@ import time
 import numpy as np
 
 from .. import tables
-from ..files import read_json, read_npz
+from ..files import read_json, read_npz, read_parquet
 from ..status import guard
 
 
@@ -79,12 +79,10 @@ def slide_graph(graph, arrays, in_contacts, slides_cfg, hand_cfg, contacts):
     ``contacts`` are the ``contacts`` table's points, normals, centre and radius (read by
     the caller); their faces are read here.
     """
-    import pyarrow.parquet as pq
-
     from ..sliding import edges, paths, plan
 
     points, normals, center, radius = contacts
-    face = pq.read_table(in_contacts, columns=["face"])["face"].to_numpy()
+    face = read_parquet(in_contacts, columns=["face"])["face"].to_numpy()
     sp = paths.SlidePaths.from_arrays(arrays, points, normals, face, arrays["face_normals"],
                                       slides_cfg["step"], graph.params, center, radius)
     e = edges.SlideEdges(arrays["a"], arrays["b"], arrays["path"], 0, len(graph.grasps))

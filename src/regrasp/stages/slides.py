@@ -1,10 +1,8 @@
 """Stage ``slides``: finger slides on the decimated mesh for the contact set (docs/design.md §9)."""
 
-import numpy as np
-
 from .. import tables
 from ..errors import Rejected
-from ..files import read_json, read_mesh, write_npz
+from ..files import read_json, read_mesh_arrays, read_parquet, write_npz
 from ..progress import Progress
 from ..status import guard
 
@@ -18,13 +16,11 @@ def run(in_mesh, in_contacts, in_grasps, in_stats, in_json, slides_cfg, hand_cfg
     library (or contacts are off it) the slides are rejected with the reason; the
     graph's results stand, and plans use switches only.
     """
-    import pyarrow.parquet as pq
-
     from .. import surface as surface_mod
     from ..sliding import edges as edges_mod
 
     status = read_json(in_json)
-    graph_stats = pq.read_table(in_stats)
+    graph_stats = read_parquet(in_stats)
 
     def write_stats(row):
         t = graph_stats
@@ -43,16 +39,15 @@ def run(in_mesh, in_contacts, in_grasps, in_stats, in_json, slides_cfg, hand_cfg
         return
 
     def work():
-        mesh = read_mesh(in_mesh)
-        ct = pq.read_table(in_contacts)
+        vertices, faces = read_mesh_arrays(in_mesh)
+        ct = read_parquet(in_contacts)
         points, normals, center, radius = tables.read_contacts(in_contacts)
         if "face" not in ct.column_names:
             raise Rejected("no 'face' column: contacts must come from the mesh", in_contacts)
         face = ct["face"].to_numpy()
         graph = tables.read_graph(in_grasps, in_stats)
         try:
-            surf = surface_mod.Surface(np.asarray(mesh.vertices), np.asarray(mesh.faces),
-                                       points, face)
+            surf = surface_mod.Surface(vertices, faces, points, face)
             with Progress("slides", 0, "paths") as bar:
                 sp, e, row = edges_mod.build(graph, surf, normals, slides_cfg, graph.params,
                                              center, radius, hand_cfg["spare_finger"],

@@ -1,0 +1,112 @@
+"""The small files between stages (regrasp.files): the fast mesh and Parquet readers.
+
+Both readers must give exactly what the general ones give (trimesh, ``pq.read_table``)
+and spare the import those need; atomic writes are tested in test_status.py.
+"""
+
+import subprocess
+import sys
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+import trimesh
+
+from regrasp import files, tables
+
+
+def _meshes():
+    rng = np.random.default_rng(3)
+    sphere = trimesh.creation.icosphere(subdivisions=2)
+    box = trimesh.creation.box((1.0, 2.0, 3.0))
+    _ = box.vertex_normals  # cached: the PLY gets nx, ny, nz vertex properties
+    loose = trimesh.Trimesh(rng.normal(size=(9, 3)), [[0, 1, 2], [2, 3, 4]], process=False)
+    big = trimesh.Trimesh(rng.normal(size=(40_000, 3)) * 1e3,
+                          rng.integers(0, 40_000, size=(70_000, 3)), process=False)
+    return {"sphere": sphere, "box_with_normals": box, "unreferenced": loose, "big": big,
+            "empty": None}
+
+
+@pytest.mark.parametrize("name", list(_meshes()))
+def test_read_mesh_arrays_equals_trimesh_on_written_meshes(tmp_path, name):
+    path = tmp_path / f"{name}.ply"
+    files.write_mesh(path, _meshes()[name])
+    v, f = files.read_mesh_arrays(path)
+    ref = trimesh.load(path, force="mesh", process=False)
+    assert v.dtype == np.float64 and f.dtype == np.int64
+    assert v.shape == (len(ref.vertices), 3) and f.shape == (len(ref.faces), 3)
+    np.testing.assert_array_equal(v, np.asarray(ref.vertices, dtype=np.float64))
+    np.testing.assert_array_equal(f, np.asarray(ref.faces, dtype=np.int64))
+
+
+def _other_files(tmp_path):
+    sphere = trimesh.creation.icosphere(subdivisions=1)
+    out = {}
+    out["ascii.ply"] = trimesh.exchange.ply.export_ply(sphere, encoding="ascii")
+    out["mesh.stl"] = trimesh.exchange.stl.export_stl(sphere)
+    quads = (b"ply\nformat binary_little_endian 1.0\nelement vertex 4\nproperty float x\n"
+             b"property float y\nproperty float z\nelement face 1\n"
+             b"property list uchar int vertex_indices\nend_header\n"
+             + np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], "<f4").tobytes()
+             + np.array([4], "u1").tobytes() + np.array([0, 1, 2, 3], "<i4").tobytes())
+    out["quad.ply"] = quads
+    paths = {}
+    for name, data in out.items():
+        paths[name] = tmp_path / name
+        paths[name].write_bytes(data)
+    return paths
+
+
+def test_read_mesh_arrays_falls_back_to_trimesh_for_other_files(tmp_path):
+    for name, path in _other_files(tmp_path).items():
+        v, f = files.read_mesh_arrays(path)
+        ref = trimesh.load(path, force="mesh", process=False)
+        np.testing.assert_array_equal(v, np.asarray(ref.vertices, dtype=np.float64), err_msg=name)
+        np.testing.assert_array_equal(f, np.asarray(ref.faces, dtype=np.int64), err_msg=name)
+
+
+def test_read_mesh_arrays_does_not_trust_a_truncated_ply(tmp_path):
+    path = tmp_path / "sphere.ply"
+    files.write_mesh(path, trimesh.creation.icosphere(subdivisions=2))
+    data = path.read_bytes()
+    cut = tmp_path / "cut.ply"
+    cut.write_bytes(data[:-7])
+    # the fast path needs the exact size; the fallback reads (or rejects) it as trimesh does
+    try:
+        ref = trimesh.load(cut, force="mesh", process=False)
+    except Exception as exc:
+        with pytest.raises(type(exc)):
+            files.read_mesh_arrays(cut)
+    else:
+        v, f = files.read_mesh_arrays(cut)
+        np.testing.assert_array_equal(f, np.asarray(ref.faces, dtype=np.int64))
+
+
+def test_read_parquet_equals_read_table(tmp_path):
+    folder = tmp_path / "contacts" / "object=thing"  # a hive-style folder, as in results/
+    path = folder / "part-0.parquet"
+    rng = np.random.default_rng(0)
+    pts, nrm = rng.normal(size=(12, 3)), rng.normal(size=(12, 3))
+    t = tables.contacts_table(pts, nrm, extra={"face": np.arange(12, dtype=np.int64)},
+                              center=np.zeros(3), radius=2.0)
+    tables.write_table(t, path, params={"count": 12})
+    got = files.read_parquet(path)
+    ref = pq.read_table(path)
+    assert got.equals(ref) and got.schema.equals(ref.schema, check_metadata=True)
+    assert "object" not in got.column_names
+    assert files.read_parquet(path, columns=["face"]).equals(pq.read_table(path, columns=["face"]))
+    assert tables.read_params(path) == {"count": 12}
+
+
+def test_readers_spare_their_imports(tmp_path):
+    path = tmp_path / "m.ply"
+    files.write_mesh(path, trimesh.creation.icosphere(subdivisions=1))
+    table = tmp_path / "t.parquet"
+    pq.write_table(pa.table({"a": [1, 2]}), table)
+    code = ("import sys; from regrasp import files; files.read_mesh_arrays(sys.argv[1]); "
+            "files.read_parquet(sys.argv[2]); "
+            "print(sorted(m for m in ('trimesh', 'pyarrow.dataset') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code, str(path), str(table)],
+                         capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
