@@ -11,7 +11,7 @@ PKG = REPO / "src" / "regrasp"
 
 #: docs/design.md §4: a module may import its own layer and the layers below.
 LAYERS = {
-    0: {"constants", "errors", "formats", "progress", "resources", "__init__"},
+    0: {"constants", "errors", "formats", "progress", "resources", "settings", "__init__"},
     1: {"kernels"},
     2: {"contact", "closure", "hinges", "switching", "search", "lp", "polygon", "continuous", "slide",
         "mesh", "shapes", "surface", "sliding"},

@@ -53,6 +53,9 @@ def read_points(path, k):
         ends = []
         for role in ("start", "goal"):
             sel = rows[rows["role"] == role]
+            if len(sel) > k and len(sel) % k == 0:
+                raise ValueError(f"{path}: query id {q} is used by more than one query "
+                                 f"({len(sel)} {role} points)")
             if len(sel) != k:
                 raise ValueError(f"{path}: query {q} needs {k} {role} points, got {len(sel)}")
             ends.append(sel[["x", "y", "z"]].to_numpy(dtype=np.float64))

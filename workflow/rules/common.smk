@@ -2,11 +2,10 @@
 import os
 import sys
 
-import jsonschema
 from snakemake.exceptions import WorkflowError
 from snakemake.utils import validate
 
-from regrasp import discovery, formats, queries, resources
+from regrasp import discovery, formats, queries, resources, settings
 
 
 def _typed(value, spec):
@@ -42,17 +41,13 @@ def _validate_config():
             config[key] = _typed(config[key], props[key])
     try:
         validate(config, schema, set_default=True)
-    except WorkflowError as exc:
-        # name the key: re-run jsonschema for the deepest, most relevant error
-        import yaml
-
+    except WorkflowError:
+        # name the key: the deepest, most relevant error
         with open(schema) as f:
-            errors = list(jsonschema.Draft202012Validator(yaml.safe_load(f)).iter_errors(config))
-        if not errors:
+            message = settings.bad_value(config, yaml.safe_load(f))
+        if message is None:
             raise
-        err = jsonschema.exceptions.best_match(errors)
-        key = ".".join(str(p) for p in err.absolute_path) or "(top level)"
-        raise WorkflowError(f"config.yaml: bad value for '{key}': {err.message}") from None
+        raise WorkflowError(message) from None
 
 
 _validate_config()

@@ -7,7 +7,7 @@ larger target, and the input is kept when no attempt is accepted.
 
 import numpy as np
 
-from .repair import _clean, _fix_winding, _is_closed
+from .repair import _clean, _fix_winding, _is_closed, unit_frame
 
 #: Decimation: attempts (the target grows by ``DECIMATE_GROWTH`` each time) and
 #: the largest relative change of volume accepted.
@@ -54,11 +54,13 @@ def decimate(mesh, target_faces, volume_rtol=None):
     n = len(mesh.faces)
     if n <= target:
         return mesh.copy(), f"kept {n} faces (at or below the target {target})"
-    volume = float(mesh.volume)
+    # in a frame of unit size, like the repair: the result does not depend on the units
+    center, size = unit_frame(mesh.vertices)
+    volume = float(mesh.volume) / size**3
     bodies = int(mesh.body_count)
     rtol = DECIMATE_VOLUME_RTOL if volume_rtol is None else float(volume_rtol)
     source = o3d.geometry.TriangleMesh(
-        o3d.utility.Vector3dVector(np.asarray(mesh.vertices, dtype=np.float64)),
+        o3d.utility.Vector3dVector((np.asarray(mesh.vertices, dtype=np.float64) - center) / size),
         o3d.utility.Vector3iVector(np.asarray(mesh.faces, dtype=np.int32)))
     attempt, why = target, ""
     for _ in range(DECIMATE_TRIES):
@@ -79,6 +81,7 @@ def decimate(mesh, target_faces, volume_rtol=None):
             note = f"decimated {n} -> {len(result.faces)} faces"
             if attempt != target:
                 note += f" (target {target} failed, used {attempt})"
+            result.vertices = result.vertices * size + center
             return result, note
         attempt = int(np.ceil(attempt * DECIMATE_GROWTH))
         if attempt >= n:

@@ -161,11 +161,20 @@ def _one_line(exc):
 
 
 def _read_mesh(path, ext):
-    """Vertices and faces of a mesh file, as stored (no processing)."""
+    """Vertices and faces of a mesh file, as stored (no processing).
+
+    Files the mesh refers to (an OBJ's materials, a glTF's buffers and images) are read
+    only from the mesh's own folder (:func:`_folder_resolver`); an OBJ's face indices are
+    checked first (trimesh would take an index 0 for the last vertex).
+    """
     import trimesh
 
+    if ext == "obj":
+        _check_obj_indices(path)
     try:
-        geom = trimesh.load(path, file_type=ext, process=False)
+        geom = trimesh.load(path, file_type=ext, process=False, resolver=_folder_resolver(path))
+    except Rejected:
+        raise
     except Exception as exc:  # readers raise anything on a bad file
         raise Rejected(f"unreadable ({_one_line(exc)})") from None
     if isinstance(geom, trimesh.Scene):
@@ -180,6 +189,54 @@ def _read_mesh(path, ext):
         raise Rejected("unreadable: no vertices found")
     faces = faces.reshape(-1, 3)
     return vertices, faces
+
+
+def _folder_resolver(path):
+    """A trimesh resolver that reads only files inside ``path``'s folder.
+
+    A reference that leads out of it (``../``, an absolute path, a symbolic link) raises
+    :class:`Rejected`; trimesh skips optional files it cannot get (materials, textures),
+    and a glTF buffer outside rejects the object.
+    """
+    import pathlib
+
+    import trimesh
+
+    folder = pathlib.Path(path).resolve().parent
+
+    class FolderResolver(trimesh.resolvers.FilePathResolver):
+        def get(self, name):
+            target = (folder / str(name).strip()).resolve()
+            if not target.is_relative_to(folder):
+                raise Rejected(f"refers to a file outside its folder ({str(name)!r})")
+            return super().get(name)
+
+    return FolderResolver(str(path))
+
+
+def _check_obj_indices(path):
+    """Reject an OBJ whose face indices are 0 or beyond its vertices (either sign)."""
+    vertices, worst = 0, None
+    with open(path, "rb") as f:
+        for line in f:
+            head = line[:2]
+            if head == b"v " or head == b"v\t":
+                vertices += 1
+            elif head == b"f " or head == b"f\t":
+                for token in line.split()[1:]:
+                    try:
+                        i = int(token.split(b"/")[0])
+                    except ValueError:
+                        raise Rejected(f"unreadable: face index {token.decode(errors='replace')!r} "
+                                       "is not an integer") from None
+                    if i == 0 or abs(i) > vertices:
+                        worst = i
+                        break
+            if worst is not None:
+                break
+    if worst is not None:
+        raise Rejected(f"unreadable: face index {worst} is out of range (OBJ indices count "
+                       f"from 1, or back from -1, over the {vertices} vertices before it)")
 
 
 def _read_cloud(path, ext):

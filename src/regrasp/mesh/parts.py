@@ -9,6 +9,7 @@ import numpy as np
 
 from ..errors import Rejected
 from .cloud import _convex_hull
+from .repair import unit_frame
 
 #: A face centre within ``PART_CONTAIN_RTOL * diagonal`` outside a part is in it.
 PART_CONTAIN_RTOL = 1e-3
@@ -58,8 +59,10 @@ def convex_parts(mesh, threshold=0.05, max_convex_hull=-1, preprocess_mode="auto
     if len(mesh.faces) == 0:
         raise ValueError("mesh has no faces")
     coacd.set_log_level("off")
+    # in a frame of unit size (see repair.unit_frame), the parts put back after
+    center, size = unit_frame(mesh.vertices)
     result = coacd.run_coacd(
-        coacd.Mesh(np.asarray(mesh.vertices, dtype=np.float64),
+        coacd.Mesh((np.asarray(mesh.vertices, dtype=np.float64) - center) / size,
                    np.asarray(mesh.faces, dtype=np.int32)),
         threshold=threshold, max_convex_hull=max_convex_hull,
         preprocess_mode=preprocess_mode, preprocess_resolution=int(preprocess_resolution),
@@ -67,7 +70,7 @@ def convex_parts(mesh, threshold=0.05, max_convex_hull=-1, preprocess_mode="auto
     parts = []
     for v, _ in result:
         try:
-            vertices, faces = _convex_hull(np.asarray(v, dtype=np.float64))
+            vertices, faces = _convex_hull(np.asarray(v, dtype=np.float64) * size + center)
         except Rejected:  # a flat part
             continue
         part = trimesh.Trimesh(vertices, faces, process=True)

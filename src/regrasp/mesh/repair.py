@@ -18,6 +18,32 @@ from ..errors import Rejected
 VOLUME_RTOL = 1e-6
 #: Faces lower than ``DEGENERATE_RTOL * diagonal`` are dropped as degenerate.
 DEGENERATE_RTOL = 1e-9
+#: A mesh may span at most this much (its volume, the cube of it, must stay finite).
+MAX_SIZE = 1e100
+
+
+def unit_frame(vertices):
+    """``(center, size)`` of the bounding box (its centre, its largest side): the repair
+    and the decimation work on ``(vertices - center) / size``, so that their decisions
+    (trimesh's absolute merge tolerance, open3d's quadric costs) do not depend on the
+    units.
+
+    Raises
+    ------
+    Rejected
+        Coordinates spanning more than ``MAX_SIZE`` (the volume would overflow), or all
+        at one point.
+    """
+    vertices = np.asarray(vertices, dtype=np.float64)
+    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+    with np.errstate(over="ignore", invalid="ignore"):
+        center, size = (lo + hi) / 2, float(np.max(hi - lo))
+    if not (np.isfinite(size) and np.isfinite(center).all() and size < MAX_SIZE):
+        raise Rejected(f"coordinates out of range: the mesh spans {float(np.max(hi - lo)):.3g} "
+                       f"(at most {MAX_SIZE:.0e})")
+    if size <= 0.0:
+        raise Rejected("encloses no volume: every vertex is at one point")
+    return center, size
 
 
 def _check_finite(values, what):
@@ -145,6 +171,11 @@ def _fill_small_holes(mesh):
 def _repair(vertices, faces):
     """Repair a triangle soup into its largest closed body.
 
+    The repair runs in a frame of unit size (the bounding box's largest side), then the
+    body is put back: trimesh merges vertices closer than an absolute 1e-8, and in the
+    unit frame every decision is relative, so a mesh in nanometres or in light years is
+    repaired as the same mesh in metres.
+
     Returns
     -------
     mesh : trimesh.Trimesh
@@ -157,8 +188,10 @@ def _repair(vertices, faces):
     _check_finite(vertices, "vertices")
     if len(faces) and (faces.min() < 0 or faces.max() >= len(vertices)):
         raise Rejected("unreadable: face indices out of range")
+    vertices = np.asarray(vertices, dtype=np.float64)
+    center, size = unit_frame(vertices)
     notes = []
-    mesh = trimesh.Trimesh(vertices, faces, process=False)
+    mesh = trimesh.Trimesh((vertices - center) / size, faces, process=False)
     n_v, n_f = len(mesh.vertices), len(mesh.faces)
     _clean(mesh)
     if len(mesh.faces) == 0:
@@ -181,8 +214,8 @@ def _repair(vertices, faces):
         if flat:
             volume, diag = max(flat, key=lambda vd: vd[1])
             raise Rejected(
-                f"encloses no volume: volume {volume:.3g} is ~0 for a bounding-box "
-                f"diagonal of {diag:.3g}"
+                f"encloses no volume: volume {volume * size**3:.3g} is ~0 for a bounding-box "
+                f"diagonal of {diag * size:.3g}"
             )
         raise Rejected(
             f"encloses no volume: not watertight after repair ({open_edges} open or "
@@ -192,11 +225,13 @@ def _repair(vertices, faces):
     dropped = len(bodies) - 1
     if dropped:
         notes.append(
-            f"kept the largest closed body of {len(bodies)} (volume {volumes[best]:.6g}); "
-            f"dropped {len(kept) - 1} smaller closed, {len(flat)} flat and "
-            f"{len(bodies) - len(kept) - len(flat)} open bodies"
+            f"kept the largest closed body of {len(bodies)} (volume "
+            f"{volumes[best] * size**3:.6g}); dropped {len(kept) - 1} smaller closed, "
+            f"{len(flat)} flat and {len(bodies) - len(kept) - len(flat)} open bodies"
         )
-    return kept[best], dropped, notes
+    body = kept[best]
+    body.vertices = body.vertices * size + center
+    return body, dropped, notes
 
 
 def _closed_bodies(bodies):

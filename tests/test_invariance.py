@@ -1,0 +1,85 @@
+"""Units and placement do not change what the pipeline finds (a bundled solid, three runs).
+
+The banana in metres, in millimetres (x 1000) and moved by (5, -3, 2): the contacts are the
+same up to that transform, and the grasps, components, queries and plans are identical.
+The mesh is written as OBJ with every digit (an STL's float32 would round the transformed
+coordinates and change the input itself).
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+import trimesh
+
+from test_workflow import Workspace
+
+BANANA = Path(__file__).resolve().parents[1] / "data" / "objects" / "011_banana.stl"
+VARIANTS = {"metres": (1.0, (0.0, 0.0, 0.0)), "millimetres": (1000.0, (0.0, 0.0, 0.0)),
+            "moved": (1.0, (5.0, -3.0, 2.0))}
+
+
+def _write_obj(path, vertices, faces):
+    lines = [f"v {float(x)!r} {float(y)!r} {float(z)!r}" for x, y, z in vertices]
+    lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in faces]
+    Path(path).write_text("\n".join(lines) + "\n")
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    base = trimesh.load(BANANA, process=False)
+    out = {}
+    for name, (scale, shift) in VARIANTS.items():
+        ws = Workspace(tmp_path_factory.mktemp(name), mesh={"target_faces": 300})
+        _write_obj(ws.dataset / "banana.obj", np.asarray(base.vertices) * scale + shift,
+                   base.faces)
+        ws.run()
+        out[name] = ws
+    return out
+
+
+def _rows(ws, table):
+    return pq.read_table(ws.table(table, "banana")).to_pylist()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["millimetres", "moved"])
+def test_contacts_are_the_same_up_to_the_transform(runs, name):
+    scale, shift = VARIANTS[name]
+    ref, got = _rows(runs["metres"], "contacts"), _rows(runs[name], "contacts")
+    assert len(ref) == len(got) > 0
+    p0 = np.array([[r["x"], r["y"], r["z"]] for r in ref])
+    p1 = np.array([[r["x"], r["y"], r["z"]] for r in got])
+    n0 = np.array([[r["nx"], r["ny"], r["nz"]] for r in ref])
+    n1 = np.array([[r["nx"], r["ny"], r["nz"]] for r in got])
+    size = np.ptp(p0, axis=0).max()
+    assert np.abs((p1 - np.asarray(shift)) / scale - p0).max() < 1e-9 * size
+    assert np.abs(n1 - n0).max() < 1e-9
+    assert [r["face"] for r in ref] == [r["face"] for r in got]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["millimetres", "moved"])
+def test_grasps_components_and_plans_are_identical(runs, name):
+    ref, got = runs["metres"], runs[name]
+    g0, g1 = _rows(ref, "grasps"), _rows(got, "grasps")
+    assert len(g0) > 0
+    assert [(r["points"], r["component"]) for r in g0] == [(r["points"], r["component"])
+                                                          for r in g1]
+    np.testing.assert_allclose([r["score"] for r in g1], [r["score"] for r in g0], rtol=1e-9,
+                               atol=1e-12)
+    for key in ("n_grasps", "n_edges", "n_components", "largest_component"):
+        assert _rows(ref, "stats")[0][key] == _rows(got, "stats")[0][key], key
+    q0, q1 = _rows(ref, "queries"), _rows(got, "queries")
+    same = ("query", "start", "goal", "found", "switches", "source", "slides", "lifts",
+            "verified", "certified")
+    assert [{k: r[k] for k in same} for r in q0] == [{k: r[k] for k in same} for r in q1]
+    steps = ("query", "step", "action", "release", "place", "points", "slide_from", "slide_to",
+             "path")
+    p0, p1 = _rows(ref, "plans"), _rows(got, "plans")
+    assert len(p0) > 0
+    assert [{k: r[k] for k in steps} for r in p0] == [{k: r[k] for k in steps} for r in p1]
+    f0, f1 = _rows(ref, "facet_nodes"), _rows(got, "facet_nodes")
+    assert [(r["facets"], r["component"]) for r in f0] == [(r["facets"], r["component"])
+                                                          for r in f1]
