@@ -38,6 +38,10 @@ graph:
   # jobs per object's graph enumeration (equal rank ranges of the C(count, 4) subsets,
   # joined by one gather job into the same tables); more than 1 for many contacts
   shards: 1
+  # an object whose graph job, a shard of it or its gather would need more memory (GB) or
+  # longer on one core (hours) than this is rejected before it starts, with the estimate
+  max_gb: 16
+  max_hours: 24
 
 friction:
   mu: 0.5

@@ -64,3 +64,35 @@ def test_kernels_take_two_threads_only_for_large_inputs():
     assert resources.threads("slides", grasps=150_000) == 1
     assert resources.threads("slides", grasps=4_645_979) == 2
     assert resources.threads("plan", grasps=10**9) == 1
+
+
+def test_graph_budget_passes_the_defaults_and_the_measured_scales():
+    for count in (12, 60, 300, 400):  # 400 contacts: one job, 8 GB, as measured (2.2 GB peak)
+        assert resources.graph_budget(count, 1, 0.22, 400) is None
+    assert resources.graph_budget(400, 8, 0.22, 400) is None
+
+
+def test_graph_budget_names_the_estimate_and_whether_shards_help():
+    over = resources.graph_budget(1000, 1, 0.22, 400)
+    assert over.startswith("contacts.count: 1000 means 41.4 G 4-subsets and up to 12 G FC grasps")
+    assert "h on one core" in over and "GB for its graph job" in over
+    assert "(graph.max_gb: 16, graph.max_hours: 24)" in over
+    # the gather holds 8 bytes per grasp whatever the shards: no count brings it under
+    assert over.endswith("sharding cannot bring it under: fewer contacts can")
+    assert "98.3 GB for their gather" in resources.graph_budget(1000, 64, 0.22, 400)
+    # where shards do help, the fewest that fit are named, and that many pass
+    over = resources.graph_budget(300, 1, 0.22, 400, max_gb=2.5)
+    need = int(over.rsplit("graph.shards: ", 1)[1].split()[0])
+    assert need > 1 and resources.graph_budget(300, need, 0.22, 400, max_gb=2.5) is None
+    assert resources.graph_budget(300, need // 2, 0.22, 400, max_gb=2.5) is not None
+    # the time budget alone
+    assert "h on one core" in resources.graph_budget(400, 1, 0.22, 400, max_hours=0.1)
+    assert resources.graph_budget(400, 8, 0.22, 400, max_hours=0.1) is None
+
+
+def test_graph_budget_estimates_what_the_jobs_declare():
+    grasps = resources.grasps_bound(resources.subsets(300), 0.22, 400)
+    gb = resources.mem_mb("graph", grasps=grasps) / 1024
+    over = resources.graph_budget(300, 1, 0.22, 400, max_gb=gb * 0.999)
+    assert f"{gb:.3g} GB for its graph job" in over
+    assert resources.graph_budget(300, 1, 0.22, 400, max_gb=gb * 1.001) is None

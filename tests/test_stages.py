@@ -891,3 +891,28 @@ def test_slides_off_keeps_the_graphs_stats_and_plans_switch(box_stages, tmp_path
     queries, plans, paths, status = _plan_with(p, tmp_path, out)
     assert status["slides_status"] == "off" and queries.found.any() and len(paths) == 0
     assert set(plans.action) <= {"start", "switch"}
+
+
+def test_an_object_over_the_graph_budget_is_rejected_before_its_graph(box_stages, tmp_path):
+    """The sample stage rejects it with the estimate; the graph stage then runs nothing."""
+    p = _copy_upstream(box_stages, tmp_path, "segment.json")
+    out = {n: str(tmp_path / n) for n in ("c.parquet", "s.json", "g.parquet", "st.parquet",
+                                          "g.json")}
+    tiny = {"shards": 1, "max_gb": 1e-3, "max_hours": 24}
+    s_sample.run(p["decimated.ply"], p["labels.npz"], p["segment.json"], 10, 0, out["c.parquet"],
+                 out["s.json"], friction=FRICTION, graph=tiny)
+    st = read_status(out["s.json"])
+    assert st["status"] == "rejected"
+    assert st["reason"].startswith("contacts.count: 10 means 210 4-subsets"), st["reason"]
+    assert "graph.max_gb: 0.001" in st["reason"] and "GB for its graph job" in st["reason"]
+    assert pq.read_table(out["c.parquet"]).num_rows == 0
+    s_graph.run(out["c.parquet"], out["s.json"], FRICTION, out["g.parquet"], out["st.parquet"],
+                out["g.json"])
+    assert read_status(out["g.json"])["status"] == "rejected"
+    assert pq.read_table(out["g.parquet"]).num_rows == 0
+    # within the budget (the default one), the same contacts go through
+    s_sample.run(p["decimated.ply"], p["labels.npz"], p["segment.json"], 10, 0, out["c.parquet"],
+                 out["s.json"], friction=FRICTION, graph={"shards": 1, "max_gb": 16,
+                                                          "max_hours": 24})
+    assert read_status(out["s.json"])["status"] == "ok"
+    assert pq.read_table(out["c.parquet"]).equals(pq.read_table(box_stages["contacts.parquet"]))

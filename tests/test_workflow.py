@@ -1064,6 +1064,27 @@ def test_rejected_objects_have_empty_valid_tables_and_no_temp_files(corpus):
         pq.read_table(corpus.results / rel)
 
 
+@pytest.mark.slow
+def test_a_graph_over_budget_is_rejected_before_it_starts_unless_shards_spread_it(tmp_path,
+                                                                                 box_dataset):
+    # 12 contacts: 495 subsets, about 1.8e-7 core-hours; a budget of 1e-7 h a job
+    ws = Workspace(tmp_path / "one", dataset=box_dataset,
+                   graph={"shards": 1, "max_gb": 16, "max_hours": 1e-7})
+    proc = ws.run()
+    row = ws.summary()["box"]
+    assert row["status"] == "rejected", row
+    assert row["reason"].startswith("contacts.count: 12 means 495 4-subsets"), row["reason"]
+    assert "graph.shards: 2 would spread it" in row["reason"], row["reason"]
+    assert ws.status("box", "sample")["status"] == "rejected"
+    assert pq.read_table(ws.table("grasps", "box")).num_rows == 0
+    assert "rejected box: contacts.count: 12" in proc.stderr
+    spread = Workspace(tmp_path / "two", dataset=box_dataset,
+                       graph={"shards": 2, "max_gb": 16, "max_hours": 1e-7})
+    spread.run()
+    assert spread.summary()["box"]["status"] == "ok"
+    assert pq.read_table(spread.table("grasps", "box")).num_rows > 0
+
+
 # --------------------------------------------------------------------------- executors
 
 

@@ -86,6 +86,74 @@ def grasps_bound(subsets, share=None, samples=0):
     return float(subsets) * min(1.0, bound)
 
 
+#: Core-seconds the graph stage spends per 4-subset (banana, 300 contacts: 330 M subsets in
+#: 207 s on 2 threads; 60 contacts: 0.49 M in 1 s), for the estimate of :func:`graph_budget`.
+SUBSET_CORE_SECONDS = 1.3e-6
+#: Bytes a shard file stores per FC grasp (its rows), for the gather's estimate.
+SHARD_BYTES_PER_GRASP = 24
+
+
+def graph_budget(count, shards=1, share=None, samples=0, max_gb=16.0, max_hours=24.0):
+    """Why an object's discrete graph is over the budget, or None when its jobs fit.
+
+    The estimate is what the jobs declare (:func:`mem_mb`, with :func:`grasps_bound`
+    from the sample stage's ``fc_share``) and :data:`SUBSET_CORE_SECONDS` of one core per
+    subset: for one job, or for each of ``shards`` shards and their gather (which holds 8
+    bytes per grasp of the whole graph whatever the shards).
+    """
+    n = subsets(count)
+    grasps = grasps_bound(n, share, samples)
+    hours = n * SUBSET_CORE_SECONDS / 3600.0
+    head = (f"contacts.count: {int(count)} means {_si(n)} 4-subsets and up to {_si(grasps)} "
+            f"FC grasps")
+    budget = f"(graph.max_gb: {max_gb:g}, graph.max_hours: {max_hours:g})"
+    if shards <= 1:
+        gb = mem_mb("graph", grasps=grasps) / 1024.0
+        if gb <= max_gb and hours <= max_hours:
+            return None
+        need = _shards_needed(grasps, hours, max_gb, max_hours)
+        advice = (f"; graph.shards: {need} would spread it" if need else
+                  "; sharding cannot bring it under: fewer contacts can")
+        return (f"{head}: about {hours:.3g} h on one core and {gb:.3g} GB for its graph job, "
+                f"over the budget {budget}{advice}")
+    shard_gb, gather_gb = _sharded_gb(grasps, shards)
+    if shard_gb <= max_gb and gather_gb <= max_gb and hours / shards <= max_hours:
+        return None
+    need = _shards_needed(grasps, hours, max_gb, max_hours)
+    advice = (f"; graph.shards: {need} would spread it" if need and need > shards else
+              "; sharding cannot bring it under: fewer contacts can")
+    return (f"{head}: about {hours / shards:.3g} h on one core and {shard_gb:.3g} GB for each "
+            f"of its {shards} shards, {gather_gb:.3g} GB for their gather, over the budget "
+            f"{budget}{advice}")
+
+
+def _sharded_gb(grasps, shards):
+    per = grasps / shards
+    shard_mb = per * SHARD_BYTES_PER_GRASP / 2**20
+    return (mem_mb("graph_shard", grasps=per) / 1024.0,
+            mem_mb("graph_gather", shard_mb=gather_mb([shard_mb] * shards)) / 1024.0)
+
+
+def _shards_needed(grasps, hours, max_gb, max_hours, most=4096):
+    """The fewest shards (a power of 2) whose jobs fit the budget; None when none up to
+    ``most`` does (the gather keeps 8 bytes per grasp whatever the shards)."""
+    for shards in (2 ** k for k in range(1, 13)):
+        if shards > most:
+            break
+        shard_gb, gather_gb = _sharded_gb(grasps, shards)
+        if shard_gb <= max_gb and gather_gb <= max_gb and hours / shards <= max_hours:
+            return shards
+    return None
+
+
+def _si(x):
+    """A count with a G/M/k suffix (3 significant digits)."""
+    for scale, suffix in ((1e9, " G"), (1e6, " M"), (1e3, " k")):
+        if x >= scale:
+            return f"{x / scale:.3g}{suffix}"
+    return f"{x:.3g}"
+
+
 def gather_mb(shard_mb):
     """What the gather of shard files of these sizes (MB) holds: the union-find and the
     labels of every grasp (8 of the 24 bytes a shard stores per grasp) and one shard

@@ -169,6 +169,8 @@ def graph_subsets(wildcards, input, share=1.0):
             st = json.load(f)
     except (OSError, ValueError):
         st = {}
+    if st.get("status", "ok") != "ok":  # rejected (over the budget, say): nothing to hold
+        return {"subsets": 0, "grasps": 0}
     return {"subsets": subsets,
             "grasps": resources.grasps_bound(subsets, st.get("fc_share"),
                                              st.get("fc_share_samples", 0))}

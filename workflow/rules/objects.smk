@@ -84,8 +84,10 @@ rule sample:
     params:
         n_contacts=config["contacts"]["count"],
         seed=config["seed"],
-        # the share of FC subsets (sampled) that the graph job's memory comes from
+        # the share of FC subsets (sampled) that the graph job's memory comes from, and
+        # the budget an object over it is rejected by before its graph starts
         friction=config["friction"],
+        graph=config["graph"],
     # an object's discrete chain goes before the continuous graphs (only the summary
     # waits for those): the last jobs of a run are not one object's chain alone
     priority: 1

@@ -91,6 +91,16 @@ properties:
         maximum: 4096
         default: 1
         description: jobs per object's graph enumeration (scatter/gather)
+      max_gb:
+        type: number
+        exclusiveMinimum: 0
+        default: 16
+        description: an object whose graph job (or a shard, or the gather) would need more memory is rejected before it starts
+      max_hours:
+        type: number
+        exclusiveMinimum: 0
+        default: 24
+        description: an object whose graph job (or a shard) would take longer on one core is rejected before it starts
   friction:
     type: object
     additionalProperties: false

@@ -6,4 +6,5 @@ from regrasp.stages import sample  # noqa: E402
 
 sample.run(snakemake.input.mesh, snakemake.input.labels, snakemake.input.status,
            snakemake.params.n_contacts, snakemake.params.seed, snakemake.output.contacts,
-           snakemake.output.status, friction=snakemake.params.friction)
+           snakemake.output.status, friction=snakemake.params.friction,
+           graph=dict(snakemake.params.graph))

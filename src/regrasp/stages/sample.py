@@ -10,14 +10,18 @@ from ..files import read_json, read_labels, read_mesh
 from ..status import guard
 
 
-def run(in_mesh, in_labels, in_json, count, seed, out_contacts, out_json, friction=None):
+def run(in_mesh, in_labels, in_json, count, seed, out_contacts, out_json, friction=None,
+        graph=None):
     """``count`` contacts spread over the surface and its parts; the ``contacts`` table.
 
     With ``friction`` (the config section), the status also gets ``fc_share``: the share
     of FC 4-subsets of the contacts, from a random sample (``fc_share_samples``), from
-    which the graph's job declares its memory.
+    which the graph's job declares its memory. With ``graph`` too (the config section:
+    ``shards``, ``max_gb``, ``max_hours``), an object whose graph jobs would be over that
+    budget is rejected here, with the estimate (:func:`regrasp.resources.graph_budget`),
+    before its graph starts.
     """
-    from .. import mesh, switching
+    from .. import mesh, resources, switching
 
     status = read_json(in_json)
 
@@ -51,6 +55,13 @@ def run(in_mesh, in_labels, in_json, count, seed, out_contacts, out_json, fricti
                                                friction["cone_edges"], friction["margin"],
                                                center, radius)
             out["fc_share"], out["fc_share_samples"] = switching.fc_share(w, d, seed=int(seed))
+            if graph is not None:
+                over = resources.graph_budget(
+                    len(points), int(graph.get("shards", 1)), out["fc_share"],
+                    out["fc_share_samples"], float(graph.get("max_gb", 16)),
+                    float(graph.get("max_hours", 24)))
+                if over:
+                    raise Rejected(over)
         return dict(out, seconds=time.perf_counter() - t0)
 
     guard("sample", status, work, empty, out_json)
