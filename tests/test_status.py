@@ -138,3 +138,54 @@ def test_write_json_is_atomic_and_sorted(tmp_path):
         files.write_json(path, {"bad": object()})
     assert os.listdir(tmp_path / "sub") == ["s.json"]  # the old file kept, no temp file
     assert read_status(path) == {"a": [0, 1, 2], "b": 1.5}
+
+
+@pytest.mark.parametrize("code", ["ENOSPC", "EROFS", "EACCES"])
+@pytest.mark.parametrize("where", ["write", "rename"])
+def test_a_full_or_read_only_folder_is_a_write_error_and_leaves_the_old_file(tmp_path,
+                                                                         monkeypatch, code,
+                                                                         where):
+    import errno
+
+    import pyarrow as pa
+
+    from regrasp import tables
+
+    path = tmp_path / "grasps" / "object=a" / "part-0.parquet"
+    tables.write_table(pa.table({"x": [1, 2]}), path)
+    before = path.read_bytes()
+    err = OSError(getattr(errno, code), os.strerror(getattr(errno, code)))
+    if where == "write":
+        def failing(table, where_, **kwargs):
+            with open(where_, "wb") as f:
+                f.write(b"PAR1 and half")
+            raise err
+        monkeypatch.setattr("pyarrow.parquet.write_table", failing)
+    else:
+        def failing_replace(src, dst):
+            raise err
+        monkeypatch.setattr(files.os, "replace", failing_replace)
+    with pytest.raises(errors.WriteError) as info:
+        tables.write_table(pa.table({"x": [3]}), path)
+    assert info.value.errno == getattr(errno, code)
+    assert str(path) in str(info.value) and os.strerror(getattr(errno, code)) in str(info.value)
+    assert "\n" not in str(info.value)
+    assert path.read_bytes() == before
+    no_temp_files(tmp_path)
+
+
+def test_the_guard_lets_a_write_error_through_and_rejects_nothing(tmp_path):
+    import errno
+
+    out = tmp_path / "stage.json"
+    empty = []
+
+    def work():
+        raise errors.WriteError(errno.ENOSPC, "cannot write x: No space left on device")
+
+    with pytest.raises(errors.WriteError):
+        statusmod.guard("graph", {"status": "ok"}, work, lambda: empty.append(1), out)
+    assert not out.exists() and empty == []
+    # any other failure still rejects the object only
+    statusmod.guard("graph", {"status": "ok"}, lambda: 1 / 0, lambda: empty.append(1), out)
+    assert read_status(out)["status"] == "rejected" and empty == [1]

@@ -9,6 +9,10 @@ a stage is a bug; it rejects the object too, but with its traceback logged.
 - :class:`ObjectError`  the object file cannot be used (unreadable, NaN, no volume ...)
 - :class:`PolygonError` a 2D object file that is not one simple polygon
 
+One error is not the object's fault and never rejects it: :class:`WriteError`, an output
+that cannot be written (a full disk, a read-only folder). The job fails, naming the file,
+and a rerun once the folder is writable does the work.
+
 The message is one line and names the file when there is one:
 ``"<file>: <reason>"``.
 """
@@ -44,3 +48,12 @@ class ObjectError(Rejected):
 
 class PolygonError(ObjectError):
     """A 2D object file that does not hold one simple polygon."""
+
+
+class WriteError(OSError):
+    """An output the pipeline cannot write (full disk, read-only folder, no permission).
+
+    Raised by :func:`regrasp.files.atomic_write` as ``"cannot write <path>: <reason>"``,
+    with the errno of the failure; the stage's guard lets it through (the job fails, no
+    object is rejected for it, and nothing half-written is left).
+    """

@@ -9,11 +9,14 @@ Two readers spare a job an import it does not need (each job is a new process):
 about 0.4 s) and :func:`read_mesh_arrays` (trimesh takes 0.7 s to import).
 """
 
+import errno
 import json
 import os
 import tempfile
 
 import numpy as np
+
+from .errors import WriteError
 
 
 def atomic_write(path, write):
@@ -24,22 +27,32 @@ def atomic_write(path, write):
     ``results/<table>/*/*.parquet`` must not pick it up). On any failure it is
     removed and an existing ``path`` is left untouched. The result gets the
     usual mode for the umask (mkstemp makes 0600).
+
+    Raises
+    ------
+    regrasp.errors.WriteError
+        When the folder cannot be written (``"cannot write <path>: <reason>"``, the
+        errno kept): a full disk, a read-only or foreign folder.
     """
     path = os.fspath(path)
     folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".tmp-{os.path.basename(path)}-", suffix=".tmp",
-                               dir=folder)
-    os.close(fd)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)
+    tmp = None
     try:
+        os.makedirs(folder, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".tmp-{os.path.basename(path)}-", suffix=".tmp",
+                                   dir=folder)
+        os.close(fd)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
         write(tmp)
         os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
+    except BaseException as exc:
+        if tmp is not None and os.path.exists(tmp):
             os.unlink(tmp)
+        if isinstance(exc, OSError) and not isinstance(exc, WriteError) and exc.errno in (
+                errno.ENOSPC, errno.EROFS, errno.EACCES, errno.EPERM, errno.EDQUOT, errno.EIO):
+            raise WriteError(exc.errno, f"cannot write {path}: {exc.strerror}") from exc
         raise
 
 

@@ -10,7 +10,7 @@ of that object only (docs/design.md §3).
 import sys
 import traceback
 
-from .errors import Rejected
+from .errors import Rejected, WriteError
 from .files import write_json
 
 
@@ -38,12 +38,15 @@ def guard(stage, status, work, write_empty, out_json):
     :class:`~regrasp.errors.Rejected` becomes the object's reason as it is;
     any other error is logged with its traceback (the job's log) and
     becomes the reason ``"<stage> failed: <type>: <message>"``, so one bad
-    object never stops the run.
+    object never stops the run. A :class:`~regrasp.errors.WriteError` (an output
+    that cannot be written) is raised as it is: the job fails and nothing is rejected.
     """
     if ok(status):
         try:
             write_json(out_json, work())
             return
+        except WriteError:
+            raise  # the results folder's fault, not the object's: the job fails
         except Rejected as exc:
             status = rejected(str(exc), **known(status))
         except Exception as exc:  # noqa: BLE001 - any failure rejects this object only
