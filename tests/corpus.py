@@ -11,8 +11,8 @@ name cases, the files that make one name) and what must come of it:
 - ``problem``: no job runs for the name, and the summary names the files;
 - ``skipped``: not an object at all (a dot-file).
 
-The table of outcomes is docs/corpus.md, written by ``python tests/corpus.py --table``
-from a run's summary.
+The table of outcomes in docs/corpus.md is ``python tests/corpus.py --table RESULTS`` of a
+run on the corpus.
 """
 
 import json
@@ -245,7 +245,7 @@ def cases():
         "missing_roles": ([r for r in _query_rows() if r[1] == "start"], "goal points"),
         "wrong_rows": (_query_rows()[:-1], "needs 4 goal points, got 3"),
         "non_numeric": ([(0, "start", "a", 0, 0)] + _query_rows()[1:], "must be numbers"),
-        "far_points": (_query_rows(start=_box_corners()[0] + 50.0), "from the object's contacts"),
+        "far_points": (_query_rows(start=_box_corners()[0] + 50.0), "not on the object"),
         "duplicate_ids": (_query_rows() + _query_rows(), "more than one query"),
     }
     for key, (rows, words) in qcases.items():
@@ -336,24 +336,45 @@ def write(folder):
     return all_cases
 
 
-def table(summary_rows, all_cases=None):
-    """The corpus table (Markdown) from a run's summary rows (dicts)."""
-    rows = {r["object"]: r for r in summary_rows}
-    lines = ["| case | input | outcome | reason or note |", "|---|---|---|---|"]
-    for case in all_cases or cases():
+def table(results):
+    """The corpus table (Markdown) from a run's results folder."""
+    import pyarrow.parquet as pq
+
+    results = Path(results)
+    rows = {r["object"]: r for r in pq.read_table(results / "summary.parquet").to_pylist()}
+    lines = ["| case | input | outcome | reason, or what the run noted |", "|---|---|---|---|"]
+    for case in cases():
         r = rows.get(case["name"])
         if r is None:
-            outcome, reason = "not an object", ""
+            outcome, said = "not an object", "skipped by discovery"
         else:
-            outcome = r["status"]
-            reason = r["reason"] or r.get("note") or ""
-        reason = reason.replace("|", "\\|")
-        lines.append(f"| `{case['name']}` | {case['what']} | {outcome} | {reason} |")
+            outcome, said = r["status"], r["reason"] or ""
+            folder = results / "objects" / case["name"]
+            if outcome == "ok":
+                notes = []
+                for stage, key in (("load", "notes"), ("plan", "user_query_error")):
+                    path = folder / f"{stage}.json"
+                    if path.exists():
+                        value = json.loads(path.read_text()).get(key) or []
+                        notes += value if isinstance(value, list) else [value]
+                facet = results / "facet_queries" / f"object={case['name']}" / "part-0.parquet"
+                if case["name"].startswith("fq_") and facet.exists():
+                    stats = results / "facet_stats" / f"object={case['name']}" / "part-0.parquet"
+                    err = pq.read_table(stats).to_pylist()[0]["facet_user_query_error"]
+                    user = [q["reason"] for q in pq.read_table(facet).to_pylist()
+                            if q["source"].startswith("user")]
+                    notes += [err] if err else [f"user query: {u}" for u in user if u]
+                said = "; ".join(notes)
+        said = said.replace(str(results.parent), "").replace("|", "\\|")
+        lines.append(f"| `{case['name']}` | {case['what']} | {outcome} | {said} |")
     return "\n".join(lines) + "\n"
 
 
 if __name__ == "__main__":
-    if len(sys.argv) != 2:
-        sys.exit("usage: python tests/corpus.py FOLDER")
-    written = write(sys.argv[1])
-    print(f"{len(written)} cases written to {sys.argv[1]}")
+    if len(sys.argv) == 3 and sys.argv[1] == "--table":
+        print(table(sys.argv[2]), end="")
+    elif len(sys.argv) == 2:
+        written = write(sys.argv[1])
+        print(f"{len(written)} cases written to {sys.argv[1]}")
+    else:
+        sys.exit("usage: python tests/corpus.py FOLDER | --table RESULTS")

@@ -17,7 +17,8 @@ import pytest
 import corpus
 from regrasp import formats, mesh, polygon
 from regrasp.errors import ObjectError, PolygonError
-from test_workflow import TABLES, Workspace, _contents, _parquet_files, _tail, _temp_files
+from test_workflow import (POLYGON_TABLES, TABLES, Workspace, _contents, _parquet_files, _tail,
+                           _temp_files)
 
 CASES = {c["name"]: c for c in corpus.cases()}
 
@@ -90,7 +91,8 @@ def test_rejected_with_a_one_line_reason_naming_the_file(run, name):
     assert "\n" not in row["reason"]
     assert case["words"] in row["reason"], row["reason"]
     assert any(f in row["reason"] for f in case["files"]), row["reason"]
-    for table in TABLES:
+    tables = POLYGON_TABLES if formats.is_polygon(next(iter(case["files"]))) else TABLES
+    for table in tables:
         assert pq.read_table(run.table(table, name)).num_rows == 0, table
 
 

@@ -33,17 +33,12 @@ def discrete_jobs(graph, points, plans_cfg, seed, user_path=None):
                      graph.grasps[g].tolist(), (0.0, 0.0), ""))
     user_note = ""
     if user_path:
-        # a point farther than this from every contact is not on the object
-        far = float(np.linalg.norm(points - points.mean(axis=0), axis=1).max())
         try:
             for q, sids, gids, ssnap, gsnap in queries.read_contact_queries(user_path, points,
                                                                               graph.d):
                 rows, reason = [], ""
-                for label, ids, snap in (("start", sids, ssnap), ("goal", gids, gsnap)):
+                for label, ids in (("start", sids), ("goal", gids)):
                     r = graph.index(ids)
-                    if snap > far and not reason:
-                        reason = (f"{label} grasp is {snap:.3g} from the object's contacts "
-                                  f"(more than their radius, {far:.3g})")
                     if r < 0 and not reason:
                         reason = f"{label} grasp {ids} (snapped) is not force closure"
                     rows.append(r)

@@ -80,16 +80,29 @@ def read_json(path):
 
 
 def write_mesh(path, mesh):
-    """Write a mesh as binary PLY atomically (an empty mesh for rejected objects)."""
-    import trimesh
+    """Write a mesh as binary PLY atomically (an empty mesh for rejected objects).
 
+    Vertices are stored as doubles (trimesh's own PLY export rounds them to float32,
+    which moves a vertex 5 m from the origin by up to 0.2 µm and would make the stages
+    after the first depend on where the object is).
+    """
     if mesh is None:
-        mesh = trimesh.Trimesh(np.zeros((0, 3)), np.zeros((0, 3), np.int64), process=False)
+        vertices, faces = np.zeros((0, 3)), np.zeros((0, 3), np.int64)
+    else:
+        vertices, faces = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+    v = np.ascontiguousarray(vertices, dtype="<f8").reshape(-1, 3)
+    f = np.zeros(len(faces), dtype=[("n", "u1"), ("i", "<i4", (3,))])
+    f["n"], f["i"] = 3, np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    head = ("ply\nformat binary_little_endian 1.0\ncomment regrasp\n"
+            f"element vertex {len(v)}\nproperty double x\nproperty double y\n"
+            f"property double z\nelement face {len(f)}\n"
+            "property list uchar int vertex_indices\nend_header\n").encode("ascii")
 
     def write(tmp):
-        data = trimesh.exchange.ply.export_ply(mesh, encoding="binary")
-        with open(tmp, "wb") as f:
-            f.write(data)
+        with open(tmp, "wb") as out:
+            out.write(head)
+            out.write(v.tobytes())
+            out.write(f.tobytes())
     atomic_write(path, write)
 
 

@@ -84,12 +84,20 @@ def read_contact_queries(path, points, k):
     """
     from scipy.spatial import cKDTree
 
+    points = np.asarray(points, dtype=np.float64)
     tree = cKDTree(points)
+    # a point farther than this from every contact is not on the object
+    far = float(np.linalg.norm(points - points.mean(axis=0), axis=1).max())
     out = []
     for q, *ends in read_points(path, k):
         ids = {}
         for role, xyz in zip(("start", "goal"), ends):
             dist, idx = tree.query(xyz)
+            if dist.max() > far:
+                i = int(np.argmax(dist))
+                raise ValueError(f"{path}: query {q}: {role} point {i} is {dist[i]:.3g} from "
+                                 f"the nearest contact, more than the contacts' radius "
+                                 f"({far:.3g}): not on the object")
             if len(set(idx.tolist())) != k:
                 raise ValueError(f"{path}: query {q}: two {role} points snap to one contact")
             ids[role] = (sorted(int(i) for i in idx), float(dist.max()))

@@ -70,11 +70,12 @@ def convex_parts(mesh, threshold=0.05, max_convex_hull=-1, preprocess_mode="auto
     parts = []
     for v, _ in result:
         try:
-            vertices, faces = _convex_hull(np.asarray(v, dtype=np.float64) * size + center)
+            vertices, faces = _convex_hull(np.asarray(v, dtype=np.float64))
         except Rejected:  # a flat part
             continue
-        part = trimesh.Trimesh(vertices, faces, process=True)
+        part = trimesh.Trimesh(vertices, faces, process=True)  # merges within 1e-8 of 1
         if part.volume > 0:
+            part.vertices = part.vertices * size + center
             parts.append(part)
     if not parts:
         raise ValueError("CoACD returned no convex part with a volume")

@@ -103,7 +103,11 @@ def sample_contacts(mesh, count, seed=0, face_part=None, face_facet=None):
     cand, cand_face, cand_part = _candidates(mesh, area, face_part, shares, seed)
     chosen = _farthest_points(cand, cand_part, shares, count)
     face = cand_face[chosen]
-    normals = -np.asarray(mesh.face_normals, dtype=np.float64)[face]
+    # from the triangles themselves: trimesh's face_normals zero a face whose cross
+    # product is below an absolute 1e-12, every face of a mesh a micrometre across
+    tri = np.asarray(mesh.triangles, dtype=np.float64)[face]
+    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    normals = -cross / np.linalg.norm(cross, axis=1)[:, None]
     normals /= np.linalg.norm(normals, axis=1)[:, None]
     return (np.ascontiguousarray(cand[chosen]), np.ascontiguousarray(normals), face,
             cand_part[chosen], face_facet[face])
