@@ -202,3 +202,14 @@ def test_loaders_never_open_the_sentinels(tmp_path):
     for file in ("mtllib_outside.obj", "mtllib_absolute.obj", "gltf_image_outside.gltf"):
         assert outcome[file] == "ok", outcome[file]
     assert np.all([os.path.exists(tmp_path / s) for s in corpus.SENTINELS])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["tiny", "huge_coordinates"])
+def test_a_box_in_odd_units_finds_what_the_box_finds(run, name):
+    """A box 1e-9 or 1e30 across (every stage works in a frame of unit size where a library
+    has absolute tolerances) finds the reference box's grasps, slides and facet graph."""
+    rows = run.summary()
+    keys = ("n_grasps", "n_edges", "n_components", "facets", "slide1_edges", "slide_plans",
+            "found", "facet_nodes", "facet_edges", "facet_found")
+    assert {k: rows[name][k] for k in keys} == {k: rows["good_box"][k] for k in keys}

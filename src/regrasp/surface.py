@@ -194,28 +194,38 @@ class Surface:
         V0 = self.vertices0
         return V0[v] if v < len(V0) else self.contacts[v - len(V0)]
 
+    def _unit(self):
+        """The refined mesh's vertices in a frame of unit size: the geodesic library's
+        paths go astray on a mesh 1e30 across (12,802 points instead of 35)."""
+        return (self.vertices - self.vertices0.min(axis=0)) / max(self.size, 1e-300)
+
     def _solver(self):
         if self._flip is None:
             import potpourri3d as pp3d
 
             try:
-                self._flip = pp3d.EdgeFlipGeodesicSolver(self.vertices, self.faces)
+                self._flip = pp3d.EdgeFlipGeodesicSolver(self._unit(), self.faces)
             except Exception as exc:  # the library raises RuntimeError/ValueError variants
                 raise ValueError(f"the geodesic library cannot use this mesh ({exc})") from None
         return self._flip
 
     def _closest(self, x):
         """Face of the original mesh nearest each point, and the barycentrics there."""
+        # open3d works in float32: in a frame of unit size, so that neither a mesh in
+        # nanometres nor one in light years loses its distances
+        lo = self.vertices0.min(axis=0)
         if self._scene is None:
             import open3d as o3d
 
             scene = o3d.t.geometry.RaycastingScene()
-            scene.add_triangles(o3d.core.Tensor(self.vertices0.astype(np.float32)),
+            unit = (self.vertices0 - lo) / max(self.size, 1e-300)
+            scene.add_triangles(o3d.core.Tensor(unit.astype(np.float32)),
                                 o3d.core.Tensor(self.faces0.astype(np.uint32)))
             self._scene = scene
         import open3d as o3d
 
-        ans = self._scene.compute_closest_points(o3d.core.Tensor(x.astype(np.float32)))
+        y = (np.asarray(x, dtype=np.float64) - lo) / max(self.size, 1e-300)
+        ans = self._scene.compute_closest_points(o3d.core.Tensor(y.astype(np.float32)))
         face = ans["primitive_ids"].numpy().astype(np.int64)
         uv = ans["primitive_uvs"].numpy().astype(np.float64)
         return face, np.column_stack([1 - uv.sum(axis=1), uv])
@@ -233,13 +243,13 @@ class Surface:
 
         if self._heat is None:
             try:
-                self._heat = pp3d.MeshHeatMethodDistanceSolver(self.vertices, self.faces)
+                self._heat = pp3d.MeshHeatMethodDistanceSolver(self._unit(), self.faces)
             except Exception as exc:
                 raise ValueError(f"the geodesic library cannot use this mesh ({exc})") from None
         src = np.arange(self.n_contacts) if sources is None else np.asarray(sources)
         out = np.empty((len(src), self.n_contacts))
         for r, s in enumerate(src):
-            d = self._heat.compute_distance(int(self.contact_vertex[s]))
+            d = self._heat.compute_distance(int(self.contact_vertex[s])) * self.size
             out[r] = d[self.contact_vertex]
         return out
 
@@ -261,6 +271,7 @@ class Surface:
             try:
                 pts = np.asarray(solver.find_geodesic_path(int(self.contact_vertex[a]),
                                                            int(self.contact_vertex[b])))
+                pts = pts * self.size + self.vertices0.min(axis=0)
             except Exception as exc:
                 raise ValueError(f"no geodesic path from contact {a} to {b} ({exc})") from None
             if pts.ndim != 2 or len(pts) < 2 or not np.isfinite(pts).all():

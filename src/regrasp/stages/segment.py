@@ -6,6 +6,7 @@ import numpy as np
 
 from .. import tables
 from ..files import read_json, read_mesh, write_labels, write_mesh
+from ..mesh.repair import unit_frame
 from ..status import guard
 
 
@@ -33,23 +34,31 @@ def run(in_mesh, in_json, params, out_parts, out_labels, out_facets, out_coarse,
 
         t0 = time.perf_counter()
         surface = read_mesh(in_mesh)
+        # in a frame of unit size (mesh.repair.unit_frame): trimesh's normals, facets and
+        # merges use absolute tolerances; every output is put back in the object's frame
+        center, size = unit_frame(surface.vertices)
+        unit = trimesh.Trimesh((np.asarray(surface.vertices) - center) / size, surface.faces,
+                               process=False)
         parts = mesh.convex_parts(
-            surface, threshold=params["threshold"], max_convex_hull=params["max_parts"],
+            unit, threshold=params["threshold"], max_convex_hull=params["max_parts"],
             resolution=params["resolution"],
             preprocess_resolution=params["preprocess_resolution"], seed=params["seed"],
             mcts_iterations=params["mcts_iterations"])
         t1 = time.perf_counter()
-        face_part = mesh.part_of_faces(surface, parts)
-        coarse, facets = mesh.coarse_model(surface, params["facet_faces"],
+        face_part = mesh.part_of_faces(unit, parts)
+        coarse, facets = mesh.coarse_model(unit, params["facet_faces"],
                                            angle_tol_deg=params["facet_angle_deg"],
                                            min_area_frac=params["facet_min_area"])
         t2 = time.perf_counter()
+        for m in parts + [coarse]:
+            m.vertices = np.asarray(m.vertices) * size + center
         write_mesh(out_parts, trimesh.util.concatenate(parts) if parts else None)
         write_mesh(out_coarse, coarse)
         write_labels(out_labels, face_part.astype(np.int32), facets.face_facet.astype(np.int32),
                      np.array([len(p.faces) for p in parts], np.int64))
-        tables.write_table(tables.facets_table(facets.normals, facets.areas, facets.polygons),
-                           out_facets, params=params)
+        tables.write_table(tables.facets_table(
+            facets.normals, np.asarray(facets.areas) * size**2,
+            [np.asarray(p) * size + center for p in facets.polygons]), out_facets, params=params)
         return dict(status, parts=len(parts), facets=len(facets), coarse_faces=len(coarse.faces),
                     part_volumes=[float(p.volume) for p in parts], coacd_seconds=t1 - t0,
                     facet_seconds=t2 - t1, seconds=time.perf_counter() - t0)
