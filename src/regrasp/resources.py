@@ -12,7 +12,8 @@ stage        grows with                                   measured (2 cores)
 ============ ============================================ ==========================
 load         the object file's size (a point cloud:        66-257 MB (bundled files),
              normals)                                     338 MB (a test's point cloud, CI)
-decimate     the loaded mesh's file size                  69-263 MB
+decimate     the loaded mesh's file size (double PLY)     69-263 MB; 1,855 MB for a
+                                                          2 M-face sphere (50 MB)
 segment      CoACD on the decimated mesh (``target_faces``) 149-403 MB
 sample       the decimated mesh                           153-175 MB
 graph        its FC grasps (bounded from ``fc_share``,     268-379 MB at 60 contacts,
@@ -37,7 +38,7 @@ import math
 #: Per stage: (base MB, MB per unit of what it grows with, the unit's name).
 MEMORY = {
     "load": (550.0, 25.0, "file_mb"),
-    "decimate": (550.0, 25.0, "file_mb"),
+    "decimate": (550.0, 35.0, "file_mb"),
     "segment": (600.0, 0.0, None),
     "sample": (400.0, 0.0, None),
     "graph": (550.0, 30e-6, "grasps"),
