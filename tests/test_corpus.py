@@ -17,8 +17,8 @@ import pytest
 import corpus
 from regrasp import formats, mesh, polygon
 from regrasp.errors import ObjectError, PolygonError
-from test_workflow import (POLYGON_TABLES, TABLES, Workspace, _contents, _parquet_files, _tail,
-                           _temp_files)
+from test_workflow import (MEM_MARGIN, POLYGON_TABLES, TABLES, Workspace, _contents, _declared,
+                           _parquet_files, _tail, _temp_files)
 
 CASES = {c["name"]: c for c in corpus.cases()}
 
@@ -213,3 +213,17 @@ def test_a_box_in_odd_units_finds_what_the_box_finds(run, name):
     keys = ("n_grasps", "n_edges", "n_components", "facets", "slide1_edges", "slide_plans",
             "found", "facet_nodes", "facet_edges", "facet_found")
     assert {k: rows[name][k] for k in keys} == {k: rows["good_box"][k] for k in keys}
+
+
+@pytest.mark.slow
+def test_every_job_of_the_corpus_peaks_under_its_declared_memory(run):
+    """The 2 M-face sphere and the odd files too: each job's measured max_rss is at most
+    90 % of the mem_mb it declared."""
+    jobs = _declared(run.proc.output)
+    assert len(jobs) >= 300
+    over = []
+    for bench, (rule, _, mem, _) in jobs.items():
+        rss = float((run.root / bench).read_text().splitlines()[1].split("\t")[2])
+        if rss > MEM_MARGIN * mem:
+            over.append((bench, rss, mem))
+    assert not over, over
