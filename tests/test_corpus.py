@@ -47,16 +47,10 @@ def run(tmp_path_factory):
     log = root / "opened.log"
     env = {"PYTHONPATH": os.pathsep.join([str(hook), os.environ.get("PYTHONPATH", "")]),
            "REGRASP_AUDIT_LOG": str(log), "REGRASP_AUDIT_NAMES": ",".join(corpus.SENTINELS)}
-    old = {k: os.environ.get(k) for k in env}
-    os.environ.update(env)
-    try:
+    with pytest.MonkeyPatch.context() as mp:
+        for k, v in env.items():
+            mp.setenv(k, v)
         ws.proc = ws.snakemake("--cores", 2)
-    finally:
-        for k, v in old.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
     ws.opened = log.read_text().splitlines() if log.exists() else []
     ref = Workspace(root / "reference")
     (ref.dataset / "good_box.stl").write_bytes(CASES["good_box"]["files"]["good_box.stl"])

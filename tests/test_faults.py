@@ -52,16 +52,11 @@ def reference(tmp_path_factory):
 
 
 def _with_env(extra, run):
-    old = {k: os.environ.get(k) for k in extra}
-    os.environ.update(extra)
-    try:
+    """``run()`` with ``extra`` in the environment (the runs' processes inherit it)."""
+    with pytest.MonkeyPatch.context() as mp:
+        for k, v in extra.items():
+            mp.setenv(k, v)
         return run()
-    finally:
-        for k, v in old.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
 
 
 def _failing_env(tmp_path, match, code):
