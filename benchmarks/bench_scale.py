@@ -11,7 +11,7 @@ process, as on a cluster. Reported per case, from the run's own files:
   each shard and the gather;
 - the graph's figures (grasps, LP tests, subsets rejected without an LP);
 - for a sharded case with a whole-graph case of the same contacts: whether the ``grasps``
-  tables are identical row for row and the ``stats`` equal but for timings.
+  tables are identical row for row and the ``stats`` equal but for ``shards``.
 
 The reference, measured in the same run: the kernel that runs an LP on every subset the
 force condition leaves (``cache=0``) against the default, on one equal share of the
@@ -97,7 +97,7 @@ def job_figures(results):
 
 def same_tables(a, b):
     """Whether two runs' ``grasps`` are identical row for row (read in batches) and their
-    ``stats`` equal except timing columns."""
+    ``stats`` equal but for ``shards``."""
     import pandas as pd
     import pyarrow.parquet as pq
 
@@ -108,7 +108,7 @@ def same_tables(a, b):
     for x, y in zip(fa.iter_batches(1 << 20), fb.iter_batches(1 << 20)):
         if not x.equals(y):
             return False
-    timing = ["seconds", "shards", "shard_seconds"]
+    timing = ["shards"]  # the job count; times are in timings/
     sa = pd.read_parquet(f"{a}/objects/{OBJECT}/graph_stats.parquet").drop(columns=timing)
     sb = pd.read_parquet(f"{b}/objects/{OBJECT}/graph_stats.parquet").drop(columns=timing)
     return sa.equals(sb)

@@ -23,7 +23,7 @@ from regrasp import cli, closure, constants, contact, shapes, tables
 GRASPS_TYPES = {"grasp": pa.int64(), "points": pa.list_(pa.int32()),
                 "component": pa.int32(), "score": pa.float64()}
 STATS_FIRST = ["n_points", "n_grasps", "n_edges", "n_components", "largest_component",
-               "fc_tests", "seconds"]
+               "fc_tests"]
 QUERIES_TYPES = {"query": pa.int32(), "start": pa.list_(pa.int32()),
                  "goal": pa.list_(pa.int32()), "found": pa.bool_(), "switches": pa.int32(),
                  "reason": pa.string()}
@@ -193,6 +193,7 @@ def test_graph_matches_brute_force(graph_dir, kind, mu, cone_edges):
     assert len(st) == 1
     stats = st[0]
     assert list(stats)[:len(STATS_FIRST)] == STATS_FIRST
+    assert stats["seconds"] >= 0  # the command line's tables keep their time
 
     # the grasps are exactly the brute-force FC subsets, in lexicographic order
     ref, depth = reference(kind, mu, cone_edges)

@@ -2,9 +2,10 @@
 
 The banana in metres, in millimetres (x 1000) and moved by (5, -3, 2): the contacts are the
 same up to that transform, and so are the coarse model's facets; the grasps, components
-and queries are identical, with the same lifts and slide length. Plans that slide may choose
-between equally long slides differently (their lengths agree to 1e-16, not bit for bit),
-and the continuous graph's nodes may differ at the margins of its LPs: neither is claimed.
+queries and plans are identical step for step, slides included, with the same slide length
+up to the scale (the search counts lengths in whole quanta of the object's radius, so that
+equally long plans tie bit for bit in any units). The continuous graph's nodes may differ
+at the margins of its LPs: that is not claimed.
 The mesh is written as OBJ with every digit (an STL's float32 would round the transformed
 coordinates and change the input itself).
 """
@@ -75,24 +76,29 @@ def test_grasps_components_and_plans_are_identical(runs, name):
     for key in ("n_grasps", "n_edges", "n_components", "largest_component"):
         assert _rows(ref, "stats")[0][key] == _rows(got, "stats")[0][key], key
     q0, q1 = _rows(ref, "queries"), _rows(got, "queries")
-    same = ("query", "start", "goal", "found", "source", "lifts", "verified", "certified")
+    same = ("query", "start", "goal", "found", "source", "switches", "slides", "lifts",
+            "switch_only", "verified", "certified")
     assert [{k: r[k] for k in same} for r in q0] == [{k: r[k] for k in same} for r in q1]
     # the objective's second term, the total slide length, in the run's own units
     scale = VARIANTS[name][0]
     np.testing.assert_allclose([r["slide_length"] / scale for r in q1],
                                [r["slide_length"] for r in q0], rtol=1e-12)
-    # Plans of equal cost may differ where two sets of slides are equally long: their
-    # lengths agree to 1e-16, not bit for bit, and the search breaks the tie by them
-    # (see the issue's note). Plans that do not slide are identical step for step.
-    steps = ("query", "step", "action", "release", "place", "points")
+    # every plan, step for step, slides too
+    steps = ("query", "step", "action", "release", "place", "points", "slide_from",
+             "slide_to", "path")
     p0, p1 = _rows(ref, "plans"), _rows(got, "plans")
-    assert len(p0) > 0
-    flat = {r["query"] for r in q0 if r["slides"] == 0} & {r["query"] for r in q1
-                                                          if r["slides"] == 0}
-    assert [{k: r[k] for k in steps} for r in p0 if r["query"] in flat] == \
-        [{k: r[k] for k in steps} for r in p1 if r["query"] in flat]
-    # the coarse model's facets: the same, up to the transform
+    assert any(r["action"] == "slide" for r in p0)
+    assert [{k: r[k] for k in steps} for r in p0] == [{k: r[k] for k in steps} for r in p1]
+    # and every slide sample: the same faces, the fingers where the transform puts them
     scale, shift = VARIANTS[name]
+    s0, s1 = _rows(ref, "plan_paths"), _rows(got, "plan_paths")
+    assert len(s0) == len(s1) > 0
+    assert [(r["query"], r["path"], r["step"], r["faces"]) for r in s0] == \
+        [(r["query"], r["path"], r["step"], r["faces"]) for r in s1]
+    x0 = np.array([r["positions"] for r in s0]).reshape(-1, 3)
+    x1 = (np.array([r["positions"] for r in s1]).reshape(-1, 3) - shift) / scale
+    assert np.abs(x1 - x0).max() < 1e-9 * np.ptp(x0, axis=0).max()
+    # the coarse model's facets: the same, up to the transform
     c0, c1 = _rows(ref, "facets"), _rows(got, "facets")
     assert len(c0) == len(c1) > 0
     for a, b in zip(c0, c1):

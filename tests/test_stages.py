@@ -313,26 +313,31 @@ def _sharded(d, shards):
     """The graph stage through ``shards`` shard jobs and the gather; the output paths."""
     out = {k: str(d / f"{k}-{shards}.{ext}") for k, ext in (("grasps", "parquet"),
                                                             ("stats", "parquet"),
-                                                            ("graph", "json"))}
+                                                            ("graph", "json"),
+                                                            ("timings", "parquet"))}
     parts = []
     for i in range(1, shards + 1):
         parts.append(str(d / f"shard-{i}-of-{shards}.npz"))
         s_graph.run_shard(str(d / "contacts.parquet"), str(d / "sample.json"), FRICTION,
                           f"{i}-of-{shards}", parts[-1])
     s_graph.run_gather(parts, str(d / "contacts.parquet"), str(d / "sample.json"), FRICTION,
-                       out["grasps"], out["stats"], out["graph"])
+                       out["grasps"], out["stats"], out["graph"], out["timings"])
     return out
 
 
 def test_sharded_graphs_write_the_same_tables_as_one_job(ellipsoid_contacts):
     d = ellipsoid_contacts
-    ref = {k: str(d / f"ref.{k}") for k in ("grasps", "stats", "json")}
+    ref = {k: str(d / f"ref.{k}") for k in ("grasps", "stats", "json", "timings")}
     s_graph.run(str(d / "contacts.parquet"), str(d / "sample.json"), FRICTION, ref["grasps"],
-                ref["stats"], ref["json"])
+                ref["stats"], ref["json"], ref["timings"])
     want_g = pq.read_table(ref["grasps"]).to_pandas()
     want_s = pq.read_table(ref["stats"]).to_pylist()[0]
     assert len(want_g) > 1000 and want_s["shards"] == 1
-    timing = {"seconds", "shards", "shard_seconds"}
+    t = pq.read_table(ref["timings"])
+    assert t.schema.remove_metadata() == tables.schema("timings")
+    assert t.column("item").to_pylist() == ["graph", "total"]
+    assert t.column("stage").to_pylist() == ["graph"] * 2
+    timing = {"shards"}
     for shards in (1, 3, 8):
         out = _sharded(d, shards)
         got_g = pq.read_table(out["grasps"]).to_pandas()
@@ -341,10 +346,14 @@ def test_sharded_graphs_write_the_same_tables_as_one_job(ellipsoid_contacts):
         assert got_g.equals(want_g), shards
         assert {k: v for k, v in got_s.items() if k not in timing} == {
             k: v for k, v in want_s.items() if k not in timing}, shards
-        assert got_s["shards"] == shards and len(got_s["shard_seconds"]) == shards
+        assert got_s["shards"] == shards
         assert read_status(out["graph"])["status"] == "ok"
-        assert pq.read_table(out["stats"]).schema.field("shard_seconds").type == pa.list_(
-            pa.float64())
+        # each shard's time, the gather's, and their total
+        t = pq.read_table(out["timings"]).to_pandas()
+        assert t["item"].tolist() == ["shard"] * shards + ["gather", "total"]
+        assert t["id"].tolist()[:shards] == list(range(1, shards + 1))
+        assert t["id"].iloc[shards:].isna().all() and (t["seconds"] >= 0).all()
+        assert t["seconds"].iloc[-1] == pytest.approx(t["seconds"].iloc[:-1].sum())
 
 
 def test_shards_cover_every_subset_once_in_rank_order():
@@ -382,7 +391,7 @@ QUERIES_TYPES = {"query": pa.int32(), "start": pa.list_(pa.int32()),
                  "goal": pa.list_(pa.int32()), "found": pa.bool_(), "switches": pa.int32(),
                  "reason": pa.string(), "source": pa.string(), "start_snap": pa.float64(),
                  "goal_snap": pa.float64(), "bottleneck": pa.float64(),
-                 "epsilon": pa.float64(), "verified": pa.bool_(), "seconds": pa.float64(),
+                 "epsilon": pa.float64(), "verified": pa.bool_(),
                  "slides": pa.int32(), "lifts": pa.int32(), "slide_length": pa.float64(),
                  "certified": pa.bool_(), "switch_only": pa.int32()}
 PLANS_TYPES = {"query": pa.int32(), "step": pa.int32(), "action": pa.string(),

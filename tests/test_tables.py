@@ -15,7 +15,7 @@ from regrasp import shapes, switching, tables
 GRASPS_TYPES = {"grasp": pa.int64(), "points": pa.list_(pa.int32()),
                 "component": pa.int32(), "score": pa.float64()}
 STATS_FIRST = ["n_points", "n_grasps", "n_edges", "n_components", "largest_component",
-               "fc_tests", "seconds"]
+               "fc_tests"]
 
 
 def _types(schema):
@@ -257,9 +257,10 @@ def test_stats_table_round_trip(tmp_path, box_graph):
     assert t.num_rows == 1
     assert t.column_names[:len(STATS_FIRST)] == STATS_FIRST
     types = _types(t.schema)
-    for c in STATS_FIRST[:-1]:
+    for c in STATS_FIRST:
         assert types[c] == pa.int64(), c
-    assert types["seconds"] == pa.float64()
+    # times are the timings table's, never a column of stats
+    assert not [c for c in t.column_names if "seconds" in c]
     # the parameters used are columns too
     for c in ("mu", "cone_edges", "margin", "dim"):
         assert c in t.column_names

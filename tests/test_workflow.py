@@ -61,11 +61,11 @@ TYPES = {
     "contacts": {"point": I32, "x": F64, "y": F64, "z": F64, "nx": F64, "ny": F64, "nz": F64},
     "grasps": {"grasp": I64, "points": LIST_I32, "component": I32, "score": F64},
     "stats": {"n_points": I64, "n_grasps": I64, "n_edges": I64, "n_components": I64,
-              "largest_component": I64, "fc_tests": I64, "seconds": F64},
+              "largest_component": I64, "fc_tests": I64},
     "queries": {"query": I32, "start": LIST_I32, "goal": LIST_I32, "found": pa.bool_(),
                 "switches": I32, "reason": pa.string(), "source": pa.string(),
                 "start_snap": F64, "goal_snap": F64, "bottleneck": F64, "epsilon": F64,
-                "verified": pa.bool_(), "seconds": F64, "slides": I32, "lifts": I32,
+                "verified": pa.bool_(), "slides": I32, "lifts": I32,
                 "slide_length": F64, "certified": pa.bool_(), "switch_only": I32},
     "plans": {"query": I32, "step": I32, "action": pa.string(), "release": I32, "place": I32,
               "points": LIST_I32, "score": F64, "slide_from": LIST_I32, "slide_to": LIST_I32,
@@ -81,7 +81,7 @@ TYPES = {
     "facet_queries": {"query": I32, "source": pa.string(), "start_facets": LIST_I32,
                       "goal_facets": LIST_I32,
                       "found": pa.bool_(), "switches": I32, "slides": I32,
-                      "verified": pa.bool_(), "reason": pa.string(), "seconds": F64},
+                      "verified": pa.bool_(), "reason": pa.string()},
     "facet_plans": {"query": I32, "step": I32, "action": pa.string(), "facets": LIST_I32,
                     "positions": pa.list_(F64), "release": I32, "place": I32, "depth": F64},
     "facet_stats": {"facet_elements": I64, "facet_elements_total": I64,
@@ -94,17 +94,23 @@ TYPES = {
                     "facet_false_claims": I64, "facet_queries": I64,
                     "facet_found": I64, "facet_verified": I64, "facet_unverified": I64,
                     "facet_missed": I64, "facet_missed_share": F64,
-                    "facet_user_query_error": pa.string(), "facet_seconds": F64},
+                    "facet_user_query_error": pa.string()},
 }
+# results/timings/object=<name>/<stage>.parquet: the only place times are kept
+TIMINGS = {"stage": pa.string(), "item": pa.string(), "id": I32, "seconds": F64}
+# each stage's items (``total`` is every stage's whole work)
+TIMING_ITEMS = {"graph": {"graph", "total"}, "slides": {"paths", "edges", "total"},
+                "plan": {"query", "total"},
+                "continuous": {"pieces", "nodes", "edges", "coverage", "query", "total"}}
 # columns documented without a type
 MORE = {
     "contacts": ("face", "part", "facet"),
     "stats": ("n_hinges", "degree_min", "degree_median", "degree_mean", "degree_max", "mu",
-              "cone_edges", "margin", "dim", "object_diagonal", "shards", "shard_seconds",
+              "cone_edges", "margin", "dim", "object_diagonal", "shards",
               "slides_status", "slides_reason", "slide_neighbours", "slide_radius", "slide_step", "slide_paths",
               "slide_paths_along_edge", "slide_states", "slide1_candidates", "slide1_edges",
               "slide1_tests", "slide1_undecided", "slide_regions", "slide_largest_region",
-              "slide_components", "slide_merged_components", "slides_seconds"),
+              "slide_components", "slide_merged_components"),
 }
 # the documented order where docs/design.md §8 gives one
 FIRST = {t: list(TYPES[t]) for t in ("contacts", "grasps", "plans", "plan_paths", "facets",
@@ -221,9 +227,8 @@ def _nan_safe(value):
 
 
 def _contents(path):
-    """A table's schema (no metadata) and rows, timing columns dropped."""
+    """A table's schema (no metadata) and rows."""
     t = pq.read_table(path)
-    t = t.drop_columns([c for c in t.column_names if c == "seconds" or c.endswith("_seconds")])
     return t.schema.remove_metadata(), _nan_safe(t.to_pylist())
 
 
@@ -237,8 +242,10 @@ def _params(path):
 
 
 def _assert_same_tables(a, b, names=None):
-    """The per-object tables of two results folders hold identical contents."""
-    rel_a, rel_b = _parquet_files(a), _parquet_files(b)
+    """The per-object tables of two results folders are the same bytes (times aside: the
+    ``timings`` tables). No table records where its data or results were."""
+    rel_a, rel_b = ([p for p in _parquet_files(x) if not p.startswith("timings" + os.sep)]
+                    for x in (a, b))
     if names is not None:
         keep = {f"object={n}" for n in names}
         rel_a = [p for p in rel_a if Path(p).parent.name in keep]
@@ -248,8 +255,13 @@ def _assert_same_tables(a, b, names=None):
     for rel in rel_a:
         if rel == "summary.parquet":
             continue
-        assert _contents(Path(a) / rel) == _contents(Path(b) / rel), rel
-        assert _params(Path(a) / rel) == _params(Path(b) / rel), rel
+        if (Path(a) / rel).read_bytes() != (Path(b) / rel).read_bytes():
+            # say what differs
+            assert _contents(Path(a) / rel) == _contents(Path(b) / rel), rel
+            assert _params(Path(a) / rel) == _params(Path(b) / rel), rel
+            assert pq.read_schema(Path(a) / rel).metadata == \
+                pq.read_schema(Path(b) / rel).metadata, rel
+            raise AssertionError(f"{rel}: the same table in different bytes")
 
 
 def _summary_without_source(results, names):
@@ -475,6 +487,35 @@ def test_tables_have_the_documented_columns_and_types(plain, table):
         n for n in names if (table, n) not in ONE_TUPLE)
     if table not in POLYGON_TABLES:  # a 2D object has no discrete chain
         assert not plain.table(table, POLYGON).exists()
+
+
+@pytest.mark.slow
+def test_timings_hold_every_stage_s_items(plain):
+    """Each object's graph, slides, plan and continuous jobs record their times, and no
+    other table has a time in it."""
+    for name in NAMES + (POLYGON,):
+        stages = ("continuous",) if name == POLYGON else tuple(TIMING_ITEMS)
+        folder = plain.results / "timings" / f"object={name}"
+        assert sorted(p.stem for p in folder.glob("*.parquet")) == sorted(stages), name
+        for stage in stages:
+            t = pq.read_table(folder / f"{stage}.parquet")
+            assert {f.name: f.type for f in t.schema} == TIMINGS
+            d = t.to_pandas()
+            assert (d["stage"] == stage).all() and (d["seconds"] >= 0).all()
+            # every item (a query item only when there are queries)
+            assert set(d["item"]) | {"query"} == TIMING_ITEMS[stage] | {"query"}, (name, stage)
+            assert d["item"].iloc[-1] == "total"
+            assert d["seconds"].iloc[-1] >= d["seconds"].iloc[:-1].sum() * 0.999
+            # one row per query, by its id
+            q = d[d["item"] == "query"]
+            table = "facet_queries" if stage == "continuous" else "queries"
+            if stage in ("plan", "continuous"):
+                ids = pq.read_table(plain.table(table, name)).column("query").to_pylist()
+                assert q["id"].tolist() == ids, (name, stage)
+    for rel in _parquet_files(plain.results):
+        if not rel.startswith("timings" + os.sep):
+            names = pq.read_schema(plain.results / rel).names
+            assert not [c for c in names if "seconds" in c], rel
 
 
 @pytest.mark.slow
@@ -887,12 +928,15 @@ def test_sharded_graphs_give_the_tables_of_one_job(tmp_path, shared_dataset, pla
     want = pq.read_table(plain.table("grasps", "box")).to_pandas()
     got = pq.read_table(ws.table("grasps", "box")).to_pandas()
     assert len(got) > 0 and got.equals(want)
-    timing = {"seconds", "shards", "shard_seconds", "slides_seconds"}
     st = pq.read_table(ws.table("stats", "box")).to_pylist()[0]
     ref = pq.read_table(plain.table("stats", "box")).to_pylist()[0]
-    assert {k: v for k, v in st.items() if k not in timing} == {
-        k: v for k, v in ref.items() if k not in timing}
-    assert st["shards"] == 3 and len(st["shard_seconds"]) == 3 and ref["shards"] == 1
+    assert {k: v for k, v in st.items() if k != "shards"} == {
+        k: v for k, v in ref.items() if k != "shards"}
+    assert st["shards"] == 3 and ref["shards"] == 1
+    # each shard's time, for a cluster user to multiply out
+    t = pq.read_table(ws.results / "timings" / "object=box" / "graph.parquet").to_pandas()
+    assert t["item"].tolist() == ["shard"] * 3 + ["gather", "total"]
+    assert t["id"].tolist()[:3] == [1, 2, 3]
     # the shards are temporary; each job has its benchmark
     assert not list((ws.results / "objects" / "box").glob("shards/*.npz"))
     assert len(list((ws.results / "benchmarks" / "graph_shard" / "box").glob("*.tsv"))) == 3
@@ -1092,8 +1136,9 @@ def test_a_graph_over_budget_is_rejected_before_it_starts_unless_shards_spread_i
 def test_cluster_generic_executor_gives_identical_tables(tmp_path, shared_dataset, plain):
     """Every job as its own detached process (sharing only files), same tables.
 
-    The plain run and this one use the same data and config, so this also
-    checks that the results are reproducible (timing columns aside).
+    The plain run and this one use the same data and config in two results folders, so
+    this also checks that results repeat: every Parquet file but the ``timings`` holds
+    the same bytes, the summary too.
     """
     ws = Workspace(tmp_path, dataset=shared_dataset)
     proc = ws.snakemake("--executor", "cluster-generic", "--cluster-generic-submit-cmd", SUBMIT,
@@ -1103,7 +1148,13 @@ def test_cluster_generic_executor_gives_identical_tables(tmp_path, shared_datase
     submitted = re.findall(r"external jobid '(local-\d+)'", proc.output)
     assert len(set(submitted)) == total - 1  # all but the target rule went through the script
     _assert_same_tables(plain.results, ws.results)
-    assert _contents(ws.results / "summary.parquet") == _contents(plain.results / "summary.parquet")
+    summary = "summary.parquet"
+    assert (ws.results / summary).read_bytes() == (plain.results / summary).read_bytes()
+    # the times are all there is to tell the runs apart
+    timings = [p for p in _parquet_files(ws.results) if p.startswith("timings" + os.sep)]
+    assert timings == [p for p in _parquet_files(plain.results)
+                       if p.startswith("timings" + os.sep)]
+    assert len(timings) == 4 * len(NAMES) + 1  # 4 stages of a solid, 1 of a polygon
     assert _temp_files(ws.results) == []
 
 
@@ -1139,8 +1190,9 @@ def test_killed_run_resumes_and_completes(tmp_path, shared_dataset, plain, sig):
     rows = ws.summary()
     assert sorted(rows) == names and all(r["status"] == "ok" for r in rows.values())
     parquet = _parquet_files(ws.results)
-    # the tables, the summary, and each object's graph statistics before the slides' columns
-    assert len(parquet) == 1 + len(names) * (len(TABLES) + 1)
+    # the tables, the summary, each object's graph statistics before the slides' columns,
+    # and its timings of 4 stages
+    assert len(parquet) == 1 + len(names) * (len(TABLES) + 1 + len(TIMING_ITEMS))
     assert sum(p.endswith("graph_stats.parquet") for p in parquet) == len(names)
     for rel in parquet:  # every file named *.parquet is a complete table
         pq.read_table(ws.results / rel)

@@ -68,11 +68,14 @@ def answer_discrete(graph, wrenches, jobs, plans_cfg, sg=None, hand=None):
     the objective ``lifts`` plans then mix switches and slides (docs/design.md §9),
     and every slide is re-checked by HiGHS at every sample and certified where the
     Ferrari-Canny bound covers it. ``hand`` is the config section (``spare_finger``).
+    The query columns also hold ``seconds``, each query's time, which is not a column of
+    the table: the caller moves it to the ``timings`` table.
     """
     from . import closure, contact, search
 
     spare = True if hand is None else bool(hand["spare_finger"])
     qcols = {f.name: [] for f in tables.schema("object_queries")}
+    qcols["seconds"] = []  # each query's time, not a column: the timings table's
     pcols = {f.name: [] for f in tables.schema("plans")}
     paths = {f.name: [] for f in tables.schema("plan_paths")}
     sliding = sg is not None and plans_cfg["objective"] == "lifts"
@@ -118,8 +121,9 @@ def answer_discrete(graph, wrenches, jobs, plans_cfg, sg=None, hand=None):
                      ("switches", switches), ("reason", reason), ("source", source),
                      ("start_snap", snaps[0]), ("goal_snap", snaps[1]),
                      ("bottleneck", bottleneck), ("epsilon", eps), ("verified", verified),
-                     ("seconds", time.perf_counter() - tq), *extra.items()):
+                     *extra.items()):
             qcols[k].append(v)
+        qcols["seconds"].append(time.perf_counter() - tq)
     return qcols, pcols, paths
 
 
@@ -228,12 +232,15 @@ def continuous_jobs(graph, node_pos, count, seed, user_path=None):
 def answer_continuous(graph, jobs, ids):
     """Plan every job on a continuous graph; the ``facet_queries`` and ``facet_plans`` columns.
 
-    ``ids`` maps the graph's elements to the object's facet (or edge) ids.
+    ``ids`` maps the graph's elements to the object's facet (or edge) ids. The query
+    columns also hold ``seconds``, each query's time, which is not a column of the table:
+    the caller moves it to the ``timings`` table.
     """
     from . import slide
 
     fid = np.asarray(ids)
     q = {f.name: [] for f in tables.schema("facet_queries")}
+    q["seconds"] = []
     pl = {f.name: [] for f in tables.schema("facet_plans")}
     for qi, (source, start, goal) in enumerate(jobs):
         tq = time.perf_counter()
@@ -249,8 +256,9 @@ def answer_continuous(graph, jobs, ids):
                        ("switches", r.switches if planned else None),
                        ("slides", r.slides if planned else None),
                        ("verified", r.verified if planned else None),
-                       ("reason", r.reason), ("seconds", time.perf_counter() - tq)):
+                       ("reason", r.reason)):
             q[key].append(v)
+        q["seconds"].append(time.perf_counter() - tq)
         for si, st in enumerate(r.steps):
             for key, v in (("query", qi), ("step", si), ("action", st.action),
                            ("facets", [int(fid[e]) for e in st.elements]),

@@ -216,9 +216,9 @@ def cmd_graph(args):
     params = dict(graph.params, n_points=graph.n_points, source=os.path.abspath(args.contacts))
     tables.write_table(tables.grasps_table(graph), os.path.join(args.out, "grasps.parquet"),
                        params=params)
-    tables.write_table(tables.stats_table(graph.stats()), os.path.join(args.out, "stats.parquet"),
+    s = dict(graph.stats(), seconds=graph.seconds)
+    tables.write_table(tables.stats_table(s), os.path.join(args.out, "stats.parquet"),
                        params=params)
-    s = graph.stats()
     print(f"{s['n_grasps']} FC grasps of {s['n_points']} contacts, {s['n_edges']} edges, "
           f"{s['n_components']} component(s); {s['seconds']:.2f} s")
     return 0
@@ -352,10 +352,11 @@ def _plan_with_slides(args, graph, queries):
                   spare_finger=not args.no_spare_finger, neighbours=args.neighbours,
                   radius=args.radius, step=args.step,
                   seed=args.seed if args.random is not None else None)
-    for name, cols, file in (("object_queries", qcols, "queries.parquet"),
-                             ("plans", pcols, "plans.parquet"),
-                             ("plan_paths", paths, "plan_paths.parquet")):
-        tables.write_table(pa.table(cols, schema=tables.schema(name)),
+    qs = tables.schema("object_queries").append(pa.field("seconds", pa.float64()))
+    for schema, cols, file in ((qs, qcols, "queries.parquet"),
+                               (tables.schema("plans"), pcols, "plans.parquet"),
+                               (tables.schema("plan_paths"), paths, "plan_paths.parquet")):
+        tables.write_table(pa.table(cols, schema=schema),
                            os.path.join(args.dir, file), params=params)
     print(f"{len(queries)} queries, {sum(qcols['found'])} found; {st['slide1_edges']} "
           f"one-finger slide edges, {sum((v or 0) > 0 for v in qcols['slides'])} plans slide")

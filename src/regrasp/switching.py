@@ -409,14 +409,14 @@ class SwitchingGraph:
         """One row of statistics (docs/design.md §8), as a dict."""
         if self._counts is None:  # components given (read from a table)
             self._counts = hinge_counts(self.grasps, self.n_points)
-        return stats_row(self.n_points, self._counts, self.fc_tests, self.pruned,
-                         self.seconds, self.params)
+        return stats_row(self.n_points, self._counts, self.fc_tests, self.pruned, self.params)
 
 
-def stats_row(n_points, counts, fc_tests, pruned, seconds, params):
-    """The statistics of :meth:`SwitchingGraph.stats` from a finished :class:`HingeCounts`."""
+def stats_row(n_points, counts, fc_tests, pruned, params):
+    """The statistics of :meth:`SwitchingGraph.stats` from a finished :class:`HingeCounts`
+    (no time: that is :attr:`SwitchingGraph.seconds`, and the ``timings`` table's)."""
     row = {"n_points": int(n_points), "n_grasps": counts.k}
     row.update(counts.stats())
-    row.update({"fc_tests": int(fc_tests), "pruned": int(pruned), "seconds": float(seconds)})
+    row.update({"fc_tests": int(fc_tests), "pruned": int(pruned)})
     row.update(params)
     return row

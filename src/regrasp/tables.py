@@ -31,11 +31,13 @@ def schema(name):
           discrete graph's tables (``stats`` is open: the listed columns
           come first; ``queries`` is the core that ``regrasp plan`` writes);
         - ``object_queries``: the pipeline's ``queries`` table (the core
-          plus source, snaps, bottleneck, epsilon, verified, seconds, and the
+          plus source, snaps, bottleneck, epsilon, verified, and the
           slide columns slides, lifts, slide_length, certified, switch_only);
         - ``plan_paths``: every sample of every slide of a plan;
         - ``facets``, ``facet_nodes``, ``facet_edges``, ``facet_queries``,
           ``facet_plans``, ``facet_stats``: the continuous graph's tables;
+        - ``timings``: one stage's times (:func:`write_timings`), the only
+          table whose contents change from run to run;
         - ``summary``: ``summary.parquet``.
 
     Returns
@@ -71,7 +73,6 @@ FACET_STATS = [
     ("facet_queries", "int64"), ("facet_found", "int64"), ("facet_verified", "int64"),
     ("facet_unverified", "int64"), ("facet_missed", "int64"), ("facet_missed_share", "float64"),
     ("facet_user_query_error", "string"),
-    ("facet_seconds", "float64"),
 ]
 
 _SCHEMAS = {
@@ -83,7 +84,7 @@ _SCHEMAS = {
     "object_queries": _QUERIES + [
         ("source", "string"), ("start_snap", "float64"), ("goal_snap", "float64"),
         ("bottleneck", "float64"), ("epsilon", "float64"), ("verified", "bool"),
-        ("seconds", "float64"), ("slides", "int32"), ("lifts", "int32"),
+        ("slides", "int32"), ("lifts", "int32"),
         ("slide_length", "float64"), ("certified", "bool"), ("switch_only", "int32")],
     "plans": [("query", "int32"), ("step", "int32"), ("action", "string"),
               ("release", "int32"), ("place", "int32"), ("points", "list<int32>"),
@@ -94,7 +95,7 @@ _SCHEMAS = {
                    ("faces", "list<int32>"), ("depth", "float64")],
     "stats": [("n_points", "int64"), ("n_grasps", "int64"), ("n_edges", "int64"),
               ("n_components", "int64"), ("largest_component", "int64"),
-              ("fc_tests", "int64"), ("seconds", "float64")],
+              ("fc_tests", "int64")],
     "facets": [("facet", "int32"), ("nx", "float64"), ("ny", "float64"), ("nz", "float64"),
                ("area", "float64"), ("vertices", "list<float64>")],
     "facet_nodes": [("node", "int32"), ("facets", "list<int32>"), ("component", "int32"),
@@ -105,11 +106,13 @@ _SCHEMAS = {
     "facet_queries": [("query", "int32"), ("source", "string"),
                       ("start_facets", "list<int32>"), ("goal_facets", "list<int32>"),
                       ("found", "bool"), ("switches", "int32"), ("slides", "int32"),
-                      ("verified", "bool"), ("reason", "string"), ("seconds", "float64")],
+                      ("verified", "bool"), ("reason", "string")],
     "facet_plans": [("query", "int32"), ("step", "int32"), ("action", "string"),
                     ("facets", "list<int32>"), ("positions", "list<float64>"),
                     ("release", "int32"), ("place", "int32"), ("depth", "float64")],
     "facet_stats": FACET_STATS,
+    "timings": [("stage", "string"), ("item", "string"), ("id", "int32"),
+                ("seconds", "float64")],
     "summary": [
         ("object", "string"), ("status", "string"), ("reason", "string"),
         ("source", "string"), ("kind", "string"), ("surface", "string"),
@@ -343,6 +346,24 @@ def grasps_block(grasps, component, score, first=0):
         "component": pa.array(np.asarray(component, dtype=np.int32)),
         "score": pa.array(np.asarray(score, dtype=np.float64)),
     }, schema=schema("grasps"))
+
+
+def write_timings(path, stage, rows):
+    """Write a ``timings`` table: one stage's ``(item, id, seconds)`` rows.
+
+    ``id`` is the query id or shard number the item is about, or None. Every stage that
+    writes one records its whole work as the item ``total``. A rejected object's file has
+    no rows. Times live here, and nowhere else in the tables, so that the same data and
+    config give byte-identical files everywhere else. ``path`` None writes nothing (a
+    caller that keeps no times).
+    """
+    if path is None:
+        return
+    rows = list(rows)
+    write_table(table("timings", {
+        "stage": [stage] * len(rows), "item": [r[0] for r in rows],
+        "id": [None if r[1] is None else int(r[1]) for r in rows],
+        "seconds": [float(r[2]) for r in rows]}), path)
 
 
 def stats_table(row):

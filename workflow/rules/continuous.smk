@@ -12,6 +12,7 @@ rule continuous:
         plans=f"{RESULTS}/facet_plans/object={{name}}/part-0.parquet",
         stats=f"{RESULTS}/facet_stats/object={{name}}/part-0.parquet",
         status=f"{RESULTS}/objects/{{name}}/continuous.json",
+        timings=f"{RESULTS}/timings/object={{name}}/continuous.parquet",
     params:
         source=object_file,
         continuous=config["continuous"],
@@ -44,6 +45,7 @@ use rule continuous as continuous_polygon with:
         stats=f"{RESULTS}/facet_stats/object={{name}}/part-0.parquet",
         facets=f"{RESULTS}/facets/object={{name}}/part-0.parquet",
         status=f"{RESULTS}/objects/{{name}}/continuous.json",
+        timings=f"{RESULTS}/timings/object={{name}}/continuous.parquet",
     wildcard_constraints:
         name=POLYGON_NAMES,
     log:

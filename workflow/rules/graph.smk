@@ -17,6 +17,7 @@ if config["graph"]["shards"] == 1:
             # the graph's own statistics; the slides rule adds its columns to make `stats`
             stats=f"{RESULTS}/objects/{{name}}/graph_stats.parquet",
             status=f"{RESULTS}/objects/{{name}}/graph.json",
+            timings=f"{RESULTS}/timings/object={{name}}/graph.parquet",
         params:
             friction=config["friction"],
         priority: 1
@@ -65,6 +66,7 @@ else:
             grasps=f"{RESULTS}/grasps/object={{name}}/part-0.parquet",
             stats=f"{RESULTS}/objects/{{name}}/graph_stats.parquet",
             status=f"{RESULTS}/objects/{{name}}/graph.json",
+            timings=f"{RESULTS}/timings/object={{name}}/graph.parquet",
         params:
             friction=config["friction"],
         priority: 1
@@ -92,6 +94,7 @@ rule slides:
         slides=f"{RESULTS}/objects/{{name}}/slides.npz",
         stats=f"{RESULTS}/stats/object={{name}}/part-0.parquet",
         status=f"{RESULTS}/objects/{{name}}/slides.json",
+        timings=f"{RESULTS}/timings/object={{name}}/slides.parquet",
     params:
         slides=config["slides"],
         hand=config["hand"],
@@ -125,6 +128,7 @@ rule plan:
         plans=f"{RESULTS}/plans/object={{name}}/part-0.parquet",
         paths=f"{RESULTS}/plan_paths/object={{name}}/part-0.parquet",
         status=f"{RESULTS}/objects/{{name}}/plan.json",
+        timings=f"{RESULTS}/timings/object={{name}}/plan.parquet",
     params:
         plans=config["plans"],
         hand=config["hand"],

@@ -8,7 +8,7 @@ from regrasp.stages import continuous  # noqa: E402
 
 inp, out = snakemake.input, snakemake.output
 outs = {"facet_nodes": out.nodes, "facet_edges": out.edges, "facet_queries": out.queries,
-        "facet_plans": out.plans, "facet_stats": out.stats}
+        "facet_plans": out.plans, "facet_stats": out.stats, "timings": out.timings}
 if "facets" in out.keys():
     outs["facets"] = out.facets
 continuous.run(snakemake.params.source, inp.get("facets"), inp.get("status"),

@@ -8,4 +8,4 @@ from regrasp.stages import slides  # noqa: E402
 
 inp, out = snakemake.input, snakemake.output
 slides.run(inp.mesh, inp.contacts, inp.grasps, inp.stats, inp.status, dict(snakemake.params.slides),
-           dict(snakemake.params.hand), out.slides, out.stats, out.status)
+           dict(snakemake.params.hand), out.slides, out.stats, out.status, out.timings)

@@ -185,7 +185,7 @@ STATS = [
     ("slide1_candidates", "int64"), ("slide1_edges", "int64"), ("slide1_tests", "int64"),
     ("slide1_undecided", "int64"), ("slide_regions", "int64"),
     ("slide_largest_region", "int64"), ("slide_components", "int64"),
-    ("slide_merged_components", "int64"), ("slides_seconds", "float64"),
+    ("slide_merged_components", "int64"),
 ]
 
 
@@ -201,7 +201,8 @@ def build(graph, surface, normals, cfg, friction, center, scale, spare_finger=Tr
     sp : SlidePaths
     edges : SlideEdges
     stats : dict
-        The :data:`STATS` columns.
+        The :data:`STATS` columns, and the times of the ``paths`` and the ``edges``
+        (``paths_seconds``, ``edges_seconds``: not columns; the ``timings`` table's).
     """
     import time
 
@@ -212,6 +213,7 @@ def build(graph, surface, normals, cfg, friction, center, scale, spare_finger=Tr
     sp = SlidePaths.build(surface, normals, cfg["neighbours"], cfg["radius"], cfg["step"],
                           friction, center, scale)
     checker = Checker(sp)
+    t1 = time.perf_counter()
     e = one_finger_edges(graph, sp, checker, progress)
     comps = components_with(graph, e) if spare_finger else e.region
     n_comp = int(comps.max()) + 1 if len(comps) else 0
@@ -229,7 +231,7 @@ def build(graph, surface, normals, cfg, friction, center, scale, spare_finger=Tr
         "slide_components": n_comp,
         "slide_merged_components": (int(graph.component.max()) + 1 - n_comp
                                     if spare_finger and len(comps) else 0),
-        "slides_seconds": time.perf_counter() - t0,
+        "paths_seconds": t1 - t0, "edges_seconds": time.perf_counter() - t1,
     }
     return sp, e, stats
 

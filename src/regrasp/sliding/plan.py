@@ -9,7 +9,8 @@ Moves from a grasp:
 
 The objective ``lifts`` is the fewest lifts, then the shortest total slide length
 (the sum of the moving fingers' path lengths). It is a lazy A* over the grasps with
-the cost ``(lifts, length)`` in lexicographic order and the bound ``(h_lift, h_len)``:
+the cost ``(lifts, length)`` in lexicographic order (the length in whole multiples of
+:data:`COST_QUANTUM` of the object's radius) and the bound ``(h_lift, h_len)``:
 ``h_lift`` the lifts between the slide regions of the grasp and of the goal (a BFS
 over regions joined by switches: exact for switches and one-finger slides), and
 ``h_len`` the least total straight-line distance that the fingers not lifted must
@@ -30,6 +31,10 @@ from .moves import two_finger_ok
 MAX_EXPANSIONS = 5000
 #: The same across switch components, where only a two-finger slide can join the ends.
 CROSS_EXPANSIONS = 500
+#: The search's length cost counts whole multiples of this share of the object's radius.
+#: Then the sums of one set of slides are equal bit for bit in any order and any units, and
+#: a tie between equally long plans breaks the same way in metres and in millimetres.
+COST_QUANTUM = 1e-12
 
 _SWITCHES = "switches"  # a queue entry that stands for a grasp's switch moves
 _PERMS = np.array(list(itertools.permutations(range(4))), np.int64)
@@ -70,6 +75,8 @@ class SlideGraph:
 
     def __init__(self, graph, sp, edges, spare_finger=True, two_finger=True):
         self.graph, self.sp, self.edges = graph, sp, edges
+        #: each path's length in the search's cost: whole quanta, as float64 (exact)
+        self.cost = np.rint(sp.length / (sp.scale * COST_QUANTUM))
         self.spare_finger = bool(spare_finger)
         self.two_finger = bool(two_finger)
         self._region_adj = None
@@ -169,13 +176,14 @@ class SlideGraph:
         return self._two_cache[key]
 
 
-def _finger_distances(sp, goal):
-    """Shortest slide distance (over the path graph) from every contact to each goal contact."""
+def _finger_distances(sp, cost, goal):
+    """Shortest slide distance (over the path graph, in the search's ``cost`` of each path)
+    from every contact to each goal contact."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import dijkstra
 
     a, b = sp.pairs[:, 0], sp.pairs[:, 1]
-    m = coo_matrix((sp.length, (a, b)), shape=(sp.n, sp.n))
+    m = coo_matrix((cost, (a, b)), shape=(sp.n, sp.n))
     return dijkstra(m, directed=False, indices=np.asarray(goal)).T  # (n, 4), inf unreachable
 
 
@@ -216,7 +224,8 @@ def plan(sg, s, g, max_expansions=MAX_EXPANSIONS):
             max_expansions = min(max_expansions, CROSS_EXPANSIONS)
     else:
         rl = np.zeros(int(reg.max()) + 1, np.int64)
-    dist = _finger_distances(sp, G[g])
+    cost = sg.cost
+    dist = _finger_distances(sp, cost, G[g])
 
     def bounds(rows):
         hl = rl[reg[rows]]
@@ -278,12 +287,12 @@ def plan(sg, s, g, max_expansions=MAX_EXPANSIONS):
             return SlidePlan(False, reason=f"no plan within {max_expansions} expanded grasps "
                              "(search budget)", expansions=expansions)
         o, pid = sg.edges.of(u)
-        push(u, gl, gd, o.astype(np.int64), np.zeros(len(o), np.int64), sp.length[pid],
+        push(u, gl, gd, o.astype(np.int64), np.zeros(len(o), np.int64), cost[pid],
              np.zeros(len(o), np.int8), pid, None)
         if sg.two_finger:
             t2, m2 = sg.two_finger_moves(u)
             push(u, gl, gd, t2, np.zeros(len(t2), np.int64),
-                 sp.length[m2[:, 0, 2]] + sp.length[m2[:, 1, 2]], np.full(len(t2), 2, np.int8),
+                 cost[m2[:, 0, 2]] + cost[m2[:, 1, 2]], np.full(len(t2), 2, np.int8),
                  np.arange(len(t2)), m2)
         if sg.spare_finger:
             # a switch costs a lift: its moves wait until the queue reaches that cost

@@ -89,8 +89,10 @@ def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_qu
 
     ``in_facets``/``in_json`` are the segment stage's ``facets`` table and
     status (None for a polygon, read from ``src``). ``outs`` maps the names
-    of :data:`OUTPUTS` (and for polygons ``facets``) to paths. Random
-    queries go from one node's witness grasp to another's; every plan is
+    of :data:`OUTPUTS` (and for polygons ``facets``; ``timings`` if wanted) to paths.
+    The ``timings`` hold the graph's ``pieces``, ``nodes`` and ``edges``, the
+    ``coverage`` with the checks of the witnesses, each ``query`` and the ``total``.
+    Random queries go from one node's witness grasp to another's; every plan is
     checked by the exact test (``verified``). The ``facet_stats`` row and the
     status carry the statistics, including the coverage of the sufficient
     conditions.
@@ -104,7 +106,9 @@ def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_qu
 
     def empty():
         for name, path in outs.items():
-            tables.write_table(tables.empty(name), path, params={"status": "rejected"})
+            if name != "timings":
+                tables.write_table(tables.empty(name), path, params={"status": "rejected"})
+        tables.write_timings(outs.get("timings"), "continuous", [])
 
     def work():
         t0 = time.perf_counter()
@@ -117,13 +121,16 @@ def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_qu
         # with more than max_facets, the largest ones are the graph's elements
         # (fingers on the others are not planned: a smaller graph, still exact)
         el, ids, share, note = _largest(el, params["max_facets"])
+        t1 = time.perf_counter()
         g, cov = _build(el, params, friction, seed)
+        t2 = time.perf_counter()
         pos = answers.node_positions(g)
         nodes, edges = tables.facet_graph_tables(g, ids, pos)
         tables.write_table(nodes, outs["facet_nodes"], params=meta)
         tables.write_table(edges, outs["facet_edges"], params=meta)
         jobs, user_note = answers.continuous_jobs(g, pos, params["queries"], seed, user_queries)
         q, pl = answers.answer_continuous(g, jobs, ids)
+        times = q.pop("seconds")
         tables.write_table(pa.table(q, schema=tables.schema("facet_queries")),
                            outs["facet_queries"], params=meta)
         tables.write_table(pa.table(pl, schema=tables.schema("facet_plans")),
@@ -135,8 +142,15 @@ def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_qu
                 tables.write_table(tables.facets_table(*polygon.edge_facets(v)), outs["facets"],
                                    params=meta)
         st = dict(_stats(g, cov, (len(el), total, share, note), q),
-                  facet_user_query_error=user_note, facet_seconds=time.perf_counter() - t0)
+                  facet_user_query_error=user_note)
         tables.write_table(tables.one_row("facet_stats", st), outs["facet_stats"], params=meta)
+        gs = g.stats
+        tables.write_timings(outs.get("timings"), "continuous", [
+            ("pieces", None, gs["seconds_pieces"]), ("nodes", None, gs["seconds_nodes"]),
+            ("edges", None, gs["seconds_edges"]),
+            ("coverage", None, t2 - t1 - gs["seconds"]),
+            *(("query", i, x) for i, x in enumerate(times)),
+            ("total", None, time.perf_counter() - t0)])
         return dict(status, **extra, **st, seconds=time.perf_counter() - t0)
 
     guard("continuous", status, work, empty, out_json)

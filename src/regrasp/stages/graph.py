@@ -12,10 +12,11 @@ from ..progress import Progress
 from ..status import guard
 
 
-def run(in_contacts, in_json, friction, out_grasps, out_stats, out_json):
+def run(in_contacts, in_json, friction, out_grasps, out_stats, out_json, out_timings=None):
     """Every FC 4-subset of the contacts, its hinge groups and components.
 
-    Writes the ``grasps`` and ``stats`` tables and a status; ``friction`` is
+    Writes the ``grasps`` and ``stats`` tables, the stage's ``timings`` (``graph``: the
+    enumeration with its hinges and components; ``total``) and a status; ``friction`` is
     the config section (``mu``, ``cone_edges``, ``margin``).
     """
     from .. import switching
@@ -23,40 +24,43 @@ def run(in_contacts, in_json, friction, out_grasps, out_stats, out_json):
     status = read_json(in_json)
 
     def work():
+        t0 = time.perf_counter()
         points, normals, center, radius = tables.read_contacts(in_contacts)
         with Progress("graph", 0, "subsets") as bar:
             graph = switching.SwitchingGraph.from_contacts(
                 points, normals, mu=friction["mu"], cone_edges=friction["cone_edges"],
                 margin=friction["margin"], center=center, radius=radius, progress=bar.update)
-        return _write(graph, status, [graph.seconds], out_grasps, out_stats)
+        out = _write(graph, status, 1, out_grasps, out_stats)
+        tables.write_timings(out_timings, "graph", [("graph", None, graph.seconds),
+                                                    ("total", None, time.perf_counter() - t0)])
+        return out
 
-    guard("graph", status, work, lambda: _empty(out_grasps, out_stats), out_json)
+    guard("graph", status, work, lambda: _empty(out_grasps, out_stats, out_timings), out_json)
 
 
-def _empty(out_grasps, out_stats):
-    """Valid empty ``grasps`` and ``stats`` tables of a rejected object."""
+def _empty(out_grasps, out_stats, out_timings):
+    """Valid empty ``grasps``, ``stats`` and ``timings`` tables of a rejected object."""
     tables.write_table(tables.empty("grasps"), out_grasps, params={"status": "rejected"})
     tables.write_table(tables.empty("stats"), out_stats, params={"status": "rejected"})
+    tables.write_timings(out_timings, "graph", [])
 
 
-def _write(graph, status, shard_seconds, out_grasps, out_stats):
+def _write(graph, status, shards, out_grasps, out_stats):
     params = dict(graph.params, n_points=graph.n_points)
     k, rows = len(graph.grasps), 1 << 22  # no whole-table copy of the graph's arrays
     blocks = (tables.grasps_block(graph.grasps[a:a + rows], graph.component[a:a + rows],
                                   graph.score[a:a + rows], a) for a in range(0, k, rows))
     tables.write_blocks(blocks if k else iter([tables.grasps_table(graph)]),
                         tables.schema("grasps"), out_grasps, params=params)
-    return _write_stats(graph.stats(), status, shard_seconds, params, out_stats)
+    return _write_stats(graph.stats(), status, shards, params, out_stats)
 
 
-def _write_stats(st, status, shard_seconds, params, out_stats):
+def _write_stats(st, status, shards, params, out_stats):
     st["object_diagonal"] = float(status.get("diagonal", np.nan))
-    st["shards"] = len(shard_seconds)
-    st["shard_seconds"] = [float(x) for x in shard_seconds]
+    st["shards"] = int(shards)
     tables.write_table(tables.stats_table(st), out_stats, params=params)
     return dict(status, n_grasps=st["n_grasps"], n_edges=st["n_edges"],
-                n_components=st["n_components"], seconds=st["seconds"],
-                shards=len(shard_seconds))
+                n_components=st["n_components"], shards=int(shards))
 
 
 def _shard(item):
@@ -98,9 +102,11 @@ def run_shard(in_contacts, in_json, friction, shard, out_shard):
                           "seconds": np.float64(time.perf_counter() - t0)})
 
 
-def run_gather(in_shards, in_contacts, in_json, friction, out_grasps, out_stats, out_json):
+def run_gather(in_shards, in_contacts, in_json, friction, out_grasps, out_stats, out_json,
+               out_timings=None):
     """The graph of all shards (in shard order): the same ``grasps`` and ``stats`` as
-    :func:`run`, with ``shards`` and the per-shard ``shard_seconds``.
+    :func:`run`, with ``shards``. The ``timings`` hold each shard's enumeration (item
+    ``shard``, id 1 to n), the ``gather`` and their ``total``.
 
     Streamed: the shards are read one at a time, twice. The first pass joins their grasps
     in a union-find over dense hinge indices (:class:`regrasp.hinges.HingeCounts`);
@@ -148,8 +154,12 @@ def run_gather(in_shards, in_contacts, in_json, friction, out_grasps, out_stats,
 
         params = dict(params, n_points=n)
         tables.write_blocks(blocks(), tables.schema("grasps"), out_grasps, params=params)
-        st = switching.stats_row(n, counts, tests, math.comb(n, d) - tests,
-                                 sum(seconds) + time.perf_counter() - t0, params)
-        return _write_stats(st, status, seconds, params, out_stats)
+        st = switching.stats_row(n, counts, tests, math.comb(n, d) - tests, params)
+        out = _write_stats(st, status, len(in_shards), params, out_stats)
+        gather = time.perf_counter() - t0
+        tables.write_timings(out_timings, "graph",
+                             [("shard", i, x) for i, x in enumerate(seconds, 1)]
+                             + [("gather", None, gather), ("total", None, sum(seconds) + gather)])
+        return out
 
-    guard("graph", status, work, lambda: _empty(out_grasps, out_stats), out_json)
+    guard("graph", status, work, lambda: _empty(out_grasps, out_stats, out_timings), out_json)

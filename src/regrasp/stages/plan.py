@@ -10,7 +10,7 @@ from ..status import guard
 
 
 def run(in_contacts, in_grasps, in_stats, in_json, plans_cfg, seed, user_queries, out_queries,
-        out_plans, out_json, *, hand_cfg, out_paths, slides=None):
+        out_plans, out_json, *, hand_cfg, out_paths, out_timings=None, slides=None):
     """Answer ``plans.queries`` random queries and the user's (``<name>.queries.csv``).
 
     The ``queries`` table has the core columns plus ``source`` (``random`` or
@@ -21,7 +21,8 @@ def run(in_contacts, in_grasps, in_stats, in_json, plans_cfg, seed, user_queries
     columns. ``slides`` is the slides stage's output, a dict ``npz``, ``status``
     (its files) and ``cfg`` (the config section), or None when there is none: when
     its status is ok and the objective is ``lifts``, plans mix switches and slides,
-    and every slide sample goes to the ``plan_paths`` table.
+    and every slide sample goes to the ``plan_paths`` table. The ``timings`` hold each
+    ``query`` (its plan and the exact re-checks) and the ``total``.
     """
     import pyarrow as pa
 
@@ -34,6 +35,7 @@ def run(in_contacts, in_grasps, in_stats, in_json, plans_cfg, seed, user_queries
         for name, out in (("object_queries", out_queries), ("plans", out_plans),
                           ("plan_paths", out_paths)):
             tables.write_table(tables.empty(name), out, params={"status": "rejected"})
+        tables.write_timings(out_timings, "plan", [])
 
     def work():
         t0 = time.perf_counter()
@@ -48,6 +50,7 @@ def run(in_contacts, in_grasps, in_stats, in_json, plans_cfg, seed, user_queries
             sg = slide_graph(graph, read_npz(slides["npz"]), in_contacts, slides["cfg"],
                              hand_cfg, (points, normals, center, radius))
         qcols, pcols, paths = answers.answer_discrete(graph, w, jobs, plans_cfg, sg, hand_cfg)
+        times = qcols.pop("seconds")
         meta = dict(plans_cfg, seed=seed, spare_finger=hand_cfg["spare_finger"])
         for name, cols, out in (("object_queries", qcols, out_queries),
                                 ("plans", pcols, out_plans), ("plan_paths", paths, out_paths)):
@@ -56,19 +59,23 @@ def run(in_contacts, in_grasps, in_stats, in_json, plans_cfg, seed, user_queries
         switches = [v for v, f in zip(qcols["switches"], found) if f]
         saved = [o - li for o, li, f in zip(qcols["switch_only"], qcols["lifts"], found)
                  if f and o is not None and li is not None]
-        return dict(status, queries=len(qcols["query"]), found=int(found.sum()),
-                    unverified=sum(v is False for v in qcols["verified"]),
-                    switches_median=float(np.median(switches)) if switches else None,
-                    slides_status=slides_status.get("status"),
-                    slides_reason=slides_status.get("reason"),
-                    slide1_edges=slides_status.get("slide1_edges"),
-                    slide_plans=int(sum((v or 0) > 0 for v in qcols["slides"])),
-                    uncertified=int(sum(c is False for c, f in zip(qcols["certified"], found)
-                                        if f)),
-                    lifts_saved=int(sum(saved)), fewer_lifts=int(sum(x > 0 for x in saved)),
-                    slide2_checked=sg.two_checked if sg else None,
-                    slide2_valid=sg.two_valid if sg else None,
-                    user_query_error=user_note, seconds=time.perf_counter() - t0)
+        done = dict(status, queries=len(qcols["query"]), found=int(found.sum()),
+                     unverified=sum(v is False for v in qcols["verified"]),
+                     switches_median=float(np.median(switches)) if switches else None,
+                     slides_status=slides_status.get("status"),
+                     slides_reason=slides_status.get("reason"),
+                     slide1_edges=slides_status.get("slide1_edges"),
+                     slide_plans=int(sum((v or 0) > 0 for v in qcols["slides"])),
+                     uncertified=int(sum(c is False for c, f in zip(qcols["certified"], found)
+                                         if f)),
+                     lifts_saved=int(sum(saved)), fewer_lifts=int(sum(x > 0 for x in saved)),
+                     slide2_checked=sg.two_checked if sg else None,
+                     slide2_valid=sg.two_valid if sg else None,
+                     user_query_error=user_note)
+        tables.write_timings(out_timings, "plan",
+                             [*(("query", i, x) for i, x in enumerate(times)),
+                              ("total", None, time.perf_counter() - t0)])
+        return done
 
     guard("plan", status, work, empty, out_json)
 

@@ -1,5 +1,7 @@
 """Stage ``slides``: finger slides on the decimated mesh for the contact set (docs/design.md §9)."""
 
+import time
+
 from .. import tables
 from ..errors import Rejected
 from ..files import read_json, read_mesh_arrays, read_parquet, write_npz
@@ -8,8 +10,12 @@ from ..status import guard
 
 
 def run(in_mesh, in_contacts, in_grasps, in_stats, in_json, slides_cfg, hand_cfg,
-        out_slides, out_stats, out_json):
+        out_slides, out_stats, out_json, out_timings=None):
     """Slide paths and one-finger slide edges; the ``stats`` table with the slide columns.
+
+    The ``timings`` hold the ``paths`` (geodesics and their samples), the ``edges`` (the
+    compiled tests of every candidate slide) and the ``total``; none when the slides are
+    off or rejected.
 
     ``in_stats`` is the graph's own statistics; ``out_stats`` repeats them with the
     :data:`~regrasp.sliding.edges.STATS` columns. When the mesh defeats the geodesic
@@ -33,12 +39,14 @@ def run(in_mesh, in_contacts, in_grasps, in_stats, in_json, slides_cfg, hand_cfg
         from ..files import write_json
 
         write_npz(out_slides, {})
+        tables.write_timings(out_timings, "slides", [])
         write_stats({"slides_status": "off" if graph_stats.num_rows else None,
                      "slides_reason": "slides.enabled is false"})
         write_json(out_json, dict(status, status="off", reason="slides.enabled is false"))
         return
 
     def work():
+        t0 = time.perf_counter()
         vertices, faces = read_mesh_arrays(in_mesh)
         ct = read_parquet(in_contacts)
         points, normals, center, radius = tables.read_contacts(in_contacts)
@@ -57,10 +65,17 @@ def run(in_mesh, in_contacts, in_grasps, in_stats, in_json, slides_cfg, hand_cfg
         arrays = dict(sp.arrays(), a=e.a, b=e.b, path=e.path, face_normals=surf.face_normals)
         write_npz(out_slides, arrays)
         write_stats(row)
+        tables.write_timings(out_timings, "slides", [
+            ("paths", None, row["paths_seconds"]), ("edges", None, row["edges_seconds"]),
+            ("total", None, time.perf_counter() - t0)])
         return dict(status, **{k: v for k, v in row.items() if k != "slides_status"})
 
+    def empty():
+        write_npz(out_slides, {})
+        tables.write_timings(out_timings, "slides", [])
+
     # rejected here or upstream: no slides, and the graph's statistics with the reason
-    guard("slides", status, work, lambda: write_npz(out_slides, {}), out_json)
+    guard("slides", status, work, empty, out_json)
     done = read_json(out_json)
     if done.get("status") != "ok":
         upstream = status.get("status") != "ok"

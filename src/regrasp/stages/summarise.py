@@ -54,7 +54,7 @@ def run(discrete, continuous, problems, out_path, config=None):
         Objects rejected before any stage ran (name clashes, bad names).
     out_path : str
     config : dict, optional
-        Recorded in the table's metadata.
+        Recorded in the table's metadata, all but ``results``.
 
     Returns
     -------
@@ -70,5 +70,8 @@ def run(discrete, continuous, problems, out_path, config=None):
     rows.sort(key=lambda r: r["object"])
     schema = tables.schema("summary")
     cols = {f.name: [r.get(f.name) for r in rows] for f in schema}
-    tables.write_table(tables.table("summary", cols), out_path, params=config)
+    # where the results are is not what made them: two results folders of one run's data
+    # and config hold the same bytes
+    params = None if config is None else {k: v for k, v in config.items() if k != "results"}
+    tables.write_table(tables.table("summary", cols), out_path, params=params)
     return [(r["object"], r["reason"]) for r in rows if r["status"] != "ok"]
