@@ -323,6 +323,50 @@ def test_warm_started_runs_agree_with_the_reference():
     assert compared > 4000 and 0.1 * compared < fc_seen < 0.9 * compared
 
 
+def test_warm_started_highs_gives_the_cold_optimum():
+    """lp_depth(start=WarmStart()) on walks of random grasps (a slide's samples), with
+    infeasible LPs, 2D grasps and a size change mid-sequence: the same depth and verdict
+    as a cold solve at every LP, and the same coefficients' guarantees."""
+    rng = np.random.default_rng(5)
+    n_lp = fc_seen = infeasible = warm = 0
+    for i, (name, dim, mu) in enumerate([("sphere", 3, 0.5), ("box", 3, 0.3),
+                                         ("torus", 3, 0.2), ("lshape", 2, 0.4)]):
+        if dim == 3:
+            p, n = shapes.sample_shape(name, 300, seed=40 + i)
+        else:
+            p, n, _ = shapes.sample_polygon(shapes.polygon(name), 300, seed=40 + i)
+        w = contact.primitive_wrenches(p, n, mu=mu, edges=8 if dim == 3 else 2)
+        d = 4 if dim == 3 else 3
+        start = closure.WarmStart()
+        for _ in range(40):
+            hinge = list(rng.choice(300, d - 1, replace=False))
+            walk = [int(rng.integers(300))]
+            for _ in range(12):
+                dist = np.linalg.norm(p - p[walk[-1]], axis=1)
+                walk.append(int(rng.choice(np.argsort(dist)[1:7])))
+            for c in walk:
+                if c in hinge:
+                    continue
+                W = contact.grasp_wrenches(w, hinge + [c])
+                if rng.random() < 0.05:  # now and then another size: the start is not used
+                    W = W[:-1]
+                warm += start.shape == W.shape
+                t_warm, a_warm = closure.lp_depth(W, solution=True, start=start)
+                t_cold = closure.lp_depth(W)
+                n_lp += 1
+                if np.isinf(t_cold):
+                    infeasible += 1
+                    assert t_warm == t_cold and a_warm is None
+                    continue
+                assert t_warm == pytest.approx(t_cold, abs=1e-9)
+                assert (t_warm > constants.DEPTH_TOL) == (t_cold > constants.DEPTH_TOL)
+                assert np.abs(W.T @ a_warm).max() < 1e-8 and a_warm.sum() == pytest.approx(1)
+                assert a_warm.min() >= t_warm - 1e-9
+                fc_seen += t_cold > constants.DEPTH_TOL
+    assert n_lp > 1500 and 0.1 * n_lp < fc_seen < 0.9 * n_lp and infeasible > 0
+    assert warm > 0.5 * n_lp  # most LPs started from the last one's basis
+
+
 def test_kernel_coefficients_are_an_equilibrium_at_the_highs_depth():
     """closure.depth_coefficients: the kernel's dual solution turned into coefficients,
     sum a_j w_j = 0, sum a = 1, every a_j >= t*, with t* HiGHS's; None where not FC."""

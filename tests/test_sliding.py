@@ -212,6 +212,29 @@ def test_certified_slides_are_fc_at_dense_points(sphere):
     assert certified >= 10
 
 
+def test_wrenches_are_affine_along_a_stretch_in_one_face(sphere):
+    """What the certificate's bisection relies on: between consecutive states in one face,
+    the wrenches at any point are the ends' interpolation (so a midpoint's are their mean)."""
+    m, p, n, g, sp, e, stats = sphere
+    rng = np.random.default_rng(4)
+    checked = 0
+    for k in rng.choice(len(e), size=20, replace=False):
+        ga, gb = g.grasps[e.a[k]], g.grasps[e.b[k]]
+        frm = int(np.setdiff1d(ga, gb)[0])
+        st = moves.slide_states(sp, ga, [(frm, int(np.setdiff1d(gb, ga)[0]), int(e.path[k]))])
+        for i in range(len(st) - 1):
+            if (st.run[i] != st.run[i + 1]).any():
+                continue
+            w0 = sp.state_wrenches(st.pos[i], st.normal[i])
+            w1 = sp.state_wrenches(st.pos[i + 1], st.normal[i + 1])
+            for lam in (0.5, 0.25, 0.9):
+                w = sp.state_wrenches(st.pos[i] + lam * (st.pos[i + 1] - st.pos[i]),
+                                      st.normal[i])
+                assert np.abs(w - ((1 - lam) * w0 + lam * w1)).max() < 1e-12
+                checked += 1
+    assert checked > 100
+
+
 def test_two_finger_candidates_are_every_pair_of_paths_to_an_fc_grasp(sphere):
     """The compiled candidates against a brute force over sets of contacts."""
     m, p, n, g, sp, e, stats = sphere

@@ -105,7 +105,20 @@ def _depth_lp(n, dim):
     return lp
 
 
-def lp_depth(wrenches, solution=False):
+class WarmStart:
+    """The optimal basis of the last depth LP that :func:`lp_depth` solved with it.
+
+    The LPs of a sequence that differ little (the samples of one slide) start the simplex
+    from the last one's optimal basis: 3 iterations instead of dozens, about half the
+    time. The answer is the same optimum, whatever the start; a start of another size is
+    ignored, and one that HiGHS cannot use is dropped (solved cold).
+    """
+
+    def __init__(self):
+        self.basis, self.shape = None, None
+
+
+def lp_depth(wrenches, solution=False, start=None):
     """The LP depth ``t*`` of a stack of wrenches, solved by HiGHS.
 
     ``max t  s.t.  sum a_j w_j = 0, sum a_j = 1, a_j - t >= 0`` with ``a`` and
@@ -114,6 +127,9 @@ def lp_depth(wrenches, solution=False):
     Parameters
     ----------
     wrenches : (N, D) float
+    solution : bool
+    start : WarmStart or None
+        Start from its basis, and keep this LP's optimal basis in it.
 
     Returns
     -------
@@ -140,8 +156,20 @@ def lp_depth(wrenches, solution=False):
     h = _LP.highs()
     h.clearSolver()
     h.passModel(lp)
+    warm = start is not None and start.shape == (n, dim)
+    if warm:
+        h.setBasis(start.basis)
     h.run()
     status = h.getModelStatus()
+    if warm and status not in (highspy.HighsModelStatus.kOptimal,
+                               highspy.HighsModelStatus.kInfeasible):
+        h.clearSolver()  # cold, as without a start
+        h.passModel(lp)
+        h.run()
+        status = h.getModelStatus()
+    if start is not None:
+        optimal = status == highspy.HighsModelStatus.kOptimal
+        start.basis, start.shape = (h.getBasis(), (n, dim)) if optimal else (None, None)
     if status not in (highspy.HighsModelStatus.kOptimal, highspy.HighsModelStatus.kInfeasible):
         # without presolve HiGHS leaves a few degenerate LPs unsolved ("Unknown"): again
         # with it

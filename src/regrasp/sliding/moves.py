@@ -141,8 +141,9 @@ def certify(sp, states):
     so ``a + c`` stays a strictly positive equilibrium of full rank (FC) while
     ``s < r_k = t sigma_k / (|dW^T a| + t |dW|_F)``. The interval is certified when the
     radii from both ends cover it, ``r_k + r_{k+1} >= 1``; otherwise it is bisected
-    (a new state, its coefficients from the compiled kernel, HiGHS when the kernel does not
-    find it FC), up to :data:`CERTIFY_DEPTH` times. At a crossing
+    (a new state, whose wrenches are the mean of its ends', as ``W`` is affine; its
+    coefficients from the compiled kernel, HiGHS when the kernel does not find it FC), up
+    to :data:`CERTIFY_DEPTH` times. At a crossing
     the position does not change, and both sides are states.
 
     Returns
@@ -158,7 +159,8 @@ def certify(sp, states):
     """
     T, d = states.face.shape
     w = sp.state_wrenches(states.pos.reshape(-1, 3), states.normal.reshape(-1, 3))
-    sol = [_solve(w[i * d:(i + 1) * d]) for i in range(T)]
+    start = closure.WarmStart()  # consecutive samples differ little
+    sol = [_solve(w[i * d:(i + 1) * d], start=start) for i in range(T)]
     fc = np.array([s[0] for s in sol])
     depth = np.array([s[1] for s in sol])
     if not fc.all():
@@ -166,35 +168,35 @@ def certify(sp, states):
     key = [tuple(r) for r in states.run.tolist()]
     added = [0]
 
-    def holds(p0, p1, n0, s0, s1, level):
+    def holds(s0, s1, level):
         w0, w1 = s0[3], s1[3]
         if _radius(w0, w1, s0) + _radius(w1, w0, s1) > 1.0:
             return True
         if level >= CERTIFY_DEPTH:
             return False
-        pm = 0.5 * (p0 + p1)
-        sm = _solve(sp.state_wrenches(pm, n0), kernel=True)
+        # W is affine along the stretch: the midpoint's wrenches are the ends' mean
+        sm = _solve((0.5 * (w0 + w1)).reshape(d, -1, w0.shape[-1]), kernel=True)
         added[0] += 1
-        return sm[0] and holds(p0, pm, n0, s0, sm, level + 1) and holds(pm, p1, n0, sm, s1,
-                                                                       level + 1)
+        return sm[0] and holds(s0, sm, level + 1) and holds(sm, s1, level + 1)
 
     for k in range(T - 1):
         if key[k] != key[k + 1] or not np.abs(states.pos[k + 1] - states.pos[k]).max() > 0:
             continue  # a crossing (both sides are states) or no motion
-        if not holds(states.pos[k], states.pos[k + 1], states.normal[k], sol[k], sol[k + 1], 0):
+        if not holds(sol[k], sol[k + 1], 0):
             return fc, depth, False, added[0]
     return fc, depth, True, added[0]
 
 
-def _solve(w, kernel=False):
+def _solve(w, kernel=False, start=None):
     """Verdict, depth, coefficients, wrench matrix and its least singular value, of a
     grasp's primitive wrenches ``(d, m, D)``: by HiGHS, or with ``kernel`` (a bisection
     state, not a sample) from the compiled kernel's solution, whose coefficients the
-    certificate checks itself (HiGHS when the kernel does not find the state FC)."""
+    certificate checks itself (HiGHS when the kernel does not find the state FC).
+    ``start``: :class:`~regrasp.closure.WarmStart` of the HiGHS solve."""
     W = w.reshape(-1, w.shape[-1])
     t, a = closure.depth_coefficients(w) if kernel else (None, None)
     if t is None:
-        t, a = closure.lp_depth(W, solution=True)
+        t, a = closure.lp_depth(W, solution=True, start=start)
     sv = np.linalg.svd(W, compute_uv=False)
     full = sv[0] > 0 and (sv > constants.RANK_RTOL * sv[0]).all() and len(sv) == W.shape[1]
     fc = bool(full and t > constants.DEPTH_TOL)
