@@ -337,7 +337,7 @@ def fc_batch(wrenches, grasps, parallel=True):
     return status == 1, depth
 
 
-def fc_status(wrenches, grasps, parallel=True, runs=False):
+def fc_status(wrenches, grasps, parallel=True, runs=False, depths=False):
     """The compiled kernel's own verdicts, no HiGHS: 1 FC, 0 or 2 not, -1 undecided.
 
     For sufficient checks that may treat an undecided grasp as not FC (the slide
@@ -345,7 +345,8 @@ def fc_status(wrenches, grasps, parallel=True, runs=False):
     ``runs``, consecutive grasps with the same first ``d - 1`` contacts start from
     the optimal basis of the one before (a slide's states): kept when still optimal,
     pivoted on when still feasible, the optimum checked as a full solve's; the same
-    verdicts, fewer pivots.
+    verdicts, fewer pivots. With ``depths``, also the LP depth of every FC grasp (0 for
+    the others).
     """
     wrenches = np.ascontiguousarray(wrenches, dtype=np.float64)
     grasps = _check_grasps(grasps, len(wrenches))
@@ -357,7 +358,7 @@ def fc_status(wrenches, grasps, parallel=True, runs=False):
         _kernel.fc_runs_kernel(wrenches, grasps, status, depth, constants.DEPTH_TOL)
     else:
         _kernel.fc_batch_kernel(wrenches, grasps, status, depth, constants.DEPTH_TOL, parallel)
-    return status
+    return (status, depth) if depths else status
 
 
 def depth_coefficients(wrenches):

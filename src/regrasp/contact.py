@@ -129,8 +129,8 @@ def cone_edges(normals, mu=constants.MU, edges=constants.CONE_EDGES,
     ----------
     normals : (n, dim) float
         Inward unit normals, dim 2 or 3.
-    mu : float
-        Friction coefficient (>= 0).
+    mu : float or (n,) float
+        Friction coefficient (>= 0), or one per contact.
     edges : int
         Pyramid edges in 3D (>= 3); ignored in 2D where the cone has 2 edges.
     margin : float
@@ -142,15 +142,22 @@ def cone_edges(normals, mu=constants.MU, edges=constants.CONE_EDGES,
         ``m = edges`` in 3D, 2 in 2D.
     """
     normals = np.asanyarray(normals, dtype=np.float64)
-    mu = float(mu)
-    if not np.isfinite(mu) or mu < 0:
-        raise ValueError(f"mu must be a finite number >= 0, got {mu}")
+    if np.ndim(mu) == 0:
+        mu = float(mu)
+        if not np.isfinite(mu) or mu < 0:
+            raise ValueError(f"mu must be a finite number >= 0, got {mu}")
+    else:
+        mu = np.asarray(mu, dtype=np.float64)
+        if mu.shape != normals.shape[:1] or not (np.isfinite(mu) & (mu >= 0)).all():
+            raise ValueError(f"mu must be finite numbers >= 0, one per normal ({len(normals)})")
     margin = float(margin)
     if not 0.0 <= margin < 1.0:
         raise ValueError(f"margin must be in [0, 1), got {margin}")
     mu_eff = mu * (1.0 - margin)
     if normals.ndim != 2 or normals.shape[1] not in (2, 3):
         raise ValueError(f"normals must be (n, 2) or (n, 3), got {normals.shape}")
+    if np.ndim(mu_eff):  # one per contact: the same operations, element by element
+        mu_eff = mu_eff[:, None] if normals.shape[1] == 2 else mu_eff[:, None, None]
     if normals.shape[1] == 2:
         tangent = np.column_stack([-normals[:, 1], normals[:, 0]])
         return np.stack([normals + mu_eff * tangent, normals - mu_eff * tangent], axis=1)
