@@ -48,6 +48,8 @@ friction:
   cone_edges: 8
   # relative friction margin: the cone used is mu * (1 - margin)
   margin: 0.01
+  # the graph at these smaller frictions (the sweep table), from each grasp's mu_min
+  sweep: [0.1, 0.2, 0.3, 0.4]
 
 slides:
   # finger slides on the decimated mesh for the contact sets (geodesic paths, potpourri3d)

@@ -21,7 +21,7 @@ from scipy.sparse.csgraph import connected_components, shortest_path
 from regrasp import cli, closure, constants, contact, shapes, tables
 
 GRASPS_TYPES = {"grasp": pa.int64(), "points": pa.list_(pa.int32()),
-                "component": pa.int32(), "score": pa.float64()}
+                "component": pa.int32(), "score": pa.float64(), "mu_min": pa.float64()}
 STATS_FIRST = ["n_points", "n_grasps", "n_edges", "n_components", "largest_component",
                "fc_tests"]
 QUERIES_TYPES = {"query": pa.int32(), "start": pa.list_(pa.int32()),
@@ -770,3 +770,31 @@ def test_add_ycb_all_adds_every_object_and_refuses_names_with_it(tmp_path, capsy
     assert added == datasets.ycb_names() and len(added) == 78
     rc, out, err = run(["add-ycb", "mug", "--all", "--to", tmp_path], capsys)
     assert rc == 2 and "not both" in err
+
+
+@pytest.mark.parametrize("kind", ["box", "lshape"])
+def test_plan_at_a_smaller_friction_uses_the_grasps_that_hold_there(graph_dir, tmp_path,
+                                                                    capsys, kind):
+    """--mu 0.3: the graph at 0.3 from the same tables, equal to one built at 0.3; every
+    plan's grasps hold at 0.3 (HiGHS); a friction above the graph's is refused."""
+    folder = Path(shutil.copytree(graph_dir(kind), tmp_path / kind))
+    gt = pq.read_table(folder / "grasps.parquet").to_pandas()
+    assert gt["mu_min"].notna().all() and (gt["mu_min"] <= constants.MU).all()
+    rc, out, err = run(["plan", str(folder), "--random", "8", "--seed", "1", "--mu", "0.3"],
+                       capsys)
+    assert rc == 0, err
+    ref = cli.load_graph(graph_dir(kind, mu=0.3))
+    keep = gt[gt["mu_min"] <= 0.3]
+    assert [tuple(r) for r in keep["points"]] == [tuple(r) for r in ref.grasps.tolist()]
+    p, n, center, radius = contacts(kind)
+    w = contact.primitive_wrenches(p, n, mu=0.3, edges=constants.CONE_EDGES,
+                                   margin=constants.MARGIN, center=center, radius=radius)
+    plans = pq.read_table(folder / "plans.parquet").to_pylist()
+    assert plans
+    allowed = {tuple(r) for r in ref.grasps.tolist()}
+    for row in plans:
+        assert tuple(row["points"]) in allowed
+    for row in plans[:20]:
+        assert closure.fc_reference(contact.grasp_wrenches(w, row["points"]))[0]
+    rc, out, err = run(["plan", str(folder), "--random", "2", "--mu", "0.7"], capsys)
+    assert_user_error(rc, err, "friction 0.7 is not in (0, 0.5]")

@@ -58,7 +58,8 @@ def _readme_defaults():
     for line in table.strip().splitlines()[1:]:
         cells = [c.strip() for c in line.strip().strip("|").split("|")]
         keys = re.findall(r"`([^`]+)`", cells[0])
-        values = [v.strip().strip("`") for v in cells[1].split(", ")]
+        # values are comma-separated; a list's commas are inside its brackets
+        values = [v.strip().strip("`") for v in re.split(r", (?![^\[]*\])", cells[1])]
         assert len(keys) == len(values), line
         section = keys[0].rsplit(".", 1)[0] + "." if "." in keys[0] else ""
         for key, value in zip(keys, values):
@@ -74,6 +75,8 @@ def test_the_readme_documents_every_default():
         written = readme[key]
         if isinstance(value, str):
             assert written == value, key
+        elif isinstance(value, list):
+            assert yaml.safe_load(written) == value, (key, written, value)
         elif isinstance(value, bool):
             assert written == str(value).lower(), (key, written, value)
         else:

@@ -119,8 +119,8 @@ def test_the_compiled_search_equals_the_highs_search():
     center, radius = contact.frame(P)
     grasps = g.grasps[:: max(1, len(g.grasps) // 150)].astype(np.int64)
     lo, hi = np.full(len(grasps), MU * friction.FLOOR), np.full(len(grasps), MU)
-    _, got = friction._search(P, N, grasps, lo, hi, EDGES, MARGIN, center, radius)
     A, B = friction._affine(P, N, EDGES, center, radius)
+    _, got = friction._search(A, B, grasps, lo, hi, MARGIN)
     same = 0
     for i, gr in enumerate(grasps):
         _, want = friction._exact_search(A[gr], B[gr], lo[i], hi[i], 1 - MARGIN)

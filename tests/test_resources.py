@@ -36,8 +36,8 @@ def test_grasps_bound_covers_the_share_and_never_exceeds_the_subsets():
     assert resources.grasps_bound(10**6, 0.0, 400) == pytest.approx(10**6 * 3 / 400)
 
 
-def test_gather_holds_a_third_of_all_shards_and_the_largest_twice():
-    assert resources.gather_mb([30, 30, 60]) == pytest.approx(40 + 120)
+def test_gather_holds_12_of_32_bytes_of_all_shards_and_the_largest_twice():
+    assert resources.gather_mb([32, 32, 64]) == pytest.approx(48 + 128)
     assert resources.gather_mb([]) == 0
 
 
@@ -49,8 +49,8 @@ def test_graph_memory_covers_the_measured_300_contacts():
     assert bound >= 72_145_719  # the graph's FC grasps
     assert resources.mem_mb("graph", grasps=bound) >= 2261 / 0.9
     assert resources.mem_mb("graph_shard", grasps=bound / 8) >= 583 / 0.9
-    # 8 shard files of 24 bytes a grasp; the gather peaked at 1127
-    shard_mb = [72_145_719 * 24 / 8 / 2**20] * 8
+    # 8 shard files of 24 bytes a grasp (32 with mu_min); the gather peaked at 1127
+    shard_mb = [72_145_719 * 32 / 8 / 2**20] * 8
     assert resources.mem_mb("graph_gather", shard_mb=resources.gather_mb(shard_mb)) >= (
         1127 / 0.9)
     # the 150-contact banana's slides at 2,701 MB for 4.65 M grasps
@@ -79,7 +79,7 @@ def test_graph_budget_names_the_estimate_and_whether_shards_help():
     assert "(graph.max_gb: 16, graph.max_hours: 24)" in over
     # the gather holds 8 bytes per grasp whatever the shards: no count brings it under
     assert over.endswith("sharding cannot bring it under: fewer contacts can")
-    assert "98.3 GB for their gather" in resources.graph_budget(1000, 64, 0.22, 400)
+    assert "146 GB for their gather" in resources.graph_budget(1000, 64, 0.22, 400)
     # where shards do help, the fewest that fit are named, and that many pass
     over = resources.graph_budget(300, 1, 0.22, 400, max_gb=2.5)
     need = int(over.rsplit("graph.shards: ", 1)[1].split()[0])
@@ -87,7 +87,9 @@ def test_graph_budget_names_the_estimate_and_whether_shards_help():
     assert resources.graph_budget(300, need // 2, 0.22, 400, max_gb=2.5) is not None
     # the time budget alone
     assert "h on one core" in resources.graph_budget(400, 1, 0.22, 400, max_hours=0.1)
-    assert resources.graph_budget(400, 8, 0.22, 400, max_hours=0.1) is None
+    # with the critical friction: 0.38 h of subsets and 3.4 h of mu_min (304 M grasps at most)
+    assert resources.graph_budget(400, 8, 0.22, 400, max_hours=0.5) is None
+    assert "h on one core" in resources.graph_budget(400, 8, 0.22, 400, max_hours=0.45)
 
 
 def test_graph_budget_estimates_what_the_jobs_declare():

@@ -51,6 +51,11 @@ def _wrong(spec):
             out.append(("empty", ""))
     elif kind == "array":
         out.append(("a string", "x"))
+        items = spec.get("items", {})
+        if "exclusiveMinimum" in items:
+            out.append(("an item at its exclusive minimum", [items["exclusiveMinimum"]]))
+        if "maxItems" in spec:
+            out.append(("too many items", [1] * (spec["maxItems"] + 1)))
     else:
         raise AssertionError(f"a schema leaf of unknown type: {spec}")
     if "not" in spec and "const" in spec["not"]:
@@ -100,3 +105,13 @@ def test_an_unknown_key_is_named(section):
     assert message is not None and "'no_such_key' was unexpected" in message, message
     where = "(top level)" if section is None else section
     assert f"bad value for '{where}'" in message, message
+
+
+def test_a_sweep_above_the_friction_is_named():
+    config = copy.deepcopy(CONFIG)
+    config["friction"]["sweep"] = [0.2, 0.7]
+    assert settings.bad_value(config, SCHEMA) == (
+        "config.yaml: bad value for 'friction.sweep': 0.7 is above friction.mu (0.5)")
+    config["friction"]["sweep"] = [0.2, 0]
+    assert settings.bad_value(config, SCHEMA).startswith(
+        "config.yaml: bad value for 'friction.sweep': item 2: 0 is less than or equal to")

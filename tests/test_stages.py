@@ -29,7 +29,7 @@ from regrasp.stages import summarise as s_summarise
 SEGMENT = dict(threshold=0.1, max_parts=8, resolution=100, preprocess_resolution=10,
                mcts_iterations=60,
                facet_angle_deg=1.0, facet_min_area=0.0, facet_faces=24, seed=0)
-FRICTION = dict(mu=0.5, cone_edges=8, margin=0.01)
+FRICTION = dict(mu=0.5, cone_edges=8, margin=0.01, sweep=[0.1, 0.2, 0.3, 0.4])
 PLANS = dict(queries=4, objective="switches", extra_switches=0)
 HAND = dict(spare_finger=True)
 
@@ -314,29 +314,33 @@ def _sharded(d, shards):
     out = {k: str(d / f"{k}-{shards}.{ext}") for k, ext in (("grasps", "parquet"),
                                                             ("stats", "parquet"),
                                                             ("graph", "json"),
-                                                            ("timings", "parquet"))}
+                                                            ("timings", "parquet"),
+                                                            ("sweep", "parquet"))}
     parts = []
     for i in range(1, shards + 1):
         parts.append(str(d / f"shard-{i}-of-{shards}.npz"))
         s_graph.run_shard(str(d / "contacts.parquet"), str(d / "sample.json"), FRICTION,
                           f"{i}-of-{shards}", parts[-1])
     s_graph.run_gather(parts, str(d / "contacts.parquet"), str(d / "sample.json"), FRICTION,
-                       out["grasps"], out["stats"], out["graph"], out["timings"])
+                       out["grasps"], out["stats"], out["graph"], out["timings"], out["sweep"])
     return out
 
 
 def test_sharded_graphs_write_the_same_tables_as_one_job(ellipsoid_contacts):
     d = ellipsoid_contacts
-    ref = {k: str(d / f"ref.{k}") for k in ("grasps", "stats", "json", "timings")}
+    ref = {k: str(d / f"ref.{k}") for k in ("grasps", "stats", "json", "timings", "sweep")}
     s_graph.run(str(d / "contacts.parquet"), str(d / "sample.json"), FRICTION, ref["grasps"],
-                ref["stats"], ref["json"], ref["timings"])
+                ref["stats"], ref["json"], ref["timings"], ref["sweep"])
     want_g = pq.read_table(ref["grasps"]).to_pandas()
     want_s = pq.read_table(ref["stats"]).to_pylist()[0]
     assert len(want_g) > 1000 and want_s["shards"] == 1
     t = pq.read_table(ref["timings"])
     assert t.schema.remove_metadata() == tables.schema("timings")
-    assert t.column("item").to_pylist() == ["graph", "total"]
-    assert t.column("stage").to_pylist() == ["graph"] * 2
+    assert t.column("item").to_pylist() == ["graph", "mu_min", "sweep", "total"]
+    assert t.column("stage").to_pylist() == ["graph"] * 4
+    want_sweep = pq.read_table(ref["sweep"]).to_pylist()
+    assert [r["mu"] for r in want_sweep] == [0.1, 0.2, 0.3, 0.4, 0.5]
+    assert want_sweep[-1]["n_grasps"] == len(want_g) and (want_g["mu_min"] > 0).all()
     timing = {"shards"}
     for shards in (1, 3, 8):
         out = _sharded(d, shards)
@@ -349,6 +353,7 @@ def test_sharded_graphs_write_the_same_tables_as_one_job(ellipsoid_contacts):
         assert got_s["shards"] == shards
         assert read_status(out["graph"])["status"] == "ok"
         # each shard's time, the gather's, and their total
+        assert pq.read_table(out["sweep"]).to_pylist() == want_sweep, shards
         t = pq.read_table(out["timings"]).to_pandas()
         assert t["item"].tolist() == ["shard"] * shards + ["gather", "total"]
         assert t["id"].tolist()[:shards] == list(range(1, shards + 1))

@@ -13,7 +13,7 @@ from regrasp import shapes, switching, tables
 
 # docs/design.md §8, written out here so a change to tables.schema() is caught.
 GRASPS_TYPES = {"grasp": pa.int64(), "points": pa.list_(pa.int32()),
-                "component": pa.int32(), "score": pa.float64()}
+                "component": pa.int32(), "score": pa.float64(), "mu_min": pa.float64()}
 STATS_FIRST = ["n_points", "n_grasps", "n_edges", "n_components", "largest_component",
                "fc_tests"]
 

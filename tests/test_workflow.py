@@ -47,7 +47,7 @@ FAST = {
 }
 STAGES = ("load", "decimate", "segment", "sample", "continuous", "graph", "slides", "plan")
 OBJECT_RULES = STAGES + ("draw",)
-TABLES = ("contacts", "grasps", "stats", "queries", "plans", "plan_paths", "facets",
+TABLES = ("contacts", "grasps", "sweep", "stats", "queries", "plans", "plan_paths", "facets",
           "facet_nodes",
           "facet_edges", "facet_queries", "facet_plans", "facet_stats")
 # the tables of a 2D object (no discrete chain)
@@ -59,7 +59,10 @@ F64, I32, I64 = pa.float64(), pa.int32(), pa.int64()
 LIST_I32 = pa.list_(pa.int32())
 TYPES = {
     "contacts": {"point": I32, "x": F64, "y": F64, "z": F64, "nx": F64, "ny": F64, "nz": F64},
-    "grasps": {"grasp": I64, "points": LIST_I32, "component": I32, "score": F64},
+    "grasps": {"grasp": I64, "points": LIST_I32, "component": I32, "score": F64,
+               "mu_min": F64},
+    "sweep": {"mu": F64, "n_grasps": I64, "n_edges": I64, "n_components": I64,
+              "largest_component": I64},
     "stats": {"n_points": I64, "n_grasps": I64, "n_edges": I64, "n_components": I64,
               "largest_component": I64, "fc_tests": I64},
     "queries": {"query": I32, "start": LIST_I32, "goal": LIST_I32, "found": pa.bool_(),
@@ -99,7 +102,7 @@ TYPES = {
 # results/timings/object=<name>/<stage>.parquet: the only place times are kept
 TIMINGS = {"stage": pa.string(), "item": pa.string(), "id": I32, "seconds": F64}
 # each stage's items (``total`` is every stage's whole work)
-TIMING_ITEMS = {"graph": {"graph", "total"}, "slides": {"paths", "edges", "total"},
+TIMING_ITEMS = {"graph": {"graph", "mu_min", "sweep", "total"}, "slides": {"paths", "edges", "total"},
                 "plan": {"query", "total"},
                 "continuous": {"pieces", "nodes", "edges", "coverage", "query", "total"}}
 # columns documented without a type

@@ -128,6 +128,9 @@ def build_parser():
                    help="a 4-finger hand: plans may only slide (with --mesh)")
     q.add_argument("--extra-switches", type=_int_at_least(0), default=0,
                    help="switches beyond the minimum that may be spent for robustness")
+    q.add_argument("--mu", type=_positive_float, default=None,
+                   help="plan at this smaller friction: on the grasps whose mu_min is at "
+                        "most it (the same tables, no new graph)")
     s2 = sub.add_parser("polygon", help="contacts on a polygon's boundary (2D, for 'graph')",
                         description="Read a simple polygon (WKT or SVG) and write seeded "
                                     "contacts on its boundary, with inward normals, as a 2D "
@@ -212,6 +215,11 @@ def cmd_graph(args):
         center=center, radius=radius, progress=bar.update if bar else None)
     if bar:
         bar.close()
+    from . import friction
+
+    p = graph.params
+    graph.mu_min = friction.mu_min(points, normals, graph.grasps, p["mu"], p["cone_edges"],
+                                   p["margin"], center, radius)
     os.makedirs(args.out, exist_ok=True)
     params = dict(graph.params, n_points=graph.n_points, source=os.path.abspath(args.contacts))
     tables.write_table(tables.grasps_table(graph), os.path.join(args.out, "grasps.parquet"),
@@ -242,6 +250,8 @@ def cmd_plan(args):
     from . import search, tables
 
     graph = load_graph(args.dir)
+    if args.mu is not None:
+        graph = _at_friction(args, graph)
     if args.objective is None:
         args.objective = "lifts" if args.mesh else "switches"
     if args.objective == "lifts" and not args.mesh:
@@ -307,6 +317,21 @@ def cmd_plan(args):
     found = sum(qcols["found"])
     print(f"{len(queries)} queries, {found} found")
     return 0
+
+
+def _at_friction(args, graph):
+    """``regrasp plan --mu``: the graph's sub-graph at that friction (its contacts file
+    gives the depths there)."""
+    from . import friction, tables
+
+    source = graph.params.get("source")
+    if not source or not os.path.exists(source):
+        raise UserError(f"{args.dir}: the graph's contacts file ({source}) is gone")
+    points, normals, center, radius = tables.read_contacts(source)
+    try:
+        return friction.at_friction(graph, args.mu, points, normals, center, radius)
+    except ValueError as exc:
+        raise UserError(f"{args.dir}: {exc}") from None
 
 
 def _plan_with_slides(args, graph, queries):

@@ -28,7 +28,7 @@ REL = 2.0 ** -14
 #: fingers holds without friction, but some hold at every positive friction (a 2D pinch
 #: between parallel faces): force closure down to the floor counts as ``mu_min = 0``.
 FLOOR = 2.0 ** -20
-#: Grasps searched by one call of the compiled search.
+#: Grasps searched at once (a call of the compiled search, and the progress).
 CHUNK = 1 << 18
 #: Tests the compiled search may spend on a grasp before HiGHS finishes it.
 KERNEL_ROUNDS = 80
@@ -63,52 +63,53 @@ def mu_min(points, normals, grasps, mu, cone_edges, margin, center=None, radius=
         ``mu_min``: force closure there (tested), not at ``mu_min / (1 + REL)``; 0 for a
         grasp that holds at every friction tested, down to ``mu * FLOOR``.
     """
-    grasps = np.asarray(grasps, dtype=np.int64)
     k = len(grasps)
     points, normals = contact.check_contacts(points, normals)
     center, radius = contact.frame(points, center, radius)
     out = np.full(k, float(mu))
-    lo = np.full(k, float(mu) * FLOOR)
-    if k == 0:
-        return out
     # the sweep's levels, from the top: the shared wrenches of a graph at that level
-    alive = np.arange(k)
-    for s in reversed(levels(sweep, mu)[:-1]):
-        if not len(alive):
-            break
-        w = contact.primitive_wrenches(points, normals, mu=s, edges=cone_edges,
-                                       margin=margin, center=center, radius=radius)
-        fc, _ = closure.fc_batch(w, grasps[alive])
-        lo[alive[~fc]] = s
-        alive = alive[fc]
-        out[alive] = s
-    for a in range(0, k, CHUNK):  # in chunks, for the progress
+    below = [(s, contact.primitive_wrenches(points, normals, mu=s, edges=cone_edges,
+                                            margin=margin, center=center, radius=radius))
+             for s in reversed(levels(sweep, mu)[:-1])]
+    A, B = _affine(points, normals, cone_edges, center, radius)
+    for a in range(0, k, CHUNK):  # a chunk at a time: 40 bytes a grasp beyond the result
         b = min(k, a + CHUNK)
-        got_lo, out[a:b] = _search(points, normals, grasps[a:b], lo[a:b], out[a:b],
-                                   cone_edges, margin, center, radius)
+        g = np.ascontiguousarray(grasps[a:b], dtype=np.int64)
+        hi = np.full(b - a, float(mu))
+        lo = np.full(b - a, float(mu) * FLOOR)
+        alive = np.arange(b - a)
+        for s, w in below:
+            if not len(alive):
+                break
+            fc, _ = closure.fc_batch(w, g[alive])
+            lo[alive[~fc]] = s
+            alive = alive[fc]
+            hi[alive] = s
+        lo, hi = _search(A, B, g, lo, hi, margin)
         # force closure at every friction tested, down to the floor: a critical friction
         # of 0 (reached only in the limit, as by a 2D pinch between two parallel faces)
-        out[a:b][got_lo == float(mu) * FLOOR] = 0.0
+        hi[lo == float(mu) * FLOOR] = 0.0
+        out[a:b] = hi
         if progress is not None:
             progress(b, k)
     return out
 
 
-def _search(points, normals, grasps, lo, hi, cone_edges, margin, center, radius):
+def _search(A, B, grasps, lo, hi, margin):
     """Every grasp's bracket ``(lo, hi]`` down to :data:`REL`: the compiled search
-    (:mod:`regrasp.kernels.friction`), then HiGHS for the few it could not finish (the
-    kernel undecided at every point it tried)."""
+    (:mod:`regrasp.kernels.friction`) over the contacts' wrenches ``A + mu_eff B``, then
+    HiGHS for the few it could not finish (the kernel undecided at every point it
+    tried)."""
     from .kernels import call_literal, friction as _kernel
 
     lo, hi = lo.copy(), hi.copy()
     k, d = grasps.shape
-    A, B = _affine(points, normals, cone_edges, center, radius)
     At, Bt = (np.ascontiguousarray(x.transpose(0, 2, 1)) for x in (A, B))
     done = np.zeros(k, bool)
     call_literal(_kernel.search, At, Bt, np.ascontiguousarray(A.sum(axis=1)),
-                 np.ascontiguousarray(B.sum(axis=1)), np.ascontiguousarray(grasps), lo, hi,
-                 1.0 - margin, REL, KERNEL_ROUNDS, constants.DEPTH_TOL, done, A.shape[2],
-                 A.shape[1], d, literal=3)
+                 np.ascontiguousarray(B.sum(axis=1)), grasps, lo, hi, 1.0 - margin, REL,
+                 KERNEL_ROUNDS, constants.DEPTH_TOL, done, A.shape[2], A.shape[1], d,
+                 literal=3)
     for i in np.flatnonzero(~done):
         lo[i], hi[i] = _exact_search(A[grasps[i]], B[grasps[i]], lo[i], hi[i], 1.0 - margin)
     return lo, hi
@@ -142,7 +143,7 @@ def _affine(points, normals, cone_edges, center, radius):
     return wrench(n), wrench(unit - n)
 
 
-def sweep(n_points, d, blocks, mu_levels):
+def sweep(n_points, d, blocks, mu_levels, top=None):
     """The graph at each friction level, from the grasps' ``mu_min``.
 
     Parameters
@@ -150,31 +151,73 @@ def sweep(n_points, d, blocks, mu_levels):
     n_points, d : int
         Contacts and fingers.
     blocks : callable
-        ``blocks()`` iterates ``(grasps, mu_min)`` over the graph's rows (called once per
+        ``blocks()`` iterates ``(grasps, mu_min)`` over the graph's rows (called twice per
         level, so a sharded graph is read a shard at a time).
     mu_levels : sequence of float
+    top : (float, dict) or None
+        A level whose graph is the whole graph, and its statistics (``n_grasps n_edges
+        n_components largest_component``): that row is taken from them.
 
     Returns
     -------
     dict of column -> list
-        The ``sweep`` table: ``mu n_grasps n_edges n_components largest_component``.
+        The ``sweep`` table: ``mu n_grasps n_edges n_components largest_component``. The
+        memory beyond the blocks is 4 bytes per grasp at the level and 4 per possible hinge.
     """
     from .hinges import HingeCounts
 
-    cols = {c: [] for c in ("mu", "n_grasps", "n_edges", "n_components", "largest_component")}
+    keys = ("n_grasps", "n_edges", "n_components", "largest_component")
+    cols = {c: [] for c in ("mu",) + keys}
     for s in mu_levels:
-        k = sum(int((m <= s).sum()) for _, m in blocks())
+        cols["mu"].append(float(s))
+        if top is not None and s == top[0]:
+            for key in keys:
+                cols[key].append(int(top[1][key]))
+            continue
+        k = sum(int((np.asarray(m) <= s).sum()) for _, m in blocks())
         hc = HingeCounts(n_points, d, k)
         for g, m in blocks():
-            hc.add(np.asarray(g)[np.asarray(m) <= s])
+            for a in range(0, len(g), CHUNK):  # no copy of a whole block
+                hc.add(np.asarray(g[a:a + CHUNK])[np.asarray(m[a:a + CHUNK]) <= s])
         _, sizes = hc.components()
         c = hc.count.astype(np.int64)
-        for key, v in (("mu", float(s)), ("n_grasps", k),
-                       ("n_edges", int((c * (c - 1) // 2).sum())),
+        for key, v in (("n_grasps", k), ("n_edges", int((c * (c - 1) // 2).sum())),
                        ("n_components", len(sizes)),
                        ("largest_component", int(sizes[0]) if len(sizes) else 0)):
             cols[key].append(v)
     return cols
+
+
+def at_friction(graph, mu, points, normals, center=None, radius=None):
+    """The sub-graph of ``graph`` at a smaller friction ``mu``, from its ``mu_min``.
+
+    Its grasps are those with ``mu_min <= mu`` (every one force closure at ``mu``), their
+    scores the LP depths at ``mu``, and their components those of the sub-graph.
+
+    Raises
+    ------
+    ValueError
+        The graph has no ``mu_min``, or ``mu`` is above its friction.
+    """
+    from . import switching
+
+    if graph.mu_min is None:
+        raise ValueError("the graph has no mu_min (a grasps table from before it, or "
+                         "written without it): build it again")
+    p = dict(graph.params)
+    if not 0 < mu <= p["mu"]:
+        raise ValueError(f"friction {mu} is not in (0, {p['mu']}], the graph's friction")
+    keep = graph.mu_min <= mu
+    w = contact.primitive_wrenches(points, normals, mu=mu, edges=p["cone_edges"],
+                                   margin=p["margin"], center=center, radius=radius)
+    fc, depth = closure.fc_batch(w, graph.grasps[keep])
+    if not fc.all():  # mu_min was found force closure at mu_min <= mu: never expected
+        raise RuntimeError(f"{int((~fc).sum())} grasps with mu_min <= {mu} are not force "
+                           f"closure at {mu}")
+    sub = switching.SwitchingGraph(graph.n_points, graph.grasps[keep], depth,
+                                   params=dict(p, mu=float(mu)))
+    sub.mu_min = graph.mu_min[keep]
+    return sub
 
 
 def rounds(rel=REL, floor=FLOOR):

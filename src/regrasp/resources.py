@@ -41,8 +41,8 @@ MEMORY = {
     "decimate": (550.0, 35.0, "file_mb"),
     "segment": (600.0, 0.0, None),
     "sample": (400.0, 0.0, None),
-    "graph": (550.0, 30e-6, "grasps"),
-    "graph_shard": (400.0, 35e-6, "grasps"),
+    "graph": (550.0, 42e-6, "grasps"),
+    "graph_shard": (400.0, 43e-6, "grasps"),
     "graph_gather": (550.0, 1.0, "shard_mb"),
     "slides": (1000.0, 0.45e-3, "grasps"),
     "plan": (600.0, 0.7e-3, "grasps"),
@@ -58,8 +58,8 @@ RUNTIME = {
     "decimate": (5.0, 0.5),
     "segment": (30.0, 0.0),
     "sample": (5.0, 0.0),
-    "graph": (5.0, 2e-7, "subsets"),
-    "graph_shard": (5.0, 2e-7, "subsets"),
+    "graph": (5.0, 4e-7, "subsets"),
+    "graph_shard": (5.0, 4e-7, "subsets"),
     "graph_gather": (5.0, 0.01),
     "slides": (10.0, 5e-6),
     "plan": (15.0, 2e-6),
@@ -90,21 +90,25 @@ def grasps_bound(subsets, share=None, samples=0):
 #: Core-seconds the graph stage spends per 4-subset (banana, 300 contacts: 330 M subsets in
 #: 207 s on 2 threads; 60 contacts: 0.49 M in 1 s), for the estimate of :func:`graph_budget`.
 SUBSET_CORE_SECONDS = 1.3e-6
-#: Bytes a shard file stores per FC grasp (its rows), for the gather's estimate.
-SHARD_BYTES_PER_GRASP = 24
+#: Core-seconds each FC grasp's critical friction takes (banana, 60 contacts: 117 k
+#: grasps in 4.2 s on one thread), for the same estimate.
+MU_MIN_CORE_SECONDS = 40e-6
+#: Bytes a shard file stores per FC grasp (its rows, depth and mu_min), for the gather's
+#: estimate.
+SHARD_BYTES_PER_GRASP = 32
 
 
 def graph_budget(count, shards=1, share=None, samples=0, max_gb=16.0, max_hours=24.0):
     """Why an object's discrete graph is over the budget, or None when its jobs fit.
 
     The estimate is what the jobs declare (:func:`mem_mb`, with :func:`grasps_bound`
-    from the sample stage's ``fc_share``) and :data:`SUBSET_CORE_SECONDS` of one core per
-    subset: for one job, or for each of ``shards`` shards and their gather (which holds 8
+    from the sample stage's ``fc_share``), :data:`SUBSET_CORE_SECONDS` of one core per
+    subset and :data:`MU_MIN_CORE_SECONDS` per FC grasp: for one job, or for each of ``shards`` shards and their gather (which holds 8
     bytes per grasp of the whole graph whatever the shards).
     """
     n = subsets(count)
     grasps = grasps_bound(n, share, samples)
-    hours = n * SUBSET_CORE_SECONDS / 3600.0
+    hours = (n * SUBSET_CORE_SECONDS + grasps * MU_MIN_CORE_SECONDS) / 3600.0
     head = (f"contacts.count: {int(count)} means {_si(n)} 4-subsets and up to {_si(grasps)} "
             f"FC grasps")
     budget = f"(graph.max_gb: {max_gb:g}, graph.max_hours: {max_hours:g})"
@@ -157,10 +161,10 @@ def _si(x):
 
 def gather_mb(shard_mb):
     """What the gather of shard files of these sizes (MB) holds: the union-find and the
-    labels of every grasp (8 of the 24 bytes a shard stores per grasp) and one shard
-    read at a time, with its table block."""
+    labels of every grasp, then the sweep's union-find (12 of the 32 bytes a shard stores
+    per grasp) and one shard read at a time, with its table block."""
     shard_mb = [float(x) for x in shard_mb] or [0.0]
-    return sum(shard_mb) / 3.0 + 2.0 * max(shard_mb)
+    return sum(shard_mb) * 12.0 / 32.0 + 2.0 * max(shard_mb)
 
 
 def _amount(stage, size, unit=None):

@@ -17,7 +17,20 @@ def bad_value(config, schema):
 
     errors = list(jsonschema.Draft202012Validator(schema).iter_errors(config))
     if not errors:
-        return None
+        return _across(config)
     err = jsonschema.exceptions.best_match(errors)
-    key = ".".join(str(p) for p in err.absolute_path) or "(top level)"
-    return f"config.yaml: bad value for '{key}': {err.message}"
+    path = list(err.absolute_path)
+    key = ".".join(str(p) for p in path if isinstance(p, str)) or "(top level)"
+    items = "".join(f"item {p + 1}: " for p in path if isinstance(p, int))
+    return f"config.yaml: bad value for '{key}': {items}{err.message}"
+
+
+def _across(config):
+    """What the schema cannot say: values bounded by other keys."""
+    friction = config.get("friction", {})
+    mu = friction.get("mu", 0.5)
+    above = [v for v in friction.get("sweep", []) if v > mu]
+    if above:
+        return (f"config.yaml: bad value for 'friction.sweep': {above[0]} is above "
+                f"friction.mu ({mu})")
+    return None

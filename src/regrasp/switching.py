@@ -317,6 +317,8 @@ class SwitchingGraph:
         self.fc_tests = int(fc_tests)
         self.pruned = int(pruned)
         self.seconds = float(seconds)
+        #: each grasp's critical friction (:func:`regrasp.friction.mu_min`), when computed
+        self.mu_min = None
         self._keys = self._groups = self._counts = None
         if len(self.grasps) > 1 and not _lex_sorted(self.grasps):
             order = np.argsort(self.keys)

@@ -36,6 +36,7 @@ def schema(name):
         - ``plan_paths``: every sample of every slide of a plan;
         - ``facets``, ``facet_nodes``, ``facet_edges``, ``facet_queries``,
           ``facet_plans``, ``facet_stats``: the continuous graph's tables;
+        - ``sweep``: the graph at each ``friction.sweep`` level;
         - ``timings``: one stage's times (:func:`write_timings`), the only
           table whose contents change from run to run;
         - ``summary``: ``summary.parquet``.
@@ -79,7 +80,7 @@ _SCHEMAS = {
     "contacts": [("point", "int32"), ("x", "float64"), ("y", "float64"), ("z", "float64"),
                  ("nx", "float64"), ("ny", "float64"), ("nz", "float64")],
     "grasps": [("grasp", "int64"), ("points", "list<int32>"), ("component", "int32"),
-               ("score", "float64")],
+               ("score", "float64"), ("mu_min", "float64")],
     "queries": _QUERIES,
     "object_queries": _QUERIES + [
         ("source", "string"), ("start_snap", "float64"), ("goal_snap", "float64"),
@@ -113,6 +114,8 @@ _SCHEMAS = {
     "facet_stats": FACET_STATS,
     "timings": [("stage", "string"), ("item", "string"), ("id", "int32"),
                 ("seconds", "float64")],
+    "sweep": [("mu", "float64"), ("n_grasps", "int64"), ("n_edges", "int64"),
+              ("n_components", "int64"), ("largest_component", "int64")],
     "summary": [
         ("object", "string"), ("status", "string"), ("reason", "string"),
         ("source", "string"), ("kind", "string"), ("surface", "string"),
@@ -331,12 +334,13 @@ def read_contacts(path):
 
 
 def grasps_table(graph):
-    """The ``grasps`` table of a :class:`~regrasp.switching.SwitchingGraph`."""
-    return grasps_block(graph.grasps, graph.component, graph.score)
+    """The ``grasps`` table of a :class:`~regrasp.switching.SwitchingGraph` (``mu_min``
+    null unless the graph has it)."""
+    return grasps_block(graph.grasps, graph.component, graph.score, mu_min=graph.mu_min)
 
 
-def grasps_block(grasps, component, score, first=0):
-    """Rows ``first, first + 1, ...`` of a ``grasps`` table."""
+def grasps_block(grasps, component, score, first=0, mu_min=None):
+    """Rows ``first, first + 1, ...`` of a ``grasps`` table; ``mu_min`` null when None."""
     pa = _pa()
     grasps = np.asarray(grasps)
     k = len(grasps)
@@ -345,6 +349,8 @@ def grasps_block(grasps, component, score, first=0):
         "points": list_array(grasps),
         "component": pa.array(np.asarray(component, dtype=np.int32)),
         "score": pa.array(np.asarray(score, dtype=np.float64)),
+        "mu_min": (pa.nulls(k, pa.float64()) if mu_min is None
+                   else pa.array(np.asarray(mu_min, dtype=np.float64))),
     }, schema=schema("grasps"))
 
 
@@ -412,8 +418,11 @@ def read_graph(grasps_path, stats_path):
         raise ValueError(f"{grasps_path}: bad 'points' column ({exc})") from None
     if grasps.size and (grasps.min() < 0 or grasps.max() >= n):
         raise ValueError(f"{grasps_path}: contact ids out of range [0, {n})")
-    return switching.SwitchingGraph(n, grasps, gt["score"].to_numpy(), params=params,
-                                    component=gt["component"].to_numpy())
+    graph = switching.SwitchingGraph(n, grasps, gt["score"].to_numpy(), params=params,
+                                     component=gt["component"].to_numpy())
+    if "mu_min" in gt.column_names and gt["mu_min"].null_count == 0:
+        graph.mu_min = gt["mu_min"].to_numpy()
+    return graph
 
 
 def facets_table(normals, areas, polygons):

@@ -18,6 +18,7 @@ if config["graph"]["shards"] == 1:
             stats=f"{RESULTS}/objects/{{name}}/graph_stats.parquet",
             status=f"{RESULTS}/objects/{{name}}/graph.json",
             timings=f"{RESULTS}/timings/object={{name}}/graph.parquet",
+            sweep=f"{RESULTS}/sweep/object={{name}}/part-0.parquet",
         params:
             friction=config["friction"],
         priority: 1
@@ -67,6 +68,7 @@ else:
             stats=f"{RESULTS}/objects/{{name}}/graph_stats.parquet",
             status=f"{RESULTS}/objects/{{name}}/graph.json",
             timings=f"{RESULTS}/timings/object={{name}}/graph.parquet",
+            sweep=f"{RESULTS}/sweep/object={{name}}/part-0.parquet",
         params:
             friction=config["friction"],
         priority: 1

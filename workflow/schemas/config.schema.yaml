@@ -121,6 +121,15 @@ properties:
         minimum: 0
         exclusiveMaximum: 1
         default: 0.01
+      sweep:
+        description: frictions (each at most mu) of the sweep table
+        type: array
+        items:
+          type: number
+          exclusiveMinimum: 0
+          maximum: 10
+        maxItems: 64
+        default: [0.1, 0.2, 0.3, 0.4]
   slides:
     type: object
     additionalProperties: false

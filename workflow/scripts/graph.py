@@ -8,4 +8,4 @@ from regrasp.stages import graph  # noqa: E402
 
 out = snakemake.output
 graph.run(snakemake.input.contacts, snakemake.input.status, dict(snakemake.params.friction),
-          out.grasps, out.stats, out.status, out.timings)
+          out.grasps, out.stats, out.status, out.timings, out.sweep)

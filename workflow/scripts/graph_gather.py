@@ -6,4 +6,4 @@ from regrasp.stages import graph  # noqa: E402
 
 out = snakemake.output
 graph.run_gather(list(snakemake.input.shards), snakemake.input.contacts, snakemake.input.status,
-                 dict(snakemake.params.friction), out.grasps, out.stats, out.status, out.timings)
+                 dict(snakemake.params.friction), out.grasps, out.stats, out.status, out.timings, out.sweep)

@@ -15,6 +15,7 @@ that the tests compare them with.
 - :mod:`.edges`      the edge search: witness extension, joint LPs
   (:mod:`regrasp.continuous.edges`)
 - :mod:`.slides`     candidate two-finger slides of a grasp (:mod:`regrasp.sliding.plan`)
+- :mod:`.friction`   the bisection of each grasp's critical friction (:mod:`regrasp.friction`)
 
 Every kernel is decorated with :func:`njit` (``numba.njit(cache=True)``),
 which caches it under a folder named by a hash of all the kernels' sources
