@@ -23,6 +23,7 @@ rule all:
     input:
         summary=f"{RESULTS}/summary.parquet",
         overview=f"{RESULTS}/report/overview.png",
+        sweep=f"{RESULTS}/report/sweep.png",
         pictures=expand(f"{RESULTS}/report/objects/{{name}}.png", name=MESHES),
         stats=expand(f"{RESULTS}/stats/object={{name}}/part-0.parquet", name=MESHES),
         facet_stats=expand(f"{RESULTS}/facet_stats/object={{name}}/part-0.parquet",

@@ -13,8 +13,8 @@ PKG = REPO / "src" / "regrasp"
 LAYERS = {
     0: {"constants", "errors", "formats", "progress", "resources", "settings", "__init__"},
     1: {"kernels"},
-    2: {"contact", "closure", "hinges", "switching", "search", "lp", "polygon", "continuous", "slide",
-        "mesh", "shapes", "surface", "sliding"},
+    2: {"contact", "closure", "hinges", "switching", "friction", "search", "lp", "polygon",
+        "continuous", "slide", "mesh", "shapes", "surface", "sliding"},
     3: {"tables", "files", "status", "discovery", "queries", "answers", "figures", "datasets"},
     4: {"stages", "cli"},
 }

@@ -116,7 +116,8 @@ MORE = {
               "slide_components", "slide_merged_components"),
 }
 # the documented order where docs/design.md §8 gives one
-FIRST = {t: list(TYPES[t]) for t in ("contacts", "grasps", "plans", "plan_paths", "facets",
+FIRST = {t: list(TYPES[t]) for t in ("contacts", "grasps", "sweep", "plans", "plan_paths",
+                                     "facets",
                                      "facet_nodes",
                                      "facet_edges", "facet_queries", "facet_plans",
                                      "facet_stats")}
@@ -403,7 +404,8 @@ def test_dry_run_plans_every_job_of_every_object(tmp_path, shared_dataset):
     assert proc.returncode == 0, _tail(proc)
     counts = _job_counts(proc.output)
     assert counts == {**{r: len(NAMES) for r in OBJECT_RULES}, "continuous_polygon": 1,
-                      "summarise": 1, "overview": 1, "all": 1}
+                      "summarise": 1, "overview": 1, "sweep_plot": 1,
+                      "all": 1}
     assert not ws.results.exists()
 
 
@@ -459,7 +461,7 @@ def test_full_run_succeeds_and_names_no_rejection(plain):
     assert "4 object(s) processed, 0 rejected" in plain.proc.stderr, _tail(plain.proc)
     assert _job_counts(plain.proc.output) == {
         **{r: len(NAMES) for r in OBJECT_RULES}, "continuous_polygon": 1, "summarise": 1,
-        "overview": 1, "all": 1}
+        "overview": 1, "sweep_plot": 1, "all": 1}
     assert _temp_files(plain.results) == []
 
 
@@ -860,10 +862,12 @@ def test_side_outputs_logs_benchmarks_and_pictures(plain):
             assert (r / "objects" / name / art).stat().st_size > 0
         png = r / "report" / "objects" / f"{name}.png"
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", png
-    assert (r / "report" / "overview.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    for png in ("overview.png", "sweep.png"):
+        assert (r / "report" / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # every rule has a benchmark (a 2D object's continuous job too)
     for bench in (r / "benchmarks" / "continuous" / f"{POLYGON}.tsv",
-                  r / "benchmarks" / "summarise.tsv", r / "benchmarks" / "overview.tsv"):
+                  r / "benchmarks" / "summarise.tsv", r / "benchmarks" / "overview.tsv",
+                  r / "benchmarks" / "sweep_plot.tsv"):
         assert bench.read_text().startswith("s\t"), bench
 
 
@@ -992,13 +996,14 @@ def test_adding_an_object_runs_only_its_jobs(tmp_path, shared_dataset):
     ws.run()
     before = _files(ws.results)
     shared = {"summary.parquet", "report/overview.png", "logs/summarise.log", "logs/overview.log",
-              "benchmarks/summarise.tsv", "benchmarks/overview.tsv"}
+              "benchmarks/summarise.tsv", "benchmarks/overview.tsv", "report/sweep.png",
+              "logs/sweep_plot.log", "benchmarks/sweep_plot.tsv"}
 
     shapes.mesh("capsule").export(str(data / "capsule.glb"))
     dry = ws.snakemake("--dry-run")
     assert dry.returncode == 0, _tail(dry)
     assert _job_counts(dry.output) == {**{r: 1 for r in OBJECT_RULES}, "summarise": 1,
-                                       "overview": 1, "all": 1}, _tail(dry)
+                                       "overview": 1, "sweep_plot": 1, "all": 1}, _tail(dry)
     assert set(re.findall(r"wildcards: name=(\S+)", dry.output)) == {"capsule"}
 
     ws.run()
@@ -1114,9 +1119,10 @@ def test_rejected_objects_have_empty_valid_tables_and_no_temp_files(corpus):
 @pytest.mark.slow
 def test_a_graph_over_budget_is_rejected_before_it_starts_unless_shards_spread_it(tmp_path,
                                                                                  box_dataset):
-    # 12 contacts: 495 subsets, about 1.8e-7 core-hours; a budget of 1e-7 h a job
+    # 12 contacts: 495 subsets and up to 258 FC grasps, about 3.05e-6 core-hours (mostly
+    # their critical friction); a budget of 2e-6 h a job
     ws = Workspace(tmp_path / "one", dataset=box_dataset,
-                   graph={"shards": 1, "max_gb": 16, "max_hours": 1e-7})
+                   graph={"shards": 1, "max_gb": 16, "max_hours": 2e-6})
     proc = ws.run()
     row = ws.summary()["box"]
     assert row["status"] == "rejected", row
@@ -1126,7 +1132,7 @@ def test_a_graph_over_budget_is_rejected_before_it_starts_unless_shards_spread_i
     assert pq.read_table(ws.table("grasps", "box")).num_rows == 0
     assert "rejected box: contacts.count: 12" in proc.stderr
     spread = Workspace(tmp_path / "two", dataset=box_dataset,
-                       graph={"shards": 2, "max_gb": 16, "max_hours": 1e-7})
+                       graph={"shards": 2, "max_gb": 16, "max_hours": 2e-6})
     spread.run()
     assert spread.summary()["box"]["status"] == "ok"
     assert pq.read_table(spread.table("grasps", "box")).num_rows > 0

@@ -149,3 +149,42 @@ def overview_figure(summary_path, queries_paths, out_png):
     fig.tight_layout()
     fig.savefig(out_png, dpi=80)
     plt.close(fig)
+
+
+def sweep_figure(names, sweep_paths, out_png):
+    """The graph against friction for every object: its grasps and its largest component
+    at each level of its ``sweep`` table.
+
+    Parameters
+    ----------
+    names : list of str
+    sweep_paths : list of str
+        The objects' ``sweep`` tables (empty for a rejected object).
+    out_png : str
+    """
+    from .files import read_parquet
+
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
+    drawn = 0
+    for name, path in zip(names, sweep_paths):
+        t = read_parquet(path).to_pandas()
+        if not len(t):
+            continue
+        line, = axes[0].plot(t["mu"], t["n_grasps"], marker="o", label=name)
+        axes[1].plot(t["mu"], t["largest_component"] / t["n_grasps"].clip(lower=1),
+                     marker="o", color=line.get_color())
+        drawn += 1
+    axes[0].set_yscale("log")
+    axes[0].set_xlabel("friction coefficient mu")
+    axes[0].set_ylabel("FC grasps")
+    axes[1].set_xlabel("friction coefficient mu")
+    axes[1].set_ylabel("largest component / grasps")
+    axes[1].set_ylim(0, 1.05)
+    if drawn:
+        axes[0].legend(fontsize=7, loc="lower right")
+    fig.suptitle(f"the discrete graph at smaller frictions ({drawn} objects, from mu_min)",
+                 fontsize=10)
+    fig.tight_layout()
+    fig.savefig(out_png, dpi=80)
+    plt.close(fig)

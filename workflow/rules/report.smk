@@ -49,3 +49,27 @@ rule overview:
         f"{RESULTS}/benchmarks/overview.tsv"
     script:
         "../scripts/overview.py"
+
+
+rule sweep_plot:
+    input:
+        sweeps=expand(f"{RESULTS}/sweep/object={{name}}/part-0.parquet", name=MESHES),
+    output:
+        report(
+            f"{RESULTS}/report/sweep.png",
+            category="Dataset",
+            caption="../report/sweep.rst",
+        ),
+    params:
+        names=MESHES,
+    threads: 1
+    resources:
+        **needs("overview", object_count),
+    conda:
+        "../envs/regrasp.yaml"
+    log:
+        f"{RESULTS}/logs/sweep_plot.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/sweep_plot.tsv"
+    script:
+        "../scripts/sweep_plot.py"
