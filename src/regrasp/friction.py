@@ -218,8 +218,3 @@ def at_friction(graph, mu, points, normals, center=None, radius=None):
                                    params=dict(p, mu=float(mu)))
     sub.mu_min = graph.mu_min[keep]
     return sub
-
-
-def rounds(rel=REL, floor=FLOOR):
-    """Bisection rounds from the floor to the bracket width (for the benchmark)."""
-    return math.ceil(math.log2(math.log(1.0 / floor) / math.log1p(rel)))
