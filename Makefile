@@ -6,7 +6,7 @@ PY      = $(VENV)/bin/python
 STAMP   = $(VENV)/.installed-stamp
 CORES  ?= 2
 
-.PHONY: run test test-fast bench system-deps clean
+.PHONY: run test test-fast bench system-deps browser clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -24,11 +24,22 @@ system-deps:
 	  fi; \
 	fi
 
+# the viewer's browser test drives a headless Chromium (Debian: chromium)
+CHROMIUM ?= /usr/bin/chromium
+browser:
+	@if [ ! -x $(CHROMIUM) ]; then \
+	  if [ "$$(id -u)" = 0 ]; then \
+	    (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium) >/dev/null; \
+	  else \
+	    echo "the viewer's browser test needs Chromium: please run 'sudo apt-get install chromium'"; exit 1; \
+	  fi; \
+	fi
+
 run: system-deps $(STAMP)
 	$(VENV)/bin/snakemake --cores $(CORES)
 	$(VENV)/bin/snakemake --cores $(CORES) --report results/report.html
 
-test: system-deps $(STAMP)
+test: system-deps browser $(STAMP)
 	$(PY) -m pytest
 
 test-fast: system-deps $(STAMP)

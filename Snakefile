@@ -25,6 +25,7 @@ rule all:
         overview=f"{RESULTS}/report/overview.png",
         sweep=f"{RESULTS}/report/sweep.png",
         pictures=expand(f"{RESULTS}/report/objects/{{name}}.png", name=MESHES),
+        viewers=expand(f"{RESULTS}/report/objects/{{name}}.html", name=OBJECTS),
         stats=expand(f"{RESULTS}/stats/object={{name}}/part-0.parquet", name=MESHES),
         facet_stats=expand(f"{RESULTS}/facet_stats/object={{name}}/part-0.parquet",
                            name=OBJECTS),

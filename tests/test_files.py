@@ -105,8 +105,24 @@ def test_readers_spare_their_imports(tmp_path):
     table = tmp_path / "t.parquet"
     pq.write_table(pa.table({"a": [1, 2]}), table)
     code = ("import sys; from regrasp import files; files.read_mesh_arrays(sys.argv[1]); "
-            "files.read_parquet(sys.argv[2]); "
-            "print(sorted(m for m in ('trimesh', 'pyarrow.dataset') if m in sys.modules))")
+            "files.numpy_column(files.read_parquet(sys.argv[2]).column('a')); "
+            "print(sorted(m for m in ('trimesh', 'pyarrow.dataset', 'pandas') "
+            "if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code, str(path), str(table)],
                          capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+@pytest.mark.parametrize("kind", ["int32", "int64", "float64", "float32", "uint8"])
+def test_numpy_column_is_arrow_s_own_numbers(kind):
+    rng = np.random.default_rng(1)
+    values = (rng.normal(size=50) * 100).astype(kind)
+    chunked = pa.chunked_array([pa.array(values[:20]), pa.array(values[20:])])
+    for col in (pa.array(values), chunked, pa.array(values).slice(7, 30)):
+        got = files.numpy_column(col)
+        assert got.dtype == col.to_numpy().dtype if not isinstance(col, pa.ChunkedArray) \
+            else got.dtype == values.dtype
+        assert np.array_equal(got, col.to_numpy() if not isinstance(col, pa.ChunkedArray)
+                              else values)
+    with_null = pa.array([1.0, None, 3.0])
+    assert np.array_equal(files.numpy_column(with_null), [1.0, np.nan, 3.0], equal_nan=True)

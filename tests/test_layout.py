@@ -15,7 +15,8 @@ LAYERS = {
     1: {"kernels"},
     2: {"contact", "closure", "hinges", "switching", "friction", "search", "lp", "polygon",
         "continuous", "slide", "mesh", "shapes", "surface", "sliding"},
-    3: {"tables", "files", "status", "discovery", "queries", "answers", "figures", "datasets"},
+    3: {"tables", "files", "status", "discovery", "queries", "answers", "figures", "viewer",
+        "datasets"},
     4: {"stages", "cli"},
 }
 LAYER = {name: level for level, names in LAYERS.items() for name in names}

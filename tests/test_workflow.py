@@ -405,7 +405,7 @@ def test_dry_run_plans_every_job_of_every_object(tmp_path, shared_dataset):
     counts = _job_counts(proc.output)
     assert counts == {**{r: len(NAMES) for r in OBJECT_RULES}, "continuous_polygon": 1,
                       "summarise": 1, "overview": 1, "sweep_plot": 1,
-                      "all": 1}
+                      "viewer": len(NAMES) + 1, "viewer_library": 1, "all": 1}
     assert not ws.results.exists()
 
 
@@ -419,7 +419,8 @@ def test_every_rule_declares_a_benchmark_log_and_environment():
         name = re.match(r"(?:use rule \S+ as |rule )(\w+)", block).group(1)
         rules.setdefault(name, block)
     assert {"load", "decimate", "segment", "sample", "graph", "graph_shard", "slides", "plan",
-            "continuous", "continuous_polygon", "summarise", "draw", "overview"} <= set(rules)
+            "continuous", "continuous_polygon", "summarise", "draw", "overview", "viewer",
+            "viewer_library"} <= set(rules)
     for name, block in rules.items():
         if name == "all":
             continue
@@ -461,7 +462,8 @@ def test_full_run_succeeds_and_names_no_rejection(plain):
     assert "4 object(s) processed, 0 rejected" in plain.proc.stderr, _tail(plain.proc)
     assert _job_counts(plain.proc.output) == {
         **{r: len(NAMES) for r in OBJECT_RULES}, "continuous_polygon": 1, "summarise": 1,
-        "overview": 1, "sweep_plot": 1, "all": 1}
+        "overview": 1, "sweep_plot": 1, "viewer": len(NAMES) + 1, "viewer_library": 1,
+        "all": 1}
     assert _temp_files(plain.results) == []
 
 
@@ -972,6 +974,10 @@ def test_report_is_written(plain):
     assert proc.returncode == 0, _tail(proc)
     text = report.read_text(errors="replace")
     assert len(text) > 10_000 and "overview" in text
+    # the captions link every object's 3D viewer where the run wrote it
+    for name in NAMES + (POLYGON,):
+        uri = (plain.results / "report" / "objects" / f"{name}.html").resolve().as_uri()
+        assert uri in text, name
 
 
 @pytest.mark.slow
@@ -1003,7 +1009,8 @@ def test_adding_an_object_runs_only_its_jobs(tmp_path, shared_dataset):
     dry = ws.snakemake("--dry-run")
     assert dry.returncode == 0, _tail(dry)
     assert _job_counts(dry.output) == {**{r: 1 for r in OBJECT_RULES}, "summarise": 1,
-                                       "overview": 1, "sweep_plot": 1, "all": 1}, _tail(dry)
+                                       "overview": 1, "sweep_plot": 1, "viewer": 1,
+                                       "all": 1}, _tail(dry)
     assert set(re.findall(r"wildcards: name=(\S+)", dry.output)) == {"capsule"}
 
     ws.run()
@@ -1215,3 +1222,203 @@ def test_killed_run_resumes_and_completes(tmp_path, shared_dataset, plain, sig):
     assert [o for o, _ in found] == names
     dry = ws.snakemake("--dry-run")
     assert "Nothing to be done" in dry.output, _tail(dry)
+
+
+# --------------------------------------------------------------------------- 3D viewer
+
+
+def _payload(page):
+    m = re.search(r'<script type="application/json" id="regrasp-data">(.*?)</script>',
+                  Path(page).read_text(encoding="utf-8"), re.S)
+    assert m, page
+    return json.loads(m.group(1))
+
+
+def _xyz(cols):
+    """(k, 3) positions from a trace's x, y, z lists."""
+    return np.array(cols, dtype=float).T.reshape(-1, 3)
+
+
+def _check_viewer(results, name):
+    """A viewer page against its object's tables: every discrete plan's fingers at every
+    step are the contacts of the plan's grasp, a switch's landing and lifting fingers are
+    its placed and released contacts, a slide's paths run from the fingers it moves to the
+    contacts they reach; every coarse model plan's fingers are its witness grasps.
+    Returns the plans checked."""
+    data = _payload(results / "report" / "objects" / f"{name}.html")
+    plans = {"mesh": [p for p in data["plans"] if p["model"] == "mesh"],
+             "coarse": [p for p in data["plans"] if p["model"] == "coarse"]}
+    table = results / "plans" / f"object={name}" / "part-0.parquet"
+    if table.exists():
+        ct = pq.read_table(results / "contacts" / f"object={name}" / "part-0.parquet")
+        pts = ct.select(["x", "y", "z"]).to_pandas().to_numpy()
+        rows = pq.read_table(table).to_pandas()
+        size = np.abs(pts).max()
+        assert len(plans["mesh"]) == rows["query"].nunique()
+        for plan, (q, steps) in zip(plans["mesh"], rows.groupby("query", sort=True)):
+            steps = steps.sort_values("step").to_dict("records")
+            assert len(plan["steps"]) == len(steps) and f"plan {q}" in plan["label"]
+            for got, want in zip(plan["steps"], steps):
+                held = np.asarray(want["points"], dtype=int)
+                assert np.allclose(_xyz(got["fingers"]), pts[held], atol=1e-6 * size)
+                if want["action"] == "switch":
+                    assert np.allclose(_xyz(got["land"]), pts[[int(want["place"])]],
+                                       atol=1e-6 * size)
+                    assert np.allclose(_xyz(got["lift"]), pts[[int(want["release"])]],
+                                       atol=1e-6 * size)
+                else:
+                    assert got["land"] == got["lift"] == [[], [], []]
+                if want["action"] == "slide":
+                    x, y, z = got["paths"]
+                    cuts = [i for i, v in enumerate(x) if v is None]
+                    assert len(cuts) == len(want["slide_from"])
+                    start = 0
+                    for cut, a, b in zip(cuts, want["slide_from"], want["slide_to"]):
+                        path = np.array([x[start:cut], y[start:cut], z[start:cut]]).T
+                        assert len(path) >= 2
+                        assert np.allclose(path[0], pts[int(a)], atol=1e-6 * size)
+                        assert np.allclose(path[-1], pts[int(b)], atol=1e-6 * size)
+                        start = cut + 1
+                else:
+                    assert got["paths"] == [[], [], []]
+    table = results / "facet_plans" / f"object={name}" / "part-0.parquet"
+    rows = pq.read_table(table).to_pandas()
+    assert len(plans["coarse"]) == rows["query"].nunique()
+    for plan, (q, steps) in zip(plans["coarse"], rows.groupby("query", sort=True)):
+        steps = steps.sort_values("step").to_dict("records")
+        assert len(plan["steps"]) == len(steps)
+        for got, want in zip(plan["steps"], steps):
+            pos = np.asarray(want["positions"], dtype=float).reshape(len(want["facets"]), -1)
+            pos = np.column_stack([pos, np.zeros((len(pos), 3 - pos.shape[1]))])
+            assert np.allclose(_xyz(got["fingers"]), pos, atol=1e-6 * np.abs(pos).max())
+            assert (got["land"] != [[], [], []]) == (want["action"] == "switch")
+    return len(data["plans"])
+
+
+@pytest.mark.slow
+def test_viewer_pages_show_the_tables_plans(plain):
+    r = plain.results / "report" / "objects"
+    from plotly.offline import get_plotlyjs
+
+    assert (r / "plotly.min.js").read_text(encoding="utf-8") == get_plotlyjs()
+    assert sorted(p.name for p in r.glob("*.js")) == ["plotly.min.js"]  # one copy
+    checked = 0
+    for name in NAMES + (POLYGON,):
+        page = (r / f"{name}.html").read_text(encoding="utf-8")
+        # no network: the one script loaded from a file is the copy beside the page
+        assert re.findall(r'<script[^>]*src="([^"]*)"', page) == ["plotly.min.js"], name
+        assert "http://" not in page.split("<script")[0] and "cdn." not in page
+        checked += _check_viewer(plain.results, name)
+    assert checked > 0
+
+
+@pytest.mark.slow
+def test_bundled_viewer_shows_slides_and_switches(bundled):
+    assert _check_viewer(bundled.results, "011_banana") > 0
+    data = _payload(bundled.results / "report" / "objects" / "011_banana.html")
+    kinds = {s["text"].split(":")[0] for p in data["plans"] for s in p["steps"]}
+    assert {"slide", "start grasp"} <= kinds
+
+
+@pytest.mark.slow
+def test_regrasp_show_writes_a_self_contained_viewer(bundled, tmp_path):
+    regrasp = Path(sys.executable).with_name("regrasp")
+    out = tmp_path / "banana.html"
+    proc = subprocess.run([str(regrasp), "show", str(bundled.results), "011_banana", "--out",
+                           str(out)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    page = out.read_text(encoding="utf-8")
+    assert re.findall(r'<script[^>]*src="([^"]*)"', page) == []  # plotly is embedded
+    assert _payload(out) == _payload(bundled.results / "report" / "objects" /
+                                     "011_banana.html")
+    # without --out it writes a page and hands it to the browser ($BROWSER here)
+    env = dict(os.environ, BROWSER=f"{shutil.which('true')} %s")
+    proc = subprocess.run([str(regrasp), "show", str(bundled.results), "011_banana"],
+                          capture_output=True, text=True, timeout=300, env=env)
+    assert proc.returncode == 0 and Path(proc.stdout.strip()).exists(), proc.stderr
+    bad = subprocess.run([str(regrasp), "show", str(bundled.results), "nosuch"],
+                         capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 2 and "no object 'nosuch'" in bad.stderr
+    assert "011_banana" in bad.stderr
+
+
+CHROMIUM = Path(os.environ.get("REGRASP_CHROMIUM", "/usr/bin/chromium"))
+
+
+@pytest.mark.slow
+def test_bundled_viewer_in_a_headless_browser(bundled, tmp_path):
+    """The page in a real browser (Debian's Chromium, headless), with the network off:
+    no console errors, no request leaves the disk, the scene's canvas draws the object,
+    and the step slider moves the fingers to each step's positions."""
+    assert CHROMIUM.exists(), f"{CHROMIUM} is missing: run 'make browser' (apt chromium)"
+    from PIL import Image
+    from playwright.sync_api import sync_playwright
+
+    page_path = bundled.results / "report" / "objects" / "011_banana.html"
+    data = _payload(page_path)
+    plan = next(k for k, p in enumerate(data["plans"])
+                if p["model"] == "mesh" and len(p["steps"]) >= 3)
+    ix = data["index"]
+    fingers = f"() => document.getElementById('scene').data[{ix['fingers']}]"
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=str(CHROMIUM), args=[
+            "--no-sandbox", "--enable-unsafe-swiftshader", "--use-angle=swiftshader"])
+        try:
+            context = browser.new_context(offline=True, viewport={"width": 1100, "height": 900})
+            leaving = []
+
+            def route(r):
+                if r.request.url.startswith("file://"):
+                    r.continue_()
+                else:
+                    leaving.append(r.request.url)
+                    r.abort()
+            context.route("**/*", route)
+            page = context.new_page()
+            errors = []
+            page.on("console", lambda m: m.type == "error" and errors.append(m.text))
+            page.on("pageerror", lambda e: errors.append(str(e)))
+            page.on("requestfailed", lambda r: errors.append(f"failed: {r.url}"))
+            page.goto(page_path.resolve().as_uri())
+            page.wait_for_selector("#scene .gl-container canvas", timeout=60_000)
+            page.wait_for_function(f"() => ({fingers}).x.length > 0", timeout=60_000)
+            page.wait_for_timeout(1000)
+
+            def shot(name):
+                path = tmp_path / f"{name}.png"
+                page.locator("#scene").screenshot(path=str(path))
+                return np.asarray(Image.open(path).convert("RGB"), dtype=np.int16)
+
+            drawn = shot("drawn")
+            # the canvas is not blank: hiding the object's surfaces and contacts changes
+            # a good part of it
+            hide = ix["mesh"] + ix["contacts"]
+            page.evaluate(f"() => Plotly.restyle('scene', {{visible: false}}, {hide})")
+            page.wait_for_timeout(1000)
+            bare = shot("bare")
+            changed = (np.abs(drawn - bare).sum(axis=2) > 30).mean()
+            assert changed > 0.02, changed
+            assert len(np.unique(drawn.reshape(-1, 3), axis=0)) > 200
+            page.evaluate(f"() => Plotly.restyle('scene', {{visible: true}}, {hide})")
+            # the slider moves the fingers through the plan
+            page.locator("#plan").select_option(str(plan))
+            steps = data["plans"][plan]["steps"]
+            seen = []
+            for k in range(len(steps)):
+                page.locator("#step").fill(str(k))
+                got = page.evaluate(fingers)
+                assert np.allclose(_xyz([got["x"], got["y"], got["z"]]),
+                                   _xyz(steps[k]["fingers"])), k
+                assert page.locator("#caption").text_content() == steps[k]["text"]
+                seen.append(_xyz([got["x"], got["y"], got["z"]]))
+            assert any(not np.allclose(a, b) for a, b in zip(seen, seen[1:]))
+            # a coarse model plan shows the coarse model, not the mesh
+            coarse = next(k for k, p in enumerate(data["plans"]) if p["model"] == "coarse")
+            page.locator("#plan").select_option(str(coarse))
+            vis = page.evaluate("() => document.getElementById('scene').data.map("
+                                "t => t.visible === undefined ? true : t.visible)")
+            assert all(vis[i] is True for i in ix["coarse"])
+            assert all(vis[i] is False for i in ix["mesh"] + ix["contacts"])
+            assert errors == [] and leaving == [], (errors, leaving)
+        finally:
+            browser.close()

@@ -193,6 +193,24 @@ def read_parquet(path, columns=None):
         f.close()
 
 
+def numpy_column(column):
+    """A numpy array of a numeric Arrow column (read-only when it is a view).
+
+    Without nulls it is a view of the column's buffer: ``to_numpy`` would import pandas
+    (Arrow's converter does, 0.45 s for a job that has no other use for it).
+    """
+    import pyarrow as pa
+
+    if isinstance(column, pa.ChunkedArray):
+        column = column.combine_chunks()
+    t = column.type
+    if column.null_count == 0 and (pa.types.is_integer(t) or pa.types.is_floating(t)):
+        dtype = np.dtype(t.to_pandas_dtype())
+        return np.frombuffer(column.buffers()[1], dtype=dtype, count=len(column),
+                             offset=column.offset * dtype.itemsize)
+    return column.to_numpy(zero_copy_only=False)
+
+
 def write_labels(path, face_part, face_facet, part_faces):
     """The segment stage's face labels: part and facet of every face, faces per part."""
     def write(tmp):

@@ -48,6 +48,7 @@ MEMORY = {
     "plan": (600.0, 0.7e-3, "grasps"),
     "continuous": (800.0, 25.0, "facets"),
     "draw": (500.0, 0.0, None),
+    "viewer": (500.0, 0.1e-3, "grasps"),
     "summarise": (400.0, 1.0, "objects"),
     "overview": (400.0, 1.0, "objects"),
 }
@@ -65,6 +66,7 @@ RUNTIME = {
     "plan": (15.0, 2e-6),
     "continuous": (30.0, 0.5),
     "draw": (5.0, 0.0),
+    "viewer": (5.0, 1e-6),
     "summarise": (5.0, 0.02),
     "overview": (5.0, 0.02),
 }

@@ -12,7 +12,7 @@ import os
 import numpy as np
 
 from . import __version__
-from .files import atomic_write, json_default, read_parquet
+from .files import atomic_write, json_default, numpy_column, read_parquet
 
 
 def _pa():
@@ -236,10 +236,10 @@ def list_column_to_array(column, d):
     pa = _pa()
     if isinstance(column, pa.ChunkedArray):
         column = column.combine_chunks()
-    lengths = column.value_lengths().to_numpy(zero_copy_only=False)
+    lengths = numpy_column(column.value_lengths())
     if len(lengths) and not (lengths == d).all():
         raise ValueError(f"every row must list {d} contacts")
-    values = column.flatten().to_numpy(zero_copy_only=False)
+    values = numpy_column(column.flatten())
     return values.astype(np.int32).reshape(-1, d)
 
 

@@ -6,6 +6,7 @@ from snakemake.exceptions import WorkflowError
 from snakemake.utils import validate
 
 from regrasp import discovery, formats, queries, resources, settings
+from regrasp import viewer as viewers
 
 
 def _typed(value, spec):
@@ -188,6 +189,27 @@ def grasp_rows(wildcards, input):
     return {"grasps": _rows(input.grasps)}
 
 
+
+
+def viewer_inputs(wildcards):
+    """The files the viewer of an object reads (regrasp.viewer.scene_files): a polygon
+    has no discrete chain."""
+    files = viewers.scene_files(RESULTS, wildcards.name)
+    if wildcards.name in POLYGONS:
+        return {k: files[k] for k in viewers.POLYGON_PARTS}
+    return files
+
+
+def viewer_uri(name):
+    """The ``file://`` address of an object's viewer page, for the report's links (it
+    opens wherever the report is written)."""
+    from pathlib import Path
+
+    return (Path(RESULTS).resolve() / "report" / "objects" / f"{name}.html").as_uri()
+
+
+def viewer_rows(wildcards, input):
+    return {"grasps": _rows(input.grasps) if "grasps" in input.keys() else 0}
 
 
 def facet_budget(wildcards, input):

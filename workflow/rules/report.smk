@@ -15,6 +15,9 @@ rule draw:
             subcategory="{name}",
             caption="../report/object.rst",
         ),
+    params:
+        # the caption's link to the object's 3D viewer
+        viewer=lambda wildcards: viewer_uri(wildcards.name),
     threads: 1
     resources:
         **needs("draw"),
@@ -38,6 +41,9 @@ rule overview:
             category="Dataset",
             caption="../report/overview.rst",
         ),
+    params:
+        # the caption's links to every object's 3D viewer
+        viewers={name: viewer_uri(name) for name in sorted(OBJECTS)},
     threads: 1
     resources:
         **needs("overview", object_count),
@@ -73,3 +79,40 @@ rule sweep_plot:
         f"{RESULTS}/benchmarks/sweep_plot.tsv"
     script:
         "../scripts/sweep_plot.py"
+
+
+# The interactive 3D viewer of each object (regrasp.viewer): one HTML page, with plotly
+# loaded from the one copy beside it, so the pages open from disk with no network.
+rule viewer_library:
+    output:
+        f"{RESULTS}/report/objects/{viewers.LIBRARY}",
+    threads: 1
+    resources:
+        **needs("draw"),
+    conda:
+        "../envs/regrasp.yaml"
+    log:
+        f"{RESULTS}/logs/viewer_library.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/viewer_library.tsv"
+    script:
+        "../scripts/viewer_library.py"
+
+
+rule viewer:
+    input:
+        unpack(viewer_inputs),
+        library=rules.viewer_library.output[0],
+    output:
+        f"{RESULTS}/report/objects/{{name}}.html",
+    threads: 1
+    resources:
+        **needs("viewer", viewer_rows),
+    conda:
+        "../envs/regrasp.yaml"
+    log:
+        f"{RESULTS}/logs/viewer/{{name}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/viewer/{{name}}.tsv"
+    script:
+        "../scripts/viewer.py"
