@@ -1316,7 +1316,7 @@ def test_viewer_pages_show_the_tables_plans(plain):
 def test_bundled_viewer_shows_slides_and_switches(bundled):
     assert _check_viewer(bundled.results, "011_banana") > 0
     data = _payload(bundled.results / "report" / "objects" / "011_banana.html")
-    kinds = {s["text"].split(":")[0] for p in data["plans"] for s in p["steps"]}
+    kinds = {re.split("[:;]", s["text"])[0] for p in data["plans"] for s in p["steps"]}
     assert {"slide", "start grasp"} <= kinds
 
 
@@ -1359,7 +1359,8 @@ def test_bundled_viewer_in_a_headless_browser(bundled, tmp_path):
     plan = next(k for k, p in enumerate(data["plans"])
                 if p["model"] == "mesh" and len(p["steps"]) >= 3)
     ix = data["index"]
-    fingers = f"() => document.getElementById('scene').data[{ix['fingers']}]"
+    trace = f"document.getElementById('viewer').data[{ix['fingers']}]"
+    fingers = f"() => {trace}"
     with sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path=str(CHROMIUM), args=[
             "--no-sandbox", "--enable-unsafe-swiftshader", "--use-angle=swiftshader"])
@@ -1380,26 +1381,26 @@ def test_bundled_viewer_in_a_headless_browser(bundled, tmp_path):
             page.on("pageerror", lambda e: errors.append(str(e)))
             page.on("requestfailed", lambda r: errors.append(f"failed: {r.url}"))
             page.goto(page_path.resolve().as_uri())
-            page.wait_for_selector("#scene .gl-container canvas", timeout=60_000)
-            page.wait_for_function(f"() => ({fingers}).x.length > 0", timeout=60_000)
+            page.wait_for_selector("#viewer .gl-container canvas", timeout=60_000)
+            page.wait_for_function(f"() => {trace}.x.length > 0", timeout=60_000)
             page.wait_for_timeout(1000)
 
             def shot(name):
                 path = tmp_path / f"{name}.png"
-                page.locator("#scene").screenshot(path=str(path))
+                page.locator("#viewer").screenshot(path=str(path))
                 return np.asarray(Image.open(path).convert("RGB"), dtype=np.int16)
 
             drawn = shot("drawn")
             # the canvas is not blank: hiding the object's surfaces and contacts changes
             # a good part of it
             hide = ix["mesh"] + ix["contacts"]
-            page.evaluate(f"() => Plotly.restyle('scene', {{visible: false}}, {hide})")
+            page.evaluate(f"() => Plotly.restyle('viewer', {{visible: false}}, {hide})")
             page.wait_for_timeout(1000)
             bare = shot("bare")
             changed = (np.abs(drawn - bare).sum(axis=2) > 30).mean()
             assert changed > 0.02, changed
             assert len(np.unique(drawn.reshape(-1, 3), axis=0)) > 200
-            page.evaluate(f"() => Plotly.restyle('scene', {{visible: true}}, {hide})")
+            page.evaluate(f"() => Plotly.restyle('viewer', {{visible: true}}, {hide})")
             # the slider moves the fingers through the plan
             page.locator("#plan").select_option(str(plan))
             steps = data["plans"][plan]["steps"]
@@ -1415,7 +1416,7 @@ def test_bundled_viewer_in_a_headless_browser(bundled, tmp_path):
             # a coarse model plan shows the coarse model, not the mesh
             coarse = next(k for k, p in enumerate(data["plans"]) if p["model"] == "coarse")
             page.locator("#plan").select_option(str(coarse))
-            vis = page.evaluate("() => document.getElementById('scene').data.map("
+            vis = page.evaluate("() => document.getElementById('viewer').data.map("
                                 "t => t.visible === undefined ? true : t.visible)")
             assert all(vis[i] is True for i in ix["coarse"])
             assert all(vis[i] is False for i in ix["mesh"] + ix["contacts"])

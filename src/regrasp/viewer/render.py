@@ -111,7 +111,8 @@ def _figure(scene, decimals):
     axis = {"showbackground": True, "backgroundcolor": "#e5ecf6", "gridcolor": "#ffffff",
             "zerolinecolor": "#ffffff"}
     layout_scene = {"aspectmode": "data", **{f"{c}axis": {**axis, "title": {"text": c}}
-                                             for c in "xyz"}}
+                                             for c in "xyz"},
+                    "camera": {"eye": {"x": 1.6, "y": 1.6, "z": 1.1}}}  # the whole object
     extent = _extent(scene)
     if extent is not None and extent[2] == 0:  # a planar object (a polygon): seen from above
         big = max(extent[0], extent[1]) or 1.0
@@ -161,7 +162,7 @@ def page(scene, library="embed"):
     decimals = int(DIGITS - np.ceil(np.log10(_size(scene))))
     fig, index = _figure(scene, decimals)
     frames = _frames(scene, decimals)
-    body = pio.to_html(fig, full_html=False, div_id="scene", validate=False,
+    body = pio.to_html(fig, full_html=False, div_id="viewer", validate=False,
                        include_plotlyjs=True if library == "embed" else LIBRARY,
                        config={"displaylogo": False, "responsive": True})
     data = {"index": index, "plans": frames}

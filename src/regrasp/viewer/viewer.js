@@ -2,7 +2,7 @@
 // restyle the finger traces of the plotly scene with each step's positions.
 (function () {
   var data = JSON.parse(document.getElementById('regrasp-data').textContent);
-  var div = document.getElementById('scene');
+  var div = document.getElementById('viewer');
   var plan = document.getElementById('plan'), step = document.getElementById('step');
   var caption = document.getElementById('caption'), count = document.getElementById('count');
   var ix = data.index;
