@@ -33,8 +33,9 @@ def one(n, check, obj):
     graph = switching.SwitchingGraph.from_contacts(points, normals)
     t1 = time.perf_counter()
     p = graph.params
+    counts = {}
     m = friction.mu_min(points, normals, graph.grasps, p["mu"], p["cone_edges"], p["margin"],
-                        sweep=SWEEP)
+                        sweep=SWEEP, counts=counts)
     t2 = time.perf_counter()
     levels = friction.levels(SWEEP, p["mu"])
     rows = friction.sweep(graph.n_points, graph.d, lambda: iter([(graph.grasps, m)]), levels,
@@ -53,7 +54,10 @@ def one(n, check, obj):
         bad += not (at and not below)
     return {"n": n, "object": fname, "grasps": len(m), "enumeration_s": round(t1 - t0, 2),
             "mu_min_s": round(t2 - t1, 2), "ratio": round((t2 - t1) / (t1 - t0), 2),
-            "sweep_s": round(t3 - t2, 2), "mu_min_median": float(np.median(m)),
+            "sweep_s": round(t3 - t2, 2), "searched": counts.get("searched", 0),
+            "kernel_tests_per_searched": round(counts.get("kernel_tests", 0)
+                                               / max(1, counts.get("searched", 0)), 2),
+            "highs": counts.get("highs", 0), "mu_min_median": float(np.median(m)),
             "sweep_grasps": rows["n_grasps"], "sweep_largest": rows["largest_component"],
             "checked": min(check, len(m)), "not_critical_by_highs": bad}
 

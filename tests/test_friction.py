@@ -110,9 +110,12 @@ def test_per_contact_friction_gives_the_same_wrenches_bit_for_bit():
         contact.cone_edges(n[:2], mu=np.array([0.1, np.nan]))
 
 
-def test_the_compiled_search_equals_the_highs_search():
-    """The kernel's brackets against :func:`friction._exact_search` (HiGHS) on the same
-    start brackets: the same verdict at every tested point, so the same bracket."""
+def test_the_compiled_search_brackets_what_the_highs_search_brackets():
+    """The kernel's brackets (secant predictions and bisection) against
+    :func:`friction._exact_search` (HiGHS bisection) from the same start brackets: each is
+    at most REL wide, HiGHS finds the grasp force closure at its top and not at its
+    bottom, and the two tops agree to 2 REL. The predictions take fewer tests than
+    bisection would."""
     p, n = _contacts("ellipsoid", 20, seed=11)
     g = switching.SwitchingGraph.from_contacts(p, n, mu=MU, cone_edges=EDGES, margin=MARGIN)
     P, N = contact.check_contacts(p, n)
@@ -120,13 +123,20 @@ def test_the_compiled_search_equals_the_highs_search():
     grasps = g.grasps[:: max(1, len(g.grasps) // 150)].astype(np.int64)
     lo, hi = np.full(len(grasps), MU * friction.FLOOR), np.full(len(grasps), MU)
     A, B = friction._affine(P, N, EDGES, center, radius)
-    _, got = friction._search(A, B, grasps, lo, hi, MARGIN)
-    same = 0
+    counts = {}
+    bottom, got = friction._search(A, B, grasps, lo, hi, MARGIN, counts)
+    scale = 1 - MARGIN
     for i, gr in enumerate(grasps):
-        _, want = friction._exact_search(A[gr], B[gr], lo[i], hi[i], 1 - MARGIN)
-        assert got[i] == pytest.approx(want, rel=2 * friction.REL)
-        same += got[i] == want
-    assert same >= 0.9 * len(grasps)
+        assert lo[i] <= bottom[i] < got[i] <= hi[i]
+        assert got[i] <= bottom[i] * (1 + friction.REL)
+        for mu, want in ((got[i], True), (bottom[i], False)):
+            w = (A[gr] + mu * scale * B[gr]).reshape(-1, A.shape[-1])
+            assert closure.fc_reference(w)[0] == want, (i, mu)
+        _, exact = friction._exact_search(A[gr], B[gr], lo[i], hi[i], scale)
+        assert got[i] == pytest.approx(exact, rel=2 * friction.REL)
+    bisection = np.ceil(np.log2(np.log(1 / friction.FLOOR) / np.log1p(friction.REL)))
+    assert counts["searched"] == len(grasps) and counts["highs"] == 0
+    assert counts["kernel_tests"] < 0.9 * bisection * len(grasps), counts
 
 
 def test_force_closure_is_monotone_in_friction():

@@ -40,7 +40,7 @@ def levels(sweep, mu):
 
 
 def mu_min(points, normals, grasps, mu, cone_edges, margin, center=None, radius=None,
-           sweep=(), progress=None):
+           sweep=(), progress=None, counts=None):
     """The critical friction of every grasp, all force closure at ``mu``.
 
     Parameters
@@ -56,6 +56,9 @@ def mu_min(points, normals, grasps, mu, cone_edges, margin, center=None, radius=
         that level (:func:`levels`).
     progress : callable or None
         ``progress(done, total)`` after every chunk.
+    counts : dict or None
+        Adds up the work: ``searched`` (grasps bisected), ``kernel_tests`` (their compiled
+        tests), ``highs`` (grasps the kernel left to HiGHS).
 
     Returns
     -------
@@ -85,7 +88,7 @@ def mu_min(points, normals, grasps, mu, cone_edges, margin, center=None, radius=
             lo[alive[~fc]] = s
             alive = alive[fc]
             hi[alive] = s
-        lo, hi = _search(A, B, g, lo, hi, margin)
+        lo, hi = _search(A, B, g, lo, hi, margin, counts)
         # force closure at every friction tested, down to the floor: a critical friction
         # of 0 (reached only in the limit, as by a 2D pinch between two parallel faces)
         hi[lo == float(mu) * FLOOR] = 0.0
@@ -95,7 +98,7 @@ def mu_min(points, normals, grasps, mu, cone_edges, margin, center=None, radius=
     return out
 
 
-def _search(A, B, grasps, lo, hi, margin):
+def _search(A, B, grasps, lo, hi, margin, counts=None):
     """Every grasp's bracket ``(lo, hi]`` down to :data:`REL`: the compiled search
     (:mod:`regrasp.kernels.friction`) over the contacts' wrenches ``A + mu_eff B``, then
     HiGHS for the few it could not finish (the kernel undecided at every point it
@@ -106,10 +109,15 @@ def _search(A, B, grasps, lo, hi, margin):
     k, d = grasps.shape
     At, Bt = (np.ascontiguousarray(x.transpose(0, 2, 1)) for x in (A, B))
     done = np.zeros(k, bool)
+    tests = np.zeros(k, np.int64)
     call_literal(_kernel.search, At, Bt, np.ascontiguousarray(A.sum(axis=1)),
                  np.ascontiguousarray(B.sum(axis=1)), grasps, lo, hi, 1.0 - margin, REL,
-                 KERNEL_ROUNDS, constants.DEPTH_TOL, done, A.shape[2], A.shape[1], d,
+                 KERNEL_ROUNDS, constants.DEPTH_TOL, done, tests, A.shape[2], A.shape[1], d,
                  literal=3)
+    if counts is not None:
+        for key, v in (("searched", k), ("kernel_tests", int(tests.sum())),
+                       ("highs", int((~done).sum()))):
+            counts[key] = counts.get(key, 0) + v
     for i in np.flatnonzero(~done):
         lo[i], hi[i] = _exact_search(A[grasps[i]], B[grasps[i]], lo[i], hi[i], 1.0 - margin)
     return lo, hi
