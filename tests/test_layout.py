@@ -14,7 +14,7 @@ LAYERS = {
     0: {"constants", "errors", "formats", "progress", "resources", "settings", "__init__"},
     1: {"kernels"},
     2: {"contact", "closure", "hinges", "switching", "friction", "search", "lp", "polygon",
-        "continuous", "slide", "mesh", "shapes", "surface", "sliding"},
+        "continuous", "slide", "mesh", "shapes", "surface", "sliding", "transfer"},
     3: {"tables", "files", "status", "discovery", "queries", "answers", "figures", "viewer",
         "datasets"},
     4: {"stages", "cli"},

@@ -551,6 +551,46 @@ def test_stage_continuous_on_the_box_facets(box_stages, tmp_path):
     no_temp_files(str(tmp_path))
 
 
+def test_stage_continuous_plans_on_the_box_transfer_to_its_mesh(box_stages, tmp_path):
+    """A box's coarse model is the box: every facet plan still holds with each finger on
+    the decimated mesh (HiGHS), and its weakest depth there is at most the plan's own."""
+    p = box_stages
+    outs = _continuous_outs(tmp_path)
+    js = str(tmp_path / "continuous.json")
+    s_continuous.run(p["dir"] + "/box.obj", p["facets.parquet"], p["segment.json"],
+                     CONTINUOUS, FRICTION, 0, outs, js, in_mesh=p["decimated.ply"])
+    st = read_status(js)
+    q = pq.read_table(outs["facet_queries"]).to_pydict()
+    plans = pq.read_table(outs["facet_plans"]).to_pandas()
+    assert q["found"] == [True] * 3 and q["transfers"] == [True] * 3
+    for query, depth in zip(q["query"], q["transfer_depth"]):
+        assert 0 < depth <= plans[plans["query"] == query]["depth"].min() + 1e-9
+    assert st["facet_transfers"] == 3 and st["facet_transfer_share"] == 1.0
+
+
+def test_stage_continuous_reports_plans_that_do_not_transfer(box_stages, tmp_path):
+    """A "real surface" far from the coarse model: every finger lands on one small sphere
+    far away, no plan holds there, and the plans are reported all the same (found and
+    verified on the model, transfers false)."""
+    p = box_stages
+    import trimesh
+
+    far = trimesh.creation.icosphere(subdivisions=2)
+    far.apply_scale(0.01)
+    far.apply_translation([10.0, 0, 0])
+    mesh = str(tmp_path / "far.ply")
+    files.write_mesh(mesh, far)
+    outs = _continuous_outs(tmp_path)
+    js = str(tmp_path / "continuous.json")
+    s_continuous.run(p["dir"] + "/box.obj", p["facets.parquet"], p["segment.json"],
+                     CONTINUOUS, FRICTION, 0, outs, js, in_mesh=mesh)
+    st = read_status(js)
+    q = pq.read_table(outs["facet_queries"]).to_pydict()
+    assert q["found"] == [True] * 3 and q["verified"] == [True] * 3
+    assert q["transfers"] == [False] * 3
+    assert st["facet_transfers"] == 0 and st["facet_transfer_share"] == 0.0
+
+
 def test_stage_continuous_on_a_polygon(tmp_path):
     src = tmp_path / "L.wkt"
     src.write_text("POLYGON ((0 0, 2 0, 2 1, 1 1, 1 2, 0 2, 0 0))")
@@ -563,6 +603,9 @@ def test_stage_continuous_on_a_polygon(tmp_path):
     assert pq.read_table(outs["facets"]).num_rows == 6
     (row,) = pq.read_table(outs["facet_stats"]).to_pylist()
     assert row["facet_edges"] == st["facet_edges"] > 0
+    # a polygon's edges are the object: its found plans transfer as they are
+    q = pq.read_table(outs["facet_queries"]).to_pydict()
+    assert q["transfers"] == [True if f else None for f in q["found"]]
 
 
 @pytest.mark.parametrize("text,reason", [

@@ -84,7 +84,8 @@ TYPES = {
     "facet_queries": {"query": I32, "source": pa.string(), "start_facets": LIST_I32,
                       "goal_facets": LIST_I32,
                       "found": pa.bool_(), "switches": I32, "slides": I32,
-                      "verified": pa.bool_(), "reason": pa.string()},
+                      "verified": pa.bool_(), "reason": pa.string(), "transfers": pa.bool_(),
+                      "transfer_depth": F64},
     "facet_plans": {"query": I32, "step": I32, "action": pa.string(), "facets": LIST_I32,
                     "positions": pa.list_(F64), "release": I32, "place": I32, "depth": F64},
     "facet_stats": {"facet_elements": I64, "facet_elements_total": I64,
@@ -97,6 +98,7 @@ TYPES = {
                     "facet_false_claims": I64, "facet_queries": I64,
                     "facet_found": I64, "facet_verified": I64, "facet_unverified": I64,
                     "facet_missed": I64, "facet_missed_share": F64,
+                    "facet_transfers": I64, "facet_transfer_share": F64,
                     "facet_user_query_error": pa.string()},
 }
 # results/timings/object=<name>/<stage>.parquet: the only place times are kept
@@ -104,7 +106,8 @@ TIMINGS = {"stage": pa.string(), "item": pa.string(), "id": I32, "seconds": F64}
 # each stage's items (``total`` is every stage's whole work)
 TIMING_ITEMS = {"graph": {"graph", "mu_min", "sweep", "total"}, "slides": {"paths", "edges", "total"},
                 "plan": {"query", "total"},
-                "continuous": {"pieces", "nodes", "edges", "coverage", "query", "total"}}
+                "continuous": {"pieces", "nodes", "edges", "coverage", "query", "transfer",
+                               "total"}}
 # columns documented without a type
 MORE = {
     "contacts": ("face", "part", "facet"),
@@ -130,7 +133,7 @@ SUMMARY = ("object", "status", "reason", "extent_x", "extent_y", "extent_z", "di
            "lifts_saved", "fewer_lifts", "slide2_checked", "slide2_valid", "facet_status",
            "facet_reason", "facet_note", "facet_nodes", "facet_edges", "facet_components",
            "facet_coverage", "facet_coverage_low", "facet_coverage_high", "facet_false_claims",
-           "facet_found", "facet_unverified", "facet_missed_share")
+           "facet_found", "facet_unverified", "facet_missed_share", "facet_transfer_share")
 
 
 # --------------------------------------------------------------------------- helpers
@@ -541,10 +544,16 @@ def test_summary_has_one_row_per_object_matching_the_tables(plain):
                                                                             name)).to_pylist())
         for col in ("facet_nodes", "facet_edges", "facet_components", "facet_coverage",
                     "facet_coverage_low", "facet_coverage_high", "facet_missed_share",
-                    "facet_false_claims", "facet_found", "facet_unverified", "facet_note"):
+                    "facet_false_claims", "facet_found", "facet_unverified", "facet_note",
+                    "facet_transfer_share"):
             assert r[col] == fs[col], (name, col)
         fq = pq.read_table(plain.table("facet_queries", name)).to_pylist()
         assert fs["facet_found"] == sum(q["found"] for q in fq)
+        # every found plan is checked on the real surface; the box's model is the box
+        assert [q["transfers"] is None for q in fq] == [not q["found"] for q in fq]
+        assert fs["facet_transfers"] == sum(q["transfers"] is True for q in fq)
+        if name in ("box", POLYGON):
+            assert all(q["transfers"] for q in fq if q["found"]), name
         assert fs["facet_unverified"] == sum(q["verified"] is False for q in fq) == 0
         if name == POLYGON:
             assert r["status"] == "ok" and r["kind"] == "polygon" and r["n_grasps"] is None

@@ -13,6 +13,7 @@ Core (numbers in, numbers out; no files):
 - :mod:`regrasp.lp`          batches of small dense LPs (Chebyshev centres), HiGHS reference
 - :mod:`regrasp.continuous`  the continuous switching graph of polygons and polyhedra (package)
 - :mod:`regrasp.slide`       switch-and-slide plans on a continuous graph
+- :mod:`regrasp.transfer`    facet plans checked again on the real (decimated) surface
 - :mod:`regrasp.polygon`     simple polygons: reading, edges, boundary contacts
 - :mod:`regrasp.mesh`        mesh preparation: load, repair, decimate, parts, facets, sample
 - :mod:`regrasp.kernels`     the compiled (numba) kernels, one module per concept (package)

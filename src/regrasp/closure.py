@@ -191,13 +191,16 @@ def lp_depth(wrenches, solution=False, start=None):
     raise RuntimeError(f"HiGHS could not solve the depth LP: {h.modelStatusToString(status)}")
 
 
-def fc_reference(wrenches):
+def fc_reference(wrenches, start=None):
     """Exact force-closure test of one grasp (rank check + HiGHS LP).
 
     Parameters
     ----------
     wrenches : (N, D) float
         The grasp's primitive wrenches (see :func:`contact.grasp_wrenches`).
+    start : WarmStart or None
+        The LP starts from its basis (:func:`lp_depth`): the same answer, sooner for a
+        sequence of similar grasps.
 
     Returns
     -------
@@ -206,7 +209,7 @@ def fc_reference(wrenches):
         The LP depth ``t*`` (``-inf`` when the LP is infeasible).
     """
     w = np.asanyarray(wrenches, dtype=np.float64)
-    depth = lp_depth(w)
+    depth = lp_depth(w, start=start)
     full = wrench_rank(w) == w.shape[1]
     return bool(full and depth > constants.DEPTH_TOL), depth
 

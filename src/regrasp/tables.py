@@ -73,6 +73,7 @@ FACET_STATS = [
     ("facet_false_claims", "int64"),
     ("facet_queries", "int64"), ("facet_found", "int64"), ("facet_verified", "int64"),
     ("facet_unverified", "int64"), ("facet_missed", "int64"), ("facet_missed_share", "float64"),
+    ("facet_transfers", "int64"), ("facet_transfer_share", "float64"),
     ("facet_user_query_error", "string"),
 ]
 
@@ -107,7 +108,8 @@ _SCHEMAS = {
     "facet_queries": [("query", "int32"), ("source", "string"),
                       ("start_facets", "list<int32>"), ("goal_facets", "list<int32>"),
                       ("found", "bool"), ("switches", "int32"), ("slides", "int32"),
-                      ("verified", "bool"), ("reason", "string")],
+                      ("verified", "bool"), ("reason", "string"), ("transfers", "bool"),
+                      ("transfer_depth", "float64")],
     "facet_plans": [("query", "int32"), ("step", "int32"), ("action", "string"),
                     ("facets", "list<int32>"), ("positions", "list<float64>"),
                     ("release", "int32"), ("place", "int32"), ("depth", "float64")],
@@ -133,7 +135,7 @@ _SCHEMAS = {
         ("facet_coverage", "float64"), ("facet_coverage_low", "float64"),
         ("facet_coverage_high", "float64"), ("facet_false_claims", "int64"),
         ("facet_found", "int64"), ("facet_unverified", "int64"),
-        ("facet_missed_share", "float64")],
+        ("facet_missed_share", "float64"), ("facet_transfer_share", "float64")],
 }
 
 

@@ -4,6 +4,8 @@ rule continuous:
     input:
         facets=rules.segment.output.facets,
         status=rules.segment.output.status,
+        # the real surface that facet plans are checked on (transfers)
+        mesh=rules.decimate.output.mesh,
         user=user_facet_queries,
     output:
         nodes=f"{RESULTS}/facet_nodes/object={{name}}/part-0.parquet",

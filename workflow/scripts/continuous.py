@@ -14,4 +14,4 @@ if "facets" in out.keys():
 continuous.run(snakemake.params.source, inp.get("facets"), inp.get("status"),
                dict(snakemake.params.continuous), dict(snakemake.params.friction),
                snakemake.params.seed, outs, out.status,
-               user_queries=inp.user[0] if inp.get("user") else None)
+               user_queries=inp.user[0] if inp.get("user") else None, in_mesh=inp.get("mesh"))

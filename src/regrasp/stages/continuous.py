@@ -81,10 +81,50 @@ def _stats(g, cov, used, queries):
                 facet_queries=len(queries["query"]), facet_found=int(sum(queries["found"])),
                 facet_verified=sum(v is True for v in queries["verified"]),
                 facet_unverified=sum(v is False for v in queries["verified"]),
-                facet_missed=missed, facet_missed_share=missed / n if n else None)
+                facet_missed=missed, facet_missed_share=missed / n if n else None,
+                facet_transfers=sum(t is True for t in queries["transfers"]),
+                facet_transfer_share=(sum(t is True for t in queries["transfers"]) / tried
+                                      if (tried := sum(t is not None
+                                                       for t in queries["transfers"]))
+                                      else None))
 
 
-def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_queries=None):
+def _transfer(q, pl, el, friction, in_mesh, planar):
+    """Each found plan on the real surface (``transfers``, ``transfer_depth`` columns of
+    ``q``, in place): its grasps with every finger moved to the closest point of the mesh
+    ``in_mesh`` (:mod:`regrasp.transfer`). A polygon's edges are the object itself: its
+    plans transfer as they are."""
+    from .. import transfer
+
+    steps = {}
+    for row in range(len(pl["query"])):
+        k = len(pl["facets"][row])
+        pos = np.asarray(pl["positions"][row], dtype=np.float64).reshape(k, -1)
+        steps.setdefault(pl["query"][row], []).append(
+            (pl["step"][row], pl["action"][row], pos, pl["depth"][row]))
+    found = [i for i, f in enumerate(q["found"]) if f and q["query"][i] in steps]
+    plans = [[(a, x) for _, a, x, _ in sorted(steps[q["query"][i]], key=lambda t: t[0])]
+             for i in found]
+    q["transfers"] = [None] * len(q["query"])
+    q["transfer_depth"] = [None] * len(q["query"])
+    if planar or in_mesh is None:
+        if not planar:
+            return
+        ok = [True] * len(found)
+        depth = [min(d for *_, d in steps[q["query"][i]]) for i in found]
+    else:
+        from ..files import read_mesh_arrays
+
+        v, f = read_mesh_arrays(in_mesh)
+        ok, depth, _ = transfer.transfer(v, f, plans, friction["mu"], friction["cone_edges"],
+                                         friction["margin"], el.center, el.radius)
+    for j, i in enumerate(found):
+        q["transfers"][i] = bool(ok[j])
+        q["transfer_depth"][i] = float(depth[j])
+
+
+def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_queries=None,
+        in_mesh=None):
     """The continuous switching graph, its coverage and switch-and-slide queries.
 
     ``in_facets``/``in_json`` are the segment stage's ``facets`` table and
@@ -93,9 +133,10 @@ def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_qu
     The ``timings`` hold the graph's ``pieces``, ``nodes`` and ``edges``, the
     ``coverage`` with the checks of the witnesses, each ``query`` and the ``total``.
     Random queries go from one node's witness grasp to another's; every plan is
-    checked by the exact test (``verified``). The ``facet_stats`` row and the
-    status carry the statistics, including the coverage of the sufficient
-    conditions.
+    checked by the exact test (``verified``), and again on the real surface
+    ``in_mesh`` (the decimated mesh; ``transfers``, :func:`_transfer`). The
+    ``facet_stats`` row and the status carry the statistics, including the coverage
+    of the sufficient conditions.
     """
     import pyarrow as pa
 
@@ -131,6 +172,9 @@ def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_qu
         jobs, user_note = answers.continuous_jobs(g, pos, params["queries"], seed, user_queries)
         q, pl = answers.answer_continuous(g, jobs, ids)
         times = q.pop("seconds")
+        t3 = time.perf_counter()
+        _transfer(q, pl, el, friction, in_mesh, v is not None)
+        t_transfer = time.perf_counter() - t3
         tables.write_table(pa.table(q, schema=tables.schema("facet_queries")),
                            outs["facet_queries"], params=meta)
         tables.write_table(pa.table(pl, schema=tables.schema("facet_plans")),
@@ -149,7 +193,7 @@ def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_qu
             ("pieces", None, gs["seconds_pieces"]), ("nodes", None, gs["seconds_nodes"]),
             ("edges", None, gs["seconds_edges"]),
             ("coverage", None, t2 - t1 - gs["seconds"]),
-            *(("query", i, x) for i, x in enumerate(times)),
+            *(("query", i, x) for i, x in enumerate(times)), ("transfer", None, t_transfer),
             ("total", None, time.perf_counter() - t0)])
         return dict(status, **extra, **st, seconds=time.perf_counter() - t0)
 

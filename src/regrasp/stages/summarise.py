@@ -12,7 +12,8 @@ from ..status import ok
 #: Summary columns read from the continuous graph's status.
 FACET_COLUMNS = ("facet_note", "facet_nodes", "facet_edges", "facet_components",
                  "facet_coverage", "facet_coverage_low", "facet_coverage_high",
-                 "facet_false_claims", "facet_found", "facet_unverified", "facet_missed_share")
+                 "facet_false_claims", "facet_found", "facet_unverified", "facet_missed_share",
+                 "facet_transfer_share")
 
 
 #: Summary columns read from the plan stage's status (the slides and their effect).

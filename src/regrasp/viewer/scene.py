@@ -220,8 +220,11 @@ def _coarse_plans(files):
             step["text"] = f"{text}; facets {facets}, LP depth {r['depth']:.4g}"
             steps.append(step)
             before = pos
-        out.append({"label": _label("coarse model plan", q, info.get(q)), "model": "coarse",
-                    "steps": steps})
+        label = _label("coarse model plan", q, info.get(q))
+        held = (info.get(q) or {}).get("transfers")
+        if held is not None:  # regrasp.transfer: the plan on the real surface
+            label += "; holds on the mesh" if held else "; fails on the mesh"
+        out.append({"label": label, "model": "coarse", "steps": steps})
     return out
 
 

@@ -1,0 +1,51 @@
+"""regrasp.transfer: facet plans checked on the real surface."""
+
+import numpy as np
+import trimesh
+
+from regrasp import closure, contact, transfer
+from regrasp.slide import SLIDE_SAMPLES
+
+
+def test_a_plan_holds_its_steps_and_the_samples_of_its_slides():
+    a, b, c = np.zeros((4, 3)), np.ones((4, 3)), np.full((4, 3), 2.0)
+    got = transfer.plan_grasps([("start", a), ("slide", b), ("switch", c)])
+    assert len(got) == 1 + SLIDE_SAMPLES + 1 + 1
+    assert np.array_equal(got[0], a) and np.array_equal(got[-2], b)
+    ts = [g[0, 0] for g in got[1:1 + SLIDE_SAMPLES]]
+    assert np.all(np.diff(ts) > 0) and 0 < ts[0] and ts[-1] < 1  # strictly inside
+
+
+def test_points_move_to_the_closest_face_with_its_inward_normal():
+    box = trimesh.creation.box(extents=(2.0, 2.0, 2.0))
+    pts = np.array([[1.3, 0.2, -0.1], [0.1, -0.4, 0.9], [-2.0, 0.0, 0.0]])
+    closest, normals, dist, _ = transfer.to_surface(box.vertices, box.faces, pts)
+    assert np.allclose(closest, [[1, 0.2, -0.1], [0.1, -0.4, 1], [-1, 0, 0]])
+    assert np.allclose(normals, [[-1, 0, 0], [0, 0, -1], [1, 0, 0]])
+    assert np.allclose(dist, [0.3, 0.1, 1.0])
+
+
+def test_transfer_agrees_with_highs_on_the_moved_grasps():
+    """Random 4-finger grasps near a sphere's surface: transfer's verdict and depth are
+    those of HiGHS on the grasps moved by hand."""
+    sphere = trimesh.creation.icosphere(subdivisions=3)
+    rng = np.random.default_rng(3)
+    plans = []
+    for i in range(12):
+        x = rng.normal(size=(4, 3))
+        if i % 2:  # four fingers on one cap: not force closure
+            x = x * 0.2 + [0, 0, 1]
+        x *= (1 + 0.05 * rng.normal(size=(4, 1))) / np.linalg.norm(x, axis=1, keepdims=True)
+        plans.append([("start", x)])
+    ok, depth, moved = transfer.transfer(sphere.vertices, sphere.faces, plans, 0.5, 8, 0.01,
+                                         np.zeros(3), 1.0)
+    for (_, x), o, d in zip((p[0] for p in plans), ok, depth):
+        c, _, tri = trimesh.proximity.closest_point(sphere, x)
+        tri_v = sphere.vertices[sphere.faces[tri]]
+        n = -np.cross(tri_v[:, 1] - tri_v[:, 0], tri_v[:, 2] - tri_v[:, 0])
+        w = contact.primitive_wrenches(c, n, mu=0.5, edges=8, margin=0.01,
+                                       center=np.zeros(3), radius=1.0)
+        fc, ref = closure.fc_reference(contact.grasp_wrenches(w, np.arange(4)))
+        assert o == fc and np.isclose(d, ref, atol=1e-9)
+    assert ok.any() and (~ok).any()  # both verdicts occur
+    assert np.all(moved < 0.2)
