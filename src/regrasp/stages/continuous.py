@@ -68,6 +68,9 @@ def _stats(g, cov, used, queries):
     s = g.stats
     # queries whose start or goal is force closure but outside the pieces
     missed = sum(slide.MISSED in r for r in queries["reason"])
+    # found plans checked on the real surface, and those that hold there
+    tried = sum(t is not None for t in queries["transfers"])
+    held = sum(t is True for t in queries["transfers"])
     n = len(queries["query"])
     return dict(facet_elements=used_n, facet_elements_total=total, facet_size_share=share,
                 facet_note=note, facet_tuples=s["tuples"], facet_pieces=s["pieces"],
@@ -82,11 +85,7 @@ def _stats(g, cov, used, queries):
                 facet_verified=sum(v is True for v in queries["verified"]),
                 facet_unverified=sum(v is False for v in queries["verified"]),
                 facet_missed=missed, facet_missed_share=missed / n if n else None,
-                facet_transfers=sum(t is True for t in queries["transfers"]),
-                facet_transfer_share=(sum(t is True for t in queries["transfers"]) / tried
-                                      if (tried := sum(t is not None
-                                                       for t in queries["transfers"]))
-                                      else None))
+                facet_transfers=held, facet_transfer_share=held / tried if tried else None)
 
 
 def _transfer(q, pl, el, friction, in_mesh, planar):
@@ -107,9 +106,9 @@ def _transfer(q, pl, el, friction, in_mesh, planar):
              for i in found]
     q["transfers"] = [None] * len(q["query"])
     q["transfer_depth"] = [None] * len(q["query"])
-    if planar or in_mesh is None:
-        if not planar:
-            return
+    if not planar and in_mesh is None:
+        return
+    if planar:
         ok = [True] * len(found)
         depth = [min(d for *_, d in steps[q["query"][i]]) for i in found]
     else:
