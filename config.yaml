@@ -27,8 +27,12 @@ segment:
   facet_angle_deg: 1.0
   # facets smaller than this share of the surface area are dropped
   facet_min_area: 0.0
-  # facets come from a coarse model: the surface decimated to this many faces
+  # facets come from a coarse model, a closed polyhedron of at most continuous.max_facets
+  # facets: decimations of the surface from this many faces up, and convex hulls; the
+  # one with the fewest facets within coarse_error of the surface (two-sided Hausdorff
+  # distance, a fraction of the diagonal) is kept, else the one nearest the surface
   facet_faces: 24
+  coarse_error: 0.05
 
 contacts:
   # contacts sampled per object (the discrete graph tests C(count, 4) grasps)

@@ -554,11 +554,22 @@ def test_planar_facets_of_a_sphere_are_its_triangles():
         np.concatenate(facets.faces)], atol=1e-12)
 
 
-def check_coarse(surface, facet_faces):
-    coarse, facets = M.coarse_model(surface, facet_faces)
+def check_coarse(surface, facet_faces=M.FACET_FACES, max_facets=M.COARSE_MAX_FACETS,
+                 max_error=M.COARSE_ERROR):
+    coarse, facets, note = M.coarse_model(surface, facet_faces, max_facets=max_facets,
+                                          max_error=max_error)
     assert coarse.is_watertight and coarse.is_winding_consistent and coarse.volume > 0
-    assert len(coarse.faces) < len(surface.faces)
-    assert abs(coarse.volume / surface.volume - 1) <= M.COARSE_VOLUME_RTOL
+    assert coarse.body_count == 1
+    assert len(facets) == note.facets <= max_facets
+    # the recorded error is the measured one, and the rule picked the model: the fewest
+    # facets within the bound, else the least error
+    assert note.error == pytest.approx(M.coarse_error(surface, coarse), abs=1e-12)
+    within = [t for t in note.tried if t[2] <= max_error]
+    if within:
+        assert note.error <= max_error
+        assert note.facets == min(t[1] for t in within)
+    else:
+        assert note.error == min(t[2] for t in note.tried)
     # facets of the coarse model, labels on the surface: every face a valid facet id
     direct = M.planar_facets(coarse)
     np.testing.assert_array_equal(facets.normals, direct.normals)
@@ -566,29 +577,86 @@ def check_coarse(surface, facet_faces):
     assert facets.face_facet.shape == (len(surface.faces),)
     assert facets.face_facet.dtype == np.int64
     assert ((facets.face_facet >= 0) & (facets.face_facet < len(facets))).all()
-    _, _, tri = trimesh.proximity.closest_point(coarse, surface.triangles_center)
-    np.testing.assert_array_equal(facets.face_facet, direct.face_facet[tri])
-    return coarse, facets
+    if coarse is not surface:
+        _, _, tri = trimesh.proximity.closest_point(coarse, surface.triangles_center)
+        np.testing.assert_array_equal(facets.face_facet, direct.face_facet[tri])
+    return coarse, facets, note
+
+
+def test_coarse_error_of_two_boxes_is_their_corner_gap():
+    inner = trimesh.creation.box((1.0, 1.0, 1.0))
+    outer = trimesh.creation.box((1.2, 1.2, 1.2))
+    # outer corners are 0.1 * sqrt(3) from the inner box; the diagonal is sqrt(3)
+    assert M.coarse_error(inner, outer) == pytest.approx(0.1, rel=1e-6)
+    assert M.coarse_error(inner, inner) < 1e-6  # single-precision distances
+    # a bump the samples of one side must find: a box with one corner pulled out
+    bumped = inner.copy()
+    v = bumped.vertices.copy()
+    k = int(np.argmax(v.sum(axis=1)))
+    v[k] += 0.3
+    bumped.vertices = v
+    assert M.coarse_error(inner, bumped) == pytest.approx(
+        np.linalg.norm([0.3, 0.3, 0.3]) / np.sqrt(3), rel=1e-6)
 
 
 def test_coarse_model_of_a_sphere():
     sphere = shapes.mesh("sphere")
-    coarse, facets = check_coarse(sphere, M.FACET_FACES)
-    assert 4 <= len(coarse.faces) <= M.FACET_FACES
+    coarse, facets, note = check_coarse(sphere)
+    assert 4 <= len(facets) <= M.COARSE_MAX_FACETS < len(M.planar_facets(sphere))
     assert len(np.unique(facets.face_facet)) == len(facets)  # every facet labels faces
 
 
 def test_coarse_model_of_the_banana(banana):
-    coarse, facets = check_coarse(banana, 40)
-    assert len(coarse.faces) <= 48  # decimation may stop a little short of its target
+    coarse, facets, note = check_coarse(banana, 40)
+    assert note.error <= M.COARSE_ERROR
 
 
-def test_coarse_model_of_a_small_mesh_is_itself():
-    cube = shapes.mesh("cube")
-    coarse, facets = M.coarse_model(cube, min_area_frac=0.1)
-    assert coarse is cube
+def test_coarse_model_with_no_candidate_in_the_bound_is_the_nearest():
+    torus = shapes.mesh("torus")
+    coarse, facets, note = check_coarse(torus, max_facets=12, max_error=0.01)
+    assert note.error > 0.01 and len(note.tried) > 1
+
+
+@pytest.mark.parametrize("what", ["plate", "knife"])
+def test_a_thin_object_gets_a_thin_coarse_model_within_the_bound(what):
+    if what == "plate":  # a disc 1 across and 2 % of it thick, 64 sides
+        thin = trimesh.creation.cylinder(radius=0.5, height=0.02, sections=64)
+    else:  # a knife-like bar: a capsule 1 long, 8 % wide, 1.5 % thick
+        thin = trimesh.creation.capsule(height=0.92, radius=0.04, count=(24, 24))
+        thin.apply_scale((1.0, 1.0, 1.0))
+        thin.apply_transform(np.diag([0.375, 1.0, 1.0, 1.0]) @ trimesh.transformations.
+                             rotation_matrix(np.pi / 2, (0, 1, 0)))
+        thin.vertices[:, 2] *= 0.015 / np.ptp(thin.vertices[:, 2])
+    assert len(M.planar_facets(thin)) > M.COARSE_MAX_FACETS
+    coarse, facets, note = check_coarse(thin)
+    assert note.error <= M.COARSE_ERROR
+    # it stays thin: as thick as the object (a sampled Hausdorff bound would allow a
+    # model 5 % of the diagonal thick, several times the object)
+    thickness = np.ptp(thin.vertices, axis=0).min()
+    assert np.ptp(coarse.vertices, axis=0).min() <= thickness * (1 + 1e-9)
+
+
+def test_coarse_model_of_a_box_is_the_box():
+    cube = shapes.mesh("cube").subdivide().subdivide()
+    coarse, facets, note = M.coarse_model(cube)
+    assert coarse is cube and note.method == "surface" and note.error == 0.0
+    # in millimetres, far from the origin, the error is still a share of the diagonal
+    far = cube.copy()
+    far.apply_scale(1000.0)
+    far.apply_translation((1e5, -2e5, 3e5))
+    assert M.coarse_error(far, cube.copy().apply_scale(1100.0).apply_translation(
+        (1e5, -2e5, 3e5))) == pytest.approx(0.05, rel=1e-5)
     np.testing.assert_array_equal(facets.face_facet, M.planar_facets(cube).face_facet)
     assert len(facets) == 6
+    coarse, facets, note = M.coarse_model(cube, min_area_frac=0.1)
+    assert coarse is cube and len(facets) == 6
+
+
+def test_coarse_model_arguments_are_checked():
+    cube = shapes.mesh("cube")
+    for kw in ({"facet_faces": 3}, {"max_facets": 2}, {"max_error": 0.0}):
+        with pytest.raises(ValueError):
+            M.coarse_model(cube, **kw)
 
 
 # ------------------------------------------------------------------- contacts

@@ -28,7 +28,8 @@ from regrasp.stages import summarise as s_summarise
 
 SEGMENT = dict(threshold=0.1, max_parts=8, resolution=100, preprocess_resolution=10,
                mcts_iterations=60,
-               facet_angle_deg=1.0, facet_min_area=0.0, facet_faces=24, seed=0)
+               facet_angle_deg=1.0, facet_min_area=0.0, facet_faces=24, coarse_error=0.05,
+               max_facets=40, seed=0)
 FRICTION = dict(mu=0.5, cone_edges=8, margin=0.01, sweep=[0.1, 0.2, 0.3, 0.4])
 PLANS = dict(queries=4, objective="switches", extra_switches=0)
 HAND = dict(spare_finger=True)
@@ -566,6 +567,10 @@ def test_stage_continuous_plans_on_the_box_transfer_to_its_mesh(box_stages, tmp_
     for query, depth in zip(q["query"], q["transfer_depth"]):
         assert 0 < depth <= plans[plans["query"] == query]["depth"].min() + 1e-9
     assert st["facet_transfers"] == 3 and st["facet_transfer_share"] == 1.0
+    # the box is its own coarse model, and the tables say so
+    (row,) = pq.read_table(outs["facet_stats"]).to_pylist()
+    assert row["coarse_method"] == st["coarse_method"] == "surface"
+    assert row["coarse_error"] == st["coarse_error"] == 0.0
 
 
 def test_stage_continuous_reports_plans_that_do_not_transfer(box_stages, tmp_path):
@@ -606,6 +611,7 @@ def test_stage_continuous_on_a_polygon(tmp_path):
     # a polygon's edges are the object: its found plans transfer as they are
     q = pq.read_table(outs["facet_queries"]).to_pydict()
     assert q["transfers"] == [True if f else None for f in q["found"]]
+    assert row["coarse_method"] == "polygon" and row["coarse_error"] == 0.0
 
 
 @pytest.mark.parametrize("text,reason", [
@@ -973,3 +979,28 @@ def test_an_object_over_the_graph_budget_is_rejected_before_its_graph(box_stages
                                                           "max_hours": 24})
     assert read_status(out["s.json"])["status"] == "ok"
     assert pq.read_table(out["c.parquet"]).equals(pq.read_table(box_stages["contacts.parquet"]))
+
+
+def test_stage_segment_records_the_coarse_models_error_in_the_objects_frame(tmp_path):
+    """A thin disc in millimetres, far from the origin: the segment stage's coarse model
+    (written in the object's frame) is within the bound, as thin as the disc, and its
+    recorded error is the one measured between the written files."""
+    import trimesh
+
+    disc = trimesh.creation.cylinder(radius=0.5, height=0.02, sections=64)
+    disc.apply_scale(1000.0)
+    disc.apply_translation((3e4, -1e4, 500.0))
+    src = str(tmp_path / "disc.ply")
+    files.write_mesh(src, disc)
+    outs = {k: str(tmp_path / k) for k in ("parts.ply", "labels.npz", "facets.parquet",
+                                             "coarse.ply", "segment.json")}
+    files.write_json(str(tmp_path / "in.json"), {"status": "ok", "source": src})
+    s_segment.run(src, str(tmp_path / "in.json"), SEGMENT, *outs.values())
+    st = read_status(outs["segment.json"])
+    assert st["status"] == "ok", st
+    coarse = files.read_mesh(outs["coarse.ply"])
+    assert st["coarse_error"] <= SEGMENT["coarse_error"]
+    assert st["coarse_method"] in ("decimation", "hull") and st["facets"] <= 40
+    assert meshmod.coarse_error(disc, coarse) == pytest.approx(st["coarse_error"], abs=1e-4)
+    assert np.ptp(coarse.vertices, axis=0).min() <= 20.0 * (1 + 1e-5)
+    assert [m for m, _, _ in st["coarse_tried"]]  # every candidate is listed

@@ -99,6 +99,7 @@ TYPES = {
                     "facet_found": I64, "facet_verified": I64, "facet_unverified": I64,
                     "facet_missed": I64, "facet_missed_share": F64,
                     "facet_transfers": I64, "facet_transfer_share": F64,
+                    "coarse_method": pa.string(), "coarse_error": F64,
                     "facet_user_query_error": pa.string()},
 }
 # results/timings/object=<name>/<stage>.parquet: the only place times are kept
@@ -133,7 +134,8 @@ SUMMARY = ("object", "status", "reason", "extent_x", "extent_y", "extent_z", "di
            "lifts_saved", "fewer_lifts", "slide2_checked", "slide2_valid", "facet_status",
            "facet_reason", "facet_note", "facet_nodes", "facet_edges", "facet_components",
            "facet_coverage", "facet_coverage_low", "facet_coverage_high", "facet_false_claims",
-           "facet_found", "facet_unverified", "facet_missed_share", "facet_transfer_share")
+           "facet_found", "facet_unverified", "facet_missed_share", "facet_transfer_share",
+           "coarse_method", "coarse_error")
 
 
 # --------------------------------------------------------------------------- helpers
@@ -545,8 +547,19 @@ def test_summary_has_one_row_per_object_matching_the_tables(plain):
         for col in ("facet_nodes", "facet_edges", "facet_components", "facet_coverage",
                     "facet_coverage_low", "facet_coverage_high", "facet_missed_share",
                     "facet_false_claims", "facet_found", "facet_unverified", "facet_note",
-                    "facet_transfer_share"):
+                    "facet_transfer_share", "coarse_method", "coarse_error"):
             assert r[col] == fs[col], (name, col)
+        # the coarse model: within the bound or the nearest candidate; the box is its own
+        if name == POLYGON:
+            assert fs["coarse_method"] == "polygon" and fs["coarse_error"] == 0.0
+        else:
+            seg = plain.status(name, "segment")
+            tried = [e for _, k, e in seg["coarse_tried"]]
+            assert fs["coarse_error"] == seg["coarse_error"]
+            assert (fs["coarse_error"] <= 0.05 or not tried
+                    or fs["coarse_error"] == min(tried)), name
+        if name == "box":
+            assert (fs["coarse_method"], fs["coarse_error"]) == ("surface", 0.0)
         fq = pq.read_table(plain.table("facet_queries", name)).to_pylist()
         assert fs["facet_found"] == sum(q["found"] for q in fq)
         # every found plan is checked on the real surface; the box's model is the box

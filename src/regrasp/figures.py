@@ -1,8 +1,9 @@
 """Figures for the workflow report (matplotlib, no screen needed).
 
-- :func:`object_figure`: an object with its contacts, and one regrasp plan
-  drawn step by step (the grasp after each step; the placed finger green,
-  the released one red);
+- :func:`object_figure`: an object with its contacts, its coarse model over
+  the mesh (coloured by where they part), and one regrasp plan drawn step by
+  step (the grasp after each step; the placed finger green, the released one
+  red);
 - :func:`overview_figure`: graph size, components and plan lengths across
   the objects of a run.
 """
@@ -36,9 +37,41 @@ def _surface(ax, mesh, alpha=0.15):
     ax.set_axis_off()
 
 
+def _coarse_panel(ax, mesh, coarse_path, segment):
+    """The coarse model's edges (black) over the mesh, each mesh face coloured by its
+    distance to the model (a fraction of the diagonal): where the two part."""
+    import trimesh
+    from matplotlib import colormaps
+    from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
+
+    from .files import read_mesh_arrays
+    from .mesh import face_deviation
+
+    vertices, faces = mesh
+    cv, cf = read_mesh_arrays(coarse_path)
+    coarse = trimesh.Trimesh(cv, cf, process=False)
+    dev = face_deviation(trimesh.Trimesh(vertices, faces, process=False), coarse)
+    top = max(float(dev.max()) if len(dev) else 0.0, 1e-6)
+    colours = colormaps["magma_r"](np.clip(dev / top, 0.0, 1.0))
+    colours[:, 3] = 0.55
+    _surface(ax, mesh, alpha=0.0)
+    # unshaded: the colour is the distance alone
+    ax.add_collection3d(Poly3DCollection(vertices[faces], facecolors=colours, linewidths=0,
+                                         shade=False))
+    # the model's edges between faces that are not coplanar: its facets' borders
+    sharp = coarse.face_adjacency_angles > np.radians(1.0)
+    edges = coarse.vertices[coarse.face_adjacency_edges[sharp]]
+    ax.add_collection3d(Line3DCollection(edges, colors="k", linewidths=0.8))
+    err = segment.get("coarse_error")
+    ax.set_title(f"coarse model: {segment.get('coarse_method', '?')}, "
+                 f"{segment.get('facets', '?')} facets\n"
+                 f"error {err:.1%} of the diagonal (dark: up to {top:.1%})"
+                 if err is not None else "coarse model", fontsize=8)
+
+
 def object_figure(name, mesh_path, contacts_path, plans_path, status, out_png, max_steps=5,
-                  paths_path=None):
-    """Picture of one object, its contacts and one plan, step by step.
+                  paths_path=None, coarse_path=None, segment=None):
+    """Picture of one object, its contacts, its coarse model and one plan, step by step.
 
     A switch shows the finger placed (green) and the one released (red cross); a slide
     draws the path of every moving finger on the surface (orange, from ``paths_path``,
@@ -54,6 +87,11 @@ def object_figure(name, mesh_path, contacts_path, plans_path, status, out_png, m
     out_png : str
     max_steps : int
         Steps of the plan drawn (the longest plan found is chosen).
+    paths_path : str, optional
+        The ``plan_paths`` table (slides).
+    coarse_path, segment : str, dict, optional
+        The coarse model (``coarse.ply``) and the segment stage's status: a panel draws
+        the model over the mesh, the mesh coloured by its distance to the model.
     """
     from .files import read_mesh_arrays, read_parquet
 
@@ -75,14 +113,18 @@ def object_figure(name, mesh_path, contacts_path, plans_path, status, out_png, m
         lengths = plans.groupby("query")["step"].max()
         q = int(lengths.idxmax())
         steps = plans[plans["query"] == q].sort_values("step").to_dict("records")[:max_steps + 1]
-    panels = 1 + len(steps)
+    extra = 1 if coarse_path else 0
+    panels = 1 + extra + len(steps)
     fig = plt.figure(figsize=(3.2 * panels, 3.8))
     ax = fig.add_subplot(1, panels, 1, projection="3d")
     _surface(ax, mesh)
     ax.scatter(*pts.T, s=6, c="k")
     ax.set_title(f"{name}\n{len(pts)} contacts", fontsize=9)
+    if coarse_path:
+        _coarse_panel(fig.add_subplot(1, panels, 2, projection="3d"), mesh, coarse_path,
+                      segment or {})
     for i, st in enumerate(steps):
-        ax = fig.add_subplot(1, panels, i + 2, projection="3d")
+        ax = fig.add_subplot(1, panels, i + 2 + extra, projection="3d")
         _surface(ax, mesh, alpha=0.08)
         ax.scatter(*pts.T, s=3, c="0.6")
         held = np.asarray(st["points"], dtype=np.int64)

@@ -25,7 +25,8 @@ slides       FC grasps (paths, candidates, valid edges)   706-877 MB at 112-326 
                                                           grasps, 2.7 GB at 4.65 M
 plan         FC grasps (the graph, the slide edges)       349-509 MB at 112-326 k
 continuous   facets (``max_facets``)                       286-1,208 MB at 40 facets
-draw etc.    fixed                                        219-237 MB
+draw         fixed (open3d measures the coarse panel)     452 MB (banana)
+others       fixed                                        219-237 MB
 ============ ============================================ ==========================
 
 The tests run the workflow and check every job's measured peak against its declared
@@ -47,7 +48,7 @@ MEMORY = {
     "slides": (1000.0, 0.45e-3, "grasps"),
     "plan": (600.0, 0.7e-3, "grasps"),
     "continuous": (800.0, 25.0, "facets"),
-    "draw": (500.0, 0.0, None),
+    "draw": (800.0, 0.0, None),  # open3d for the coarse panel: 452 MB on the banana
     "viewer": (500.0, 0.1e-3, "grasps"),
     "summarise": (400.0, 1.0, "objects"),
     "overview": (400.0, 1.0, "objects"),

@@ -74,6 +74,7 @@ FACET_STATS = [
     ("facet_queries", "int64"), ("facet_found", "int64"), ("facet_verified", "int64"),
     ("facet_unverified", "int64"), ("facet_missed", "int64"), ("facet_missed_share", "float64"),
     ("facet_transfers", "int64"), ("facet_transfer_share", "float64"),
+    ("coarse_method", "string"), ("coarse_error", "float64"),
     ("facet_user_query_error", "string"),
 ]
 
@@ -135,7 +136,8 @@ _SCHEMAS = {
         ("facet_coverage", "float64"), ("facet_coverage_low", "float64"),
         ("facet_coverage_high", "float64"), ("facet_false_claims", "int64"),
         ("facet_found", "int64"), ("facet_unverified", "int64"),
-        ("facet_missed_share", "float64"), ("facet_transfer_share", "float64")],
+        ("facet_missed_share", "float64"), ("facet_transfer_share", "float64"),
+        ("coarse_method", "string"), ("coarse_error", "float64")],
 }
 
 

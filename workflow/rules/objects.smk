@@ -56,7 +56,8 @@ rule segment:
         coarse=f"{RESULTS}/objects/{{name}}/coarse.ply",
         status=f"{RESULTS}/objects/{{name}}/segment.json",
     params:
-        segment={**config["segment"], "seed": config["seed"]},
+        segment={**config["segment"], "seed": config["seed"],
+                 "max_facets": config["continuous"]["max_facets"]},
     # CoACD and the continuous graph are an object's longest single-thread chain: started
     # first, the discrete chains fill the cores around them
     priority: 2

@@ -8,6 +8,8 @@ rule draw:
         plans=rules.plan.output.plans,
         paths=rules.plan.output.paths,
         status=rules.plan.output.status,
+        coarse=rules.segment.output.coarse,
+        segment=rules.segment.output.status,
     output:
         report(
             f"{RESULTS}/report/objects/{{name}}.png",

@@ -70,6 +70,11 @@ properties:
         minimum: 4
         maximum: 100000
         default: 24
+      coarse_error:
+        type: number
+        exclusiveMinimum: 0
+        maximum: 1
+        default: 0.05
   contacts:
     type: object
     additionalProperties: false

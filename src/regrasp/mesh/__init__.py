@@ -12,8 +12,10 @@ as pure functions, one module a concept:
 - :mod:`~regrasp.mesh.decimation`  :func:`decimate` to a face count, keeping it closed;
 - :mod:`~regrasp.mesh.parts`       :func:`convex_parts` (CoACD) and :func:`part_of_faces`;
 - :mod:`~regrasp.mesh.facets`      :func:`planar_facets` (convex planar facets,
-  :class:`PlanarFacets`) and :func:`coarse_model` (the facets of a coarse polyhedral
-  model, labelling the faces of the surface);
+  :class:`PlanarFacets`);
+- :mod:`~regrasp.mesh.coarse`      :func:`coarse_model` (a closed polyhedron of few facets
+  within an error bound, its facets labelling the faces of the surface) and
+  :func:`coarse_error` (two-sided Hausdorff distance, a fraction of the diagonal);
 - :mod:`~regrasp.mesh.sample`      :func:`sample_contacts`, contacts with **inward**
   unit normals spread over the surface and its parts, reproducibly from a seed.
 
@@ -34,14 +36,16 @@ naming the file (``"<path>: <reason>"``).
 """
 
 from ..errors import ObjectError
+from .coarse import (COARSE_ERROR, COARSE_MAX_FACETS, FACET_FACES, CoarseNote, coarse_error,
+                     coarse_model, face_deviation)
 from .decimation import decimate
-from .facets import COARSE_VOLUME_RTOL, FACET_FACES, PlanarFacets, coarse_model, planar_facets
+from .facets import PlanarFacets, planar_facets
 from .load import LoadedObject, load_object
 from .parts import convex_parts, part_of_faces
 from .sample import sample_contacts
 
 __all__ = [
-    "COARSE_VOLUME_RTOL", "FACET_FACES", "LoadedObject", "ObjectError", "PlanarFacets",
-    "coarse_model", "convex_parts", "decimate", "load_object", "part_of_faces",
-    "planar_facets", "sample_contacts",
+    "COARSE_ERROR", "COARSE_MAX_FACETS", "CoarseNote", "FACET_FACES", "LoadedObject",
+    "ObjectError", "PlanarFacets", "coarse_error", "coarse_model", "convex_parts", "decimate",
+    "face_deviation", "load_object", "part_of_faces", "planar_facets", "sample_contacts",
 ]

@@ -3,13 +3,10 @@
 :func:`planar_facets` grows planar regions over the face adjacency
 (:func:`_planar_regions`), splits every non-convex region into convex pieces
 (:func:`_convex_pieces`) and gives every piece its polygon
-(:func:`_piece_polygon`). :func:`coarse_model` decimates a surface to a
-coarse polyhedral model, takes that model's facets (the elements of the
-continuous switching graph, docs/design.md §7) and labels every face of the
-surface with the facet nearest to it.
+(:func:`_piece_polygon`). The coarse model whose facets the continuous graph
+uses is :mod:`regrasp.mesh.coarse`.
 """
 
-import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,10 +16,6 @@ import numpy as np
 FACET_ANGLE_TOL_DEG = 1.0
 FACET_PLANE_RTOL = 1e-4
 FACET_CONVEX_RTOL = 1e-6
-#: Faces of the coarse model whose planar facets the continuous graph uses.
-FACET_FACES = 24
-#: Relative volume change the coarse model may have (a 24-face ball loses ~20 %).
-COARSE_VOLUME_RTOL = 0.35
 
 
 @dataclass(frozen=True, eq=False)
@@ -320,52 +313,3 @@ def _merge_pieces(pieces, neighbours, convex):
             if merged:
                 break
     return [np.array(p, dtype=np.int64) for p in pieces]
-
-
-def coarse_model(surface, facet_faces=FACET_FACES, angle_tol_deg=FACET_ANGLE_TOL_DEG,
-                 min_area_frac=0.0):
-    """A coarse polyhedral model of a surface and its planar facets.
-
-    The surface is decimated (:func:`regrasp.mesh.decimation.decimate`, with
-    a volume change up to ``COARSE_VOLUME_RTOL``) to ``facet_faces``, 3/4
-    and 1/2 of it (at least 4), since decimation stops short of a target it
-    cannot meet, and the result with the fewest faces is kept (the surface
-    itself when it has at most ``facet_faces`` faces or no attempt is
-    coarser). Its :func:`planar_facets` are returned with ``face_facet``
-    labelling the faces of ``surface``: every face gets the facet of the
-    coarse face nearest its centre (``trimesh.proximity.closest_point``).
-
-    Parameters
-    ----------
-    surface : trimesh.Trimesh
-        A closed mesh with outward normals, F faces.
-    facet_faces : int
-        Faces wanted in the coarse model (>= 4 when the surface has more).
-    angle_tol_deg, min_area_frac : float
-        As in :func:`planar_facets`.
-
-    Returns
-    -------
-    coarse : trimesh.Trimesh
-        The coarse model (``surface`` itself when it was not decimated).
-    facets : PlanarFacets
-        Facets of ``coarse`` (``faces`` index the faces of ``coarse``);
-        ``face_facet`` is ``(F,)``, the facet of every face of ``surface``.
-    """
-    from .decimation import decimate
-
-    coarse = surface
-    facet_faces = int(facet_faces)
-    if len(surface.faces) > facet_faces:
-        for target in sorted({facet_faces, max(4, facet_faces * 3 // 4),
-                              max(4, facet_faces // 2)}, reverse=True):
-            cand, _ = decimate(surface, target, volume_rtol=COARSE_VOLUME_RTOL)
-            if len(cand.faces) < len(coarse.faces):
-                coarse = cand
-    facets = planar_facets(coarse, angle_tol_deg=angle_tol_deg, min_area_frac=min_area_frac)
-    if coarse is not surface:
-        import trimesh.proximity
-
-        _, _, tri = trimesh.proximity.closest_point(coarse, surface.triangles_center)
-        facets = dataclasses.replace(facets, face_facet=np.asarray(facets.face_facet)[tri])
-    return coarse, facets

@@ -184,8 +184,11 @@ def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_qu
             if "facets" in outs:
                 tables.write_table(tables.facets_table(*polygon.edge_facets(v)), outs["facets"],
                                    params=meta)
-        st = dict(_stats(g, cov, (len(el), total, share, note), q),
-                  facet_user_query_error=user_note)
+        # the coarse model's deviation from the surface (a polygon is its own model)
+        coarse = (("polygon", 0.0) if v is not None else
+                  (status.get("coarse_method"), status.get("coarse_error")))
+        st = dict(_stats(g, cov, (len(el), total, share, note), q), coarse_method=coarse[0],
+                  coarse_error=coarse[1], facet_user_query_error=user_note)
         tables.write_table(tables.one_row("facet_stats", st), outs["facet_stats"], params=meta)
         gs = g.stats
         tables.write_timings(outs.get("timings"), "continuous", [

@@ -1,4 +1,5 @@
-"""Stage ``segment``: CoACD convex parts and the planar facets of a coarse model."""
+"""Stage ``segment``: CoACD convex parts and the planar facets of a coarse model
+(:func:`regrasp.mesh.coarse_model`, within ``segment.coarse_error`` of the surface)."""
 
 import time
 
@@ -16,7 +17,7 @@ def run(in_mesh, in_json, params, out_parts, out_labels, out_facets, out_coarse,
     Writes the parts (one PLY), the face labels (``out_labels``: the part and
     facet of every face, the face count of every part), the ``facets`` table,
     the coarse model (PLY) and a status. ``params`` is the ``segment``
-    config section plus ``seed``.
+    config section plus ``seed`` and ``max_facets`` (``continuous.max_facets``).
     """
     from .. import mesh
 
@@ -46,9 +47,10 @@ def run(in_mesh, in_json, params, out_parts, out_labels, out_facets, out_coarse,
             mcts_iterations=params["mcts_iterations"])
         t1 = time.perf_counter()
         face_part = mesh.part_of_faces(unit, parts)
-        coarse, facets = mesh.coarse_model(unit, params["facet_faces"],
-                                           angle_tol_deg=params["facet_angle_deg"],
-                                           min_area_frac=params["facet_min_area"])
+        coarse, facets, chosen = mesh.coarse_model(
+            unit, params["facet_faces"], max_facets=max(4, params["max_facets"]),
+            max_error=params["coarse_error"], angle_tol_deg=params["facet_angle_deg"],
+            min_area_frac=params["facet_min_area"], seed=params["seed"])
         t2 = time.perf_counter()
         for m in parts + [coarse]:
             m.vertices = np.asarray(m.vertices) * size + center
@@ -60,6 +62,8 @@ def run(in_mesh, in_json, params, out_parts, out_labels, out_facets, out_coarse,
             facets.normals, np.asarray(facets.areas) * size**2,
             [np.asarray(p) * size + center for p in facets.polygons]), out_facets, params=params)
         return dict(status, parts=len(parts), facets=len(facets), coarse_faces=len(coarse.faces),
+                    coarse_method=chosen.method, coarse_error=chosen.error,
+                    coarse_tried=[list(t) for t in chosen.tried],
                     part_volumes=[float(p.volume) for p in parts], coacd_seconds=t1 - t0,
                     facet_seconds=t2 - t1, seconds=time.perf_counter() - t0)
 

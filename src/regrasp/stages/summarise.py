@@ -13,7 +13,7 @@ from ..status import ok
 FACET_COLUMNS = ("facet_note", "facet_nodes", "facet_edges", "facet_components",
                  "facet_coverage", "facet_coverage_low", "facet_coverage_high",
                  "facet_false_claims", "facet_found", "facet_unverified", "facet_missed_share",
-                 "facet_transfer_share")
+                 "facet_transfer_share", "coarse_method", "coarse_error")
 
 
 #: Summary columns read from the plan stage's status (the slides and their effect).

@@ -1,0 +1,50 @@
+"""Tests of regrasp.figures: the report's coarse model panel."""
+
+import numpy as np
+import trimesh
+
+from regrasp import figures, files, shapes
+from regrasp import mesh as M
+
+
+def test_the_coarse_panel_colours_the_mesh_by_its_distance_to_the_model(tmp_path):
+    surface = shapes.mesh("sphere")
+    coarse, facets, note = M.coarse_model(surface)
+    path = str(tmp_path / "coarse.ply")
+    files.write_mesh(path, coarse)
+    plt = figures._plt()
+    fig = plt.figure()
+    ax = fig.add_subplot(projection="3d")
+    mesh = (np.asarray(surface.vertices), np.asarray(surface.faces))
+    figures._coarse_panel(ax, mesh, path, {"coarse_error": note.error,
+                                           "coarse_method": note.method, "facets": len(facets)})
+    from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
+
+    fig.canvas.draw()  # the collections as drawn (projected, in depth order)
+
+    polys = [c for c in ax.collections if isinstance(c, Poly3DCollection)]
+    lines = [c for c in ax.collections if isinstance(c, Line3DCollection)]
+    # the mesh, coloured by distance alone (unshaded; drawn in depth order): the colours
+    # are the colour map of the faces' distances, the farthest face black
+    from matplotlib import colormaps
+
+    painted = polys[-1].get_facecolor()
+    assert len(painted) == len(surface.faces)
+    dev = M.face_deviation(surface, files.read_mesh(path))
+    want = colormaps["magma_r"](dev / dev.max())
+    np.testing.assert_allclose(np.sort(painted[:, :3].sum(axis=1)),
+                               np.sort(want[:, :3].sum(axis=1)), atol=1e-6)
+    assert np.allclose(painted[:, 3], 0.55)
+    # the model's facet borders: one segment per edge between non-coplanar faces
+    sharp = coarse.face_adjacency_angles > np.radians(1.0)
+    assert len(lines) == 1 and len(lines[0].get_segments()) == int(sharp.sum())
+    assert f"{note.error:.1%}" in ax.get_title() and f"{len(facets)} facets" in ax.get_title()
+    plt.close(fig)
+
+
+def test_face_deviation_of_nested_boxes():
+    inner = trimesh.creation.box((1.0, 1.0, 1.0)).subdivide()
+    outer = trimesh.creation.box((1.2, 1.2, 1.2))
+    dev = M.face_deviation(inner, outer)
+    # every face centre of the inner box is 0.1 below a face of the outer one
+    np.testing.assert_allclose(dev, 0.1 / np.sqrt(3), rtol=1e-5)
