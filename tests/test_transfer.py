@@ -49,3 +49,28 @@ def test_transfer_agrees_with_highs_on_the_moved_grasps():
         assert o == fc and np.isclose(d, ref, atol=1e-9)
     assert ok.any() and (~ok).any()  # both verdicts occur
     assert np.all(moved < 0.2)
+
+
+def test_a_finger_stays_on_its_side_of_a_thin_plate():
+    """On a plate 1 % thick, a finger of the top facet that sits nearer the bottom face
+    (as on a coarse model a little off) lands on the top face, where it touches from;
+    without its facet's normal it would land on the bottom face, as near."""
+    plate = trimesh.creation.box(extents=(1.0, 1.0, 0.01))  # z in [-0.005, 0.005]
+    pts = np.array([[0.1, 0.2, -0.002], [0.3, -0.1, 0.003]])
+    facing = np.array([[0.0, 0.0, -1.0], [0.0, 0.0, 1.0]])  # top facet, bottom facet
+    closest, normals, dist, _ = transfer.to_surface(plate.vertices, plate.faces, pts, facing)
+    assert np.allclose(closest, [[0.1, 0.2, 0.005], [0.3, -0.1, -0.005]])
+    assert np.allclose(normals, facing)
+    assert np.allclose(dist, [0.007, 0.008])
+    plain, plain_n, _, _ = transfer.to_surface(plate.vertices, plate.faces, pts)
+    assert np.allclose(plain[:, 2], [-0.005, 0.005]) and np.allclose(plain_n, -facing)
+
+
+def test_plan_normals_go_with_every_grasp_a_plan_holds():
+    a, b = np.zeros((4, 3)), np.ones((4, 3))
+    na, nb = np.full((4, 3), 0.5), np.full((4, 3), -0.5)
+    got = transfer.plan_grasps([("start", a, na), ("slide", b, nb)])
+    assert len(got) == SLIDE_SAMPLES + 2
+    assert all(isinstance(g, tuple) and len(g) == 2 for g in got)
+    assert got[0][1] is not None and np.array_equal(got[0][1], na)
+    assert all(np.array_equal(n, nb) for _, n in got[1:])

@@ -88,21 +88,25 @@ def _stats(g, cov, used, queries):
                 facet_transfers=held, facet_transfer_share=held / tried if tried else None)
 
 
-def _transfer(q, pl, el, friction, in_mesh, planar):
+def _transfer(q, pl, el, friction, in_mesh, planar, in_facets=None):
     """Each found plan on the real surface (``transfers``, ``transfer_depth`` columns of
     ``q``, in place): its grasps with every finger moved to the closest point of the mesh
-    ``in_mesh`` (:mod:`regrasp.transfer`). A polygon's edges are the object itself: its
-    plans transfer as they are."""
+    ``in_mesh`` on its facet's side (:mod:`regrasp.transfer`; the facets' normals from
+    ``in_facets``). A polygon's edges are the object itself: its plans transfer as they
+    are."""
     from .. import transfer
 
+    normals = tables.read_facets(in_facets)[0] if in_facets and not planar else None
     steps = {}
     for row in range(len(pl["query"])):
-        k = len(pl["facets"][row])
-        pos = np.asarray(pl["positions"][row], dtype=np.float64).reshape(k, -1)
+        ids = np.asarray(pl["facets"][row], dtype=np.int64)
+        pos = np.asarray(pl["positions"][row], dtype=np.float64).reshape(len(ids), -1)
         steps.setdefault(pl["query"][row], []).append(
-            (pl["step"][row], pl["action"][row], pos, pl["depth"][row]))
+            (pl["step"][row], pl["action"][row], pos,
+             None if normals is None else normals[ids], pl["depth"][row]))
     found = [i for i, f in enumerate(q["found"]) if f and q["query"][i] in steps]
-    plans = [[(a, x) for _, a, x, _ in sorted(steps[q["query"][i]], key=lambda t: t[0])]
+    plans = [[(a, x) if n is None else (a, x, n)
+              for _, a, x, n, _ in sorted(steps[q["query"][i]], key=lambda t: t[0])]
              for i in found]
     q["transfers"] = [None] * len(q["query"])
     q["transfer_depth"] = [None] * len(q["query"])
@@ -172,7 +176,7 @@ def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_qu
         q, pl = answers.answer_continuous(g, jobs, ids)
         times = q.pop("seconds")
         t3 = time.perf_counter()
-        _transfer(q, pl, el, friction, in_mesh, v is not None)
+        _transfer(q, pl, el, friction, in_mesh, v is not None, in_facets)
         t_transfer = time.perf_counter() - t3
         tables.write_table(pa.table(q, schema=tables.schema("facet_queries")),
                            outs["facet_queries"], params=meta)
