@@ -61,55 +61,84 @@ def coarse_error(surface, coarse, samples=COARSE_SAMPLES, seed=0):
     distances (open3d's ``RaycastingScene``, in single precision in the frame of the
     diagonal: about 1e-7 of the diagonal).
     """
-    import trimesh
+    return _Deviation(surface, samples, seed).of(coarse)
 
-    lo = np.asarray(surface.vertices).min(axis=0)
-    diag = float(np.linalg.norm(np.ptp(np.asarray(surface.vertices), axis=0)))
-    if not diag > 0:
-        return 0.0
-    worst = 0.0
-    for a, b in ((surface, coarse), (coarse, surface)):
-        pts, _ = trimesh.sample.sample_surface(a, int(samples), seed=seed)
-        pts = np.vstack([pts, np.asarray(a.vertices)])
-        # in the frame of the diagonal (single-precision distances lose nothing there)
-        worst = max(worst, float(_distances((np.asarray(b.vertices) - lo) / diag, b.faces,
-                                            (pts - lo) / diag).max()))
-    return worst
+
+class _Deviation:
+    """:func:`coarse_error` from one surface to many candidates: the surface's samples
+    and distance scene are made once."""
+
+    def __init__(self, surface, samples=COARSE_SAMPLES, seed=0):
+        self.lo, self.diag = _frame(surface.vertices)
+        self.samples, self.seed = int(samples), seed
+        if self.diag > 0:
+            self.points = self._samples(surface)
+            self.scene = _scene(self._unit(surface.vertices), surface.faces)
+
+    def _unit(self, x):
+        # the frame of the diagonal (single-precision distances lose nothing there)
+        return (np.asarray(x, dtype=np.float64) - self.lo) / self.diag
+
+    def _samples(self, mesh):
+        import trimesh
+
+        pts, _ = trimesh.sample.sample_surface(mesh, self.samples, seed=self.seed)
+        return self._unit(np.vstack([pts, np.asarray(mesh.vertices)]))
+
+    def of(self, coarse):
+        if not self.diag > 0:
+            return 0.0
+        there = _scene(self._unit(coarse.vertices), coarse.faces)
+        return max(float(_distance(there, self.points).max()),
+                   float(_distance(self.scene, self._samples(coarse)).max()))
 
 
 def face_deviation(surface, coarse):
     """Distance from every face centre of ``surface`` to ``coarse``, as a fraction of the
     diagonal of ``surface`` (where the two part: the report's coarse model panel)."""
     v = np.asarray(surface.vertices, dtype=np.float64)
-    lo = v.min(axis=0)
-    diag = float(np.linalg.norm(np.ptp(v, axis=0)))
+    lo, diag = _frame(v)
     if not diag > 0:
         return np.zeros(len(surface.faces))
     centres = v[np.asarray(surface.faces)].mean(axis=1)
-    return _distances((np.asarray(coarse.vertices) - lo) / diag, coarse.faces,
-                      (centres - lo) / diag)
+    return _distance(_scene((np.asarray(coarse.vertices) - lo) / diag, coarse.faces),
+                     (centres - lo) / diag)
 
 
-def _distances(vertices, faces, points):
-    """Distance of every point to a triangle surface (exact per triangle, in single
-    precision: open3d's ``RaycastingScene``)."""
+def _frame(vertices):
+    """The lowest corner and the diagonal of the bounding box."""
+    v = np.asarray(vertices, dtype=np.float64)
+    return v.min(axis=0), float(np.linalg.norm(np.ptp(v, axis=0)))
+
+
+def _scene(vertices, faces):
+    """An open3d ``RaycastingScene`` of a triangle surface (single precision)."""
     import open3d as o3d
 
     scene = o3d.t.geometry.RaycastingScene()
     scene.add_triangles(o3d.core.Tensor(np.asarray(vertices, dtype=np.float32)),
                         o3d.core.Tensor(np.asarray(faces, dtype=np.uint32)))
+    return scene
+
+
+def _distance(scene, points):
+    """Distance of every point to the scene's surface (exact per triangle)."""
+    import open3d as o3d
+
     return scene.compute_distance(
         o3d.core.Tensor(np.asarray(points, dtype=np.float32))).numpy().astype(np.float64)
 
 
-def _greedy_hull(points, max_facets):
-    """A convex polyhedron with at most ``max_facets`` facets inside the hull of ``points``.
+def _greedy_hull(points, budgets):
+    """Convex polyhedra with at most ``b`` facets (each ``b`` of ``budgets``) inside the
+    hull of ``points``.
 
     Starts from four extreme hull vertices (farthest from the centroid, farthest
     from it, farthest from their line, farthest from their plane) and adds the hull
-    vertex farthest outside the current hull while the hull has at most
-    ``max_facets`` planar facets. Returns the last such hull (a closed trimesh with
-    outward normals), or None when even the first has more facets or is flat.
+    vertex farthest outside the current hull. A budget's polyhedron is the last one
+    before the first with more than ``b`` planar facets (one sequence serves every
+    budget). Returns ``{b: hull}``: closed trimeshes with outward normals, None when even
+    the first has more facets or is flat.
     """
     import trimesh
 
@@ -121,16 +150,18 @@ def _greedy_hull(points, max_facets):
     off = (p - p[i0]) - np.outer((p - p[i0]) @ d / (d @ d), d)
     i2 = int(np.argmax(np.linalg.norm(off, axis=1)))
     i3 = int(np.argmax(np.abs((p - p[i0]) @ np.cross(d, p[i2] - p[i0]))))
-    chosen, best = [i0, i1, i2, i3], None
+    chosen = [i0, i1, i2, i3]
+    best, open_ = dict.fromkeys(budgets), set(budgets)
     scale = float(np.linalg.norm(hull.extents))
-    while len(set(chosen)) == len(chosen):
+    while open_ and len(set(chosen)) == len(chosen):
         try:
             h = trimesh.convex.convex_hull(p[chosen])
         except Exception:  # qhull: flat or degenerate start (scipy's QhullError)
-            return best
-        if not (h.is_watertight and h.volume > 0) or len(planar_facets(h)) > max_facets:
             break
-        best = h
+        k = len(planar_facets(h)) if h.is_watertight and h.volume > 0 else None
+        open_ -= {b for b in open_ if k is None or k > b}
+        for b in open_:
+            best[b] = h
         outside = (p @ h.face_normals.T - np.einsum("ij,ij->i", h.triangles[:, 0],
                                                      h.face_normals)).max(axis=1)
         j = int(np.argmax(outside))
@@ -140,15 +171,17 @@ def _greedy_hull(points, max_facets):
     return best
 
 
-def _cut_hull(points, max_facets):
-    """A convex polyhedron with at most ``max_facets`` facets around the hull of ``points``.
+def _cut_hull(points, budgets):
+    """Convex polyhedra with at most ``b`` facets (each ``b`` of ``budgets``) around the
+    hull of ``points``.
 
     Starts from the oriented bounding box (trimesh) and cuts it, again and again, by the
-    plane of the hull facet that its farthest vertex lies farthest outside of, while the
-    cut polyhedron has at most ``max_facets`` facets (scipy's halfspace intersection).
-    It holds the hull, touches it on every facet and keeps the hull's large facets, a
-    plate's two faces for one, in their planes. Returns a closed trimesh with outward
-    normals, or None.
+    plane of the hull facet that its farthest vertex lies farthest outside of (scipy's
+    halfspace intersection). A budget's polyhedron is the last one before the first with
+    more than ``b`` facets, within ``4 b`` cuts (one sequence serves every budget). It
+    holds the hull, touches it on every facet and keeps the hull's large facets, a
+    plate's two faces for one, in their planes. Returns ``{b: hull}``: closed trimeshes
+    with outward normals, or None.
     """
     import trimesh
     from scipy.spatial import HalfspaceIntersection, QhullError
@@ -157,24 +190,28 @@ def _cut_hull(points, max_facets):
     hf = planar_facets(hull)
     normals = -np.asarray(hf.normals)  # outward
     offsets = np.array([n @ poly[0] for n, poly in zip(normals, hf.polygons)])
-    to_box, extents = trimesh.bounds.oriented_bounds(hull)
+    to_box, _ = trimesh.bounds.oriented_bounds(hull)
     rot = np.linalg.inv(to_box)[:3, :3]
     box_n = np.vstack([rot.T, -rot.T])  # rows: the box's axes, both ways
     box_d = (box_n @ hull.vertices.T).max(axis=1)
     planes = [np.hstack([box_n, -box_d[:, None]])]
     inner = hull.vertices.mean(axis=0)
     scale = float(np.linalg.norm(hull.extents))
-    best = None
-    for _ in range(4 * max_facets):
+    best, open_ = dict.fromkeys(budgets), set(budgets)
+    for cut in range(4 * max(budgets)):
+        open_ -= {b for b in open_ if cut >= 4 * b}
+        if not open_:
+            break
         h = np.vstack(planes)
         try:
             corners = HalfspaceIntersection(h, inner).intersections
             poly = trimesh.convex.convex_hull(corners)
         except (QhullError, ValueError):
-            return best
-        if len(planar_facets(poly)) > max_facets:
             break
-        best = poly
+        k = len(planar_facets(poly))
+        open_ -= {b for b in open_ if k > b}
+        for b in open_:
+            best[b] = poly
         gap = corners @ normals.T - offsets  # how far every corner is outside each plane
         i, j = np.unravel_index(np.argmax(gap), gap.shape)
         if gap[i, j] <= 1e-9 * scale:  # the hull itself
@@ -220,9 +257,10 @@ def _candidates(surface, facet_faces, max_facets):
         cand = _fast_quadric(surface, target)
         if cand is not None:
             yield "decimation", cand
-    for budget in sorted({max(4, max_facets // 4), max(4, max_facets // 2), max_facets}):
-        for hull in (_greedy_hull(surface.vertices, budget),
-                     _cut_hull(surface.vertices, budget)):
+    budgets = sorted({max(4, max_facets // 4), max(4, max_facets // 2), max_facets})
+    inside, around = _greedy_hull(surface.vertices, budgets), _cut_hull(surface.vertices, budgets)
+    for budget in budgets:
+        for hull in (inside[budget], around[budget]):
             if hull is not None:
                 yield "hull", hull
 
@@ -279,13 +317,13 @@ def coarse_model(surface, facet_faces=FACET_FACES, max_facets=COARSE_MAX_FACETS,
     if len(own) <= max_facets:
         return surface, own, CoarseNote("surface", 0.0, len(own), (("surface", len(own), 0.0),))
     tried = []  # (facets, error, order, method, mesh, PlanarFacets)
+    deviation = _Deviation(surface, seed=seed)
     for method, cand in _candidates(surface, facet_faces, max_facets):
         if not (cand.is_watertight and cand.body_count == 1 and cand.volume > 0):
             continue
         f = facets_of(cand)
         if len(f) <= max_facets:
-            tried.append((len(f), coarse_error(surface, cand, seed=seed), len(tried), method,
-                          cand, f))
+            tried.append((len(f), deviation.of(cand), len(tried), method, cand, f))
     summary = tuple((t[3], t[0], t[1]) for t in tried)
     if not tried:
         return surface, own, CoarseNote("surface", 0.0, len(own), summary)

@@ -88,15 +88,18 @@ def _stats(g, cov, used, queries):
                 facet_transfers=held, facet_transfer_share=held / tried if tried else None)
 
 
-def _transfer(q, pl, el, friction, in_mesh, planar, in_facets=None):
+def _transfer(q, pl, el, ids, friction, in_mesh, planar):
     """Each found plan on the real surface (``transfers``, ``transfer_depth`` columns of
     ``q``, in place): its grasps with every finger moved to the closest point of the mesh
-    ``in_mesh`` on its facet's side (:mod:`regrasp.transfer`; the facets' normals from
-    ``in_facets``). A polygon's edges are the object itself: its plans transfer as they
-    are."""
+    ``in_mesh`` on its facet's side (:mod:`regrasp.transfer`; the normals of the elements
+    ``el``, facets ``ids``). A polygon's edges are the object itself: its plans transfer
+    as they are."""
     from .. import transfer
 
-    normals = tables.read_facets(in_facets)[0] if in_facets and not planar else None
+    normals = None
+    if not planar:  # by facet id
+        normals = np.zeros((int(np.max(ids, initial=-1)) + 1, 3))
+        normals[ids] = el.normal
     steps = {}
     for row in range(len(pl["query"])):
         ids = np.asarray(pl["facets"][row], dtype=np.int64)
@@ -176,7 +179,7 @@ def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_qu
         q, pl = answers.answer_continuous(g, jobs, ids)
         times = q.pop("seconds")
         t3 = time.perf_counter()
-        _transfer(q, pl, el, friction, in_mesh, v is not None, in_facets)
+        _transfer(q, pl, el, ids, friction, in_mesh, v is not None)
         t_transfer = time.perf_counter() - t3
         tables.write_table(pa.table(q, schema=tables.schema("facet_queries")),
                            outs["facet_queries"], params=meta)
