@@ -8,6 +8,10 @@ sampler), the script measures in the same run:
   (paths, states, one-finger slide edges): wall time, exact tests per candidate, the
   candidates that fail and where their first failing state is (an edge crossing, or
   a sample inside a face);
+- the one-finger check against its reference, every candidate decided by its states
+  (``states_only``): the candidates valid because their fixed fingers hold alone
+  (``held``), the states that hold with two of them (``states_held``), both times and
+  test counts, and how many verdicts differ;
 - regrasp queries: the search with slides (median), its exact re-check and
   certificate, and the switch-only search on the same queries; lifts saved;
 - with ``--steps``: the edges valid at each ``slides.step``, and how many of them a
@@ -97,6 +101,15 @@ def one_object(name, count, queries, steps):
     ok = chk.one_finger(hinge, pid)
     e = edges.SlideEdges(ca[ok], cb[ok], pid[ok], len(pid), len(graph.grasps))
     t_slides = time.perf_counter() - t0
+    # the reference in the same run: every candidate decided by its states, none by its
+    # fixed fingers holding alone (the check before the shortcut)
+    ref = check.Checker(sp, shortcuts=False)
+    t0 = time.perf_counter()
+    ok_ref = ref.one_finger(hinge, pid)
+    t_ref_check = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    check.Checker(sp).one_finger(hinge, pid)
+    t_check = time.perf_counter() - t0
     n_bad, where, first = failures(graph, sp, chk, hinge, pid, ok)
     rates = kernel_rates(chk, hinge, pid)
     out = {"object": fname, "contacts": count, "neighbours": SLIDES["neighbours"],
@@ -105,7 +118,12 @@ def one_object(name, count, queries, steps):
            "paths_s": round(t_paths, 2), "paths": len(sp), "states": len(sp.pos),
            "candidates": len(pid), "edges": len(e), "tests": chk.tests,
            "tests_per_candidate": round(chk.tests / max(len(pid), 1), 1),
-           "undecided": chk.undecided, "failed": n_bad, "first_failure": where,
+           "undecided": chk.undecided, "held": chk.held,
+           "held_share": round(chk.held / max(len(pid), 1), 3),
+           "states_held": chk.states_held,
+           "check_s": round(t_check, 2), "states_only_check_s": round(t_ref_check, 2),
+           "states_only_tests": ref.tests, "verdicts_differ": int((ok != ok_ref).sum()),
+           "failed": n_bad, "first_failure": where,
            "first_failure_median_fraction": first,
            "regions": int(e.region.max()) + 1, "kernel_us_per_test": rates}
     sg = splan.SlideGraph(graph, sp, e)

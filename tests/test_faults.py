@@ -141,16 +141,14 @@ def _job_processes(proc):
     return out
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("seed", range(10))
-def test_a_job_killed_at_a_random_moment_resumes_to_the_same_tables(tmp_path, reference, seed):
-    rng = random.Random(seed)
-    ws = Workspace(tmp_path / "work", dataset=reference.dataset)
+def _kill_a_job(ws, rng, wait=(0.5, 8.0)):
+    """Run ``ws`` and SIGKILL one of its jobs at a random moment: (the job's command or
+    None when the run ended before one could be killed, the run's return code)."""
     run = subprocess.Popen(ws.command("--cores", 2), cwd=ws.root, env=_env(),
                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     killed = None
     try:
-        time.sleep(rng.uniform(0.5, 12.0))
+        time.sleep(rng.uniform(*wait))
         deadline = time.monotonic() + 120
         while killed is None and run.poll() is None and time.monotonic() < deadline:
             jobs = _job_processes(run)
@@ -167,9 +165,32 @@ def test_a_job_killed_at_a_random_moment_resumes_to_the_same_tables(tmp_path, re
         if run.poll() is None:
             run.kill()
             run.wait()
-    assert killed is not None, "no job was running to kill"
-    assert run.returncode != 0, f"killing {killed} went unnoticed"
-    assert ws.snakemake("--unlock").returncode == 0
+    return killed, run.returncode
+
+
+#: Kills per workspace: each resumed run is killed again, at a random moment of what is left.
+KILLS = 5
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(3))
+def test_jobs_killed_at_random_moments_resume_to_the_same_tables(tmp_path, reference, seed):
+    """A job killed at a random moment fails the run; after ``--unlock`` the next run
+    resumes, and is killed again, up to :data:`KILLS` times in one workspace (so the kills
+    reach every stage, not only the first ones, for about the cost of one run); then a
+    last run ends with the tables of an uninterrupted run and nothing half-written."""
+    rng = random.Random(seed)
+    ws = Workspace(tmp_path / "work", dataset=reference.dataset)
+    kills = []
+    for _ in range(KILLS):
+        killed, code = _kill_a_job(ws, rng)
+        if killed is None:  # the run finished first: nothing left to kill
+            assert code == 0
+            break
+        kills.append(killed)
+        assert code != 0, f"killing {killed} went unnoticed"
+        assert ws.snakemake("--unlock").returncode == 0
+    assert len(kills) >= 2, kills
     ws.run()
     _assert_same_tables(reference.results, ws.results, names=NAMES)
     assert _temp_files(ws.results) == []

@@ -161,6 +161,50 @@ def test_one_finger_slide_edges_hold_under_highs_at_every_state(sphere):
         assert not np.isin(hinge, sp.near[pid]).any()
 
 
+def test_slides_whose_fixed_fingers_hold_alone_hold_at_every_state(sphere):
+    """A candidate whose three fixed fingers are FC alone is valid untested: HiGHS agrees."""
+    m, p, n, g, sp, e, stats = sphere
+    ca, cb, hinge, pid = edges.one_finger_candidates(g, sp)
+    held = check.Checker(sp)._hinges_hold(hinge)
+    assert 0 < held.sum() < len(held) and stats["slide1_held"] == held.sum()
+    edge = set(zip(e.a.tolist(), e.b.tolist()))
+    rng = np.random.default_rng(1)
+    for k in rng.choice(np.flatnonzero(held), size=30, replace=False):
+        assert closure.fc_reference(sp.wrenches[hinge[k]].reshape(-1, 6))[0]
+        assert (int(ca[k]), int(cb[k])) in edge
+        for s in sp.states(int(pid[k])):
+            pos = np.vstack([p[hinge[k]], sp.pos[s]])
+            nor = np.vstack([n[hinge[k]], sp.normal[s]])
+            assert exact(sp, pos, nor)[0], (k, s)
+    # with and without the fixed fingers' certificates, the same verdicts
+    ref = check.Checker(sp, shortcuts=False)
+    assert (ref.one_finger(hinge, pid) == check.Checker(sp).one_finger(hinge, pid)).all()
+    assert ref.held == ref.states_held == 0
+
+
+def test_states_that_hold_with_two_fixed_fingers_hold_under_highs(sphere):
+    """A state certified by two fixed fingers and the moving one alone is FC (HiGHS)."""
+    m, p, n, g, sp, e, stats = sphere
+    ca, cb, hinge, pid = edges.one_finger_candidates(g, sp)
+    chk = check.Checker(sp)
+    rest = np.flatnonzero(~chk._hinges_hold(hinge))[:400]
+    h, q = hinge[rest], pid[rest]
+    cand = np.repeat(np.arange(len(q)), chk.counts[q])
+    k = np.arange(len(cand)) - (np.cumsum(chk.counts[q]) - chk.counts[q])[cand]
+    held = chk._pairs_hold(h, q, cand, k)
+    assert 0 < held.sum() < len(held)
+    item = chk.flat[chk.offset[q[cand]] + k]
+    rng = np.random.default_rng(2)
+    for r in rng.choice(np.flatnonzero(held), size=40, replace=False):
+        w = chk.wrenches[np.r_[h[cand[r]], item[r]]]
+        assert closure.fc_reference(w.reshape(-1, 6))[0]
+        # and some two of the fixed fingers with the moving one are FC by HiGHS too
+        assert any(closure.fc_reference(chk.wrenches[np.r_[h[cand[r]][[a, b]], item[r]]]
+                                        .reshape(-1, 6))[0]
+                   for a, b in ((0, 1), (0, 2), (1, 2)))
+    assert stats["slide1_states_held"] > 0
+
+
 def test_candidates_are_every_hinge_common_to_both_ends(sphere):
     m, p, n, g, sp, e, stats = sphere
     got = {(min(a, b), max(a, b)) for a, b in zip(e.a.tolist(), e.b.tolist())}

@@ -1004,3 +1004,8 @@ def test_stage_segment_records_the_coarse_models_error_in_the_objects_frame(tmp_
     assert meshmod.coarse_error(disc, coarse) == pytest.approx(st["coarse_error"], abs=1e-4)
     assert np.ptp(coarse.vertices, axis=0).min() <= 20.0 * (1 + 1e-5)
     assert [m for m, _, _ in st["coarse_tried"]]  # every candidate is listed
+    # the report's panel colours: every face's distance to the model, as measured between
+    # the written files (a fraction of the diagonal, single precision)
+    dev = files.read_labels(outs["labels.npz"])["face_deviation"]
+    assert len(dev) == len(disc.faces) and dev.max() > 0
+    np.testing.assert_allclose(dev, meshmod.face_deviation(disc, coarse), atol=1e-5)

@@ -116,7 +116,7 @@ MORE = {
               "cone_edges", "margin", "dim", "object_diagonal", "shards",
               "slides_status", "slides_reason", "slide_neighbours", "slide_radius", "slide_step", "slide_paths",
               "slide_paths_along_edge", "slide_states", "slide1_candidates", "slide1_edges",
-              "slide1_tests", "slide1_undecided", "slide_regions", "slide_largest_region",
+              "slide1_tests", "slide1_undecided", "slide1_held", "slide1_states_held", "slide_regions", "slide_largest_region",
               "slide_components", "slide_merged_components"),
 }
 # the documented order where docs/design.md §8 gives one

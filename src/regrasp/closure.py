@@ -343,8 +343,8 @@ def fc_batch(wrenches, grasps, parallel=True):
 def fc_status(wrenches, grasps, parallel=True, runs=False, depths=False):
     """The compiled kernel's own verdicts, no HiGHS: 1 FC, 0 or 2 not, -1 undecided.
 
-    For sufficient checks that may treat an undecided grasp as not FC (the slide
-    edges): conservative, and it spares a HiGHS solve per undecided grasp. With
+    For callers that decide the undecided grasps their own way (the slide edges ask
+    HiGHS; a sufficient check may count them as not FC). With
     ``runs``, consecutive grasps with the same first ``d - 1`` contacts start from
     the optimal basis of the one before (a slide's states): kept when still optimal,
     pivoted on when still feasible, the optimum checked as a full solve's; the same

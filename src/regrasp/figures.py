@@ -37,20 +37,42 @@ def _surface(ax, mesh, alpha=0.15):
     ax.set_axis_off()
 
 
-def _coarse_panel(ax, mesh, coarse_path, segment):
+def sharp_edges(vertices, faces, angle_deg=1.0):
+    """Segments (S, 2, 3) of the edges whose two faces' normals are more than ``angle_deg``
+    apart: a polyhedral model's facet borders (numpy alone; the draw job loads no trimesh)."""
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    edge = np.sort(f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    face = np.repeat(np.arange(len(f)), 3)
+    order = np.lexsort((edge[:, 1], edge[:, 0]))
+    edge, face = edge[order], face[order]
+    pair = np.flatnonzero((edge[1:] == edge[:-1]).all(axis=1))  # an edge's two faces
+    n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    n /= np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
+    cos = np.clip((n[face[pair]] * n[face[pair + 1]]).sum(axis=1), -1.0, 1.0)
+    return v[edge[pair[np.arccos(cos) > np.radians(angle_deg)]]]
+
+
+def _coarse_panel(ax, mesh, coarse_path, segment, deviation=None):
     """The coarse model's edges (black) over the mesh, each mesh face coloured by its
-    distance to the model (a fraction of the diagonal): where the two part."""
-    import trimesh
+    distance to the model (a fraction of the diagonal): where the two part.
+
+    ``deviation``: those distances (the segment stage's labels); computed when None."""
     from matplotlib import colormaps
     from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 
     from .files import read_mesh_arrays
-    from .mesh import face_deviation
 
     vertices, faces = mesh
     cv, cf = read_mesh_arrays(coarse_path)
-    coarse = trimesh.Trimesh(cv, cf, process=False)
-    dev = face_deviation(trimesh.Trimesh(vertices, faces, process=False), coarse)
+    if deviation is None:
+        import trimesh
+
+        from .mesh import face_deviation
+
+        deviation = face_deviation(trimesh.Trimesh(vertices, faces, process=False),
+                                   trimesh.Trimesh(cv, cf, process=False))
+    dev = np.asarray(deviation, dtype=np.float64)
     top = max(float(dev.max()) if len(dev) else 0.0, 1e-6)
     colours = colormaps["magma_r"](np.clip(dev / top, 0.0, 1.0))
     colours[:, 3] = 0.55
@@ -59,9 +81,7 @@ def _coarse_panel(ax, mesh, coarse_path, segment):
     ax.add_collection3d(Poly3DCollection(vertices[faces], facecolors=colours, linewidths=0,
                                          shade=False))
     # the model's edges between faces that are not coplanar: its facets' borders
-    sharp = coarse.face_adjacency_angles > np.radians(1.0)
-    edges = coarse.vertices[coarse.face_adjacency_edges[sharp]]
-    ax.add_collection3d(Line3DCollection(edges, colors="k", linewidths=0.8))
+    ax.add_collection3d(Line3DCollection(sharp_edges(cv, cf), colors="k", linewidths=0.8))
     err = segment.get("coarse_error")
     ax.set_title(f"coarse model: {segment.get('coarse_method', '?')}, "
                  f"{segment.get('facets', '?')} facets\n"
@@ -70,7 +90,7 @@ def _coarse_panel(ax, mesh, coarse_path, segment):
 
 
 def object_figure(name, mesh_path, contacts_path, plans_path, status, out_png, max_steps=5,
-                  paths_path=None, coarse_path=None, segment=None):
+                  paths_path=None, coarse_path=None, segment=None, labels_path=None):
     """Picture of one object, its contacts, its coarse model and one plan, step by step.
 
     A switch shows the finger placed (green) and the one released (red cross); a slide
@@ -92,6 +112,8 @@ def object_figure(name, mesh_path, contacts_path, plans_path, status, out_png, m
     coarse_path, segment : str, dict, optional
         The coarse model (``coarse.ply``) and the segment stage's status: a panel draws
         the model over the mesh, the mesh coloured by its distance to the model.
+    labels_path : str, optional
+        The segment stage's labels, which hold those distances (else computed here).
     """
     from .files import read_mesh_arrays, read_parquet
 
@@ -121,8 +143,13 @@ def object_figure(name, mesh_path, contacts_path, plans_path, status, out_png, m
     ax.scatter(*pts.T, s=6, c="k")
     ax.set_title(f"{name}\n{len(pts)} contacts", fontsize=9)
     if coarse_path:
+        from .files import read_labels
+
+        deviation = read_labels(labels_path)["face_deviation"] if labels_path else None
+        if deviation is not None and len(deviation) != len(mesh[1]):
+            deviation = None  # labels of another mesh: computed here
         _coarse_panel(fig.add_subplot(1, panels, 2, projection="3d"), mesh, coarse_path,
-                      segment or {})
+                      segment or {}, deviation)
     for i, st in enumerate(steps):
         ax = fig.add_subplot(1, panels, i + 2 + extra, projection="3d")
         _surface(ax, mesh, alpha=0.08)

@@ -211,18 +211,24 @@ def numpy_column(column):
     return column.to_numpy(zero_copy_only=False)
 
 
-def write_labels(path, face_part, face_facet, part_faces):
-    """The segment stage's face labels: part and facet of every face, faces per part."""
+def write_labels(path, face_part, face_facet, part_faces, face_deviation=None):
+    """The segment stage's face labels: part and facet of every face, faces per part, and
+    each face's distance to the coarse model (:func:`regrasp.mesh.face_deviation`)."""
+    if face_deviation is None:
+        face_deviation = np.zeros(len(face_part))
+
     def write(tmp):
         with open(tmp, "wb") as f:  # a file object: savez adds no .npz suffix
-            np.savez(f, face_part=face_part, face_facet=face_facet, part_faces=part_faces)
+            np.savez(f, face_part=face_part, face_facet=face_facet, part_faces=part_faces,
+                     face_deviation=face_deviation)
     atomic_write(path, write)
 
 
 def read_labels(path):
-    """``face_part``, ``face_facet`` and ``part_faces`` arrays written by :func:`write_labels`."""
+    """The arrays written by :func:`write_labels` (``face_part``, ``face_facet``,
+    ``part_faces``, ``face_deviation``)."""
     with np.load(path) as data:
-        return {k: data[k] for k in ("face_part", "face_facet", "part_faces")}
+        return {k: data[k] for k in ("face_part", "face_facet", "part_faces", "face_deviation")}
 
 
 def write_npz(path, arrays):

@@ -48,7 +48,7 @@ MEMORY = {
     "slides": (1000.0, 0.45e-3, "grasps"),
     "plan": (600.0, 0.7e-3, "grasps"),
     "continuous": (800.0, 25.0, "facets"),
-    "draw": (800.0, 0.0, None),  # open3d for the coarse panel: 452 MB on the banana
+    "draw": (500.0, 0.0, None),  # 239 MB at most on the bundled objects (no open3d)
     "viewer": (500.0, 0.1e-3, "grasps"),
     "summarise": (400.0, 1.0, "objects"),
     "overview": (400.0, 1.0, "objects"),

@@ -10,6 +10,7 @@ rule draw:
         status=rules.plan.output.status,
         coarse=rules.segment.output.coarse,
         segment=rules.segment.output.status,
+        labels=rules.segment.output.labels,
     output:
         report(
             f"{RESULTS}/report/objects/{{name}}.png",

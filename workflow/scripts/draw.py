@@ -8,4 +8,5 @@ from regrasp.files import read_json  # noqa: E402
 inp = snakemake.input
 figures.object_figure(snakemake.wildcards.name, inp.mesh, inp.contacts, inp.plans,
                       read_json(inp.status), snakemake.output[0], paths_path=inp.paths,
-                      coarse_path=inp.coarse, segment=read_json(inp.segment))
+                      coarse_path=inp.coarse, segment=read_json(inp.segment),
+                      labels_path=inp.labels)

@@ -2,7 +2,7 @@
 
 **Sampled validity** (what the graph's slide edges mean). A slide is valid when the
 grasp is force closure (the compiled kernel, which never calls FC a grasp HiGHS
-rejects; a grasp it leaves undecided counts as not FC) at every state of the moving
+rejects; HiGHS for a grasp it leaves undecided) at every state of the moving
 fingers: at spacing at most ``slides.step``
 inside every face, and on both sides of every edge crossing. The two sides of a
 crossing share a position and differ in the normal; they are decided by one test
@@ -10,6 +10,16 @@ when the pyramid of half-angle ``alpha - theta / 2`` around the normals' bisecto
 (``alpha`` the half-angle of the circle inscribed in the exact test's pyramid,
 ``theta`` the angle between the normals) is FC: it lies inside both sides' pyramids,
 so both grasps hold a fortiori. When that test fails, both sides are tested.
+
+**Fixed fingers that hold alone.** When the three fingers a slide keeps are force
+closure by themselves (the kernel's verdict on the three-finger grasp), the slide
+holds at every point of its path, sampled or not: the moving finger only adds
+wrenches, and the hull of a superset of wrenches that surrounds the origin still
+does. Such a candidate is valid without testing its states (``held``); on the
+bundled objects this is a third to three fifths of the candidates. In the same way a
+state of another candidate holds when two of its fixed fingers and the moving one are
+FC alone (``states_held``): those three-finger grasps are shared by every candidate
+with that pair on that path, so they are tested once each.
 
 The certificate a plan's slides get (FC at every point, not only at the samples) is
 :func:`regrasp.sliding.moves.certify`; the states of one candidate are decided in order,
@@ -22,6 +32,9 @@ from .. import closure, contact
 
 #: Tests per batch of the compiled kernel (bounds the memory of the rows).
 BATCH = 1 << 21
+#: A three-finger grasp of two fixed fingers and a path (:meth:`Checker._pairs_hold`) is
+#: tested when at least this many candidates of a batch share it.
+PAIR_USES = 10
 
 
 def crossing_cones(sp):
@@ -66,8 +79,10 @@ class Checker:
     crossing's; a tested grasp is a row of ids into it.
     """
 
-    def __init__(self, sp):
+    def __init__(self, sp, shortcuts=True):
         self.sp = sp
+        #: the fixed fingers' certificates (False: every state tested; the reference)
+        self.shortcuts = bool(shortcuts)
         mw, self.sides = crossing_cones(sp)
         self.n = sp.n
         self.base = sp.n + len(sp.pos)  # first merged id
@@ -90,8 +105,13 @@ class Checker:
                 else:
                     out.append(sp.n + st)
             self.items.append(np.asarray(out, np.int64))
+        self.counts = np.array([len(x) for x in self.items], np.int64)
+        self.offset = np.concatenate([[0], np.cumsum(self.counts)[:-1]]).astype(np.int64)
+        self.flat = (np.concatenate(self.items) if self.items else np.zeros(0)).astype(np.int64)
         self.tests = 0
         self.undecided = 0
+        self.held = 0
+        self.states_held = 0
 
     def one_finger(self, hinges, paths):
         """Validity of one-finger slides: hinge ``(a, b, c)`` held, the fourth along a path.
@@ -112,30 +132,96 @@ class Checker:
         valid = np.ones(len(paths), bool)
         if not len(paths):
             return valid
-        counts = np.array([len(self.items[p]) for p in range(len(self.sp))], np.int64)
-        per = counts[paths]
+        # the fixed fingers force closure alone: valid at every point (module docstring)
+        held = self._hinges_hold(hinges) if self.shortcuts else np.zeros(len(paths), bool)
+        self.held += int(held.sum())
+        rest = np.flatnonzero(~held)
+        if len(rest):
+            valid[rest] = self._states_hold(hinges[rest], paths[rest])
+        return valid
+
+    def _hinges_hold(self, hinges):
+        """Whether each three-finger grasp is force closure by the kernel (undecided: no)."""
+        n = self.n
+        key = (hinges[:, 0] * n + hinges[:, 1]) * n + hinges[:, 2]
+        uniq, inv = np.unique(key, return_inverse=True)
+        rows = np.column_stack([uniq // (n * n), (uniq // n) % n, uniq % n])
+        self.tests += len(rows)
+        return (closure.fc_status(self.wrenches, rows) == 1)[inv.ravel()]
+
+    def _states_hold(self, hinges, paths):
+        """Validity from the states: every sampled state FC (the merged crossings' rule).
+
+        A state is FC without its four-finger test when two of the fixed fingers and the
+        moving one are FC alone (:meth:`_pairs_hold`, module docstring)."""
+        valid = np.ones(len(paths), bool)
+        per = self.counts[paths]
         lo = 0
         cum = np.cumsum(per)
         while lo < len(paths):
             hi = int(np.searchsorted(cum, (cum[lo - 1] if lo else 0) + BATCH, side="right"))
             hi = max(hi, lo + 1)
-            cand = np.repeat(np.arange(lo, hi), per[lo:hi])
-            item = np.concatenate([self.items[p] for p in paths[lo:hi]])
-            rows = np.column_stack([hinges[cand], item])
+            h, p, pr = hinges[lo:hi], paths[lo:hi], per[lo:hi]
+            cand = np.repeat(np.arange(hi - lo), pr)
+            k = np.arange(len(cand)) - (np.cumsum(pr) - pr)[cand]
+            item = self.flat[self.offset[p[cand]] + k]
+            ok = (self._pairs_hold(h, p, cand, k) if self.shortcuts
+                  else np.zeros(len(cand), bool))
+            self.states_held += int(ok.sum())
+            test = np.flatnonzero(~ok)
+            rows = np.column_stack([h[cand[test]], item[test]])
             fc = self._fc(rows)
             bad = ~fc
             if bad.any():
                 fc[bad] = self._sides_hold(rows[bad])
-            np.logical_and.at(valid, cand, fc)
+            ok[test] = fc
+            np.logical_and.at(valid, lo + cand, ok)
             lo = hi
         return valid
 
+    def _pairs_hold(self, hinges, paths, cand, k):
+        """Whether state ``k`` of candidate ``cand`` holds with two of its fixed fingers alone.
+
+        The three-finger grasps (two fixed fingers, the moving one at each state) are
+        shared by every candidate with that pair on that path: each is tested once per
+        call, warm-started along the path (the kernel's verdict; undecided: no).
+        """
+        n, P = self.n, len(self.sp)
+        keys = np.column_stack([(hinges[:, a] * n + hinges[:, b]) * P + paths
+                                for a, b in ((0, 1), (0, 2), (1, 2))])
+        uniq, inv, uses = np.unique(keys, return_inverse=True, return_counts=True)
+        inv = inv.reshape(keys.shape)
+        # a grasp used by fewer candidates than PAIR_USES costs more tests than it saves
+        keep = uses >= PAIR_USES
+        idx = np.full(len(uniq), -1, np.int64)
+        idx[keep] = np.arange(int(keep.sum()))
+        inv, uniq = idx[inv], uniq[keep]
+        path, pair = uniq % P, uniq // P
+        size = self.counts[path]
+        start = np.concatenate([[0], np.cumsum(size)])
+        entry = np.repeat(np.arange(len(uniq)), size)
+        state = self.flat[self.offset[path[entry]] + np.arange(start[-1]) - start[entry]]
+        rows = np.column_stack([pair[entry] // n, pair[entry] % n, state])
+        self.tests += len(rows)
+        held = closure.fc_status(self.wrenches, rows, runs=True) == 1
+        out = np.zeros(len(cand), bool)
+        for j in range(3):
+            e = inv[cand, j]
+            use = e >= 0
+            out[use] |= held[start[e[use]] + k[use]]
+        return out
+
     def _fc(self, rows):
-        """Compiled verdicts; a grasp the kernel leaves undecided counts as not FC."""
+        """Compiled verdicts; HiGHS for a grasp the kernel leaves undecided (about 1 in 10^4,
+        so the verdicts do not depend on where a warm-started run was cut)."""
         self.tests += len(rows)
         status = closure.fc_status(self.wrenches, rows, runs=True)
-        self.undecided += int((status < 0).sum())
-        return status == 1
+        fc = status == 1
+        undecided = np.flatnonzero(status < 0)
+        self.undecided += len(undecided)
+        for i in undecided:
+            fc[i] = closure.fc_reference(contact.grasp_wrenches(self.wrenches, rows[i]))[0]
+        return fc
 
     def _sides_hold(self, rows):
         """For failed rows: a merged crossing holds when both its sides do (else False)."""

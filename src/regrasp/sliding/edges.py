@@ -183,7 +183,8 @@ STATS = [
     ("slide_neighbours", "int64"), ("slide_radius", "float64"), ("slide_step", "float64"),
     ("slide_paths", "int64"), ("slide_paths_along_edge", "int64"), ("slide_states", "int64"),
     ("slide1_candidates", "int64"), ("slide1_edges", "int64"), ("slide1_tests", "int64"),
-    ("slide1_undecided", "int64"), ("slide_regions", "int64"),
+    ("slide1_undecided", "int64"), ("slide1_held", "int64"),
+    ("slide1_states_held", "int64"), ("slide_regions", "int64"),
     ("slide_largest_region", "int64"), ("slide_components", "int64"),
     ("slide_merged_components", "int64"),
 ]
@@ -226,6 +227,7 @@ def build(graph, surface, normals, cfg, friction, center, scale, spare_finger=Tr
         "slide_states": int(len(sp.pos)),
         "slide1_candidates": e.candidates, "slide1_edges": len(e),
         "slide1_tests": checker.tests, "slide1_undecided": checker.undecided,
+        "slide1_held": checker.held, "slide1_states_held": checker.states_held,
         "slide_regions": n_reg,
         "slide_largest_region": int(np.bincount(e.region).max()) if n_reg else 0,
         "slide_components": n_comp,

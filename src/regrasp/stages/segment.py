@@ -15,7 +15,8 @@ def run(in_mesh, in_json, params, out_parts, out_labels, out_facets, out_coarse,
     """Convex parts and coarse-model facets of the decimated surface.
 
     Writes the parts (one PLY), the face labels (``out_labels``: the part and
-    facet of every face, the face count of every part), the ``facets`` table,
+    facet of every face, the face count of every part, every face's distance to the
+    coarse model as a fraction of the diagonal), the ``facets`` table,
     the coarse model (PLY) and a status. ``params`` is the ``segment``
     config section plus ``seed`` and ``max_facets`` (``continuous.max_facets``).
     """
@@ -51,13 +52,15 @@ def run(in_mesh, in_json, params, out_parts, out_labels, out_facets, out_coarse,
             unit, params["facet_faces"], max_facets=max(4, params["max_facets"]),
             max_error=params["coarse_error"], angle_tol_deg=params["facet_angle_deg"],
             min_area_frac=params["facet_min_area"], seed=params["seed"])
+        # the report's coarse model panel: where the model parts from the surface
+        deviation = mesh.face_deviation(unit, coarse)
         t2 = time.perf_counter()
         for m in parts + [coarse]:
             m.vertices = np.asarray(m.vertices) * size + center
         write_mesh(out_parts, trimesh.util.concatenate(parts) if parts else None)
         write_mesh(out_coarse, coarse)
         write_labels(out_labels, face_part.astype(np.int32), facets.face_facet.astype(np.int32),
-                     np.array([len(p.faces) for p in parts], np.int64))
+                     np.array([len(p.faces) for p in parts], np.int64), deviation)
         tables.write_table(tables.facets_table(
             facets.normals, np.asarray(facets.areas) * size**2,
             [np.asarray(p) * size + center for p in facets.polygons]), out_facets, params=params)
