@@ -126,3 +126,15 @@ def test_numpy_column_is_arrow_s_own_numbers(kind):
                               else values)
     with_null = pa.array([1.0, None, 3.0])
     assert np.array_equal(files.numpy_column(with_null), [1.0, np.nan, 3.0], equal_nan=True)
+
+
+def test_labels_written_before_the_face_deviation_still_read(tmp_path):
+    path = tmp_path / "labels.npz"
+    with open(path, "wb") as f:  # the arrays of labels written before face_deviation
+        np.savez(f, face_part=np.zeros(3, np.int32), face_facet=np.ones(3, np.int32),
+                 part_faces=np.array([3]))
+    got = files.read_labels(str(path))
+    assert sorted(got) == ["face_facet", "face_part", "part_faces"]
+    files.write_labels(str(path), got["face_part"], got["face_facet"], got["part_faces"],
+                       np.full(3, 0.25))
+    assert np.array_equal(files.read_labels(str(path))["face_deviation"], np.full(3, 0.25))

@@ -145,9 +145,8 @@ def object_figure(name, mesh_path, contacts_path, plans_path, status, out_png, m
     if coarse_path:
         from .files import read_labels
 
-        deviation = read_labels(labels_path)["face_deviation"] if labels_path else None
-        if deviation is not None and len(deviation) != len(mesh[1]):
-            deviation = None  # labels of another mesh: computed here
+        # computed here when the labels lack them (written before they were added)
+        deviation = read_labels(labels_path).get("face_deviation") if labels_path else None
         _coarse_panel(fig.add_subplot(1, panels, 2, projection="3d"), mesh, coarse_path,
                       segment or {}, deviation)
     for i, st in enumerate(steps):

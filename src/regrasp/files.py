@@ -211,12 +211,9 @@ def numpy_column(column):
     return column.to_numpy(zero_copy_only=False)
 
 
-def write_labels(path, face_part, face_facet, part_faces, face_deviation=None):
+def write_labels(path, face_part, face_facet, part_faces, face_deviation):
     """The segment stage's face labels: part and facet of every face, faces per part, and
     each face's distance to the coarse model (:func:`regrasp.mesh.face_deviation`)."""
-    if face_deviation is None:
-        face_deviation = np.zeros(len(face_part))
-
     def write(tmp):
         with open(tmp, "wb") as f:  # a file object: savez adds no .npz suffix
             np.savez(f, face_part=face_part, face_facet=face_facet, part_faces=part_faces,
@@ -225,10 +222,12 @@ def write_labels(path, face_part, face_facet, part_faces, face_deviation=None):
 
 
 def read_labels(path):
-    """The arrays written by :func:`write_labels` (``face_part``, ``face_facet``,
-    ``part_faces``, ``face_deviation``)."""
+    """The arrays written by :func:`write_labels`: ``face_part``, ``face_facet``,
+    ``part_faces``, and ``face_deviation`` when the file has it (labels written before it
+    was added do not)."""
     with np.load(path) as data:
-        return {k: data[k] for k in ("face_part", "face_facet", "part_faces", "face_deviation")}
+        return {k: data[k] for k in ("face_part", "face_facet", "part_faces", "face_deviation")
+                if k != "face_deviation" or k in data.files}
 
 
 def write_npz(path, arrays):

@@ -28,7 +28,7 @@ def run(in_mesh, in_json, params, out_parts, out_labels, out_facets, out_coarse,
         write_mesh(out_parts, None)
         write_mesh(out_coarse, None)
         write_labels(out_labels, np.zeros(0, np.int32), np.zeros(0, np.int32),
-                     np.zeros(0, np.int64))
+                     np.zeros(0, np.int64), np.zeros(0))
         tables.write_table(tables.empty("facets"), out_facets, params={"status": "rejected"})
 
     def work():
