@@ -338,8 +338,10 @@ def test_fitted_stresses_match_highs_and_their_grasps_are_force_closure():
     st = np.zeros(300, np.int8)
     r = np.zeros(300)
     cv = np.zeros((300, 6))
-    _kpieces.fit_stresses(PC._geometry(el, cones), np.ascontiguousarray(elements),
-                          np.ascontiguousarray(x), lp.CAP, st, r, cv)
+    # without the rotation screen: every grasp gets its LP
+    _kpieces.fit_stresses(PC._geometry(el, cones), np.zeros((len(el), 0, 3)),
+                          np.ascontiguousarray(elements), np.ascontiguousarray(x), lp.CAP, st,
+                          r, cv)
     assert (st == 1).all()
     pairs = list(itertools.combinations(range(4), 2))
     for t in range(60):
@@ -362,6 +364,83 @@ def test_fitted_stresses_match_highs_and_their_grasps_are_force_closure():
     g = C.build_graph(el)
     fc, _ = C.exact_fc(g, elements[good], u[good], reference=True)
     assert fc.all()
+
+
+def _stress_lp(el, cones, elements, x):
+    """The stress fit of one grasp as a dense LP (as the kernel poses it)."""
+    pairs = list(itertools.combinations(range(4), 2))
+    rows = []
+    for i in range(4):
+        Fc = np.zeros((3, 6))
+        for p_, (a, b) in enumerate(pairs):
+            if i in (a, b):
+                Fc[:, p_] = x[b if i == a else a] - x[i]
+        H = np.vstack([cones.balance[elements[i]], el.normal[elements[i]]])
+        rows.append(-H @ Fc)
+    A = np.vstack(rows + [np.eye(6), -np.eye(6)])
+    b = np.r_[np.zeros(4 * (cones.balance.shape[1] + 1)), np.ones(12)]
+    return A, b
+
+
+def test_pyramid_rays_are_the_balance_pyramids_edges():
+    el = solid(trimesh.convex.convex_hull(np.random.default_rng(3).normal(size=(12, 3))))
+    for edges in (3, 5, 8, 12):
+        cones = C.cone_options(el, 0.5, cone_edges=edges)
+        rays = cones.balance_rays
+        # in the cone, on two of its facets, and every pyramid edge among them
+        dots = np.einsum("ehd,erd->ehr", cones.balance, rays)
+        assert dots.min() > -1e-12
+        assert ((np.abs(dots) < 1e-12).sum(axis=1) >= 2).all()
+        m = min(edges, CN.PYRAMID_SIDES) if edges <= CN.PYRAMID_SIDES else CN.PYRAMID_SIDES
+        for e in range(len(el)):
+            assert len(np.unique(np.round(rays[e], 9), axis=0)) == m
+
+
+def test_rotation_screen_sets_aside_only_grasps_without_a_stress():
+    """Grasps the screen proves stress-free have Chebyshev radius 0 by HiGHS, and every
+    other grasp gets the same stress as without the screen."""
+    from regrasp import lp
+    from regrasp.kernels import pieces as _kpieces
+
+    rng = np.random.default_rng(21)
+    screened = 0
+    for shape in range(6):
+        pts = rng.normal(size=(10 + shape, 3)) * rng.uniform(0.3, 1.5, size=3)
+        el = solid(trimesh.convex.convex_hull(pts))
+        cones = C.cone_options(el, rng.uniform(0.2, 0.8))
+        tuples = np.array(list(itertools.combinations(range(len(el)), 4)))
+        n = 400
+        elements = np.ascontiguousarray(tuples[rng.integers(0, len(tuples), n)])
+        u = EL._sample_region(el, elements.reshape(-1), rng).reshape(n, 4, 2)
+        x = np.ascontiguousarray(el.origin[elements]
+                                 + np.einsum("lkij,lkj->lki", el.basis[elements], u))
+        out = []
+        for rays in (np.zeros((len(el), 0, 3)), cones.balance_rays):
+            st, r, cv = np.zeros(n, np.int8), np.zeros(n), np.zeros((n, 6))
+            _kpieces.fit_stresses(PC._geometry(el, cones), rays, elements, x, lp.CAP, st, r, cv)
+            out.append((st, r, cv))
+        (st0, r0, c0), (st1, r1, c1) = out
+        cut = st1 == _kpieces.NO_STRESS
+        assert not (st0 == _kpieces.NO_STRESS).any()
+        assert np.array_equal(st0[~cut], st1[~cut]) and np.array_equal(r0[~cut], r1[~cut])
+        assert np.array_equal(c0[~cut], c1[~cut])
+        assert (r1[cut] == 0).all() and (c1[cut] == 0).all()
+        for t in np.flatnonzero(cut)[:40]:
+            ref, _ = lp.chebyshev_reference(*_stress_lp(el, cones, elements[t], x[t]))
+            assert ref < 1e-9
+        screened += int(cut.sum())
+    assert screened > 300
+
+
+def test_fitted_stresses_are_the_same_with_the_screen():
+    el = solid(trimesh.convex.convex_hull(np.random.default_rng(5).normal(size=(11, 3))))
+    cones = C.cone_options(el, 0.5)
+    tuples = np.array(list(itertools.combinations(range(len(el)), 4)))
+    live = np.arange(len(tuples))
+    a = PC._fitted(el, cones, tuples, live, 6, np.random.default_rng(1))
+    b = PC._fitted(el, cones, tuples, live, 6, np.random.default_rng(1), screen=False)
+    assert len(a[0]) > 20
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
 
 
 def test_compiled_boxes_match_highs():

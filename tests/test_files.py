@@ -138,3 +138,82 @@ def test_labels_written_before_the_face_deviation_still_read(tmp_path):
     files.write_labels(str(path), got["face_part"], got["face_facet"], got["part_faces"],
                        np.full(3, 0.25))
     assert np.array_equal(files.read_labels(str(path))["face_deviation"], np.full(3, 0.25))
+
+
+def _arrow_cases(rng):
+    """Columns as the tables hold them, and the edges of each type."""
+    cases = []
+    for t in (pa.int8(), pa.int32(), pa.int64(), pa.uint8(), pa.float32(), pa.float64(),
+              pa.bool_()):
+        dtype = np.dtype(bool) if t == pa.bool_() else np.dtype(t.to_pandas_dtype())
+        for n in (0, 1, 7, 33):
+            a = (rng.random(n) > 0.5) if t == pa.bool_() else (rng.random(n) * 100).astype(dtype)
+            cases += [(a, t), (a.tolist(), t), (a[::2], t)]
+            if n:
+                with_none = a.tolist()
+                with_none[rng.integers(n)] = None
+                cases.append((with_none, t))
+    cases += [
+        (np.arange(5), pa.float64()), ([1, 2, 3], pa.float64()), ([1.5, None], pa.float64()),
+        (np.arange(5, dtype=np.int64), pa.int32()), ([2 ** 40], pa.int32()), ([300], pa.int8()),
+        ([-1], pa.uint8()), (np.array([1.5, 2.0]), pa.int64()), ([True, None], pa.bool_()),
+        ([1.0, 2.0], pa.int64()), (np.array([[1, 2]]), pa.int64()), (["1"], pa.int64()),
+        (["a", None, "héllo", ""], pa.string()), ([], pa.string()), ([None], pa.string()),
+        ([1], pa.string()), ([[1, 2], [3], [], None], pa.list_(pa.int32())),
+        ([np.array([1.0, 2.0]), np.array([3.0])], pa.list_(pa.float64())),
+        ([np.arange(3, dtype=np.int32)], pa.list_(pa.int32())),
+        ([[[1], [2, 3]], []], pa.list_(pa.list_(pa.int64()))),
+        ([["a", "b"], None], pa.list_(pa.string())), ([[1.0, None]], pa.list_(pa.float64())),
+        ([], pa.list_(pa.int32())), ([np.zeros((2, 2))], pa.list_(pa.float64())),
+        ([1, None], None), ([1, 2.5], None), ([True, False], None), (["x", None], None),
+        ([np.int32(3)], None), ([np.float64(2.0)], None), ([2 ** 70], None), ([None], None),
+        (np.arange(4, dtype=np.uint16), None), ([[1, 2]], None), ([], None)]
+    return cases
+
+
+def test_arrow_array_is_pa_array():
+    """Built from buffers or not, every column is the one ``pa.array`` makes (or both
+    refuse it)."""
+    rng = np.random.default_rng(4)
+    for values, t in _arrow_cases(rng):
+        try:
+            ref = pa.array(values, type=t)
+        except (pa.ArrowException, ValueError, TypeError, OverflowError):
+            ref = None
+        try:
+            got = files.arrow_array(values, t)
+        except (pa.ArrowException, ValueError, TypeError, OverflowError):
+            got = None
+        assert (ref is None) == (got is None), (values, t)
+        if ref is not None:
+            assert got.type == ref.type and got.null_count == ref.null_count, (values, t)
+            assert str(got.to_pylist()) == str(ref.to_pylist()), (values, t)
+            got.validate(full=True)
+
+
+def test_tables_are_written_without_pandas(tmp_path):
+    """pa.array imports pandas (0.4 s a job); the stages' tables do not need it."""
+    code = """
+import sys
+import numpy as np
+from regrasp import tables
+out = sys.argv[1]
+rng = np.random.default_rng(0)
+pts = rng.normal(size=(9, 3))
+tables.write_table(tables.contacts_table(pts, pts / np.linalg.norm(pts, axis=1)[:, None],
+                                         extra={"face": np.arange(9)}), out + "/c.parquet")
+tables.write_table(tables.grasps_block(np.arange(8).reshape(2, 4), [0, 1], [0.5, 0.2],
+                                       mu_min=[0.1, 0.2]), out + "/g.parquet")
+tables.write_timings(out + "/t.parquet", "graph", [("graph", None, 1.0), ("query", 3, 0.5)])
+tables.write_table(tables.facets_table(np.eye(3), [1.0, 2.0, 3.0],
+                                       [np.zeros((3, 3))] * 3), out + "/f.parquet")
+t = tables.read_parquet(out + "/g.parquet")
+t = t.append_column("slides_status", tables.column(["ok"] * t.num_rows, "string"))
+tables.write_table(t, out + "/g2.parquet")
+print(sorted(m for m in ("pandas",) if m in sys.modules))
+"""
+    out = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True,
+                         text=True, check=True).stdout
+    assert out.strip() == "[]"
+    for name in ("c", "g", "t", "f", "g2"):
+        pq.read_table(tmp_path / f"{name}.parquet").validate(full=True)

@@ -320,9 +320,10 @@ def cmd_plan(args):
     qs = tables.schema("queries").append(pa.field("seconds", pa.float64()))
     params = dict(graph.params, objective=args.objective, extra_switches=args.extra_switches,
                   seed=args.seed if args.random is not None else None)
-    tables.write_table(pa.table(qcols, schema=qs), os.path.join(args.dir, "queries.parquet"),
+    tables.write_table(tables.arrow_table(qcols, schema=qs),
+                       os.path.join(args.dir, "queries.parquet"),
                        params=params)
-    tables.write_table(pa.table(pcols, schema=tables.schema("plans")),
+    tables.write_table(tables.arrow_table(pcols, schema=tables.schema("plans")),
                        os.path.join(args.dir, "plans.parquet"), params=params)
     found = sum(qcols["found"])
     print(f"{len(queries)} queries, {found} found")
@@ -391,7 +392,7 @@ def _plan_with_slides(args, graph, queries):
     for schema, cols, file in ((qs, qcols, "queries.parquet"),
                                (tables.schema("plans"), pcols, "plans.parquet"),
                                (tables.schema("plan_paths"), paths, "plan_paths.parquet")):
-        tables.write_table(pa.table(cols, schema=schema),
+        tables.write_table(tables.arrow_table(cols, schema=schema),
                            os.path.join(args.dir, file), params=params)
     print(f"{len(queries)} queries, {sum(qcols['found'])} found; {st['slide1_edges']} "
           f"one-finger slide edges, {sum((v or 0) > 0 for v in qcols['slides'])} plans slide")

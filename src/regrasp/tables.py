@@ -12,7 +12,7 @@ import os
 import numpy as np
 
 from . import __version__
-from .files import atomic_write, json_default, numpy_column, read_parquet
+from .files import arrow_array, arrow_table, atomic_write, json_default, numpy_column, read_parquet
 
 
 def _pa():
@@ -144,13 +144,12 @@ _SCHEMAS = {
 def column(values, type_name):
     """An Arrow array of one of the schemas' type names (``int64``, ``list<int32>`` ...)."""
     pa = _pa()
-    return pa.array(values, type=_type(pa, type_name))
+    return arrow_array(values, type=_type(pa, type_name))
 
 
 def table(name, columns):
     """A table of schema ``name`` from a dict of column -> values (lists or arrays)."""
-    pa = _pa()
-    return pa.table(columns, schema=schema(name))
+    return arrow_table(columns, schema=schema(name))
 
 
 def empty(name):
@@ -226,7 +225,7 @@ def list_array(rows, dtype=np.int32):
     rows = np.ascontiguousarray(rows, dtype=dtype)
     k, d = rows.shape
     offsets = np.arange(0, (k + 1) * d, d, dtype=np.int32)
-    return pa.ListArray.from_arrays(pa.array(offsets), pa.array(rows.ravel()))
+    return pa.ListArray.from_arrays(arrow_array(offsets), arrow_array(rows.ravel()))
 
 
 def list_column_to_array(column, d):
@@ -265,18 +264,17 @@ def contacts_table(points, normals, extra=None, center=None, radius=None):
     pyarrow.Table
         2D contact sets have no ``z``/``nz`` columns.
     """
-    pa = _pa()
     points = np.asarray(points, dtype=np.float64)
     normals = np.asarray(normals, dtype=np.float64)
-    cols = {"point": pa.array(np.arange(len(points), dtype=np.int32))}
+    cols = {"point": arrow_array(np.arange(len(points), dtype=np.int32))}
     names = ("x", "y", "z")[: points.shape[1]]
     for i, nme in enumerate(names):
-        cols[nme] = pa.array(points[:, i])
+        cols[nme] = arrow_array(points[:, i])
     for i, nme in enumerate(names):
-        cols["n" + nme] = pa.array(normals[:, i])
+        cols["n" + nme] = arrow_array(normals[:, i])
     for nme, val in (extra or {}).items():
-        cols[nme] = pa.array(np.asarray(val))
-    table = pa.table(cols)
+        cols[nme] = arrow_array(np.asarray(val))
+    table = arrow_table(cols)
     meta = {}
     if center is not None:
         meta[b"regrasp.center"] = json.dumps([float(v) for v in center]).encode()
@@ -318,14 +316,14 @@ def read_contacts(path):
     if missing:
         raise ValueError(f"{path}: missing column(s) {', '.join(missing)}")
     try:
-        points = np.column_stack([table[c].to_numpy(zero_copy_only=False) for c in cols])
-        normals = np.column_stack([table["n" + c].to_numpy(zero_copy_only=False) for c in cols])
+        points = np.column_stack([numpy_column(table[c]) for c in cols])
+        normals = np.column_stack([numpy_column(table["n" + c]) for c in cols])
         points = points.astype(np.float64)
         normals = normals.astype(np.float64)
     except (TypeError, ValueError, _pa().ArrowInvalid) as exc:
         raise ValueError(f"{path}: coordinates must be numbers ({exc})") from None
     if "point" in names:
-        ids = table["point"].to_numpy(zero_copy_only=False)
+        ids = numpy_column(table["point"])
         if not np.array_equal(ids, np.arange(len(ids))):
             raise ValueError(f"{path}: column 'point' must number the rows 0..n-1")
     meta = table.schema.metadata or {}
@@ -348,13 +346,13 @@ def grasps_block(grasps, component, score, first=0, mu_min=None):
     pa = _pa()
     grasps = np.asarray(grasps)
     k = len(grasps)
-    return pa.table({
-        "grasp": pa.array(np.arange(first, first + k, dtype=np.int64)),
+    return arrow_table({
+        "grasp": arrow_array(np.arange(first, first + k, dtype=np.int64)),
         "points": list_array(grasps),
-        "component": pa.array(np.asarray(component, dtype=np.int32)),
-        "score": pa.array(np.asarray(score, dtype=np.float64)),
+        "component": arrow_array(np.asarray(component, dtype=np.int32)),
+        "score": arrow_array(np.asarray(score, dtype=np.float64)),
         "mu_min": (pa.nulls(k, pa.float64()) if mu_min is None
-                   else pa.array(np.asarray(mu_min, dtype=np.float64))),
+                   else arrow_array(np.asarray(mu_min, dtype=np.float64))),
     }, schema=schema("grasps"))
 
 
@@ -378,15 +376,14 @@ def write_timings(path, stage, rows):
 
 def stats_table(row):
     """A one-row ``stats`` table from a dict (listed columns first)."""
-    pa = _pa()
     base = schema("stats")
     cols = {}
     for f in base:
-        cols[f.name] = pa.array([row[f.name]], type=f.type)
+        cols[f.name] = arrow_array([row[f.name]], type=f.type)
     for k, v in row.items():
         if k not in cols:
-            cols[k] = pa.array([v])
-    return pa.table(cols)
+            cols[k] = arrow_array([v])
+    return arrow_table(cols)
 
 
 def read_graph(grasps_path, stats_path):
@@ -422,10 +419,11 @@ def read_graph(grasps_path, stats_path):
         raise ValueError(f"{grasps_path}: bad 'points' column ({exc})") from None
     if grasps.size and (grasps.min() < 0 or grasps.max() >= n):
         raise ValueError(f"{grasps_path}: contact ids out of range [0, {n})")
-    graph = switching.SwitchingGraph(n, grasps, gt["score"].to_numpy(), params=params,
-                                     component=gt["component"].to_numpy())
+    graph = switching.SwitchingGraph(n, grasps, np.array(numpy_column(gt["score"])),
+                                     params=params,
+                                     component=np.array(numpy_column(gt["component"])))
     if "mu_min" in gt.column_names and gt["mu_min"].null_count == 0:
-        graph.mu_min = gt["mu_min"].to_numpy()
+        graph.mu_min = np.array(numpy_column(gt["mu_min"]))
     return graph
 
 
@@ -435,11 +433,11 @@ def facets_table(normals, areas, polygons):
     n = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
     if len(n) == 0:
         return empty("facets")
-    return pa.table({
-        "facet": pa.array(np.arange(len(n), dtype=np.int32)),
+    return arrow_table({
+        "facet": arrow_array(np.arange(len(n), dtype=np.int32)),
         "nx": n[:, 0], "ny": n[:, 1], "nz": n[:, 2],
         "area": np.asarray(areas, dtype=np.float64),
-        "vertices": pa.array([np.asarray(p, dtype=np.float64).ravel().tolist() for p in polygons],
+        "vertices": arrow_array([np.asarray(p, dtype=np.float64).ravel().tolist() for p in polygons],
                              type=pa.list_(pa.float64())),
     }, schema=schema("facets"))
 
@@ -459,26 +457,25 @@ def facet_graph_tables(graph, ids, node_pos):
     (:func:`regrasp.answers.node_positions`). Edge positions are the
     ``3 (k + 1)`` world positions of each edge witness.
     """
-    pa = _pa()
     g = graph
     k = g.elements.fingers
     fid = np.asarray(ids, dtype=np.int32)
     N, G = g.n_nodes, len(g.edges)
     tup = g.tuples[g.node_tuple] if N else np.zeros((0, k), np.int32)
     pos = node_pos
-    nodes = pa.table({
-        "node": pa.array(np.arange(N, dtype=np.int32)),
+    nodes = arrow_table({
+        "node": arrow_array(np.arange(N, dtype=np.int32)),
         "facets": list_array(fid[tup]),
-        "component": pa.array(g.node_component.astype(np.int32)),
+        "component": arrow_array(g.node_component.astype(np.int32)),
         "positions": list_array(pos, np.float64),
         "radius": g.pieces.radius[g.node_piece] if N else np.zeros(0),
-        "pieces": pa.array(np.bincount(g.piece_node, minlength=N).astype(np.int32)),
+        "pieces": arrow_array(np.bincount(g.piece_node, minlength=N).astype(np.int32)),
     }, schema=schema("facet_nodes"))
     epos = (g.positions(g.edge_elements, g.edge_witness).reshape(G, 3 * (k + 1))
             if G else np.zeros((0, 3 * (k + 1))))
-    edges = pa.table({
-        "node_a": pa.array(g.edges[:, 0].astype(np.int32)),
-        "node_b": pa.array(g.edges[:, 1].astype(np.int32)),
+    edges = arrow_table({
+        "node_a": arrow_array(g.edges[:, 0].astype(np.int32)),
+        "node_b": arrow_array(g.edges[:, 1].astype(np.int32)),
         "facets": list_array(fid[g.edge_elements.reshape(G, k + 1)]),
         "positions": list_array(epos, np.float64),
     }, schema=schema("facet_edges"))
@@ -487,6 +484,5 @@ def facet_graph_tables(graph, ids, node_pos):
 
 def one_row(name, row):
     """A one-row table of schema ``name`` from a dict (missing columns are null)."""
-    pa = _pa()
     sch = schema(name)
-    return pa.table({f.name: pa.array([row.get(f.name)], type=f.type) for f in sch}, schema=sch)
+    return arrow_table({f.name: arrow_array([row.get(f.name)], type=f.type) for f in sch}, schema=sch)

@@ -74,6 +74,44 @@ class Cones:
         return np.ascontiguousarray(np.concatenate([self.rows, self.balance[:, None]], axis=1),
                                     dtype=np.float64)
 
+    @property
+    def balance_rays(self):
+        """Rays (E, R, D) of every balance pyramid, its extreme rays among them
+        (:func:`pyramid_rays`; none in 2D): what
+        :func:`regrasp.kernels.pieces.rotation_frees` tests duals with."""
+        E, h, D = self.balance.shape
+        if D != 3:
+            return np.zeros((E, 0, D))
+        return pyramid_rays(self.balance, self.axis[:, 0])
+
+
+def pyramid_rays(rows, axis, tol=1e-9):
+    """Rays (E, R, 3) of the pointed cones ``{f : rows[e] @ f >= 0}`` (rows (E, h, 3)).
+
+    Every extreme ray of a pointed cone in 3D is where two of its facets' planes
+    meet, so the unit cross products of two facet rows that are in the cone (to
+    ``tol``; oriented along ``axis (E, 3)``, a direction inside) hold them all.
+    A ray slightly outside only makes a test of the dual cone stricter, one left
+    out would make it loose: hence the tolerance on the outside. Elements with
+    fewer rays repeat their first.
+    """
+    E, h, _ = rows.shape
+    a, b = np.triu_indices(h, 1)
+    g = np.cross(rows[:, a], rows[:, b])
+    norm = np.linalg.norm(g, axis=2)
+    g = g / np.maximum(norm, 1e-300)[..., None]
+    g = g * np.where(np.einsum("epd,ed->ep", g, axis) < 0, -1.0, 1.0)[..., None]
+    ok = (norm > 1e-9) & (np.einsum("ehd,epd->ehp", rows, g).min(axis=1) >= -tol)
+    # the same unit ray from several facet pairs (repeated rows): once
+    R = max(int(ok.sum(axis=1).max(initial=0)), 1)
+    out = np.zeros((E, R, 3))
+    for e in range(E):
+        keep = g[e, ok[e]]
+        if not len(keep):
+            raise ValueError(f"element {e}: its cone has no ray (not a pointed 3D cone)")
+        out[e] = keep[np.arange(R) % len(keep)]
+    return out
+
 
 #: Tilted sub-cones as (tilt, half-angle) in units of the whole cone's
 #: half-angle: a half cone touching the normal, and a narrower one clear of

@@ -189,7 +189,7 @@ def _line_prone(normals, alpha, margin=LINE_MARGIN):
 FIT_CHUNK = 65536
 
 
-def _fitted(el, cones, tuples, live, samples, rng):
+def _fitted(el, cones, tuples, live, samples, rng, screen=True):
     """Stresses fitted to sampled grasps of the ``live`` tuples.
 
     For ``samples`` uniform random grasps of every live tuple, the most
@@ -203,6 +203,12 @@ def _fitted(el, cones, tuples, live, samples, rng):
     cones always has one, and the piece of that stress holds the grasp and
     the grasps around it.
 
+    Three in four sampled grasps have none, and ``screen`` proves it for
+    most of those without their LP: a rotation about the line through two
+    contacts that moves the others out of their cones
+    (:func:`regrasp.kernels.pieces.rotation_frees`). The same stresses come
+    out; ``screen=False`` is the reference.
+
     Returns
     -------
     which : (F,) int64
@@ -215,6 +221,7 @@ def _fitted(el, cones, tuples, live, samples, rng):
     iu, ju = np.triu_indices(k, 1)
     out_w, out_s = [], []
     per = max(1, FIT_CHUNK // max(int(samples), 1))
+    rays = cones.balance_rays if screen else np.zeros((len(el), 0, D))
     for lo in range(0, len(live) * (samples > 0), per):
         which = np.repeat(live[lo:lo + per], samples)
         L = len(which)
@@ -225,7 +232,7 @@ def _fitted(el, cones, tuples, live, samples, rng):
         radius = np.zeros(L)
         cvec = np.zeros((L, npairs))
         if L:
-            _kpieces.fit_stresses(_geometry(el, cones), np.ascontiguousarray(elements),
+            _kpieces.fit_stresses(_geometry(el, cones), rays, np.ascontiguousarray(elements),
                                   np.ascontiguousarray(x), lp.CAP, status, radius, cvec)
         ok = np.flatnonzero((status == 1) & (radius > FIT_MIN_RADIUS))
         S = np.zeros((len(ok), k, k))

@@ -60,8 +60,8 @@ def own_pieces(graph, ti, u):
     radius = np.zeros(G)
     cvec = np.zeros((G, npairs))
     if G:
-        _kpieces.fit_stresses(_geometry(el, graph.cones), elements, np.ascontiguousarray(x),
-                              lp.CAP, status, radius, cvec)
+        _kpieces.fit_stresses(_geometry(el, graph.cones), graph.cones.balance_rays, elements,
+                              np.ascontiguousarray(x), lp.CAP, status, radius, cvec)
     ok = (status == 1) & (radius > FIT_MIN_RADIUS)
     S = np.zeros((G, k, k))
     iu, ju = np.triu_indices(k, 1)
@@ -227,14 +227,16 @@ def _meet(graph, ti, u, reference=False, exclude=None):
             return piece, z, ok, S
     n = len(todo)
     own = _balanced(ti[todo], S[todo], graph.pieces.stresses)
-    sub = graph.pieces.take(stored)
+    # grasps of one tuple try the same stored pieces: their rows once
+    distinct, where = np.unique(stored, return_inverse=True)
+    sub = graph.pieces.take(distinct)
     sub.radius = sub.centre = None
     both = _concat([sub, own], own.stresses)
     ragged = _ragged_rows(el, graph.cones, graph.tuples.astype(np.int64), both)
     counts = hi - lo
-    pa = np.repeat(len(stored) + np.arange(n), counts)  # own piece
+    pa = np.repeat(len(distinct) + np.arange(n), counts)  # own piece
     # (stored is grouped by grasp, in tuple order: widest first)
-    pb = np.arange(len(stored))                          # stored piece (in ``sub``)
+    pb = where.reshape(-1).astype(np.int64)               # stored piece (in ``sub``)
     cols = np.arange(V)
     map_a = np.repeat(cols[None], len(pa), 0)                        # u, q_own
     map_b = np.repeat(np.where(cols < U, cols, cols + D)[None], len(pa), 0)  # u, q_stored

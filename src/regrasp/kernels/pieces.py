@@ -12,7 +12,8 @@ HiGHS references the tests compare them with.
 * :func:`piece_boxes`: the bounding boxes of the pieces' projections on the
   finger positions (edge search);
 * :func:`fit_stresses`: the most robust stress of sampled grasps (fitted
-  balanced pieces).
+  balanced pieces), after :func:`rotation_frees` has set aside the grasps a
+  rotation proves stress-free.
 
 The geometry comes as one tuple ``geo = (region_A (E, R, d1), region_b (E,
 R), basis (E, D, d1), origin (E, D), normal (E, D), cone_rows (E, O + 1, h, D)
@@ -220,8 +221,63 @@ def cheb_pieces(geo, tup, kind, choice, sides, pair, weight, M, V, cap, status, 
 # fitted stresses
 
 
+#: Status of a grasp :func:`fit_stresses` proves stress-free without its LP.
+NO_STRESS = 2
+
+
+@njit(nogil=True)
+def rotation_frees(rays, tup, x, t):
+    """Whether a rotation about the line through two of grasp ``t``'s contacts moves
+    every other contact into its cone's dual (3D): then the grasp has no
+    equilibrium forces strictly inside the cones, so its stresses' Chebyshev
+    radius is 0.
+
+    ``rays (E, R, 3)``: rays of every element's cone, its extreme rays among
+    them. The rotation about the line through ``x_i`` and ``x_j`` (direction
+    ``u``) moves ``x_m`` at ``w_m = u x (x_m - x_i)``, and ``x_i``, ``x_j`` not
+    at all. When every ``w_m`` (or every ``-w_m``) has ``w_m . g >= 0`` for
+    every ray ``g`` of its cone, and one is not zero, then for equilibrium
+    forces ``F`` (a stress) ``sum_m w_m . F_m = 0`` (a rigid motion does no
+    work on balanced forces), while every term is positive for forces
+    strictly inside the cones (Gordan's alternative to the LP's interior).
+    """
+    k = tup.shape[1]
+    R = rays.shape[1]
+    for i in range(k):
+        for j in range(i + 1, k):
+            u0 = x[t, j, 0] - x[t, i, 0]
+            u1 = x[t, j, 1] - x[t, i, 1]
+            u2 = x[t, j, 2] - x[t, i, 2]
+            pos = True
+            neg = True
+            moved = False
+            for m in range(k):
+                if m == i or m == j:
+                    continue
+                d0 = x[t, m, 0] - x[t, i, 0]
+                d1 = x[t, m, 1] - x[t, i, 1]
+                d2 = x[t, m, 2] - x[t, i, 2]
+                w0 = u1 * d2 - u2 * d1
+                w1 = u2 * d0 - u0 * d2
+                w2 = u0 * d1 - u1 * d0
+                if w0 * w0 + w1 * w1 + w2 * w2 > 1e-18:
+                    moved = True
+                e = tup[t, m]
+                for r in range(R):
+                    v = rays[e, r, 0] * w0 + rays[e, r, 1] * w1 + rays[e, r, 2] * w2
+                    if v < 0.0:
+                        pos = False
+                    elif v > 0.0:
+                        neg = False
+                if not (pos or neg):
+                    break
+            if moved and (pos or neg):
+                return True
+    return False
+
+
 @njit(parallel=True)
-def fit_stresses(geo, tup, x, cap, status, radius, cvec):
+def fit_stresses(geo, rays, tup, x, cap, status, radius, cvec):
     """The most robust stress of grasps: for every grasp ``x (L, k, D)``
     (normalised positions on the elements ``tup (L, k)``), the Chebyshev
     centre ``c`` of ``{c in [-1, 1]^pairs : F_i(c) in K_i, n_i . F_i >= 0}``
@@ -230,6 +286,9 @@ def fit_stresses(geo, tup, x, cap, status, radius, cvec):
 
     cvec (L, pairs) in the order (0,1), (0,2), .. (k-2,k-1); radius > 0
     means the grasp has forces strictly inside the cones in equilibrium.
+    ``rays (E, R, 3)``, the balance pyramids' rays (3D; ``R = 0``: none), let
+    :func:`rotation_frees` prove a grasp stress-free first: status
+    :data:`NO_STRESS`, radius 0 and no LP.
     """
     region_A, region_b, basis, origin, normal, crow, stress, push = geo
     L = tup.shape[0]
@@ -239,6 +298,7 @@ def fit_stresses(geo, tup, x, cap, status, radius, cvec):
     bal = crow.shape[1] - 1  # the balance pyramid
     npairs = k * (k - 1) // 2
     M = k * (h + 1) + 2 * npairs
+    screen = D == 3 and rays.shape[1] > 0
     chunk = 64
     for ch in nb.prange((L + chunk - 1) // chunk):
         A = np.zeros((M, npairs))
@@ -246,6 +306,12 @@ def fit_stresses(geo, tup, x, cap, status, radius, cvec):
         work = cheb_work(M, npairs)
         F = np.zeros((k, D, npairs))
         for t in range(ch * chunk, min(L, ch * chunk + chunk)):
+            if screen and rotation_frees(rays, tup, x, t):
+                status[t] = NO_STRESS
+                radius[t] = 0.0
+                for q in range(npairs):
+                    cvec[t, q] = 0.0
+                continue
             for i in range(k):
                 for d in range(D):
                     for p in range(npairs):

@@ -6,7 +6,7 @@ import numpy as np
 
 from .. import formats, tables
 from ..errors import Rejected
-from ..files import read_json
+from ..files import arrow_table, read_json
 from ..status import guard
 
 #: The tables this stage writes (``facets`` too for polygons).
@@ -144,8 +144,6 @@ def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_qu
     ``facet_stats`` row and the status carry the statistics, including the coverage
     of the sufficient conditions.
     """
-    import pyarrow as pa
-
     from .. import answers, polygon
 
     status = read_json(in_json) if in_json else {"status": "ok", "source": src}
@@ -181,9 +179,9 @@ def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_qu
         t3 = time.perf_counter()
         _transfer(q, pl, el, ids, friction, in_mesh, v is not None)
         t_transfer = time.perf_counter() - t3
-        tables.write_table(pa.table(q, schema=tables.schema("facet_queries")),
+        tables.write_table(arrow_table(q, schema=tables.schema("facet_queries")),
                            outs["facet_queries"], params=meta)
-        tables.write_table(pa.table(pl, schema=tables.schema("facet_plans")),
+        tables.write_table(arrow_table(pl, schema=tables.schema("facet_plans")),
                            outs["facet_plans"], params=meta)
         extra = {}
         if v is not None:

@@ -5,7 +5,7 @@ import time
 import numpy as np
 
 from .. import tables
-from ..files import read_json, read_npz, read_parquet
+from ..files import arrow_table, numpy_column, read_json, read_npz, read_parquet
 from ..status import guard
 
 
@@ -24,8 +24,6 @@ def run(in_contacts, in_grasps, in_stats, in_json, plans_cfg, seed, user_queries
     and every slide sample goes to the ``plan_paths`` table. The ``timings`` hold each
     ``query`` (its plan and the exact re-checks) and the ``total``.
     """
-    import pyarrow as pa
-
     from .. import answers, contact
 
     status = read_json(in_json)
@@ -54,7 +52,7 @@ def run(in_contacts, in_grasps, in_stats, in_json, plans_cfg, seed, user_queries
         meta = dict(plans_cfg, seed=seed, spare_finger=hand_cfg["spare_finger"])
         for name, cols, out in (("object_queries", qcols, out_queries),
                                 ("plans", pcols, out_plans), ("plan_paths", paths, out_paths)):
-            tables.write_table(pa.table(cols, schema=tables.schema(name)), out, params=meta)
+            tables.write_table(arrow_table(cols, schema=tables.schema(name)), out, params=meta)
         found = np.array(qcols["found"], bool)
         switches = [v for v, f in zip(qcols["switches"], found) if f]
         saved = [o - li for o, li, f in zip(qcols["switch_only"], qcols["lifts"], found)
@@ -89,7 +87,7 @@ def slide_graph(graph, arrays, in_contacts, slides_cfg, hand_cfg, contacts):
     from ..sliding import edges, paths, plan
 
     points, normals, center, radius = contacts
-    face = read_parquet(in_contacts, columns=["face"])["face"].to_numpy()
+    face = np.array(numpy_column(read_parquet(in_contacts, columns=["face"])["face"]))
     sp = paths.SlidePaths.from_arrays(arrays, points, normals, face, arrays["face_normals"],
                                       slides_cfg["step"], graph.params, center, radius)
     e = edges.SlideEdges(arrays["a"], arrays["b"], arrays["path"], 0, len(graph.grasps))

@@ -2,9 +2,11 @@
 
 import time
 
+import numpy as np
+
 from .. import tables
 from ..errors import Rejected
-from ..files import read_json, read_mesh_arrays, read_parquet, write_npz
+from ..files import numpy_column, read_json, read_mesh_arrays, read_parquet, write_npz
 from ..progress import Progress
 from ..status import guard
 
@@ -52,7 +54,7 @@ def run(in_mesh, in_contacts, in_grasps, in_stats, in_json, slides_cfg, hand_cfg
         points, normals, center, radius = tables.read_contacts(in_contacts)
         if "face" not in ct.column_names:
             raise Rejected("no 'face' column: contacts must come from the mesh", in_contacts)
-        face = ct["face"].to_numpy()
+        face = np.array(numpy_column(ct["face"]))
         graph = tables.read_graph(in_grasps, in_stats)
         try:
             surf = surface_mod.Surface(vertices, faces, points, face)
