@@ -698,6 +698,32 @@ def test_bundled_plan_paths_hold_and_lie_on_the_mesh(bundled):
 
 
 @pytest.mark.slow
+def test_bundled_picture_redrawn_without_heavy_imports(bundled, tmp_path):
+    """The draw job's work in a fresh process: the same picture, byte for byte, and none
+    of pandas, open3d or trimesh imported (0.4-0.9 s each, per job)."""
+    r, o = bundled.results, "011_banana"
+    out = tmp_path / "banana.png"
+    code = f"""
+import json, sys
+from regrasp import figures
+r, o = {str(r)!r}, {o!r}
+figures.object_figure(o, f"{{r}}/objects/{{o}}/decimated.ply",
+                      f"{{r}}/contacts/object={{o}}/part-0.parquet",
+                      f"{{r}}/plans/object={{o}}/part-0.parquet",
+                      json.load(open(f"{{r}}/objects/{{o}}/plan.json")), {str(out)!r},
+                      paths_path=f"{{r}}/plan_paths/object={{o}}/part-0.parquet",
+                      coarse_path=f"{{r}}/objects/{{o}}/coarse.ply",
+                      segment=json.load(open(f"{{r}}/objects/{{o}}/segment.json")),
+                      labels_path=f"{{r}}/objects/{{o}}/labels.npz")
+print(sorted(m for m in ("pandas", "open3d", "trimesh") if m in sys.modules))
+"""
+    got = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert got.strip() == "[]"
+    assert out.read_bytes() == (r / "report" / "objects" / f"{o}.png").read_bytes()
+
+
+@pytest.mark.slow
 def test_grasps_are_ascending_distinct_contact_sets(plain):
     for name in NAMES:
         g = pq.read_table(plain.table("grasps", name)).to_pylist()

@@ -115,7 +115,7 @@ def object_figure(name, mesh_path, contacts_path, plans_path, status, out_png, m
     labels_path : str, optional
         The segment stage's labels, which hold those distances (else computed here).
     """
-    from .files import read_mesh_arrays, read_parquet
+    from .files import numpy_column, read_mesh_arrays, read_parquet
 
     plt = _plt()
     if status.get("status") != "ok":
@@ -126,15 +126,20 @@ def object_figure(name, mesh_path, contacts_path, plans_path, status, out_png, m
         plt.close(fig)
         return
     mesh = read_mesh_arrays(mesh_path)
-    ct = read_parquet(contacts_path).to_pandas()
-    pts = ct[["x", "y", "z"]].to_numpy()
-    plans = read_parquet(plans_path).to_pandas()
-    samples = read_parquet(paths_path).to_pandas() if paths_path else None
+    # rows as dicts, not pandas (0.4 s of a job that needs a few columns)
+    ct = read_parquet(contacts_path)
+    pts = np.column_stack([numpy_column(ct[c]) for c in ("x", "y", "z")])
+    plans = read_parquet(plans_path).to_pylist()
+    samples = read_parquet(paths_path).to_pylist() if paths_path else None
     steps = []
-    if len(plans):
-        lengths = plans.groupby("query")["step"].max()
-        q = int(lengths.idxmax())
-        steps = plans[plans["query"] == q].sort_values("step").to_dict("records")[:max_steps + 1]
+    if plans:
+        # the longest plan (the first such query)
+        longest = {}
+        for r in plans:
+            longest[r["query"]] = max(longest.get(r["query"], r["step"]), r["step"])
+        q = min(longest, key=lambda k: (-longest[k], k))
+        steps = sorted((r for r in plans if r["query"] == q),
+                       key=lambda r: r["step"])[:max_steps + 1]
     extra = 1 if coarse_path else 0
     panels = 1 + extra + len(steps)
     fig = plt.figure(figsize=(3.2 * panels, 3.8))
@@ -163,9 +168,10 @@ def object_figure(name, mesh_path, contacts_path, plans_path, status, out_png, m
         elif st["action"] == "slide":
             before = steps[i - 1]["points"] if i else st["points"]
             if samples is not None:
-                rows = samples[(samples["query"] == q) & (samples["path"] == st["path"])]
-                rows = rows.sort_values("step")
-                pos = np.stack([np.asarray(r).reshape(-1, 3) for r in rows["positions"]])
+                rows = sorted((r for r in samples
+                               if r["query"] == q and r["path"] == st["path"]),
+                              key=lambda r: r["step"])
+                pos = np.stack([np.asarray(r["positions"]).reshape(-1, 3) for r in rows])
                 for f in st["slide_from"]:
                     k = list(before).index(f)  # fingers in the start grasp's order
                     ax.plot(*pos[:, k].T, c="tab:orange", lw=2)
@@ -175,7 +181,8 @@ def object_figure(name, mesh_path, contacts_path, plans_path, status, out_png, m
             title = f"step {st['step']}: slide {moved}"
         else:
             title = "start"
-        ax.set_title(f"{title}\nscore {st['score']:.4f}", fontsize=8)
+        score = np.nan if st["score"] is None else st["score"]  # a null as pandas had it
+        ax.set_title(f"{title}\nscore {score:.4f}", fontsize=8)
     fig.tight_layout(rect=(0, 0, 1, 0.94))
     fig.savefig(out_png, dpi=80)
     plt.close(fig)
