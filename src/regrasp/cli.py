@@ -323,7 +323,7 @@ def cmd_plan(args):
     tables.write_table(tables.arrow_table(qcols, schema=qs),
                        os.path.join(args.dir, "queries.parquet"),
                        params=params)
-    tables.write_table(tables.arrow_table(pcols, schema=tables.schema("plans")),
+    tables.write_table(tables.table("plans", pcols),
                        os.path.join(args.dir, "plans.parquet"), params=params)
     found = sum(qcols["found"])
     print(f"{len(queries)} queries, {found} found")

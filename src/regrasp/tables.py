@@ -437,8 +437,8 @@ def facets_table(normals, areas, polygons):
         "facet": arrow_array(np.arange(len(n), dtype=np.int32)),
         "nx": n[:, 0], "ny": n[:, 1], "nz": n[:, 2],
         "area": np.asarray(areas, dtype=np.float64),
-        "vertices": arrow_array([np.asarray(p, dtype=np.float64).ravel().tolist() for p in polygons],
-                             type=pa.list_(pa.float64())),
+        "vertices": arrow_array([np.asarray(p, dtype=np.float64).ravel().tolist()
+                                 for p in polygons], type=pa.list_(pa.float64())),
     }, schema=schema("facets"))
 
 
@@ -485,4 +485,4 @@ def facet_graph_tables(graph, ids, node_pos):
 def one_row(name, row):
     """A one-row table of schema ``name`` from a dict (missing columns are null)."""
     sch = schema(name)
-    return arrow_table({f.name: arrow_array([row.get(f.name)], type=f.type) for f in sch}, schema=sch)
+    return arrow_table({f.name: [row.get(f.name)] for f in sch}, schema=sch)

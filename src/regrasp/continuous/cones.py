@@ -20,6 +20,7 @@ with a margin.
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -74,7 +75,7 @@ class Cones:
         return np.ascontiguousarray(np.concatenate([self.rows, self.balance[:, None]], axis=1),
                                     dtype=np.float64)
 
-    @property
+    @cached_property
     def balance_rays(self):
         """Rays (E, R, D) of every balance pyramid, its extreme rays among them
         (:func:`pyramid_rays`; none in 2D): what

@@ -6,7 +6,7 @@ import numpy as np
 
 from .. import formats, tables
 from ..errors import Rejected
-from ..files import arrow_table, read_json
+from ..files import read_json
 from ..status import guard
 
 #: The tables this stage writes (``facets`` too for polygons).
@@ -179,9 +179,9 @@ def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_qu
         t3 = time.perf_counter()
         _transfer(q, pl, el, ids, friction, in_mesh, v is not None)
         t_transfer = time.perf_counter() - t3
-        tables.write_table(arrow_table(q, schema=tables.schema("facet_queries")),
+        tables.write_table(tables.table("facet_queries", q),
                            outs["facet_queries"], params=meta)
-        tables.write_table(arrow_table(pl, schema=tables.schema("facet_plans")),
+        tables.write_table(tables.table("facet_plans", pl),
                            outs["facet_plans"], params=meta)
         extra = {}
         if v is not None:

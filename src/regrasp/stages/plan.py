@@ -5,7 +5,7 @@ import time
 import numpy as np
 
 from .. import tables
-from ..files import arrow_table, numpy_column, read_json, read_npz, read_parquet
+from ..files import numpy_column, read_json, read_npz, read_parquet
 from ..status import guard
 
 
@@ -52,7 +52,7 @@ def run(in_contacts, in_grasps, in_stats, in_json, plans_cfg, seed, user_queries
         meta = dict(plans_cfg, seed=seed, spare_finger=hand_cfg["spare_finger"])
         for name, cols, out in (("object_queries", qcols, out_queries),
                                 ("plans", pcols, out_plans), ("plan_paths", paths, out_paths)):
-            tables.write_table(arrow_table(cols, schema=tables.schema(name)), out, params=meta)
+            tables.write_table(tables.table(name, cols), out, params=meta)
         found = np.array(qcols["found"], bool)
         switches = [v for v, f in zip(qcols["switches"], found) if f]
         saved = [o - li for o, li, f in zip(qcols["switch_only"], qcols["lifts"], found)
