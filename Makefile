@@ -6,7 +6,7 @@ PY      = $(VENV)/bin/python
 STAMP   = $(VENV)/.installed-stamp
 CORES  ?= 2
 
-.PHONY: run test test-fast bench system-deps browser clean
+.PHONY: run test test-fast bench bench-quick system-deps browser clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -39,17 +39,30 @@ run: system-deps $(STAMP)
 	$(VENV)/bin/snakemake --cores $(CORES)
 	$(VENV)/bin/snakemake --cores $(CORES) --report results/report.html
 
+# two test processes, a test file in one of them (tests/conftest.py)
+XDIST = -n $(CORES) --dist loadfile --no-loadscope-reorder
+
 test: system-deps browser $(STAMP)
-	$(PY) -m pytest
+	$(PY) -m pytest $(XDIST)
 
 test-fast: system-deps $(STAMP)
-	$(PY) -m pytest -m "not slow"
+	$(PY) -m pytest $(XDIST) -m "not slow"
+
+# every benchmarks/bench_*.py at full size; bench_dataset, which takes a dataset folder,
+# on the bundled dataset
+BENCH = $(filter-out benchmarks/bench_dataset.py,$(sort $(wildcard benchmarks/bench_*.py)))
 
 bench: system-deps $(STAMP)
-	$(PY) benchmarks/bench_closure.py
-	$(PY) benchmarks/bench_graph.py
-	$(PY) benchmarks/bench_continuous.py
-	$(PY) benchmarks/bench_slides.py
+	for b in $(BENCH); do $(PY) $$b || exit 1; done
+	$(PY) benchmarks/bench_dataset.py data/objects
+
+# every benchmark at its --quick size (tests/test_benchmarks.py runs the same); bench_dataset
+# on one bundled object (the L-prism) copied to a temporary folder of its own
+bench-quick: system-deps $(STAMP)
+	for b in $(BENCH); do $(PY) $$b --quick || exit 1; done
+	d=$$(mktemp -d) && cp data/objects/lprism.glb $$d/ && \
+	  $(PY) benchmarks/bench_dataset.py $$d --quick --results $$d/results; \
+	  rc=$$?; rm -rf $$d; exit $$rc
 
 clean:
 	rm -rf results .snakemake report.html

@@ -8,13 +8,15 @@ with this tree's in rounds (the median of the per-round speed ratios is
 robust to a load that drifts), and every decision of the two must agree:
 identical status and bit-identical depth. Mind that one copy of a kernel
 against another is no finer than code placement: the same source compiled
-under two module names measured up to 4% apart on this machine. Usage:
+under two module names measured up to 4% apart on this machine. ``--quick``: 200,000
+grasps, 300 of them given to HiGHS and qhull (3 rounds of 50,000 with ``--against``).
+Usage:
 
     .venv/bin/python benchmarks/bench_closure.py [--grasps 1000000] [--object 011_banana]
     .venv/bin/python benchmarks/bench_closure.py --against HEAD~3 [--rounds 20]
+    .venv/bin/python benchmarks/bench_closure.py --quick
 """
 
-import argparse
 import importlib
 import os
 import subprocess
@@ -25,7 +27,7 @@ import time
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
-from _common import best_of, real_contacts  # noqa: E402
+from _common import Parser, best_of, real_contacts  # noqa: E402
 
 
 def kernel_at(rev):
@@ -84,16 +86,16 @@ def time_against(new, old, label, w, grasps, rounds, tol):
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--grasps", type=int, default=1_000_000)
-    ap.add_argument("--reference", type=int, default=2000, help="grasps given to HiGHS and qhull")
+    ap = Parser(description=__doc__.splitlines()[0])
+    ap.sized("--grasps", type=int, full=1_000_000, quick=200_000)
+    ap.sized("--reference", type=int, full=2000, quick=300, help="grasps given to HiGHS and qhull")
     ap.add_argument("--object", default="011_banana")
     ap.add_argument("--contacts", type=int, default=150)
     ap.add_argument("--cone-edges", type=int, default=8)
     ap.add_argument("--against", metavar="REV", help="also time the FC kernel of git revision REV")
-    ap.add_argument("--rounds", type=int, default=15, help="alternating rounds with --against")
-    ap.add_argument("--timed", type=int, default=200_000,
-                    help="grasps per timed call with --against")
+    ap.sized("--rounds", type=int, full=15, quick=3, help="alternating rounds with --against")
+    ap.sized("--timed", type=int, full=200_000, quick=50_000,
+             help="grasps per timed call with --against")
     args = ap.parse_args()
 
     import numba

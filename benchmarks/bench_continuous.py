@@ -2,7 +2,8 @@
 the way a user meets them, against the previous representation in the same run.
 
     .venv/bin/python benchmarks/bench_continuous.py [--facets 40] [--grasps 30]
-        [--quick] [--frontier]
+        [--shapes hull0,hull1,house,wedge,icosahedron] [--samples 2000] [--lps 2000]
+        [--highs-facets 12] [--quick] [--frontier]
 
 1. **User queries** on polyhedra generated here (no test uses them): convex
    hulls of random points, a house, a wedge and an icosahedron, 5 to 20
@@ -19,22 +20,31 @@ the way a user meets them, against the previous representation in the same run.
    the 40-facet prism for a few settings (``max_pieces``, ``fit_samples``,
    ``max_choices``).
 4. **Compiled against HiGHS**: piece LPs on the 40-facet prism's candidates,
-   and a whole 12-facet build with HiGHS for every LP (nodes and edges must
-   agree).
+   and a whole 12-facet build (``--highs-facets``) with HiGHS for every LP
+   (nodes and edges must agree).
 
 Each figure is measured for the current representation (balance pyramid,
 fitted stresses, effort by tuple count, grasps held through their own
 pieces) and for the previous pieces (:data:`PREVIOUS`), in the same run. Every build runs in its own process so
 its peak RSS is its own.
+
+``--quick``: small sizes (the house and the wedge, 6 margin grasps each, a 12-facet
+prism, 300 coverage samples, 300 piece LPs and an 8-facet HiGHS build) and the current
+representation only, the previous one skipped; the HiGHS reference of part 4 is still
+measured.
 """
 
-import argparse
 import itertools
 import multiprocessing as mp
+import os
 import resource
+import sys
 import time
 
 import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _common import Parser  # noqa: E402
 
 MU = 0.5
 CURRENT = {"build": {}, "reach": True}
@@ -166,10 +176,17 @@ def _pct(cov):
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--facets", type=int, default=40, help="side facets + 2 caps of the prism")
-    ap.add_argument("--grasps", type=int, default=30, help="margin grasps asked per shape")
-    ap.add_argument("--quick", action="store_true", help="skip the previous representation")
+    ap = Parser(description=__doc__, quick="small sizes (below) and the current "
+                "representation only: the previous one is skipped (make bench-quick, "
+                "tests/test_benchmarks.py); a size given explicitly still wins")
+    ap.sized("--facets", type=int, full=40, quick=12, help="side facets + 2 caps of the prism")
+    ap.sized("--shapes", full=",".join(name for name, _ in shapes()), quick="house,wedge",
+             help="the user's polyhedra asked")
+    ap.sized("--grasps", type=int, full=30, quick=6, help="margin grasps asked per shape")
+    ap.sized("--samples", type=int, full=2000, quick=300, help="coverage samples per build")
+    ap.sized("--lps", type=int, full=2000, quick=300, help="piece LPs timed against HiGHS")
+    ap.sized("--highs-facets", type=int, full=12, quick=8,
+             help="facets of the prism built with HiGHS for every LP")
     ap.add_argument("--frontier", action="store_true", help="settings on the prism")
     args = ap.parse_args()
 
@@ -179,9 +196,9 @@ def main():
     print(f"{'shape':12s} {'rep':9s} {'facets':>6s} {'located':>12s} {'answered':>12s} "
           f"{'wrong':>5s} {'coverage [95 %]':>24s} {'build':>7s} {'peak':>8s}")
     totals = {name: np.zeros(5, int) for name, _ in reps}
-    for shape, _ in shapes():
+    for shape in args.shapes.split(","):
         for name, rep in reps:
-            r = measure("shape", shape, rep, grasps=args.grasps)
+            r = measure("shape", shape, rep, grasps=args.grasps, samples=args.samples)
             n, loc, pairs, ans, wrong = r["user"]
             totals[name] += (n, loc, pairs, ans, wrong)
             print(f"{shape:12s} {name:9s} {r['facets']:6d} {loc:4d}/{n:<3d} ({100 * loc / n:3.0f}%) "
@@ -194,7 +211,7 @@ def main():
 
     print(f"\n2. the {args.facets}-facet prism")
     for name, rep in reps:
-        r = measure("prism", args.facets, rep)
+        r = measure("prism", args.facets, rep, samples=args.samples)
         s = r["stats"]
         print(f"{name:9s} build {r['build']:5.1f} s (pieces {s['seconds_pieces']:.1f}, nodes "
               f"{s['seconds_nodes']:.1f}, edges {s['seconds_edges']:.1f}), peak "
@@ -210,12 +227,13 @@ def main():
               f"{'coverage [95 %]':>24s} {'build':>7s} {'peak':>8s}")
         for mp_, fs, mc in ((1, 4, 1), (2, 4, 2), (2, 8, 2), (4, 8, 4), (8, 16, 4)):
             r = measure("prism", args.facets, CURRENT,
-                        {"max_pieces": mp_, "fit_samples": fs, "max_choices": mc})
+                        {"max_pieces": mp_, "fit_samples": fs, "max_choices": mc},
+                        samples=args.samples)
             print(f"{mp_:10d} {fs:11d} {mc:11d} {_pct(r['cov']):>24s} {r['build']:6.1f}s "
                   f"{r['rss_mb']:6.0f}MB", flush=True)
 
     print("\n4. compiled kernels against HiGHS")
-    compiled_vs_highs(args.facets)
+    compiled_vs_highs(args.facets, args.lps, args.highs_facets)
 
 
 def compiled_vs_highs(facets, lps=2000, small=12):
@@ -225,8 +243,10 @@ def compiled_vs_highs(facets, lps=2000, small=12):
 
     el = elements(prism(facets))
     cones = C.cone_options(el, MU)
-    # every 50th tuple: a sample of the candidate pieces
-    tuples = np.array(list(itertools.combinations(range(len(el)), 4)))[::50]
+    # every 50th tuple: a sample of the candidate pieces (every tuple when that would leave
+    # fewer than lps / 4, about lps candidates: a small prism)
+    tuples = np.array(list(itertools.combinations(range(len(el)), 4)))
+    tuples = tuples[::50] if len(tuples) >= 50 * lps // 4 else tuples
     cand = _candidate_pieces(el, cones, tuples, 4)
     idx = np.random.default_rng(0).choice(len(cand), size=min(lps, len(cand)), replace=False)
     sub = cand.take(idx)

@@ -14,13 +14,17 @@ Usage::
 
     .venv/bin/regrasp add-ycb --all --to /tmp/ycb
     .venv/bin/python benchmarks/bench_dataset.py /tmp/ycb [--cores 2] [--results DIR]
-        [--report-only] [--config KEY=VALUE ...]
+        [--report-only] [--config KEY=VALUE ...] [--quick]
 
 The reference it measures against is the bundled dataset: run it on ``data/objects`` in
 the same session to compare per-object figures.
+
+``--quick`` runs the workflow with the small config of the workflow tests (:data:`QUICK`:
+12 contacts, 200 faces, coarse CoACD, few coverage samples and queries) before any
+``--config`` entry, which wins key by key; a folder of one small object then takes
+seconds.
 """
 
-import argparse
 import glob
 import json
 import os
@@ -30,7 +34,15 @@ import time
 
 import numpy as np
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _common import Parser  # noqa: E402
+
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+#: ``--config`` entries of ``--quick`` (those of tests/_workflow.py's FAST)
+QUICK = ["contacts={count: 12}", "mesh={target_faces: 200}",
+         "segment={resolution: 100, preprocess_resolution: 10, facet_faces: 16}",
+         "continuous={coverage_samples: 300, queries: 3}", "plans={queries: 4}",
+         "slides={radius: 2.0}"]
 
 
 def run(folder, results, cores, extra):
@@ -107,7 +119,9 @@ def report(results, wall=None):
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap = Parser(description=__doc__.split("\n")[0],
+                quick="the workflow tests' small config (contacts.count=12, "
+                      "mesh.target_faces=200, ...), before any --config entry")
     ap.add_argument("folder")
     ap.add_argument("--results", help="results folder (default: /tmp/regrasp-<folder name>)")
     ap.add_argument("--cores", type=int, default=2)
@@ -119,7 +133,7 @@ def main():
         "/tmp", "regrasp-" + os.path.basename(folder.rstrip("/"))))
     wall = None
     if not a.report_only:
-        wall, rc = run(folder, results, a.cores, a.config)
+        wall, rc = run(folder, results, a.cores, (QUICK if a.quick else []) + a.config)
         if rc and not os.path.exists(os.path.join(results, "summary.parquet")):
             raise SystemExit(f"the run failed (exit {rc}) and wrote no summary")
     print(json.dumps(report(results, wall), indent=1, default=str))

@@ -5,11 +5,11 @@ the graph's enumeration (the reference: what the graph stage did before ``mu_min
 ``friction.mu_min`` over all its grasps with the default sweep levels, then the sweep
 table. Prints both times, their ratio, the tests per grasp, and the check of a random
 sample against HiGHS (force closure at ``mu_min``, not at ``mu_min / (1 + REL)``).
+``--quick``: n = 40 and 60, 50 grasps checked.
 
-    .venv/bin/python benchmarks/bench_friction.py [--sizes 60,150] [--check 200]
+    .venv/bin/python benchmarks/bench_friction.py [--sizes 60,150] [--check 200] [--quick]
 """
 
-import argparse
 import json
 import os
 import sys
@@ -18,7 +18,7 @@ import time
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
-from _common import real_contacts  # noqa: E402
+from _common import Parser, real_contacts  # noqa: E402
 
 SWEEP = (0.1, 0.2, 0.3, 0.4)
 
@@ -63,9 +63,9 @@ def one(n, check, obj):
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--sizes", default="60,150")
-    ap.add_argument("--check", type=int, default=200)
+    ap = Parser(description=__doc__.splitlines()[0])
+    ap.sized("--sizes", full="60,150", quick="40,60")
+    ap.sized("--check", type=int, full=200, quick=50)
     ap.add_argument("--object", default="011_banana")
     args = ap.parse_args()
     for n in (int(x) for x in args.sizes.split(",")):

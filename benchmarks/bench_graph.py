@@ -2,9 +2,11 @@
 
 For n = 50, 100, 150, 200 contacts sampled on a YCB object, each graph is
 built in a fresh process (so its peak memory is its own) on all cores; for
-n = 150 the script also times regrasp plan queries. Usage:
+n = 150 (``--plans-at``) the script also times regrasp plan queries. ``--quick``:
+n = 50 and 100, 20 plan queries at n = 100. Usage:
 
     .venv/bin/python benchmarks/bench_graph.py [--sizes 50,100,150,200] [--queries 200]
+        [--plans-at 150] [--quick]
 """
 
 import argparse
@@ -17,7 +19,7 @@ import time
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
-from _common import real_contacts  # noqa: E402
+from _common import Parser, real_contacts  # noqa: E402
 
 
 def one(n, queries, obj):
@@ -57,9 +59,10 @@ def one(n, queries, obj):
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--sizes", default="50,100,150,200")
-    ap.add_argument("--queries", type=int, default=200, help="plan queries timed at n = 150")
+    ap = Parser(description=__doc__.splitlines()[0])
+    ap.sized("--sizes", full="50,100,150,200", quick="50,100")
+    ap.sized("--queries", type=int, full=200, quick=20, help="plan queries timed")
+    ap.sized("--plans-at", type=int, full=150, quick=100, help="the n whose plans are timed")
     ap.add_argument("--object", default="011_banana")
     ap.add_argument("--one", type=int, help=argparse.SUPPRESS)
     ap.add_argument("--q", type=int, default=0, help=argparse.SUPPRESS)
@@ -73,7 +76,7 @@ def main():
     rows = []
     for n in (int(v) for v in args.sizes.split(",")):
         cmd = [sys.executable, __file__, "--one", str(n), "--object", args.object,
-               "--q", str(args.queries if n == 150 else 0)]
+               "--q", str(args.queries if n == args.plans_at else 0)]
         res = subprocess.run(cmd, capture_output=True, text=True, check=True)
         r = json.loads(res.stdout.strip().splitlines()[-1])
         rows.append(r)

@@ -17,17 +17,19 @@ The reference, measured in the same run: the kernel that runs an LP on every sub
 force condition leaves (``cache=0``) against the default, on one equal share of the
 subsets (``--span-share``) of the largest case, in one process.
 
+``--quick``: cases 40x1 and 40x2 with the workflow tests' small mesh and coarse CoACD
+(:data:`QUICK`), and a tenth of the subsets for the reference.
+
 Usage::
 
     .venv/bin/python benchmarks/bench_scale.py [--cases 300x1,300x8,400x8]
-        [--root /tmp/regrasp-scale] [--span-share 0.01]
+        [--root /tmp/regrasp-scale] [--span-share 0.01] [--quick]
 
 A case ``NxS`` is N contacts in S shards (S > 1 runs through ``local-cluster``, each
 shard on one thread so that two run side by side on a 2-core machine: its seconds are
 what one cluster core takes).
 """
 
-import argparse
 import glob
 import json
 import math
@@ -39,11 +41,17 @@ import time
 
 import numpy as np
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _common import Parser  # noqa: E402
+
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 OBJECT = "011_banana"
+#: ``--config`` entries of ``--quick`` besides the cases' own
+QUICK = ["mesh={target_faces: 200}",
+         "segment={resolution: 100, preprocess_resolution: 10, facet_faces: 16}"]
 
 
-def run_case(root, n, shards):
+def run_case(root, n, shards, extra=()):
     """The user's command for one case; its figures."""
     data = os.path.join(root, "data")
     os.makedirs(data, exist_ok=True)
@@ -55,7 +63,8 @@ def run_case(root, n, shards):
                f"{results}/objects/{OBJECT}/graph_stats.parquet"]
     snakemake = os.path.join(os.path.dirname(sys.executable), "snakemake")
     cmd = [snakemake, *targets, "--cores", "2", "--config", f"dataset={data}",
-           f"results={results}", f"contacts={{count: {n}}}", f"graph={{shards: {shards}}}"]
+           f"results={results}", f"contacts={{count: {n}}}", f"graph={{shards: {shards}}}",
+           *extra]
     if shards > 1:
         cmd += ["--profile", "profiles/local-cluster", "--set-threads", "graph_shard=1"]
     t0 = time.perf_counter()
@@ -141,15 +150,15 @@ def reference(results, share):
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--cases", default="300x1,300x8,400x8")
+    ap = Parser(description=__doc__.split("\n")[0])
+    ap.sized("--cases", full="300x1,300x8,400x8", quick="40x1,40x2")
     ap.add_argument("--root", default="/tmp/regrasp-scale")
-    ap.add_argument("--span-share", type=float, default=0.01)
+    ap.sized("--span-share", type=float, full=0.01, quick=0.1)
     a = ap.parse_args()
     cases = [tuple(int(x) for x in c.split("x")) for c in a.cases.split(",")]
     out = []
     for n, shards in cases:
-        fig = run_case(a.root, n, shards)
+        fig = run_case(a.root, n, shards, QUICK if a.quick else ())
         whole = [c for c in out if c["contacts"] == n and c["shards"] == 1]
         if shards > 1 and whole:
             fig["same_tables_as_" + whole[0]["case"]] = same_tables(whole[0]["results"],

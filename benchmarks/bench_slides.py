@@ -19,10 +19,12 @@ sampler), the script measures in the same run:
 - with ``--scale N``: one-finger slide edges of N contacts on the banana, in a fresh
   process (its own peak memory).
 
+``--quick``: the bowl only, 40 contacts, 6 queries.
+
 Usage::
 
     .venv/bin/python benchmarks/bench_slides.py [--objects 006_mustard_bottle,...]
-        [--contacts 60] [--queries 20] [--steps] [--scale 150]
+        [--contacts 60] [--queries 20] [--steps] [--scale 150] [--quick]
 """
 
 import argparse
@@ -36,7 +38,7 @@ import time
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
-from _common import ycb_mesh  # noqa: E402
+from _common import Parser, ycb_mesh  # noqa: E402
 
 OBJECTS = "006_mustard_bottle,013_apple,024_bowl,035_power_drill"
 FRICTION = {"mu": 0.5, "cone_edges": 8, "margin": 0.01}
@@ -250,10 +252,10 @@ def scale(count):
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--objects", default=OBJECTS)
-    ap.add_argument("--contacts", type=int, default=60)
-    ap.add_argument("--queries", type=int, default=20)
+    ap = Parser(description=__doc__.splitlines()[0])
+    ap.sized("--objects", full=OBJECTS, quick="024_bowl")
+    ap.sized("--contacts", type=int, full=60, quick=40)
+    ap.sized("--queries", type=int, full=20, quick=6)
     ap.add_argument("--steps", action="store_true")
     ap.add_argument("--neighbours", type=int, default=SLIDES["neighbours"])
     ap.add_argument("--scale", type=int, default=0, help="contacts of the banana scale run")

@@ -11,6 +11,11 @@ name cases, the files that make one name) and what must come of it:
 - ``problem``: no job runs for the name, and the summary names the files;
 - ``skipped``: not an object at all (a dot-file).
 
+Every case is checked in the test process, through the stage that reads its file
+(``tests/test_corpus.py``); the cases in :data:`WORKFLOW` also go through one whole
+workflow run, which shows that each kind of outcome reaches the summary and the run's end
+and that one bad object costs the others nothing.
+
 The table of outcomes in docs/corpus.md is ``python tests/corpus.py --table RESULTS`` of a
 run on the corpus.
 """
@@ -145,8 +150,21 @@ def _facet_rows(qid=0):
 # ---------------------------------------------------------------------- the cases
 
 
+#: The cases of the workflow run: one of each kind of rejection (a mesh's bytes, its
+#: numbers, its shape, a cloud, a polygon, a reference out of the folder); of the odd but
+#: valid ones, a file of two bodies, the boxes in odd units, the 2 M-face sphere and the
+#: files that reference others; every name problem; a box with bad query files of both
+#: kinds. The others differ from these only in what their first stage reads, which the
+#: in-process checks cover.
+WORKFLOW = {"good_box", "random_stl", "nan_stl", "one_triangle", "three_points", "bowtie",
+            "gltf_buffer_outside", "svg_entity", "two_bodies", "huge_coordinates", "tiny",
+            "two_million_faces", "mtllib_outside", "gltf_buffer_inside", "queries_both",
+            "twin", "with space", "tasse_café", ".hidden"}
+
+
 def _case(name, files, expect, words="", what=""):
-    return {"name": name, "files": files, "expect": expect, "words": words, "what": what}
+    return {"name": name, "files": files, "expect": expect, "words": words, "what": what,
+            "workflow": name in WORKFLOW}
 
 
 def cases():
@@ -227,6 +245,12 @@ def cases():
     text_rows = _xyz(ball[:40]) + b"hello world again\n" + _xyz(ball[40:80])
     out.append(_case("text_rows", {"text_rows.xyz": text_rows}, "rejected", "unreadable",
                      "an XYZ file with a row of words"))
+    out.append(_case("sparse_cloud", {"sparse_cloud.xyz": _xyz(rng.uniform(size=(30, 3)))},
+                     "rejected", "too sparse", "30 points far apart, without normals"))
+    nan_v = bv.copy()
+    nan_v[3, 0] = np.nan
+    out.append(_case("nan_obj", {"nan_obj.obj": _obj(nan_v, bf)}, "rejected",
+                     "non-finite", "an OBJ with a nan vertex coordinate"))
 
     # -- polygons
     out.append(_case("bowtie", {"bowtie.wkt": b"POLYGON ((0 0, 1 1, 1 0, 0 1, 0 0))"},
@@ -248,6 +272,10 @@ def cases():
         "far_points": (_query_rows(start=_box_corners()[0] + 50.0), "not on the object"),
         "duplicate_ids": (_query_rows() + _query_rows(), "more than one query"),
     }
+    out.append(_case("q_missing_columns", {"q_missing_columns.stl": box_stl,
+                                           "q_missing_columns.queries.csv":
+                                           b"query,role,x\n0,start,1\n"},
+                     "ok", "needs columns", "discrete queries: a header without y and z"))
     for key, (rows, words) in qcases.items():
         name = f"q_{key}"
         out.append(_case(name, {f"{name}.stl": box_stl, f"{name}.queries.csv": _queries(rows)},
@@ -266,6 +294,13 @@ def cases():
         out.append(_case(name, {f"{name}.stl": box_stl,
                                 f"{name}.facet_queries.csv": _queries(rows)},
                          "ok", words, f"facet queries: {key.replace('_', ' ')}"))
+
+    far = _queries(_query_rows(start=_box_corners()[0] + 50.0))
+    ffar = _queries([(r[0], r[1], r[2] + 50.0, r[3], r[4]) for r in frows])
+    out.append(_case("queries_both", {"queries_both.stl": box_stl,
+                                      "queries_both.queries.csv": far,
+                                      "queries_both.facet_queries.csv": ffar}, "ok",
+                     "not on the object", "discrete and facet query files, both far off"))
 
     # -- names
     out.append(_case("twin", {"twin.stl": box_stl, "twin.obj": _obj(bv, bf)}, "problem",
@@ -321,12 +356,13 @@ def _ball(n, radius=0.5):
     return radius * nrm, nrm.copy()
 
 
-def write(folder):
-    """Write every case into ``folder`` (a dataset folder) and the sentinels two levels
-    up (where the cases' ``../../`` references point). Returns the cases."""
+def write(folder, workflow_only=False):
+    """Write every case (or those of :data:`WORKFLOW`) into ``folder`` (a dataset folder)
+    and the sentinels two levels up (where the cases' ``../../`` references point).
+    Returns the cases written."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    all_cases = cases()
+    all_cases = [c for c in cases() if c["workflow"] or not workflow_only]
     for case in all_cases:
         for name, data in case["files"].items():
             (folder / name).write_bytes(data)

@@ -231,21 +231,40 @@ def test_fc_batch_rejects_bad_grasps():
         closure.fc_batch(w, np.array([[0.0, 1, 2, 3]]))
 
 
+#: Random grasps screened per shape, and how many of them go to HiGHS: those nearest the
+#: decision boundary, and a share of all the others.
+SCREENED, NEAR, OTHERS = 30_000, 1_500, 300
+
+
 @pytest.mark.slow
-def test_kernel_agrees_with_reference_on_100k_grasps():
-    """The acceptance check (docs/design.md §5): kernel and HiGHS agree outside
-    the tolerance band on 100,000 random grasps from several shapes, a real mix
-    of force closure and not, decided by the kernel itself (not its fallback)."""
+def test_kernel_agrees_with_reference_near_the_decision_boundary():
+    """The acceptance check (docs/design.md §5): kernel and HiGHS agree outside the
+    tolerance band, on the grasps where disagreements live. Of 30,000 seeded random grasps
+    of each of 7 shapes, the kernel picks those whose verdict flips between 0.8 and 1.25
+    times the friction (force closure at 1.25 mu, not at 0.8 mu: the boundary passes
+    within 25 % of their friction), 1,500 of them, and 300 of the rest; HiGHS decides
+    those 12,600. Both verdicts are well represented, and they are the kernel's own (the
+    LP ran, not only the pruning, and HiGHS settled at most one grasp in a thousand)."""
     from regrasp.kernels import closure as kernel
 
-    generated = compared = fc_clear = not_fc_clear = pruned = undecided = 0
+    selected = compared = fc_clear = not_fc_clear = pruned = undecided = near_total = 0
     cases = [("box", 0.5, 8), ("sphere", 0.5, 8), ("torus", 0.4, 8), ("cylinder", 0.7, 6),
              ("ellipsoid", 0.3, 8), ("tetrahedron", 0.5, 8), ("capsule", 0.5, 4)]
+    rng = np.random.default_rng(0)
     for i, (name, mu, edges) in enumerate(cases):
         p, n = shapes.sample_shape(name, 60, seed=100 + i)
+        g = shapes.random_grasps(60, 4, SCREENED, seed=200 + i)
+        low, high = (closure.fc_batch(contact.primitive_wrenches(p, n, mu=f * mu, edges=edges),
+                                      g)[0] for f in (0.8, 1.25))
+        assert not (low & ~high).any()  # more friction never loses force closure
+        near = np.flatnonzero(high & ~low)
+        near_total += len(near)
+        rest = np.flatnonzero(~(high & ~low))
+        pick = np.r_[rng.choice(near, min(NEAR, len(near)), replace=False),
+                     rng.choice(rest, OTHERS, replace=False)]
+        g = g[np.sort(pick)]
+        selected += len(g)
         w = contact.primitive_wrenches(p, n, mu=mu, edges=edges)
-        g = shapes.random_grasps(60, 4, 14300, seed=200 + i)
-        generated += 14300
         fc, depth = closure.fc_batch(w, g)
         rfc, rdepth = closure.fc_reference_batch(w, g)
         _agree(fc, depth, rfc, rdepth)
@@ -258,14 +277,12 @@ def test_kernel_agrees_with_reference_on_100k_grasps():
         kernel.fc_batch_kernel(w, g, status, np.empty(len(g)), constants.DEPTH_TOL)
         pruned += int((status == 2).sum())
         undecided += int((status < 0).sum())
-    # nearly every grasp compared outside the band (where _agree found no
-    # disagreement; 1.4% of these lie inside it), both verdicts well represented
-    assert compared >= 0.95 * generated
-    assert fc_clear >= 0.1 * compared and not_fc_clear >= 0.1 * compared
-    # the verdicts are the kernel's: the LP ran (not only the pruning) and
-    # HiGHS settled at most one grasp in a thousand
+    # the screen found the boundary on every shape
+    assert near_total >= len(cases) * NEAR
+    assert compared >= 0.95 * selected
+    assert fc_clear >= 0.2 * compared and not_fc_clear >= 0.2 * compared
     assert pruned < 0.5 * not_fc_clear
-    assert undecided <= 0.001 * generated
+    assert undecided <= 0.001 * selected
 
 
 def test_depth_lp_solved_when_highs_without_presolve_gives_up():

@@ -474,14 +474,19 @@ def _edge_records(g, lazy=False):
             for e, (a, b) in enumerate(g.edges)]
 
 
-def _edge_witnesses_in_both_pieces(g, lazy=False):
+def _edge_witnesses_in_both_pieces(g, lazy=False, sample=None):
     """Every edge's witness z satisfies the rows of both its pieces, and its
-    switching grasp passes the exact test (HiGHS) with either finger set."""
+    switching grasp passes the exact test (HiGHS) with either finger set; with
+    ``sample``, that many edges drawn at random (seeded) are checked."""
     el = g.elements
     k, D = el.fingers, el.dim
     d1 = D - 1
     bad = 0
-    for na, nb, ee, z_, pp in _edge_records(g, lazy):
+    records = list(_edge_records(g, lazy))
+    if sample is not None and sample < len(records):
+        pick = np.random.default_rng(0).choice(len(records), sample, replace=False)
+        records = [records[i] for i in np.sort(pick)]
+    for na, nb, ee, z_, pp in records:
         ta = g.tuples[g.node_tuple[na]]
         tb = g.tuples[g.node_tuple[nb]]
         da = int(np.flatnonzero(ta == ee[k - 1])[0])
@@ -502,8 +507,10 @@ def _edge_witnesses_in_both_pieces(g, lazy=False):
 def test_compiled_edge_search_gives_the_edges_highs_gives():
     # a polyhedron with more pieces per node than the cube: the cheap and
     # joint kernels, the lazy boxes and HiGHS must agree on every edge
+    # (the hull of 7 points: 10 facets, 127 stored edges, 1,063 in all; HiGHS finds
+    # every edge of the hull of 9 in 32 s, of this one in 6 s)
     rng = np.random.default_rng(11)
-    el = solid(trimesh.convex.convex_hull(rng.normal(size=(9, 3))))
+    el = solid(trimesh.convex.convex_hull(rng.normal(size=(7, 3))))
     a = C.build_graph(el, mu=0.7, adapt=False)
     b = C.build_graph(el, mu=0.7, reference=True, adapt=False)
     assert a.stats["edges"] > 100
@@ -520,8 +527,10 @@ def test_compiled_edge_search_gives_the_edges_highs_gives():
     assert connected_components(adj, directed=False)[0] == a.stats["components"]
     assert {tuple(e) for e in a.edges.tolist()} <= {tuple(e) for e in every.tolist()}
     for g in (a, b):
+        # every stored edge (the forest), and 300 of those the lazy search finds (HiGHS
+        # checks each edge's switch twice: 12 ms an edge)
         assert _edge_witnesses_in_both_pieces(g) == 0
-        assert _edge_witnesses_in_both_pieces(g, lazy=True) == 0
+        assert _edge_witnesses_in_both_pieces(g, lazy=True, sample=300) == 0
 
 
 def _claimed_by_node(g, node, elements, u):

@@ -82,10 +82,59 @@ def test_discover_empty_folder(tmp_path):
     assert discovery.discover(str(tmp_path)) == ({}, {})
 
 
-def test_discovery_and_the_loaders_share_one_list_of_formats(tmp_path):
-    from regrasp import formats
+def _real_object(folder, ext, i):
+    """A small real object in the format of ``ext``: a box mesh, a ball cloud, or a
+    polygon. Returns its path."""
+    import numpy as np
 
-    assert set(formats.OBJECT) == set(formats.MESH) | set(formats.CLOUD) | set(formats.POLYGON)
-    touch(tmp_path, *[f"x{i}.{ext}" for i, ext in enumerate(formats.OBJECT)])
+    from regrasp import shapes
+
+    path = folder / f"x{i}.{ext}"
+    if ext in ("obj", "stl", "ply", "off", "glb", "gltf"):
+        shapes.mesh("box").export(str(path))
+    elif ext in ("xyz", "xyzn", "pcd"):
+        k = np.arange(400) + 0.5
+        phi, theta = np.arccos(1 - 2 * k / 400), np.pi * (1 + 5**0.5) * k
+        n = np.column_stack([np.cos(theta) * np.sin(phi), np.sin(theta) * np.sin(phi),
+                             np.cos(phi)])
+        rows = np.hstack([0.5 * n, n]) if ext == "xyzn" else 0.5 * n
+        if ext == "pcd":
+            head = ("# .PCD v0.7\nVERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\n"
+                    f"COUNT 1 1 1\nWIDTH {len(rows)}\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\n"
+                    f"POINTS {len(rows)}\nDATA ascii\n")
+            path.write_text(head + "".join(" ".join(map(repr, r)) + "\n"
+                                           for r in rows.tolist()))
+        else:
+            np.savetxt(path, rows)
+    elif ext == "wkt":
+        path.write_text("POLYGON ((0 0, 2 0, 2 1, 1 1, 1 2, 0 2, 0 0))\n")
+    elif ext == "svg":
+        path.write_text('<svg xmlns="http://www.w3.org/2000/svg">'
+                        '<polygon points="0,0 2,0 2,1 0,1"/></svg>')
+    else:
+        raise AssertionError(f"no sample object for .{ext}: add one here")
+    return path
+
+
+def test_discovery_and_the_loaders_share_one_list_of_formats(tmp_path):
+    """Every extension discovery takes is read by a loader: a real file of each format is
+    discovered, and loads as a mesh, a cloud or a polygon by the loader its extension
+    names; a file of another extension is not an object."""
+    from regrasp import formats, mesh, polygon
+
+    paths = {formats.extension(p): p for p in
+             (_real_object(tmp_path, ext, i) for i, ext in enumerate(formats.OBJECT))}
+    touch(tmp_path, "notes.txt", "model.step", "scan.las")
     objects, problems = discovery.discover(str(tmp_path))
-    assert problems == {} and len(objects) == len(formats.OBJECT)
+    assert problems == {}
+    assert sorted(objects.values()) == sorted(str(p) for p in paths.values())
+    for ext, path in paths.items():
+        if formats.is_polygon(path):
+            assert ext in formats.POLYGON
+            assert len(polygon.read_polygon(path)) >= 3, ext
+            continue
+        obj = mesh.load_object(path)
+        kinds = {k for k, exts in (("mesh", formats.MESH), ("cloud", formats.CLOUD))
+                 if ext in exts}
+        assert obj.kind in kinds, (ext, obj.kind)
+        assert obj.mesh.volume > 0, ext

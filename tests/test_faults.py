@@ -1,13 +1,30 @@
-"""Faults during a run: killed jobs, a full or read-only results folder, two runs at once.
+"""Faults during a run: a read-only or full results folder, two runs at once, killed runs
+and jobs, and an object added to the finished run.
 
-Every case ends with the tables of an uninterrupted run (after ``--unlock`` where Snakemake
-asks for it, and a rerun), and nothing half-written on the way. The disk faults are
-injected into every process of the run by a ``sitecustomize`` module on ``PYTHONPATH``
-that makes ``os.replace`` (the last step of every atomic write) fail for chosen targets.
+One workspace (the shared dataset's four objects) goes through every fault in turn, each
+run resuming what the one before left, for about one full run's cost:
+
+1. a read-only results folder: nothing is written;
+2. a second run started while a first holds the folder is refused; the first is then
+   stopped by SIGTERM as its second job starts;
+3. a full disk as the box's grasps are written: that job fails, nothing of it stands,
+   and the other objects go on to the end (the workflow profile's ``keep-going``);
+4. the box's chain, what is left, killed at its job boundaries: the whole run SIGKILLed
+   (then ``--unlock``, Snakemake's documented recovery), then single jobs SIGKILLed,
+   twice;
+5. a last run, which must end with the tables of the shared uninterrupted run
+   (``plain``), byte for byte, and nothing half-written on the way;
+6. a new object dropped into the dataset: only its jobs run.
+
+The kill moments are job boundaries read from the run's log (the n-th job to start), not
+clock times, so the number of kills does not depend on the machine's speed. The disk
+faults are injected into every process of the run by a ``sitecustomize`` module on
+``PYTHONPATH`` that makes ``os.replace`` (the last step of every atomic write) fail for
+chosen targets.
 """
 
 import os
-import random
+import re
 import signal
 import subprocess
 import time
@@ -16,10 +33,10 @@ import psutil
 import pyarrow.parquet as pq
 import pytest
 
-from test_workflow import (TABLES, Workspace, _assert_same_tables, _env, _parquet_files, _tail,
-                           _temp_files, write_box, write_box_queries)
-
-NAMES = ["box", "tet"]
+from _workflow import (NAMES, OBJECT_RULES, POLYGON, POLYGON_TABLES, TABLES, TIMING_ITEMS,
+                       Workspace, _assert_same_tables, _env, _files, _job_counts,
+                       _parquet_files, _subset_dataset, _summary_without_source, _tail,
+                       _temp_files)
 
 FAIL_REPLACE = '''
 import errno, os
@@ -33,102 +50,40 @@ os.replace = _failing
 '''
 
 
-def _dataset(folder):
-    from regrasp import shapes
-
-    folder.mkdir(parents=True, exist_ok=True)
-    write_box(folder / "box.obj")
-    write_box_queries(folder / "box.queries.csv")
-    shapes.mesh("tetrahedron").export(str(folder / "tet.off"))
-    return folder
-
-
-@pytest.fixture(scope="module")
-def reference(tmp_path_factory):
-    root = tmp_path_factory.mktemp("reference")
-    ws = Workspace(root, dataset=_dataset(root / "data"))
-    ws.run()
-    return ws
-
-
-def _with_env(extra, run):
-    """``run()`` with ``extra`` in the environment (the runs' processes inherit it)."""
-    with pytest.MonkeyPatch.context() as mp:
-        for k, v in extra.items():
-            mp.setenv(k, v)
-        return run()
-
-
-def _failing_env(tmp_path, match, code):
-    hook = tmp_path / "hook"
+def _failing_env(folder, match, code):
+    hook = folder / "hook"
     hook.mkdir(exist_ok=True)
     (hook / "sitecustomize.py").write_text(FAIL_REPLACE)
     return {"PYTHONPATH": os.pathsep.join([str(hook), os.environ.get("PYTHONPATH", "")]),
             "REGRASP_FAIL_MATCH": match, "REGRASP_FAIL_ERRNO": code}
 
 
+def _run_with_env(ws, extra):
+    with pytest.MonkeyPatch.context() as mp:
+        for k, v in extra.items():
+            mp.setenv(k, v)
+        return ws.snakemake("--cores", 2)
+
+
 def _logs(ws):
     return "\n".join(p.read_text(errors="replace") for p in (ws.results / "logs").rglob("*.log"))
 
 
-@pytest.mark.slow
-def test_a_full_disk_fails_the_job_names_the_file_and_a_rerun_completes(tmp_path, reference):
-    ws = Workspace(tmp_path / "work", dataset=reference.dataset)
-    env = _failing_env(tmp_path, "grasps/object=box/", "ENOSPC")
-    proc = _with_env(env, lambda: ws.snakemake("--cores", 2))
-    assert proc.returncode != 0
-    logs = _logs(ws)
-    assert "cannot write" in logs and "grasps/object=box/part-0.parquet" in logs, _tail(proc)
-    assert "No space left on device" in logs
-    # the object is not rejected for it: nothing of its graph stands, the other object's does
-    assert not ws.table("grasps", "box").exists()
-    assert not (ws.results / "objects" / "box" / "graph.json").exists()
-    assert pq.read_table(ws.table("grasps", "tet")).num_rows > 0
-    assert _temp_files(ws.results) == []
+def _readable(ws):
     for rel in _parquet_files(ws.results):
         pq.read_table(ws.results / rel)
-    ws.run()
-    _assert_same_tables(reference.results, ws.results, names=NAMES)
+    return True
 
 
-@pytest.mark.slow
-def test_a_read_only_results_folder_fails_with_a_clear_error_and_writes_nothing(tmp_path,
-                                                                               reference):
-    ws = Workspace(tmp_path / "work", dataset=reference.dataset)
-    env = _failing_env(tmp_path, str(ws.results), "EROFS")
-    proc = _with_env(env, lambda: ws.snakemake("--cores", 2))
-    assert proc.returncode != 0
-    assert "Read-only file system" in _logs(ws), _tail(proc)
-    assert _parquet_files(ws.results) == [] and _temp_files(ws.results) == []
-    ws.run()
-    _assert_same_tables(reference.results, ws.results, names=NAMES)
+# --------------------------------------------------------------------------- the workspace
+
+_START = re.compile(r"^(?:local)?rule (\w+):$", re.M)
 
 
-@pytest.mark.slow
-def test_a_second_run_on_the_same_folder_is_refused_while_the_first_runs(tmp_path, reference):
-    ws = Workspace(tmp_path / "work", dataset=reference.dataset)
-    first = subprocess.Popen(ws.command("--cores", 2), cwd=ws.root, env=_env(),
-                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    try:
-        deadline = time.monotonic() + 120
-        locks = ws.root / ".snakemake" / "locks"
-        while not (locks.exists() and any(locks.iterdir())):
-            assert first.poll() is None and time.monotonic() < deadline
-            time.sleep(0.05)
-        second = ws.snakemake("--cores", 2)
-        assert second.returncode != 0
-        assert "cannot be locked" in second.output or "LockException" in second.output, \
-            _tail(second)
-    finally:
-        first.wait(timeout=600)
-    assert first.returncode == 0
-    _assert_same_tables(reference.results, ws.results, names=NAMES)
-
-
-def _job_processes(proc):
+def _job_processes(pid):
     """The job processes (Snakemake's scripts) under a run's process."""
     try:
-        children = psutil.Process(proc.pid).children(recursive=True)
+        children = psutil.Process(pid).children(recursive=True)
     except psutil.NoSuchProcess:
         return []
     out = []
@@ -141,58 +96,220 @@ def _job_processes(proc):
     return out
 
 
-def _kill_a_job(ws, rng, wait=(0.5, 8.0)):
-    """Run ``ws`` and SIGKILL one of its jobs at a random moment: (the job's command or
-    None when the run ended before one could be killed, the run's return code)."""
-    run = subprocess.Popen(ws.command("--cores", 2), cwd=ws.root, env=_env(),
-                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    killed = None
+def _kill_at(ws, log, how, n, while_locked=None):
+    """Run ``ws`` and kill it once its log shows the ``n``-th job start: the whole run
+    (``how`` a signal) or, for ``how == "job"``, a job process running then (SIGKILL).
+    ``while_locked()`` is called once the run holds the folder's lock, with the run
+    paused (SIGSTOP) until it returns. Returns (what was killed or None when the run
+    ended first, the return code, the rules started before the kill)."""
+    with open(log, "w") as out:
+        run = subprocess.Popen(ws.command("--cores", 2), cwd=ws.root, env=_env(), stdout=out,
+                               stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    killed, started = None, []
+    locks = ws.root / ".snakemake" / "locks"
     try:
-        time.sleep(rng.uniform(*wait))
-        deadline = time.monotonic() + 120
-        while killed is None and run.poll() is None and time.monotonic() < deadline:
-            jobs = _job_processes(run)
-            if jobs:
-                victim = rng.choice(sorted(jobs, key=lambda p: p.pid))
+        deadline = time.monotonic() + 600
+        while killed is None and run.poll() is None:
+            assert time.monotonic() < deadline, log.read_text()[-3000:]
+            if while_locked is not None and locks.exists() and any(locks.iterdir()):
+                os.killpg(run.pid, signal.SIGSTOP)
                 try:
-                    killed = " ".join(victim.cmdline()[-1:])
-                    os.kill(victim.pid, signal.SIGKILL)
-                except (psutil.Error, ProcessLookupError):
-                    killed = None
+                    while_locked()
+                finally:
+                    os.killpg(run.pid, signal.SIGCONT)
+                while_locked = None
+            started = _START.findall(log.read_text(errors="replace"))
+            if len(started) >= n:
+                if how != "job":
+                    os.killpg(run.pid, how)
+                    killed = f"the run ({signal.Signals(how).name})"
+                else:
+                    for victim in sorted(_job_processes(run.pid), key=lambda p: p.pid):
+                        try:
+                            name = victim.cmdline()[-1]
+                            victim.kill()
+                            killed = f"job {os.path.basename(name)}"
+                            break
+                        except psutil.Error:
+                            continue
             time.sleep(0.02)
-        run.wait(timeout=600)
+        run.wait(timeout=900)
     finally:
         if run.poll() is None:
-            run.kill()
+            os.killpg(run.pid, signal.SIGKILL)
             run.wait()
-    return killed, run.returncode
+    return killed, run.returncode, started
 
 
-#: Kills per workspace: each resumed run is killed again, at a random moment of what is left.
-KILLS = 5
+#: The kills, in turn: (how, at the n-th job start of that run). The first comes before
+#: the full disk, among the first loads; the others after it, when what is left is the
+#: box's chain from its graph on (about ten jobs, one after another but for its picture
+#: and viewer): each kill costs at most n of them, so every run still has jobs to kill.
+KILLS = [(signal.SIGTERM, 2), (signal.SIGKILL, 1), ("job", 2), ("job", 2)]
+
+
+@pytest.fixture(scope="module")
+def faults(tmp_path_factory, shared_dataset):
+    """The shared dataset through every fault in turn; ``ws.seen`` holds what each step
+    left, read at its moment."""
+    root = tmp_path_factory.mktemp("faults")
+    data = _subset_dataset(root, shared_dataset, sorted(p.name for p in shared_dataset.iterdir()))
+    ws = Workspace(root / "ws", dataset=data)
+    seen = ws.seen = {}
+
+    # 1. a read-only results folder: every write fails, nothing is left
+    proc = _run_with_env(ws, _failing_env(root, str(ws.results), "EROFS"))
+    seen["read_only"] = dict(code=proc.returncode, logs=_logs(ws), tail=_tail(proc),
+                             parquet=_parquet_files(ws.results), temp=_temp_files(ws.results))
+
+    def second():
+        seen["lock"] = ws.snakemake("--cores", 2)
+
+    def kill(i):
+        how, n = KILLS[i]
+        log = root / f"run-{i}.log"
+        killed, code, started = _kill_at(ws, log, how, n,
+                                         while_locked=second if i == 0 else None)
+        summary = (ws.results / "summary.parquet").exists()
+        unlock = ws.snakemake("--unlock").returncode  # needed after a SIGKILL of the run
+        ws.kills.append(dict(how=how, n=n, killed=killed, code=code, started=started,
+                             summary=summary, unlock=unlock, readable=_readable(ws),
+                             log=log.read_text(errors="replace")[-3000:]))
+
+    # 2. a second run while the first holds the folder (the first paused, so the second
+    # surely meets it); the first then killed
+    ws.kills = []
+    kill(0)
+
+    # 3. the disk fills up as the box's grasps are written
+    proc = _run_with_env(ws, _failing_env(root, "grasps/object=box/", "ENOSPC"))
+    seen["full_disk"] = dict(
+        code=proc.returncode, logs=_logs(ws), tail=_tail(proc),
+        box_grasps=ws.table("grasps", "box").exists(),
+        box_graph_status=(ws.results / "objects" / "box" / "graph.json").exists(),
+        other_grasps={n: pq.read_table(ws.table("grasps", n)).num_rows
+                      for n in ("ball", "tet") if ws.table("grasps", n).exists()},
+        temp=_temp_files(ws.results), readable=_readable(ws))
+
+    # 4. the box's chain killed
+    for i in range(1, len(KILLS)):
+        kill(i)
+
+    # 5. the last run
+    ws.proc = ws.run()
+    seen["finished"] = _files(ws.results)
+    return ws
+
+
+# --------------------------------------------------------------------------- the faults
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", range(3))
-def test_jobs_killed_at_random_moments_resume_to_the_same_tables(tmp_path, reference, seed):
-    """A job killed at a random moment fails the run; after ``--unlock`` the next run
-    resumes, and is killed again, up to :data:`KILLS` times in one workspace (so the kills
-    reach every stage, not only the first ones, for about the cost of one run); then a
-    last run ends with the tables of an uninterrupted run and nothing half-written."""
-    rng = random.Random(seed)
-    ws = Workspace(tmp_path / "work", dataset=reference.dataset)
-    kills = []
-    for _ in range(KILLS):
-        killed, code = _kill_a_job(ws, rng)
-        if killed is None:  # the run finished first: nothing left to kill
-            assert code == 0
-            break
-        kills.append(killed)
-        assert code != 0, f"killing {killed} went unnoticed"
-        assert ws.snakemake("--unlock").returncode == 0
-    assert len(kills) >= 2, kills
+def test_a_read_only_results_folder_fails_with_a_clear_error_and_writes_nothing(faults):
+    s = faults.seen["read_only"]
+    assert s["code"] != 0
+    assert "Read-only file system" in s["logs"], s["tail"]
+    assert s["parquet"] == [] and s["temp"] == []
+
+
+@pytest.mark.slow
+def test_a_full_disk_fails_the_job_and_names_the_file(faults):
+    s = faults.seen["full_disk"]
+    assert s["code"] != 0
+    assert "cannot write" in s["logs"] and "grasps/object=box/part-0.parquet" in s["logs"], \
+        s["tail"]
+    assert "No space left on device" in s["logs"]
+    # the object is not rejected for it: nothing of its graph stands; the other objects'
+    # graphs do
+    assert not s["box_grasps"] and not s["box_graph_status"]
+    assert sorted(s["other_grasps"]) == ["ball", "tet"], s
+    assert all(k > 0 for k in s["other_grasps"].values()), s
+    assert s["temp"] == [] and s["readable"]
+
+
+@pytest.mark.slow
+def test_a_second_run_on_the_same_folder_is_refused_while_the_first_runs(faults):
+    second = faults.seen["lock"]
+    assert second.returncode != 0
+    assert "cannot be locked" in second.output or "LockException" in second.output, \
+        _tail(second)
+
+
+@pytest.mark.slow
+def test_every_kill_fails_the_run_and_leaves_nothing_half_written(faults):
+    assert [(k["how"], k["n"]) for k in faults.kills] == KILLS
+    for k in faults.kills:
+        # each run had more than n jobs left, so each kill happened, whatever the speed
+        assert k["killed"] is not None, k
+        assert k["code"] != 0, f"killing {k['killed']} went unnoticed:\n{k['log']}"
+        assert k["unlock"] == 0
+        assert k["readable"]  # every file named *.parquet is a complete table, even now
+    # killed before the end: no summary yet (the box's plan is missing until the last run)
+    assert not any(k["summary"] for k in faults.kills)
+    # the kills reached the first stages and the last ones
+    rules = {r for k in faults.kills for r in k["started"]}
+    assert "load" in rules and {"graph", "slides", "plan"} <= rules, rules
+
+
+@pytest.mark.slow
+def test_after_every_fault_the_tables_are_the_bytes_of_an_uninterrupted_run(faults, plain):
+    """Every table (times aside) is the same bytes as the plain run's, and the summary the
+    same rows but for the data folder; every file named *.parquet is a complete table; a
+    dry run then has nothing to do."""
+    names = list(NAMES) + [POLYGON]
+    _assert_same_tables(plain.results, faults.results)
+    assert _summary_without_source(faults.results, names) == \
+        _summary_without_source(plain.results, names)
+    parquet = _parquet_files(faults.results)
+    timings = [p for p in parquet if p.startswith("timings" + os.sep)]
+    assert timings == [p for p in _parquet_files(plain.results)
+                       if p.startswith("timings" + os.sep)]
+    assert len(timings) == len(TIMING_ITEMS) * len(NAMES) + 1  # a polygon's continuous
+    # the tables, the summary, each solid's graph statistics before the slides' columns
+    assert len(parquet) == (1 + len(NAMES) * (len(TABLES) + 1) + len(POLYGON_TABLES)
+                            + len(timings))
+    assert sum(p.endswith("graph_stats.parquet") for p in parquet) == len(NAMES)
+    assert _readable(faults)
+    assert _temp_files(faults.results) == []
+    duckdb = pytest.importorskip("duckdb")
+    found = duckdb.sql(
+        f"SELECT object, count(*) FROM read_parquet('{faults.results}/queries/*/*.parquet', "
+        "hive_partitioning = true) GROUP BY object ORDER BY object").fetchall()
+    assert [o for o, _ in found] == sorted(NAMES)
+    dry = faults.snakemake("--dry-run")
+    assert "Nothing to be done" in dry.output, _tail(dry)
+
+
+# --------------------------------------------------------------------------- a new object
+
+
+@pytest.mark.slow
+def test_adding_an_object_runs_only_its_jobs(faults):
+    """A second box dropped into the finished run's dataset: the dry run lists only its
+    jobs and the shared ones, and the run rewrites nothing of the other objects."""
+    import trimesh
+
+    ws = faults
+    before = faults.seen["finished"]
+    assert _files(ws.results) == before  # the earlier tests only read
+    shared = {"summary.parquet", "report/overview.png", "logs/summarise.log", "logs/overview.log",
+              "benchmarks/summarise.tsv", "benchmarks/overview.tsv", "report/sweep.png",
+              "logs/sweep_plot.log", "benchmarks/sweep_plot.tsv"}
+    trimesh.creation.box((1.5, 1.0, 0.5)).export(str(ws.dataset / "slab.stl"))
+    dry = ws.snakemake("--dry-run")
+    assert dry.returncode == 0, _tail(dry)
+    assert _job_counts(dry.output) == {**{r: 1 for r in OBJECT_RULES}, "summarise": 1,
+                                       "overview": 1, "sweep_plot": 1, "viewer": 1,
+                                       "all": 1}, _tail(dry)
+    assert set(re.findall(r"wildcards: name=(\S+)", dry.output)) == {"slab"}
     ws.run()
-    _assert_same_tables(reference.results, ws.results, names=NAMES)
-    assert _temp_files(ws.results) == []
+    after = _files(ws.results)
+    for rel, stat in before.items():
+        if rel not in shared:
+            assert after.get(rel) == stat, f"{rel} was rewritten"
+    rows = ws.summary()
+    assert sorted(rows) == sorted(list(NAMES) + [POLYGON, "slab"])
+    assert all(r["status"] == "ok" for r in rows.values())
     for table in TABLES:
-        assert ws.table(table, "box").exists(), table
+        assert pq.read_table(ws.table(table, "slab")).num_rows > 0, table
+    assert ws.snakemake("--dry-run").output.count("Nothing to be done") == 1

@@ -1,4 +1,4 @@
-"""Units and placement do not change what the pipeline finds (a bundled solid, three runs).
+"""Units and placement do not change what the pipeline finds (a bundled solid, three ways).
 
 The banana in metres, in millimetres (x 1000) and moved by (5, -3, 2): the contacts are the
 same up to that transform, and so are the coarse model's facets; the grasps, components
@@ -7,7 +7,9 @@ up to the scale (the search counts lengths in whole quanta of the object's radiu
 equally long plans tie bit for bit in any units). The continuous graph's nodes may differ
 at the margins of its LPs: that is not claimed.
 The mesh is written as OBJ with every digit (an STL's float32 would round the transformed
-coordinates and change the input itself).
+coordinates and change the input itself). The stages run in this process with the
+workflow's parameters (``tests/_stages.py``): what they compute is the claim, and the
+workflow only hands them their files.
 """
 
 from pathlib import Path
@@ -17,7 +19,7 @@ import pyarrow.parquet as pq
 import pytest
 import trimesh
 
-from test_workflow import Workspace
+import _stages
 
 BANANA = Path(__file__).resolve().parents[1] / "data" / "objects" / "011_banana.stl"
 VARIANTS = {"metres": (1.0, (0.0, 0.0, 0.0)), "millimetres": (1000.0, (0.0, 0.0, 0.0)),
@@ -33,18 +35,20 @@ def _write_obj(path, vertices, faces):
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     base = trimesh.load(BANANA, process=False)
+    cfg = _stages.config(mesh={"target_faces": 300})
     out = {}
     for name, (scale, shift) in VARIANTS.items():
-        ws = Workspace(tmp_path_factory.mktemp(name), mesh={"target_faces": 300})
-        _write_obj(ws.dataset / "banana.obj", np.asarray(base.vertices) * scale + shift,
-                   base.faces)
-        ws.run()
-        out[name] = ws
+        d = tmp_path_factory.mktemp(name)
+        _write_obj(d / "banana.obj", np.asarray(base.vertices) * scale + shift, base.faces)
+        p = _stages.discrete(_stages.surface(d / "stages", d / "banana.obj", cfg), cfg)
+        for stage in ("load", "decimate", "segment", "sample", "graph", "slides", "plan"):
+            assert _stages.status(p[f"{stage}.json"])["status"] == "ok", (name, stage)
+        out[name] = p
     return out
 
 
-def _rows(ws, table):
-    return pq.read_table(ws.table(table, "banana")).to_pylist()
+def _rows(p, table):
+    return pq.read_table(p[f"{table}.parquet"]).to_pylist()
 
 
 @pytest.mark.slow

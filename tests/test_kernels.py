@@ -68,7 +68,7 @@ def test_the_closure_kernels_are_called_through_their_specialisations():
     from regrasp.kernels import closure
 
     rng = np.random.default_rng(0)
-    W = rng.normal(size=(8, 4, 6))
+    W = rng.normal(size=(8, 8, 6))  # 8 cone edges: the specialisations the suite has
     g = np.array([[0, 1, 2, 3], [0, 1, 2, 4], [4, 5, 6, 7]], np.int64)
     out = [(np.empty(3, np.int8), np.empty(3)) for _ in range(3)]
     closure.fc_batch_kernel(W, g, *out[0], 1e-9, parallel=True)

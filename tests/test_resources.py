@@ -24,7 +24,14 @@ def test_needs_grow_with_the_input_and_the_attempt(stage, unit, time_unit):
     assert resources.mem_mb(stage, attempt=2, **{unit: 10}) == pytest.approx(2 * small, abs=1)
     assert (resources.runtime(stage, **{time_unit: 1e7})
             > resources.runtime(stage, **{time_unit: 10}))
-    assert isinstance(large, int)
+    # at the rate resources.MEMORY documents, never below it, in whole megabytes (what
+    # Snakemake's resources take), and never shrinking as the input grows
+    base, per, _ = resources.MEMORY[stage]
+    sizes = [0, 10, 1e3, 1e5, 1e7, 1e9]
+    mems = [resources.mem_mb(stage, **{unit: x}) for x in sizes]
+    assert mems == sorted(mems) and mems[0] < mems[-1]
+    for m, x in zip(mems, sizes):
+        assert m == int(m) and 0 <= m - (base + per * x) < 1, (stage, x, m)
 
 
 def test_grasps_bound_covers_the_share_and_never_exceeds_the_subsets():

@@ -1,10 +1,9 @@
 """The Snakemake workflow, run for real on tiny datasets in temporary folders.
 
-Every run uses the repository's Snakefile with ``-d <tmp>`` and a config
-whose ``dataset`` and ``results`` are absolute paths inside the temporary
-folder, so nothing of the repository's ``data/`` or ``results/`` is touched.
-Runs are shared through module-scoped fixtures; the parameters keep each
-job small (12 contacts, 200 faces, coarse CoACD, 4 queries).
+Most tests read one of the session's shared runs (``tests/conftest.py``): ``plain``, the
+small solids and a polygon at 12 contacts, and ``bundled``, the banana with slides. The
+fault, executor and bad-input runs are in ``test_faults.py``, ``test_executors.py`` and
+``test_corpus.py``.
 """
 
 import json
@@ -12,343 +11,19 @@ import math
 import os
 import re
 import shutil
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
-import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 import yaml
 
-from regrasp import shapes
-
-REPO = Path(__file__).resolve().parents[1]
-SNAKEFILE = REPO / "Snakefile"
-SUBMIT = REPO / "workflow" / "scripts" / "local_submit.sh"
-SNAKEMAKE = Path(sys.executable).with_name("snakemake")
-if not SNAKEMAKE.exists():  # pragma: no cover - a venv always has it beside python
-    SNAKEMAKE = Path(shutil.which("snakemake") or "snakemake")
-TIMEOUT = 900
-
-COUNT, FACES, QUERIES = 12, 200, 4
-FAST = {
-    "seed": 0,
-    "mesh": {"target_faces": FACES},
-    "segment": {"resolution": 100, "preprocess_resolution": 10, "facet_faces": 16},
-    "continuous": {"coverage_samples": 300, "queries": 3},
-    "contacts": {"count": COUNT},
-    "plans": {"queries": QUERIES},
-    # 12 contacts are far apart: let them slide to their neighbours all the same
-    "slides": {"radius": 2.0},
-}
-STAGES = ("load", "decimate", "segment", "sample", "continuous", "graph", "slides", "plan")
-OBJECT_RULES = STAGES + ("draw",)
-TABLES = ("contacts", "grasps", "sweep", "stats", "queries", "plans", "plan_paths", "facets",
-          "facet_nodes",
-          "facet_edges", "facet_queries", "facet_plans", "facet_stats")
-# the tables of a 2D object (no discrete chain)
-POLYGON_TABLES = ("facets", "facet_nodes", "facet_edges", "facet_queries", "facet_plans",
-                  "facet_stats")
-
-# README "Outputs" and docs/design.md §8, written out here
-F64, I32, I64 = pa.float64(), pa.int32(), pa.int64()
-LIST_I32 = pa.list_(pa.int32())
-TYPES = {
-    "contacts": {"point": I32, "x": F64, "y": F64, "z": F64, "nx": F64, "ny": F64, "nz": F64},
-    "grasps": {"grasp": I64, "points": LIST_I32, "component": I32, "score": F64,
-               "mu_min": F64},
-    "sweep": {"mu": F64, "n_grasps": I64, "n_edges": I64, "n_components": I64,
-              "largest_component": I64},
-    "stats": {"n_points": I64, "n_grasps": I64, "n_edges": I64, "n_components": I64,
-              "largest_component": I64, "fc_tests": I64},
-    "queries": {"query": I32, "start": LIST_I32, "goal": LIST_I32, "found": pa.bool_(),
-                "switches": I32, "reason": pa.string(), "source": pa.string(),
-                "start_snap": F64, "goal_snap": F64, "bottleneck": F64, "epsilon": F64,
-                "verified": pa.bool_(), "slides": I32, "lifts": I32,
-                "slide_length": F64, "certified": pa.bool_(), "switch_only": I32},
-    "plans": {"query": I32, "step": I32, "action": pa.string(), "release": I32, "place": I32,
-              "points": LIST_I32, "score": F64, "slide_from": LIST_I32, "slide_to": LIST_I32,
-              "path": I32},
-    "plan_paths": {"query": I32, "path": I32, "step": I32, "positions": pa.list_(F64),
-                   "normals": pa.list_(F64), "faces": LIST_I32, "depth": F64},
-    "facets": {"facet": I32, "nx": F64, "ny": F64, "nz": F64, "area": F64,
-               "vertices": pa.list_(F64)},
-    "facet_nodes": {"node": I32, "facets": LIST_I32, "component": I32,
-                    "positions": pa.list_(F64), "radius": F64, "pieces": I32},
-    "facet_edges": {"node_a": I32, "node_b": I32, "facets": LIST_I32,
-                    "positions": pa.list_(F64)},
-    "facet_queries": {"query": I32, "source": pa.string(), "start_facets": LIST_I32,
-                      "goal_facets": LIST_I32,
-                      "found": pa.bool_(), "switches": I32, "slides": I32,
-                      "verified": pa.bool_(), "reason": pa.string(), "transfers": pa.bool_(),
-                      "transfer_depth": F64},
-    "facet_plans": {"query": I32, "step": I32, "action": pa.string(), "facets": LIST_I32,
-                    "positions": pa.list_(F64), "release": I32, "place": I32, "depth": F64},
-    "facet_stats": {"facet_elements": I64, "facet_elements_total": I64,
-                    "facet_size_share": F64, "facet_note": pa.string(), "facet_tuples": I64,
-                    "facet_pieces": I64, "facet_nodes": I64, "facet_edges": I64,
-                    "facet_components": I64, "facet_largest_component": I64,
-                    "facet_lps": I64, "facet_coverage": F64, "facet_coverage_low": F64,
-                    "facet_coverage_high": F64, "facet_coverage_samples": I64,
-                    "facet_fc_samples": I64, "facet_contained": F64,
-                    "facet_false_claims": I64, "facet_queries": I64,
-                    "facet_found": I64, "facet_verified": I64, "facet_unverified": I64,
-                    "facet_missed": I64, "facet_missed_share": F64,
-                    "facet_transfers": I64, "facet_transfer_share": F64,
-                    "coarse_method": pa.string(), "coarse_error": F64,
-                    "facet_user_query_error": pa.string()},
-}
-# results/timings/object=<name>/<stage>.parquet: the only place times are kept
-TIMINGS = {"stage": pa.string(), "item": pa.string(), "id": I32, "seconds": F64}
-# each stage's items (``total`` is every stage's whole work)
-TIMING_ITEMS = {"graph": {"graph", "mu_min", "sweep", "total"}, "slides": {"paths", "edges", "total"},
-                "plan": {"query", "total"},
-                "continuous": {"pieces", "nodes", "edges", "coverage", "query", "transfer",
-                               "total"}}
-# columns documented without a type
-MORE = {
-    "contacts": ("face", "part", "facet"),
-    "stats": ("n_hinges", "degree_min", "degree_median", "degree_mean", "degree_max", "mu",
-              "cone_edges", "margin", "dim", "object_diagonal", "shards",
-              "slides_status", "slides_reason", "slide_neighbours", "slide_radius", "slide_step", "slide_paths",
-              "slide_paths_along_edge", "slide_states", "slide1_candidates", "slide1_edges",
-              "slide1_tests", "slide1_undecided", "slide1_held", "slide1_states_held", "slide_regions", "slide_largest_region",
-              "slide_components", "slide_merged_components"),
-}
-# the documented order where docs/design.md §8 gives one
-FIRST = {t: list(TYPES[t]) for t in ("contacts", "grasps", "sweep", "plans", "plan_paths",
-                                     "facets",
-                                     "facet_nodes",
-                                     "facet_edges", "facet_queries", "facet_plans",
-                                     "facet_stats")}
-FIRST["stats"] = list(TYPES["stats"])
-FIRST["queries"] = list(TYPES["queries"])[:6]
-SUMMARY = ("object", "status", "reason", "extent_x", "extent_y", "extent_z", "diagonal",
-           "volume", "faces", "parts", "facets", "contacts", "n_grasps", "n_edges",
-           "n_components", "queries", "found", "unverified", "switches_median",
-           "slides_status", "slides_reason", "slide1_edges", "slide_plans", "uncertified",
-           "lifts_saved", "fewer_lifts", "slide2_checked", "slide2_valid", "facet_status",
-           "facet_reason", "facet_note", "facet_nodes", "facet_edges", "facet_components",
-           "facet_coverage", "facet_coverage_low", "facet_coverage_high", "facet_false_claims",
-           "facet_found", "facet_unverified", "facet_missed_share", "facet_transfer_share",
-           "coarse_method", "coarse_error")
-
-
-# --------------------------------------------------------------------------- helpers
-
-
-def _env():
-    env = dict(os.environ)
-    env.pop("SNAKEMAKE_PROFILE", None)  # a user's global profile must not change the runs
-    return env
-
-
-class Workspace:
-    """A working directory with its config; ``dataset`` and ``results`` inside it."""
-
-    def __init__(self, root, dataset=None, **config):
-        self.root = Path(root)
-        self.root.mkdir(parents=True, exist_ok=True)
-        self.dataset = Path(dataset) if dataset else self.root / "data"
-        self.dataset.mkdir(parents=True, exist_ok=True)
-        self.results = self.root / "results"
-        self.config = dict(FAST, dataset=str(self.dataset), results=str(self.results))
-        self.config.update(config)
-        self.configfile = self.root / "config.yaml"
-        self.configfile.write_text(yaml.safe_dump(self.config, sort_keys=False))
-
-    def command(self, *args):
-        return [str(SNAKEMAKE), "-s", str(SNAKEFILE), "-d", str(self.root), "--configfile",
-                str(self.configfile), "--nocolor", *map(str, args)]
-
-    def snakemake(self, *args, timeout=TIMEOUT):
-        proc = subprocess.run(self.command(*args), cwd=self.root, capture_output=True,
-                              text=True, timeout=timeout, env=_env())
-        proc.output = proc.stdout + proc.stderr
-        return proc
-
-    def run(self, *args):
-        """A real run that must succeed."""
-        proc = self.snakemake("--cores", 2, *args)
-        assert proc.returncode == 0, _tail(proc)
-        return proc
-
-    def table(self, table, name):
-        return self.results / table / f"object={name}" / "part-0.parquet"
-
-    def status(self, name, stage="plan"):
-        with open(self.results / "objects" / name / f"{stage}.json") as f:
-            return json.load(f)
-
-    def summary(self):
-        return {r["object"]: r for r in pq.read_table(self.results / "summary.parquet").to_pylist()}
-
-
-def _tail(proc, n=60):
-    lines = (proc.stdout + "\n" + proc.stderr).splitlines()
-    return f"exit {proc.returncode}:\n" + "\n".join(lines[-n:])
-
-
-def _job_counts(text):
-    """Jobs per rule from the ``Job stats`` table Snakemake prints ({} if none)."""
-    m = re.search(r"Job stats:\s*\njob\s+count\s*\n-+\s+-+\s*\n(.*?)\ntotal\s+(\d+)", text, re.S)
-    if not m:
-        return {}
-    counts = {}
-    for line in m.group(1).splitlines():
-        rule, n = line.split()
-        counts[rule] = int(n)
-    assert sum(counts.values()) == int(m.group(2))
-    return counts
-
-
-def _files(folder):
-    """Every file under a folder (hidden ones too) -> (inode, mtime_ns, size)."""
-    out = {}
-    for root, _, names in os.walk(folder):
-        for name in names:
-            path = os.path.join(root, name)
-            st = os.stat(path)
-            out[os.path.relpath(path, folder)] = (st.st_ino, st.st_mtime_ns, st.st_size)
-    return out
-
-
-def _temp_files(folder):
-    return sorted(p for p in _files(folder) if os.path.basename(p).startswith(".tmp-"))
-
-
-def _parquet_files(folder):
-    return sorted(p for p in _files(folder) if p.endswith(".parquet"))
-
-
-def _nan_safe(value):
-    if isinstance(value, float) and math.isnan(value):
-        return "NaN"
-    if isinstance(value, list):
-        return [_nan_safe(v) for v in value]
-    if isinstance(value, dict):
-        return {k: _nan_safe(v) for k, v in value.items()}
-    return value
-
-
-def _contents(path):
-    """A table's schema (no metadata) and rows."""
-    t = pq.read_table(path)
-    return t.schema.remove_metadata(), _nan_safe(t.to_pylist())
-
-
-def _params(path):
-    meta = pq.read_schema(path).metadata or {}
-    params = json.loads(meta.get(b"regrasp.params", b"{}"))
-    if isinstance(params, dict):
-        for key in ("dataset", "results"):  # where the run was, not what it computed
-            params.pop(key, None)
-    return params
-
-
-def _assert_same_tables(a, b, names=None):
-    """The per-object tables of two results folders are the same bytes (times aside: the
-    ``timings`` tables). No table records where its data or results were."""
-    rel_a, rel_b = ([p for p in _parquet_files(x) if not p.startswith("timings" + os.sep)]
-                    for x in (a, b))
-    if names is not None:
-        keep = {f"object={n}" for n in names}
-        rel_a = [p for p in rel_a if Path(p).parent.name in keep]
-        rel_b = [p for p in rel_b if Path(p).parent.name in keep]
-    assert rel_a == rel_b
-    assert rel_a
-    for rel in rel_a:
-        if rel == "summary.parquet":
-            continue
-        if (Path(a) / rel).read_bytes() != (Path(b) / rel).read_bytes():
-            # say what differs
-            assert _contents(Path(a) / rel) == _contents(Path(b) / rel), rel
-            assert _params(Path(a) / rel) == _params(Path(b) / rel), rel
-            assert pq.read_schema(Path(a) / rel).metadata == \
-                pq.read_schema(Path(b) / rel).metadata, rel
-            raise AssertionError(f"{rel}: the same table in different bytes")
-
-
-def _summary_without_source(results, names):
-    rows = {r["object"]: r for r in pq.read_table(Path(results) / "summary.parquet").to_pylist()}
-    return {n: _nan_safe({k: v for k, v in rows[n].items() if k != "source"}) for n in names}
-
-
-# --------------------------------------------------------------------------- datasets
-
-
-def write_box(path):
-    shapes.mesh("box").export(str(path))
-
-
-def write_tetrahedron(path):
-    shapes.mesh("tetrahedron").export(str(path))
-
-
-def write_ball(path, n=400, radius=0.5):
-    """A Fibonacci sphere cloud with outward normals, as ``x y z nx ny nz`` text."""
-    i = np.arange(n) + 0.5
-    phi = np.arccos(1.0 - 2.0 * i / n)
-    theta = np.pi * (1.0 + 5.0**0.5) * i
-    normals = np.column_stack([np.cos(theta) * np.sin(phi), np.sin(theta) * np.sin(phi),
-                               np.cos(phi)])
-    np.savetxt(path, np.hstack([radius * normals, normals]))
-
-
-def write_box_queries(path):
-    """One user query on the box: tetrahedral corners to the other four corners."""
-    ext = np.array([1.0, 0.6, 0.4])
-    start = [(1, 1, 1), (-1, -1, 1), (1, -1, -1), (-1, 1, -1)]
-    goal = [(-1, -1, -1), (1, 1, -1), (1, -1, 1), (-1, 1, 1)]
-    with open(path, "w") as f:
-        f.write("query,role,x,y,z\n")
-        for role, corners in (("start", start), ("goal", goal)):
-            for c in corners:
-                x, y, z = np.array(c) * ext * 0.98
-                f.write(f"0,{role},{x},{y},{z}\n")
-
-
-def write_lplate(path):
-    path.write_text("POLYGON ((0 0, 2 0, 2 1, 1 1, 1 2, 0 2, 0 0))\n")
-
-
-SHARED = {"box.obj": write_box, "tet.off": write_tetrahedron, "ball.xyz": write_ball,
-          "box.queries.csv": write_box_queries, "lplate.wkt": write_lplate}
-NAMES = ("ball", "box", "tet")  # the solids; lplate is a 2D object
-POLYGON = "lplate"
-# a tetrahedron's four faces make one tuple: one node, so no edges and no switches
-ONE_TUPLE = {("facet_edges", "tet")}
-
-
-@pytest.fixture(scope="module")
-def shared_dataset(tmp_path_factory):
-    """box.obj (with a user query file), tet.off, ball.xyz (a point cloud with normals)."""
-    folder = tmp_path_factory.mktemp("dataset")
-    for name, write in SHARED.items():
-        write(folder / name)
-    return folder
-
-
-@pytest.fixture(scope="module")
-def plain(tmp_path_factory, shared_dataset):
-    """One ordinary run on the shared dataset (local executor)."""
-    ws = Workspace(tmp_path_factory.mktemp("plain"), dataset=shared_dataset)
-    t0 = time.perf_counter()
-    ws.proc = ws.run()
-    ws.seconds = time.perf_counter() - t0
-    return ws
-
-
-def _subset_dataset(root, shared_dataset, names):
-    folder = Path(root) / "data"
-    folder.mkdir(parents=True)
-    for name in names:
-        shutil.copy(shared_dataset / name, folder / name)
-    return folder
+from _workflow import (COUNT, FIRST, MEM_MARGIN, MORE, NAMES, OBJECT_RULES, ONE_TUPLE, POLYGON,
+                       POLYGON_TABLES, QUERIES, REPO, SNAKEFILE, STAGES, SUBMIT, SUMMARY, TABLES,
+                       TIMING_ITEMS, TIMINGS, TYPES, Workspace, _declared, _files, _job_counts,
+                       _parquet_files, _tail, _temp_files, write_box)
 
 
 # --------------------------------------------------------------------------- config (fast)
@@ -362,37 +37,28 @@ def box_dataset(tmp_path):
     return folder
 
 
-BAD_CONFIG = {
-    "contacts.count": ({"contacts": {"count": 2}}, "'contacts.count'"),
-    "friction.mu": ({"friction": {"mu": -1}}, "'friction.mu'"),
-    "plans.objective": ({"plans": {"objective": "fast", "queries": 4}}, "'plans.objective'"),
-    "unknown key": ({"bogus": 1}, "'bogus'"),
-    "unknown nested key": ({"contacts": {"count": 12, "cuont": 3}}, "'cuont'"),
-    "segment.resolution": ({"segment": {"resolution": 10}}, "'segment.resolution'"),
-    "mesh.target_faces": ({"mesh": {"target_faces": "many"}}, "'mesh.target_faces'"),
-    "seed": ({"seed": -1}, "'seed'"),
-    "dataset missing": ({"dataset": "/nonexistent/regrasp-objects"}, "'dataset'"),
-}
+# Every schema leaf's bad values are refused in-process (test_settings.py); these two runs
+# prove the wiring: a config file's value and a command line's stop the run before any job.
 
 
-@pytest.mark.parametrize("case", list(BAD_CONFIG))
-def test_bad_config_stops_before_any_job(tmp_path, box_dataset, case):
-    override, key = BAD_CONFIG[case]
-    ws = Workspace(tmp_path, dataset=box_dataset)
-    ws.configfile.write_text(yaml.safe_dump({**ws.config, **override}))
-    proc = ws.snakemake("--cores", 2)
+def _refused_before_any_job(ws, proc, key):
     assert proc.returncode != 0
-    assert "bad value for" in proc.stderr and key in proc.stderr, _tail(proc)
+    assert f"bad value for '{key}'" in proc.stderr, _tail(proc)
     assert not ws.results.exists()
     assert "rule load" not in proc.output and "Job stats" not in proc.output
+
+
+def test_a_bad_dataset_in_the_config_file_stops_before_any_job(tmp_path, box_dataset):
+    ws = Workspace(tmp_path, dataset=box_dataset)
+    ws.configfile.write_text(yaml.safe_dump({**ws.config,
+                                             "dataset": "/nonexistent/regrasp-objects"}))
+    _refused_before_any_job(ws, ws.snakemake("--cores", 2), "dataset")
 
 
 def test_bad_config_on_the_command_line_names_the_key(tmp_path, box_dataset):
     ws = Workspace(tmp_path, dataset=box_dataset)
     proc = ws.snakemake("--cores", 2, "--config", "plans={'queries': -3}")
-    assert proc.returncode != 0
-    assert "bad value for 'plans.queries'" in proc.stderr, _tail(proc)
-    assert not ws.results.exists()
+    _refused_before_any_job(ws, proc, "plans.queries")
 
 
 def test_lint_is_clean(tmp_path, box_dataset):
@@ -674,20 +340,6 @@ def test_plan_paths_hold_and_lie_on_the_mesh(plain):
     assert sum(_check_plan_paths(plain.results, name) for name in NAMES) > 0
 
 
-@pytest.fixture(scope="module")
-def bundled(tmp_path_factory):
-    """The bundled banana with its user queries, default slides and 30 contacts."""
-    root = Path(__file__).resolve().parents[1] / "data" / "objects"
-    folder = tmp_path_factory.mktemp("bundled-data")
-    for f in root.glob("011_banana.*"):
-        shutil.copy(f, folder / f.name)
-    ws = Workspace(tmp_path_factory.mktemp("bundled"), dataset=folder,
-                   contacts={"count": 30}, mesh={"target_faces": 2000},
-                   plans={"queries": 6})
-    ws.proc = ws.run()
-    return ws
-
-
 @pytest.mark.slow
 def test_bundled_plan_paths_hold_and_lie_on_the_mesh(bundled):
     assert _check_plan_paths(bundled.results, "011_banana") > 0
@@ -921,26 +573,6 @@ def test_side_outputs_logs_benchmarks_and_pictures(plain):
         assert bench.read_text().startswith("s\t"), bench
 
 
-def _declared(output):
-    """Every job of a run's log: benchmark file -> (rule, threads, mem_mb, runtime)."""
-    jobs = {}
-    for block in re.split(r"\n(?=(?:local)?rule \w+:\n)", output):
-        rule = re.match(r"(?:local)?rule (\w+):", block)
-        bench = re.search(r"^\s+benchmark: (\S+)$", block, flags=re.M)
-        res = re.search(r"^\s+resources: (.*)$", block, flags=re.M)
-        if not (rule and bench and res):
-            continue
-        kv = dict(x.strip().split("=", 1) for x in res.group(1).split(",") if "=" in x)
-        threads = re.search(r"^\s+threads: (\d+)$", block, flags=re.M)
-        jobs[bench.group(1)] = (rule.group(1), int(threads.group(1)) if threads else 1,
-                                int(kv["mem_mb"]), int(kv["runtime"]))
-    return jobs
-
-
-#: Measured peaks must stay this far under the declared memory.
-MEM_MARGIN = 0.9
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("run", ["plain", "bundled"])
 def test_every_job_peaks_under_its_declared_memory(run, request):
@@ -975,54 +607,26 @@ def test_every_job_peaks_under_its_declared_memory(run, request):
 
 
 @pytest.mark.slow
-def test_sharded_graphs_give_the_tables_of_one_job(tmp_path, shared_dataset, plain):
-    """graph.shards = 3: three shard jobs per object and a gather, Snakemake's own
-    scatter/gather; the same grasps and graph statistics as the unsharded run."""
-    data = _subset_dataset(tmp_path, shared_dataset, ["box.obj", "box.queries.csv"])
-    ws = Workspace(tmp_path / "ws", dataset=data, graph={"shards": 3})
-    proc = ws.run()
-    assert proc.output.count("rule graph_shard:") == 3
-    want = pq.read_table(plain.table("grasps", "box")).to_pandas()
-    got = pq.read_table(ws.table("grasps", "box")).to_pandas()
-    assert len(got) > 0 and got.equals(want)
-    st = pq.read_table(ws.table("stats", "box")).to_pylist()[0]
-    ref = pq.read_table(plain.table("stats", "box")).to_pylist()[0]
-    assert {k: v for k, v in st.items() if k != "shards"} == {
-        k: v for k, v in ref.items() if k != "shards"}
-    assert st["shards"] == 3 and ref["shards"] == 1
-    # each shard's time, for a cluster user to multiply out
-    t = pq.read_table(ws.results / "timings" / "object=box" / "graph.parquet").to_pandas()
-    assert t["item"].tolist() == ["shard"] * 3 + ["gather", "total"]
-    assert t["id"].tolist()[:3] == [1, 2, 3]
-    # the shards are temporary; each job has its benchmark
-    assert not list((ws.results / "objects" / "box").glob("shards/*.npz"))
-    assert len(list((ws.results / "benchmarks" / "graph_shard" / "box").glob("*.tsv"))) == 3
+def test_report_embeds_every_figure_and_links_every_viewer(plain):
+    """``snakemake --report``: every figure the rules mark for the report is in it, as the
+    bytes of the file the run wrote, with its caption; the captions link every object's
+    3D viewer where the run wrote it."""
+    import base64
 
-
-@pytest.mark.slow
-def test_sharded_graph_through_the_local_cluster_profile(tmp_path, shared_dataset, plain):
-    """Every job its own detached process (profiles/local-cluster, the submit command a
-    cluster's would be), sharing nothing but files: the same grasps as one local job."""
-    data = _subset_dataset(tmp_path, shared_dataset, ["box.obj"])
-    ws = Workspace(tmp_path / "ws", dataset=data, graph={"shards": 2})
-    proc = ws.snakemake("--profile", REPO / "profiles" / "local-cluster",
-                        "--cluster-generic-submit-cmd", REPO / "workflow" / "scripts" /
-                        "local_submit.sh")
-    assert proc.returncode == 0, _tail(proc)
-    assert proc.output.count("rule graph_shard:") == 2 and "local-" in proc.output
-    got = pq.read_table(ws.table("grasps", "box")).to_pandas()
-    assert len(got) > 0 and got.equals(pq.read_table(plain.table("grasps", "box")).to_pandas())
-    assert pq.read_table(ws.table("stats", "box")).to_pylist()[0]["shards"] == 2
-
-
-@pytest.mark.slow
-def test_report_is_written(plain):
     report = plain.root / "report.html"
     proc = plain.snakemake("--report", report)
     assert proc.returncode == 0, _tail(proc)
     text = report.read_text(errors="replace")
-    assert len(text) > 10_000 and "overview" in text
-    # the captions link every object's 3D viewer where the run wrote it
+    m = re.search(r"var results = (\{.*?\});\s*</script>", text, re.S)
+    assert m, "no results in the report"
+    results = json.loads(m.group(1))
+    figures = {Path(p).relative_to(plain.results).as_posix(): r for p, r in results.items()}
+    assert sorted(figures) == sorted(["report/overview.png", "report/sweep.png"] +
+                                     [f"report/objects/{n}.png" for n in NAMES])
+    for rel, r in figures.items():
+        head, data = r["data_uri"].split(";base64,", 1)
+        assert head.startswith("data:image/png") and r["caption"], rel
+        assert base64.b64decode(data) == (plain.results / rel).read_bytes(), rel
     for name in NAMES + (POLYGON,):
         uri = (plain.results / "report" / "objects" / f"{name}.html").resolve().as_uri()
         assert uri in text, name
@@ -1038,238 +642,6 @@ def test_rerun_does_nothing(plain):
     again = plain.run()
     assert "Nothing to be done" in again.output
     assert _files(plain.results) == before  # not a single file rewritten
-
-
-# --------------------------------------------------------------------------- new object
-
-
-@pytest.mark.slow
-def test_adding_an_object_runs_only_its_jobs(tmp_path, shared_dataset):
-    data = _subset_dataset(tmp_path, shared_dataset, ["box.obj", "tet.off"])
-    ws = Workspace(tmp_path, dataset=data)
-    ws.run()
-    before = _files(ws.results)
-    shared = {"summary.parquet", "report/overview.png", "logs/summarise.log", "logs/overview.log",
-              "benchmarks/summarise.tsv", "benchmarks/overview.tsv", "report/sweep.png",
-              "logs/sweep_plot.log", "benchmarks/sweep_plot.tsv"}
-
-    shapes.mesh("capsule").export(str(data / "capsule.glb"))
-    dry = ws.snakemake("--dry-run")
-    assert dry.returncode == 0, _tail(dry)
-    assert _job_counts(dry.output) == {**{r: 1 for r in OBJECT_RULES}, "summarise": 1,
-                                       "overview": 1, "sweep_plot": 1, "viewer": 1,
-                                       "all": 1}, _tail(dry)
-    assert set(re.findall(r"wildcards: name=(\S+)", dry.output)) == {"capsule"}
-
-    ws.run()
-    after = _files(ws.results)
-    for rel, stat in before.items():
-        if rel not in shared:
-            assert after.get(rel) == stat, f"{rel} was rewritten"
-    rows = ws.summary()
-    assert sorted(rows) == ["box", "capsule", "tet"]
-    assert all(r["status"] == "ok" for r in rows.values())
-    for table in TABLES:
-        assert pq.read_table(ws.table(table, "capsule")).num_rows > 0, table
-    assert ws.snakemake("--dry-run").output.count("Nothing to be done") == 1
-
-
-# --------------------------------------------------------------------------- bad inputs
-
-
-def _write_corpus(folder):
-    write_box(folder / "good.ply")
-    (folder / "good.queries.csv").write_text("query,role,x\n0,start,1\n")  # malformed
-    (folder / "empty.obj").write_bytes(b"")
-    rng = np.random.default_rng(7)
-    (folder / "garbage.stl").write_bytes(rng.integers(0, 256, 3000, dtype=np.uint8).tobytes())
-    (folder / "nanvert.obj").write_text(
-        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv nan 0 1\nf 1 2 3\nf 1 4 2\nf 1 3 4\nf 2 4 3\n")
-    (folder / "open.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
-    np.savetxt(folder / "three.xyz", rng.normal(size=(3, 3)))
-    np.savetxt(folder / "sparse.xyz", rng.uniform(size=(30, 3)))  # no normals, far apart
-    write_tetrahedron(folder / "dup.obj")
-    write_box(folder / "dup.stl")
-    write_box(folder / "bad name.obj")
-
-
-# object -> (file, words of its reason)
-CORPUS = {
-    "empty": ("empty.obj", "empty file"),
-    "garbage": ("garbage.stl", "unreadable"),
-    "nanvert": ("nanvert.obj", "non-finite"),
-    "open": ("open.obj", "encloses no volume"),
-    "three": ("three.xyz", "too few points"),
-    "sparse": ("sparse.xyz", "too sparse"),
-}
-PROBLEMS = {"dup": ("dup.obj", "dup.stl"), "bad name": ("bad name.obj",)}
-
-
-@pytest.fixture(scope="module")
-def corpus(tmp_path_factory):
-    ws = Workspace(tmp_path_factory.mktemp("corpus"))
-    _write_corpus(ws.dataset)
-    ws.proc = ws.run()
-    return ws
-
-
-@pytest.mark.slow
-def test_bad_inputs_are_rejected_with_their_reason(corpus):
-    rows = corpus.summary()
-    assert sorted(rows) == sorted(["good", *CORPUS, *PROBLEMS])
-    assert rows["good"]["status"] == "ok" and rows["good"]["reason"] == ""
-    for name, (file, words) in CORPUS.items():
-        r = rows[name]
-        assert r["status"] == "rejected", r
-        assert words in r["reason"] and file in r["reason"], r
-        assert "\n" not in r["reason"]
-        assert r["n_grasps"] is None and r["contacts"] is None
-    for name, files in PROBLEMS.items():
-        r = rows[name]
-        assert r["status"] == "rejected" and all(f in r["reason"] for f in files), r
-    assert "share the name" in rows["dup"]["reason"]
-
-
-@pytest.mark.slow
-def test_bad_inputs_are_named_at_the_end_of_the_run(corpus):
-    err = corpus.proc.stderr
-    n_bad = len(CORPUS) + len(PROBLEMS)
-    assert f"1 object(s) processed, {n_bad} rejected" in err, _tail(corpus.proc)
-    for name in [*CORPUS, *PROBLEMS]:
-        assert f"rejected {name}: " in err, name
-
-
-@pytest.mark.slow
-def test_bad_inputs_leave_the_good_object_complete(corpus):
-    for table in TABLES:
-        assert pq.read_table(corpus.table(table, "good")).num_rows > 0, table
-    assert pq.read_table(corpus.table("contacts", "good")).num_rows == COUNT
-    # the malformed query file is noted; the random queries are answered
-    status = corpus.status("good")
-    assert status["status"] == "ok"
-    assert status["user_query_error"].startswith(str(corpus.dataset / "good.queries.csv"))
-    sources = [q["source"] for q in pq.read_table(corpus.table("queries", "good")).to_pylist()]
-    assert sources == ["random"] * QUERIES
-
-
-@pytest.mark.slow
-def test_rejected_objects_have_empty_valid_tables_and_no_temp_files(corpus):
-    for name in CORPUS:
-        for table in TABLES:
-            t = pq.read_table(corpus.table(table, name))
-            assert t.num_rows == 0, (name, table)
-            for col, typ in TYPES[table].items():
-                if table == "stats" and col not in t.schema.names:
-                    continue
-                assert t.schema.field(col).type == typ, (name, table, col)
-        assert corpus.status(name)["status"] == "rejected"
-        assert (corpus.results / "report" / "objects" / f"{name}.png").exists()
-    for name in PROBLEMS:  # no job runs for a name clash or a bad name
-        assert not (corpus.results / "objects" / name).exists()
-    assert _temp_files(corpus.results) == []
-    for rel in _parquet_files(corpus.results):
-        pq.read_table(corpus.results / rel)
-
-
-@pytest.mark.slow
-def test_a_graph_over_budget_is_rejected_before_it_starts_unless_shards_spread_it(tmp_path,
-                                                                                 box_dataset):
-    # 12 contacts: 495 subsets and up to 258 FC grasps, about 3.05e-6 core-hours (mostly
-    # their critical friction); a budget of 2e-6 h a job
-    ws = Workspace(tmp_path / "one", dataset=box_dataset,
-                   graph={"shards": 1, "max_gb": 16, "max_hours": 2e-6})
-    proc = ws.run()
-    row = ws.summary()["box"]
-    assert row["status"] == "rejected", row
-    assert row["reason"].startswith("contacts.count: 12 means 495 4-subsets"), row["reason"]
-    assert "graph.shards: 2 would spread it" in row["reason"], row["reason"]
-    assert ws.status("box", "sample")["status"] == "rejected"
-    assert pq.read_table(ws.table("grasps", "box")).num_rows == 0
-    assert "rejected box: contacts.count: 12" in proc.stderr
-    spread = Workspace(tmp_path / "two", dataset=box_dataset,
-                       graph={"shards": 2, "max_gb": 16, "max_hours": 2e-6})
-    spread.run()
-    assert spread.summary()["box"]["status"] == "ok"
-    assert pq.read_table(spread.table("grasps", "box")).num_rows > 0
-
-
-# --------------------------------------------------------------------------- executors
-
-
-@pytest.mark.slow
-def test_cluster_generic_executor_gives_identical_tables(tmp_path, shared_dataset, plain):
-    """Every job as its own detached process (sharing only files), same tables.
-
-    The plain run and this one use the same data and config in two results folders, so
-    this also checks that results repeat: every Parquet file but the ``timings`` holds
-    the same bytes, the summary too.
-    """
-    ws = Workspace(tmp_path, dataset=shared_dataset)
-    proc = ws.snakemake("--executor", "cluster-generic", "--cluster-generic-submit-cmd", SUBMIT,
-                        "--jobs", 2, "--seconds-between-status-checks", 1)
-    assert proc.returncode == 0, _tail(proc)
-    total = sum(_job_counts(proc.output).values())
-    submitted = re.findall(r"external jobid '(local-\d+)'", proc.output)
-    assert len(set(submitted)) == total - 1  # all but the target rule went through the script
-    _assert_same_tables(plain.results, ws.results)
-    summary = "summary.parquet"
-    assert (ws.results / summary).read_bytes() == (plain.results / summary).read_bytes()
-    # the times are all there is to tell the runs apart
-    timings = [p for p in _parquet_files(ws.results) if p.startswith("timings" + os.sep)]
-    assert timings == [p for p in _parquet_files(plain.results)
-                       if p.startswith("timings" + os.sep)]
-    assert len(timings) == 4 * len(NAMES) + 1  # 4 stages of a solid, 1 of a polygon
-    assert _temp_files(ws.results) == []
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM], ids=["SIGKILL", "SIGTERM"])
-def test_killed_run_resumes_and_completes(tmp_path, shared_dataset, plain, sig):
-    names = ["ball", "box"]
-    data = _subset_dataset(tmp_path, shared_dataset, ["ball.xyz", "box.obj", "box.queries.csv"])
-    ws = Workspace(tmp_path, dataset=data)
-    log = open(tmp_path / "killed.log", "w")
-    proc = subprocess.Popen(ws.command("--cores", 2), cwd=ws.root, stdout=log,
-                            stderr=subprocess.STDOUT, env=_env(), start_new_session=True)
-    try:
-        deadline = time.monotonic() + 300
-        while not list(ws.results.glob("contacts/object=*/part-0.parquet")):
-            assert proc.poll() is None, (tmp_path / "killed.log").read_text()[-3000:]
-            assert time.monotonic() < deadline, "no contacts table after 300 s"
-            time.sleep(0.05)
-        os.killpg(proc.pid, sig)  # snakemake and every job it started
-        proc.wait(timeout=60)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-        log.close()
-    assert proc.returncode != 0
-    assert not (ws.results / "summary.parquet").exists()  # killed midway
-
-    if sig == signal.SIGKILL:
-        # nothing could release the lock: Snakemake's documented recovery
-        assert ws.snakemake("--unlock").returncode == 0
-    ws.run()
-    rows = ws.summary()
-    assert sorted(rows) == names and all(r["status"] == "ok" for r in rows.values())
-    parquet = _parquet_files(ws.results)
-    # the tables, the summary, each object's graph statistics before the slides' columns,
-    # and its timings of 4 stages
-    assert len(parquet) == 1 + len(names) * (len(TABLES) + 1 + len(TIMING_ITEMS))
-    assert sum(p.endswith("graph_stats.parquet") for p in parquet) == len(names)
-    for rel in parquet:  # every file named *.parquet is a complete table
-        pq.read_table(ws.results / rel)
-    _assert_same_tables(plain.results, ws.results, names=names)
-    assert _summary_without_source(ws.results, names) == \
-        _summary_without_source(plain.results, names)
-    duckdb = pytest.importorskip("duckdb")
-    found = duckdb.sql(
-        f"SELECT object, count(*) FROM read_parquet('{ws.results}/queries/*/*.parquet', "
-        "hive_partitioning = true) GROUP BY object ORDER BY object").fetchall()
-    assert [o for o, _ in found] == names
-    dry = ws.snakemake("--dry-run")
-    assert "Nothing to be done" in dry.output, _tail(dry)
 
 
 # --------------------------------------------------------------------------- 3D viewer
@@ -1471,3 +843,4 @@ def test_bundled_viewer_in_a_headless_browser(bundled, tmp_path):
             assert errors == [] and leaving == [], (errors, leaving)
         finally:
             browser.close()
+
