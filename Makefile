@@ -6,12 +6,12 @@ PY      = $(VENV)/bin/python
 STAMP   = $(VENV)/.installed-stamp
 CORES  ?= 2
 
-.PHONY: run test test-fast bench bench-quick system-deps browser clean
+.PHONY: run test test-fast bench bench-quick system-deps browser test-system clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test]'
+	$(PY) -m pip install --quiet --no-compile -e '.[test]'
 	touch $(STAMP)
 
 # open3d needs libusb-1.0 from the system (Debian: libusb-1.0-0)
@@ -39,10 +39,25 @@ run: system-deps $(STAMP)
 	$(VENV)/bin/snakemake --cores $(CORES)
 	$(VENV)/bin/snakemake --cores $(CORES) --report results/report.html
 
+# what the tests need from the system, in one apt-get: libusb-1.0 and Chromium
+test-system:
+	@pkgs=""; \
+	ldconfig -p | grep -q 'libusb-1.0.so.0' || pkgs="$$pkgs libusb-1.0-0"; \
+	[ -x $(CHROMIUM) ] || pkgs="$$pkgs chromium"; \
+	if [ -n "$$pkgs" ]; then \
+	  if [ "$$(id -u)" = 0 ]; then \
+	    (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$pkgs) >/dev/null; \
+	  else \
+	    echo "the tests need$$pkgs: please run 'sudo apt-get install$$pkgs'"; exit 1; \
+	  fi; \
+	fi
+
 # two test processes, a test file in one of them (tests/conftest.py)
 XDIST = -n $(CORES) --dist loadfile --no-loadscope-reorder
 
-test: system-deps browser $(STAMP)
+# the system packages and the venv are installed side by side
+test:
+	$(MAKE) -j2 test-system $(STAMP)
 	$(PY) -m pytest $(XDIST)
 
 test-fast: system-deps $(STAMP)

@@ -18,7 +18,9 @@ force condition leaves (``cache=0``) against the default, on one equal share of 
 subsets (``--span-share``) of the largest case, in one process.
 
 ``--quick``: cases 40x1 and 40x2 with the workflow tests' small mesh and coarse CoACD
-(:data:`QUICK`), and a tenth of the subsets for the reference.
+(:data:`QUICK`), the shards on the local executor (each job of ``local-cluster`` starts a
+Snakemake of its own, 3 s apiece: most of a quick run; ``tests/test_executors.py`` runs
+that profile), and a tenth of the subsets for the reference.
 
 Usage::
 
@@ -51,7 +53,7 @@ QUICK = ["mesh={target_faces: 200}",
          "segment={resolution: 100, preprocess_resolution: 10, facet_faces: 16}"]
 
 
-def run_case(root, n, shards, extra=()):
+def run_case(root, n, shards, extra=(), cluster=True):
     """The user's command for one case; its figures."""
     data = os.path.join(root, "data")
     os.makedirs(data, exist_ok=True)
@@ -65,8 +67,10 @@ def run_case(root, n, shards, extra=()):
     cmd = [snakemake, *targets, "--cores", "2", "--config", f"dataset={data}",
            f"results={results}", f"contacts={{count: {n}}}", f"graph={{shards: {shards}}}",
            *extra]
-    if shards > 1:
+    if shards > 1 and cluster:
         cmd += ["--profile", "profiles/local-cluster", "--set-threads", "graph_shard=1"]
+    elif shards > 1:
+        cmd += ["--set-threads", "graph_shard=1"]
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                           text=True)
@@ -158,7 +162,7 @@ def main():
     cases = [tuple(int(x) for x in c.split("x")) for c in a.cases.split(",")]
     out = []
     for n, shards in cases:
-        fig = run_case(a.root, n, shards, QUICK if a.quick else ())
+        fig = run_case(a.root, n, shards, QUICK if a.quick else (), cluster=not a.quick)
         whole = [c for c in out if c["contacts"] == n and c["shards"] == 1]
         if shards > 1 and whole:
             fig["same_tables_as_" + whole[0]["case"]] = same_tables(whole[0]["results"],

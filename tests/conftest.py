@@ -39,13 +39,14 @@ def pytest_configure(config):
     if os.environ.get("REGRASP_WARM", "1") == "0":
         return
     t0 = time.perf_counter()
-    procs = [subprocess.Popen([sys.executable, str(HERE / "warm.py"), part],
+    groups = (("solid",), ("discrete", "polygon"))
+    procs = [subprocess.Popen([sys.executable, str(HERE / "warm.py"), *parts],
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-             for part in ("discrete", "continuous")]
-    for part, proc in zip(("discrete", "continuous"), procs):
+             for parts in groups]
+    for parts, proc in zip(groups, procs):
         out, _ = proc.communicate()
         if proc.returncode != 0:
-            raise pytest.UsageError(f"tests/warm.py {part} failed:\n{out[-4000:]}")
+            raise pytest.UsageError(f"tests/warm.py {' '.join(parts)} failed:\n{out[-4000:]}")
     config._regrasp_warm_seconds = time.perf_counter() - t0
 
 

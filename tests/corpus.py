@@ -152,13 +152,13 @@ def _facet_rows(qid=0):
 
 #: The cases of the workflow run: one of each kind of rejection (a mesh's bytes, its
 #: numbers, its shape, a cloud, a polygon, a reference out of the folder); of the odd but
-#: valid ones, a file of two bodies, the boxes in odd units, the 2 M-face sphere and the
-#: files that reference others; every name problem; a box with bad query files of both
-#: kinds. The others differ from these only in what their first stage reads, which the
+#: valid ones, a file of two bodies, the boxes in odd units, the 2 M-face sphere and an
+#: OBJ that references a file out of the folder; every name problem; a box with bad query
+#: files of both kinds. The others differ from these only in what their first stage reads, which the
 #: in-process checks cover.
 WORKFLOW = {"good_box", "random_stl", "nan_stl", "one_triangle", "three_points", "bowtie",
             "gltf_buffer_outside", "svg_entity", "two_bodies", "huge_coordinates", "tiny",
-            "two_million_faces", "mtllib_outside", "gltf_buffer_inside", "queries_both",
+            "two_million_faces", "mtllib_outside", "queries_both",
             "twin", "with space", "tasse_café", ".hidden"}
 
 

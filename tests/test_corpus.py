@@ -32,9 +32,11 @@ RUN = {n: c for n, c in CASES.items() if c["workflow"]}
 #: Read only by the workflow run: its load alone takes half a minute.
 HEAVY = {"two_million_faces"}
 #: Odd files of the box itself -> a case of the workflow run whose file holds the same
-#: numbers (an OBJ's full digits, a glTF's float32): their loaded surfaces are the same.
+#: numbers (an OBJ's full digits; a glTF's float32, an STL's): their loaded surfaces are
+#: the same.
 SAME_BOX = {"obj_index_negative": "mtllib_outside", "inverted": "mtllib_outside",
-            "mtllib_absolute": "mtllib_outside", "gltf_image_outside": "gltf_buffer_inside"}
+            "mtllib_absolute": "mtllib_outside", "gltf_image_outside": "good_box",
+            "gltf_buffer_inside": "good_box"}
 
 AUDIT = '''
 import os, sys

@@ -2,7 +2,7 @@
 
 One run serves most tests here: the box (with its user query) through
 ``profiles/local-cluster`` (the cluster-generic executor and a submit script, so every job
-is its own detached process sharing nothing but files, as on a cluster), its graph in 3
+is its own detached process sharing nothing but files, as on a cluster), its graph in 2
 shard jobs and a gather, under a time budget that one graph job would exceed. Its tables
 must be those of the shared ``plain`` run, which had one graph job and the local executor.
 A second, short run shows the budget rejecting the box when it has one graph job.
@@ -19,7 +19,7 @@ from _workflow import (REPO, SUBMIT, TABLES, Workspace, _contents, _job_counts, 
 # 12 contacts: 495 subsets and up to 258 FC grasps, about 3.05e-6 core-hours (mostly their
 # critical friction); a budget of 2e-6 h a job
 BUDGET = {"max_gb": 16, "max_hours": 2e-6}
-SHARDS = 3
+SHARDS = 2
 
 
 @pytest.fixture(scope="module")
@@ -51,7 +51,7 @@ def test_shards_under_the_budget_give_the_tables_of_one_local_job(cluster, plain
         want, got = plain.table(table, "box"), cluster.table(table, "box")
         if table == "stats":
             a, b = pq.read_table(want).to_pylist(), pq.read_table(got).to_pylist()
-            assert [r.pop("shards") for r in a] == [1] and [r.pop("shards") for r in b] == [3]
+            assert [r.pop("shards") for r in a] == [1] and [r.pop("shards") for r in b] == [SHARDS]
             assert a == b
         else:
             assert _contents(got) == _contents(want), table

@@ -659,6 +659,28 @@ def _xyz(cols):
     return np.array(cols, dtype=float).T.reshape(-1, 3)
 
 
+def _page_tolerance(results, name):
+    """How far a page's coordinates may be from the tables': it keeps
+    ``viewer.render.DIGITS`` significant digits of the scene's largest coordinate (the
+    surfaces, contacts and plans), not of each coordinate."""
+    import trimesh
+
+    from regrasp.viewer import render
+
+    obj = results / "objects" / name
+    coords = [np.asarray(trimesh.load(obj / f, process=False).vertices).ravel()
+              for f in ("decimated.ply", "coarse.ply") if (obj / f).exists()]
+    for table, cols in (("contacts", ("x", "y", "z")), ("facets", ("vertices",)),
+                        ("facet_plans", ("positions",))):
+        path = results / table / f"object={name}" / "part-0.parquet"
+        if path.exists():
+            t = pq.read_table(path).to_pydict()
+            coords += [np.asarray(np.concatenate([np.ravel(v) for v in t[c]]) if t[c] else [],
+                                  dtype=float) for c in cols]
+    size = max(float(np.abs(c).max()) for c in coords if len(c))
+    return 10.0 ** -(render.DIGITS - math.ceil(math.log10(size)))
+
+
 def _check_viewer(results, name):
     """A viewer page against its object's tables: every discrete plan's fingers at every
     step are the contacts of the plan's grasp, a switch's landing and lifting fingers are
@@ -704,13 +726,14 @@ def _check_viewer(results, name):
     table = results / "facet_plans" / f"object={name}" / "part-0.parquet"
     rows = pq.read_table(table).to_pandas()
     assert len(plans["coarse"]) == rows["query"].nunique()
+    tol = _page_tolerance(results, name)
     for plan, (q, steps) in zip(plans["coarse"], rows.groupby("query", sort=True)):
         steps = steps.sort_values("step").to_dict("records")
         assert len(plan["steps"]) == len(steps)
         for got, want in zip(plan["steps"], steps):
             pos = np.asarray(want["positions"], dtype=float).reshape(len(want["facets"]), -1)
             pos = np.column_stack([pos, np.zeros((len(pos), 3 - pos.shape[1]))])
-            assert np.allclose(_xyz(got["fingers"]), pos, atol=1e-6 * np.abs(pos).max())
+            assert np.allclose(_xyz(got["fingers"]), pos, atol=tol)
             assert (got["land"] != [[], [], []]) == (want["action"] == "switch")
     return len(data["plans"])
 

@@ -1,10 +1,11 @@
 """Compile (or load from the cache) the kernels the test suite calls, before it starts.
 
-``python tests/warm.py discrete`` runs the discrete chain's stages in this process on a
-box of 12 contacts (graph, critical friction, slides, plans with slides); ``continuous``
-runs the continuous graph on the box's facets and on an L-shaped polygon. The two parts
-call disjoint kernels, so two processes compile them at once. ``tests/conftest.py`` runs
-both before any test process starts; with a warm cache each takes a few seconds.
+``python tests/warm.py PART...`` runs, in this process: ``discrete``, the discrete chain's
+stages on a box of 12 contacts (graph, critical friction, slides, plans with slides);
+``solid``, the continuous graph on the box's facets; ``polygon``, the continuous graph of
+an L-shaped polygon (its 2D kernels). ``tests/conftest.py`` runs ``solid`` in one process
+and ``discrete polygon`` in another (about as long on a cold cache: 2 to 2.5 minutes)
+before any test process starts; with a warm cache each takes a few seconds.
 """
 
 import sys
@@ -37,19 +38,25 @@ def discrete(d):
         _ok(p[name])
 
 
-def continuous(d):
+def solid(d):
     cfg = _stages.config()
     _ok(_stages.continuous(_stages.surface(d, _box(d), cfg), cfg)["status"])
+
+
+def polygon(d):
     poly = d / "L.wkt"
     poly.write_text("POLYGON ((0 0, 2 0, 2 1, 1 1, 1 2, 0 2, 0 0))")
-    _ok(_stages.continuous({"src": str(poly)}, cfg, folder=d)["status"])
+    _ok(_stages.continuous({"src": str(poly)}, _stages.config(), folder=d)["status"])
 
+
+PARTS = {"discrete": discrete, "solid": solid, "polygon": polygon}
 
 if __name__ == "__main__":
-    part = sys.argv[1] if len(sys.argv) == 2 else ""
-    if part not in ("discrete", "continuous"):
-        sys.exit("usage: python tests/warm.py discrete|continuous")
-    t0 = time.perf_counter()
-    with tempfile.TemporaryDirectory(prefix="regrasp-warm-") as d:
-        globals()[part](Path(d))
-    print(f"{part}: {time.perf_counter() - t0:.1f} s")
+    parts = sys.argv[1:]
+    if not parts or not set(parts) <= set(PARTS):
+        sys.exit(f"usage: python tests/warm.py {{{'|'.join(PARTS)}}}...")
+    for part in parts:
+        t0 = time.perf_counter()
+        with tempfile.TemporaryDirectory(prefix="regrasp-warm-") as d:
+            PARTS[part](Path(d))
+        print(f"{part}: {time.perf_counter() - t0:.1f} s", flush=True)
