@@ -96,9 +96,10 @@ def _job_processes(pid):
     return out
 
 
-def _kill_at(ws, log, how, n, while_locked=None):
-    """Run ``ws`` and kill it once its log shows the ``n``-th job start: the whole run
-    (``how`` a signal) or, for ``how == "job"``, a job process running then (SIGKILL).
+def _kill_at(ws, log, how, at, while_locked=None):
+    """Run ``ws`` and kill it at a job boundary its log shows: the ``at``-th job start (an
+    int) or the start of a job of the rule ``at``. ``how`` is a signal for the whole run,
+    or ``"job"``: SIGKILL the job process then running (of rule ``at``, if named).
     ``while_locked()`` is called once the run holds the folder's lock, with the run
     paused (SIGSTOP) until it returns. Returns (what was killed or None when the run
     ended first, the return code, the rules started before the kill)."""
@@ -119,7 +120,7 @@ def _kill_at(ws, log, how, n, while_locked=None):
                     os.killpg(run.pid, signal.SIGCONT)
                 while_locked = None
             started = _START.findall(log.read_text(errors="replace"))
-            if len(started) >= n:
+            if len(started) >= at if isinstance(at, int) else at in started:
                 if how != "job":
                     os.killpg(run.pid, how)
                     killed = f"the run ({signal.Signals(how).name})"
@@ -127,6 +128,8 @@ def _kill_at(ws, log, how, n, while_locked=None):
                     for victim in sorted(_job_processes(run.pid), key=lambda p: p.pid):
                         try:
                             name = victim.cmdline()[-1]
+                            if isinstance(at, str) and not name.endswith(f".{at}.py"):
+                                continue
                             victim.kill()
                             killed = f"job {os.path.basename(name)}"
                             break
@@ -141,11 +144,13 @@ def _kill_at(ws, log, how, n, while_locked=None):
     return killed, run.returncode, started
 
 
-#: The kills, in turn: (how, at the n-th job start of that run). The first comes before
-#: the full disk, among the first loads; the others after it, when what is left is the
-#: box's chain from its graph on (about ten jobs, one after another but for its picture
-#: and viewer): each kill costs at most n of them, so every run still has jobs to kill.
-KILLS = [(signal.SIGTERM, 2), (signal.SIGKILL, 1), ("job", 2), ("job", 2)]
+#: The kills, in turn: (how, at which job start of that run). The first comes before the
+#: full disk, at the second job start (among the first loads); the others after it, when
+#: what is left is the box's chain from its graph on, one job after another: the whole run
+#: SIGKILLed as the graph starts, then the slides job and the plan job SIGKILLed as each
+#: starts (the workflow profile's keep-going lets the rest run). Each has its moment
+#: whatever the machine's speed.
+KILLS = [(signal.SIGTERM, 2), (signal.SIGKILL, "graph"), ("job", "slides"), ("job", "plan")]
 
 
 @pytest.fixture(scope="module")
