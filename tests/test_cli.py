@@ -172,6 +172,8 @@ def lshape_split_dir(graph_dir, tmp_path):
 # graph
 
 
+# slow: over 10 s (fast suite under 3 minutes); CI runs it
+@pytest.mark.slow
 @pytest.mark.parametrize("kind, mu, cone_edges", [
     ("box", 0.5, 8),
     ("box", 0.5, 3),

@@ -159,6 +159,8 @@ def test_invariance_under_rigid_motion_and_scale(name):
         assert np.allclose(d0, d1, atol=1e-9)
 
 
+# slow: over 10 s (fast suite under 3 minutes); CI runs it
+@pytest.mark.slow
 def test_general_rotation_changes_only_the_pyramid_orientation():
     # with many cone edges the pyramid's orientation hardly matters: verdicts
     # of grasps clear of the boundary survive any rotation

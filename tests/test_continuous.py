@@ -609,6 +609,8 @@ def _recount_coverage(g, samples, seed):
     return fc, claimed
 
 
+# slow: over 10 s (fast suite under 3 minutes); CI runs it
+@pytest.mark.slow
 def test_cube_coverage(graphs):
     g = graphs["cube"]
     cov = C.coverage(g, samples=3000, seed=0)
@@ -641,6 +643,8 @@ def test_no_false_claims_on_ten_thousand_samples_of_a_random_polyhedron():
     assert cov["covered"] > cov["contained"]  # own pieces and hops hold more
 
 
+# slow: over 10 s (fast suite under 3 minutes); CI runs it
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["cube", "ico"])
 def test_solid_coverage_floor_from_the_own_piece_guarantee(graphs, name):
     # a grasp whose own piece (its most robust stress) holds the centre of a
