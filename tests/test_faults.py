@@ -1,8 +1,9 @@
 """Faults during a run: a read-only or full results folder, two runs at once, killed runs
 and jobs, and an object added to the finished run.
 
-One workspace (the shared dataset's four objects) goes through every fault in turn, each
-run resuming what the one before left, for about one full run's cost:
+One workspace (the shared dataset's objects but the tetrahedron) goes through every fault
+in turn, each run resuming what the one before left, and the tetrahedron is then added, so
+that the whole costs about one full run:
 
 1. a read-only results folder: nothing is written;
 2. a second run started while a first holds the folder is refused; the first is then
@@ -12,9 +13,9 @@ run resuming what the one before left, for about one full run's cost:
 4. the box's chain, what is left, killed at its job boundaries: the whole run SIGKILLed
    (then ``--unlock``, Snakemake's documented recovery), then single jobs SIGKILLed,
    twice;
-5. a last run, which must end with the tables of the shared uninterrupted run
-   (``plain``), byte for byte, and nothing half-written on the way;
-6. a new object dropped into the dataset: only its jobs run.
+5. a last run, which leaves nothing half-written on the way;
+6. the tetrahedron dropped into the dataset: only its jobs run, and every table of the
+   four objects is then the shared uninterrupted run's (``plain``), byte for byte.
 
 The kill moments are job boundaries read from the run's log (the n-th job to start), not
 clock times, so the number of kills does not depend on the machine's speed. The disk
@@ -153,12 +154,17 @@ def _kill_at(ws, log, how, at, while_locked=None):
 KILLS = [(signal.SIGTERM, 2), (signal.SIGKILL, "graph"), ("job", "slides"), ("job", "plan")]
 
 
+#: The object added to the dataset once the faults are over (step 6).
+ADDED = "tet"
+
+
 @pytest.fixture(scope="module")
 def faults(tmp_path_factory, shared_dataset):
     """The shared dataset through every fault in turn; ``ws.seen`` holds what each step
     left, read at its moment."""
     root = tmp_path_factory.mktemp("faults")
-    data = _subset_dataset(root, shared_dataset, sorted(p.name for p in shared_dataset.iterdir()))
+    data = _subset_dataset(root, shared_dataset, sorted(
+        p.name for p in shared_dataset.iterdir() if not p.name.startswith(f"{ADDED}.")))
     ws = Workspace(root / "ws", dataset=data)
     seen = ws.seen = {}
 
@@ -193,7 +199,9 @@ def faults(tmp_path_factory, shared_dataset):
         box_grasps=ws.table("grasps", "box").exists(),
         box_graph_status=(ws.results / "objects" / "box" / "graph.json").exists(),
         other_grasps={n: pq.read_table(ws.table("grasps", n)).num_rows
-                      for n in ("ball", "tet") if ws.table("grasps", n).exists()},
+                      for n in NAMES if n != "box" and ws.table("grasps", n).exists()},
+        polygon_nodes=(pq.read_table(ws.table("facet_nodes", POLYGON)).num_rows
+                       if ws.table("facet_nodes", POLYGON).exists() else 0),
         temp=_temp_files(ws.results), readable=_readable(ws))
 
     # 4. the box's chain killed
@@ -202,7 +210,16 @@ def faults(tmp_path_factory, shared_dataset):
 
     # 5. the last run
     ws.proc = ws.run()
-    seen["finished"] = _files(ws.results)
+    before = _files(ws.results)
+    seen["finished"] = dict(rows=ws.summary(), readable=_readable(ws),
+                            temp=_temp_files(ws.results))
+
+    # 6. an object added
+    for src in shared_dataset.glob(f"{ADDED}.*"):
+        (ws.dataset / src.name).write_bytes(src.read_bytes())
+    dry = ws.snakemake("--dry-run")
+    ws.proc = ws.run()
+    seen["added"] = dict(before=before, dry=dry, after=_files(ws.results))
     return ws
 
 
@@ -227,8 +244,9 @@ def test_a_full_disk_fails_the_job_and_names_the_file(faults):
     # the object is not rejected for it: nothing of its graph stands; the other objects'
     # graphs do
     assert not s["box_grasps"] and not s["box_graph_status"]
-    assert sorted(s["other_grasps"]) == ["ball", "tet"], s
+    assert sorted(s["other_grasps"]) == ["ball"], s
     assert all(k > 0 for k in s["other_grasps"].values()), s
+    assert s["polygon_nodes"] > 0, s
     assert s["temp"] == [] and s["readable"]
 
 
@@ -258,9 +276,14 @@ def test_every_kill_fails_the_run_and_leaves_nothing_half_written(faults):
 
 @pytest.mark.slow
 def test_after_every_fault_the_tables_are_the_bytes_of_an_uninterrupted_run(faults, plain):
-    """Every table (times aside) is the same bytes as the plain run's, and the summary the
-    same rows but for the data folder; every file named *.parquet is a complete table; a
-    dry run then has nothing to do."""
+    """Once the tetrahedron is added, every table (times aside) is the same bytes as the
+    plain run's, and the summary the same rows but for the data folder; every file named
+    *.parquet is a complete table, at the end of the faults and after the addition; a dry
+    run then has nothing to do."""
+    done = faults.seen["finished"]
+    assert sorted(done["rows"]) == sorted(n for n in list(NAMES) + [POLYGON] if n != ADDED)
+    assert all(r["status"] == "ok" for r in done["rows"].values()), done["rows"]
+    assert done["readable"] and done["temp"] == []
     names = list(NAMES) + [POLYGON]
     _assert_same_tables(plain.results, faults.results)
     assert _summary_without_source(faults.results, names) == \
@@ -290,31 +313,21 @@ def test_after_every_fault_the_tables_are_the_bytes_of_an_uninterrupted_run(faul
 
 @pytest.mark.slow
 def test_adding_an_object_runs_only_its_jobs(faults):
-    """A second box dropped into the finished run's dataset: the dry run lists only its
-    jobs and the shared ones, and the run rewrites nothing of the other objects."""
-    import trimesh
-
-    ws = faults
-    before = faults.seen["finished"]
-    assert _files(ws.results) == before  # the earlier tests only read
+    """The tetrahedron dropped into the finished run's dataset: the dry run lists only its
+    jobs and the shared ones, and the run rewrites nothing of the other objects (that its
+    tables are the plain run's is checked above)."""
+    added = faults.seen["added"]
     shared = {"summary.parquet", "report/overview.png", "logs/summarise.log", "logs/overview.log",
               "benchmarks/summarise.tsv", "benchmarks/overview.tsv", "report/sweep.png",
               "logs/sweep_plot.log", "benchmarks/sweep_plot.tsv"}
-    trimesh.creation.box((1.5, 1.0, 0.5)).export(str(ws.dataset / "slab.stl"))
-    dry = ws.snakemake("--dry-run")
+    dry = added["dry"]
     assert dry.returncode == 0, _tail(dry)
     assert _job_counts(dry.output) == {**{r: 1 for r in OBJECT_RULES}, "summarise": 1,
                                        "overview": 1, "sweep_plot": 1, "viewer": 1,
                                        "all": 1}, _tail(dry)
-    assert set(re.findall(r"wildcards: name=(\S+)", dry.output)) == {"slab"}
-    ws.run()
-    after = _files(ws.results)
-    for rel, stat in before.items():
+    assert set(re.findall(r"wildcards: name=(\S+)", dry.output)) == {ADDED}
+    for rel, stat in added["before"].items():
         if rel not in shared:
-            assert after.get(rel) == stat, f"{rel} was rewritten"
-    rows = ws.summary()
-    assert sorted(rows) == sorted(list(NAMES) + [POLYGON, "slab"])
-    assert all(r["status"] == "ok" for r in rows.values())
-    for table in TABLES:
-        assert pq.read_table(ws.table(table, "slab")).num_rows > 0, table
-    assert ws.snakemake("--dry-run").output.count("Nothing to be done") == 1
+            assert added["after"].get(rel) == stat, f"{rel} was rewritten"
+    assert any(rel.startswith(f"grasps/object={ADDED}/") for rel in added["after"])
+    assert not any(f"={ADDED}/" in rel or f"/{ADDED}/" in rel for rel in added["before"])

@@ -389,6 +389,37 @@ def test_decimate_falls_back_to_input():
         M.decimate(trimesh.Trimesh(box.vertices, box.faces[:-1], process=False), 6)
 
 
+
+def test_a_dense_mesh_is_collapsed_by_fast_simplification_first(monkeypatch):
+    """Above ``PREPASS_FACES`` faces, open3d starts from fast-simplification's collapse
+    (here of the banana's 16,384 faces to 4,000): the result is as close to the surface as
+    open3d's alone. A pre-pass that opens the mesh is not used: the result is then open3d's
+    from the input, exactly."""
+    import fast_simplification
+
+    from regrasp.mesh import decimation
+
+    src = M.load_object(ycb_path("011_banana")).mesh
+    direct, direct_note = M.decimate(src, 1000)
+    assert "fast-simplification" not in direct_note
+    monkeypatch.setattr(decimation, "PREPASS_FACES", 4000)
+    out, note = M.decimate(src, 1000)
+    assert note.startswith("decimated 16384 ->") and "from 4000 faces of fast-simplification" in note
+    assert abs(len(out.faces) - 1000) <= 50
+    assert out.is_watertight and out.is_winding_consistent and out.body_count == 1
+    assert out.volume == pytest.approx(src.volume, rel=0.03)
+    diag = np.linalg.norm(src.extents)
+    _, d_out, _ = trimesh.proximity.closest_point(src, out.vertices)
+    assert d_out.max() < 0.01 * diag
+    # a pre-pass whose result is open is dropped
+    simplify = fast_simplification.simplify
+    monkeypatch.setattr(fast_simplification, "simplify",
+                        lambda *a, **k: (lambda v, f: (v, f[:-1]))(*simplify(*a, **k)))
+    out, note = M.decimate(src, 1000)
+    assert note == direct_note
+    np.testing.assert_array_equal(out.faces, direct.faces)
+    np.testing.assert_array_equal(out.vertices, direct.vertices)
+
 # ---------------------------------------------------------------- convex parts
 
 
