@@ -8,10 +8,14 @@ CORES  ?= 2
 
 .PHONY: run test test-fast bench bench-quick system-deps browser test-system clean
 
+# uv installs the same pinned packages as pip, in 30 s where pip takes 77 (both with empty
+# caches, this machine); it compiles their bytecode, which pip does by default and which
+# every job would redo otherwise. pip is the fallback.
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test]'
+	($(PY) -m pip install --quiet uv && \
+	  $(VENV)/bin/uv pip install --quiet --python $(PY) --compile-bytecode -e '.[test]') || \
+	  ($(PY) -m pip install --quiet --upgrade pip && $(PY) -m pip install --quiet -e '.[test]')
 	touch $(STAMP)
 
 # open3d needs libusb-1.0 from the system (Debian: libusb-1.0-0)
