@@ -22,7 +22,7 @@ def ycb_mesh(name="011_banana"):
 
 def real_contacts(n, name="011_banana", seed=1):
     """``n`` contacts with inward normals on a YCB object, and the file name."""
-    from regrasp import shapes
+    from regrasp.geometry import shapes
 
     mesh, fname = ycb_mesh(name)
     points, normals, _ = shapes.sample_mesh(mesh, n, seed=seed)

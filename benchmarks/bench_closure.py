@@ -100,7 +100,8 @@ def main():
 
     import numba
 
-    from regrasp import closure, contact, shapes
+    from regrasp.grasp import closure, contact
+    from regrasp.geometry import shapes
     from regrasp.kernels import closure as _kernel
 
     points, normals, fname = real_contacts(args.contacts, args.object)

@@ -85,7 +85,7 @@ def prism(facets):
 
 def elements(m):
     from regrasp import continuous as C
-    from regrasp import mesh
+    from regrasp.geometry import mesh
 
     f = mesh.planar_facets(m)
     return C.facet_elements(f.normals, f.polygons)
@@ -93,7 +93,7 @@ def elements(m):
 
 def margin_grasps(g, count, seed):
     """``count`` grasps on random tuples that are FC even with 0.9 mu: (elements, u)."""
-    from regrasp import closure, contact
+    from regrasp.grasp import closure, contact
     from regrasp.continuous.elements import _sample_region
 
     el = g.elements
@@ -118,7 +118,7 @@ def margin_grasps(g, count, seed):
 
 def user_queries(g, reach, count, seed):
     """Located and answered shares of margin grasps, and wrong answers."""
-    from regrasp import slide
+    from regrasp.continuous import plans as slide
     from regrasp import continuous as C
 
     els, u = margin_grasps(g, count, seed)

@@ -24,7 +24,9 @@ SWEEP = (0.1, 0.2, 0.3, 0.4)
 
 
 def one(n, check, obj):
-    from regrasp import closure, contact, friction, switching
+    from regrasp.discrete import friction
+    from regrasp.grasp import closure, contact
+    from regrasp.discrete import switching
 
     points, normals, fname = real_contacts(n, obj)
     small = switching.SwitchingGraph.from_contacts(points[:12], normals[:12])

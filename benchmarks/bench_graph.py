@@ -25,7 +25,7 @@ from _common import Parser, real_contacts  # noqa: E402
 def one(n, queries, obj):
     import resource
 
-    from regrasp import search, switching
+    from regrasp.discrete import search, switching
 
     points, normals, fname = real_contacts(n, obj)
     # warm the compiled kernels (loads the on-disk cache; compiles on a first run)

@@ -130,7 +130,8 @@ def same_tables(a, b):
 def reference(results, share):
     """LP on every subset the force condition leaves (cache=0) against the default, on
     one share of the subsets of a case's contacts, in this process."""
-    from regrasp import switching, tables
+    from regrasp.discrete import switching
+    from regrasp.pipeline.io import tables
 
     points, normals, center, radius = tables.read_contacts(
         f"{results}/contacts/object={OBJECT}/part-0.parquet")

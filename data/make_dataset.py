@@ -11,7 +11,8 @@ import os
 import numpy as np
 import trimesh
 
-from regrasp import datasets, mesh, shapes
+from regrasp import datasets
+from regrasp.geometry import mesh, shapes
 
 OUT = os.path.join(os.path.dirname(__file__), "objects")
 os.makedirs(OUT, exist_ok=True)
@@ -29,7 +30,7 @@ np.savetxt(os.path.join(OUT, "018_plum_scan.xyz"), np.hstack([pts, nrm]), fmt="%
 # generated shapes
 shapes.mesh("torus").export(os.path.join(OUT, "torus.obj"))
 shapes.mesh("capsule").export(os.path.join(OUT, "capsule.off"))
-datasets.lshape_prism().export(os.path.join(OUT, "lprism.glb"))
+shapes.lshape_prism().export(os.path.join(OUT, "lprism.glb"))
 
 # 2D objects (polygons, 3 fingers + 1): an L-shaped plate (WKT) and a cam (SVG)
 with open(os.path.join(OUT, "lplate.wkt"), "w") as f:

@@ -41,7 +41,7 @@ def status(path):
 
 def surface(folder, src, cfg):
     """load, decimate and segment ``src`` into ``folder``: the paths of their outputs."""
-    from regrasp.stages import decimate, load, segment
+    from regrasp.pipeline.stages import decimate, load, segment
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -64,7 +64,7 @@ def discrete(p, cfg, user_queries=None, tag=""):
     """sample, graph, slides and plan after :func:`surface`'s ``p`` (updated and returned).
     With a ``tag``, only the plan again, on the earlier stages' outputs, into files named
     with the tag: the plan's output paths."""
-    from regrasp.stages import graph, plan, sample, slides
+    from regrasp.pipeline.stages import graph, plan, sample, slides
 
     folder = Path(p["loaded.ply"]).parent
     if not tag:
@@ -100,7 +100,7 @@ def continuous(p, cfg, user_queries=None, tag="", folder=None):
     """The continuous graph after :func:`surface`'s ``p`` (a 3D object), or of a polygon
     file when ``p`` is just ``{"src": path}`` (then ``folder`` is where its outputs go);
     their paths, ``tag`` in their names."""
-    from regrasp.stages import continuous as stage
+    from regrasp.pipeline.stages import continuous as stage
 
     folder = Path(folder) if folder is not None else Path(p["loaded.ply"]).parent
     polygon = "segment.json" not in p

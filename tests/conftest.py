@@ -66,7 +66,7 @@ def pytest_terminal_summary(terminalreporter, config):
 #: when it is done with one, so a long file must not come last (the others keep their
 #: alphabetical order after these).
 LONGEST_FIRST = ("test_corpus.py", "test_faults.py", "test_workflow.py", "test_benchmarks.py",
-                 "test_continuous.py", "test_executors.py", "test_stages.py", "test_sliding.py",
+                 "test_continuous.py", "test_executors.py", "test_stages.py", "test_slides.py",
                  "test_cli.py", "test_mesh.py", "test_closure.py")
 
 

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import pytest
 
-from regrasp import shapes
+from regrasp.geometry import shapes
 
 REPO = Path(__file__).resolve().parents[1]
 BENCHMARKS = sorted((REPO / "benchmarks").glob("bench_*.py"))

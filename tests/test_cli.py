@@ -18,7 +18,10 @@ import pytest
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components, shortest_path
 
-from regrasp import cli, closure, constants, contact, shapes, tables
+from regrasp import cli, constants
+from regrasp.grasp import closure, contact
+from regrasp.geometry import shapes
+from regrasp.pipeline.io import tables
 
 GRASPS_TYPES = {"grasp": pa.int64(), "points": pa.list_(pa.int32()),
                 "component": pa.int32(), "score": pa.float64(), "mu_min": pa.float64()}
@@ -705,8 +708,8 @@ def test_plan_with_slides_on_the_mesh(tmp_path, capsys):
     """``regrasp plan --mesh``: plans that slide on the mesh, with their samples."""
     import trimesh
 
-    from regrasp import tables
-    from regrasp.mesh import sample_contacts
+    from regrasp.pipeline.io import tables
+    from regrasp.geometry.mesh import sample_contacts
 
     m = trimesh.creation.icosphere(subdivisions=3)
     m.apply_scale([1.0, 0.8, 0.6])

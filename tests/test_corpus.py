@@ -24,7 +24,8 @@ import _stages
 import corpus
 from _workflow import (MEM_MARGIN, POLYGON_TABLES, TABLES, TYPES, Workspace, _contents,
                        _declared, _parquet_files, _tail, _temp_files)
-from regrasp import discovery, formats, mesh, polygon
+from regrasp.pipeline import discovery
+from regrasp.geometry import formats, mesh, polygon
 from regrasp.errors import ObjectError, PolygonError
 
 CASES = {c["name"]: c for c in corpus.cases()}
@@ -77,7 +78,7 @@ def good_box(tmp_path_factory, written):
 def _first_stage(path, out):
     """The status of the stage that reads an object file: load, or for a polygon the
     continuous graph (its only stage)."""
-    from regrasp.stages import load
+    from regrasp.pipeline.stages import load
 
     out.mkdir(parents=True, exist_ok=True)
     if formats.is_polygon(path):

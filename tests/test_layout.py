@@ -9,16 +9,22 @@ import pytest
 REPO = pathlib.Path(__file__).resolve().parents[1]
 PKG = REPO / "src" / "regrasp"
 
-#: docs/design.md §4: a module may import its own layer and the layers below.
+#: docs/design.md §4: a package may import its own layer and the layers below (one entry per
+#: package or top-level module).
 LAYERS = {
-    0: {"constants", "errors", "formats", "progress", "resources", "settings", "__init__"},
+    0: {"constants", "errors", "__init__"},
     1: {"kernels"},
-    2: {"contact", "closure", "hinges", "switching", "friction", "search", "lp", "polygon",
-        "continuous", "slide", "mesh", "shapes", "surface", "sliding", "transfer"},
-    3: {"tables", "files", "status", "discovery", "queries", "answers", "figures", "viewer",
-        "datasets"},
-    4: {"stages", "cli"},
+    2: {"grasp", "geometry"},
+    3: {"discrete", "continuous"},
+    4: {"pipeline"},
+    5: {"report", "datasets"},
+    6: {"cli"},
 }
+#: Basenames that several modules may share: the same role in parallel packages (a graph, its
+#: edges and its plans, discrete and continuous; a kernel beside the module it serves; a
+#: pipeline stage named after what it runs; a package's __init__).
+SHARED_BASENAMES = {"__init__", "closure", "cones", "edges", "friction", "graph", "load", "lp",
+                    "pieces", "plans", "sample", "search", "slides"}
 LAYER = {name: level for level, names in LAYERS.items() for name in names}
 #: the longest a source file may be (a screen or two of scrolling to find its concept)
 MAX_LINES = 500
@@ -73,12 +79,27 @@ def test_imports_go_down_the_layers(path):
         assert LAYER[other] <= LAYER[me], f"{me} (layer {LAYER[me]}) imports {other}"
     if me == "kernels":
         assert _imports(path) <= {"kernels", "constants"}, _imports(path)
-    if LAYER[me] == 2:  # the core never touches the pipeline's files
-        assert not _imports(path) & {"tables", "files", "status", "stages"}
+
+
+def test_no_two_modules_share_a_basename_but_parallel_ones():
+    seen = {}
+    for path in _modules():
+        seen.setdefault(path.stem, []).append(str(path.relative_to(PKG)))
+    twice = {k: v for k, v in seen.items() if len(v) > 1 and k not in SHARED_BASENAMES}
+    assert not twice, twice
+
+
+def test_tests_mirror_the_packages():
+    """A test file below ``tests/<a>/<b>/`` tests the package ``regrasp.a.b``; the files at
+    the top of ``tests/`` test the workflow, the CLI and the layout."""
+    for path in (REPO / "tests").rglob("test_*.py"):
+        rel = path.relative_to(REPO / "tests").parent
+        if rel.parts:
+            assert (PKG / rel / "__init__.py").exists(), f"{path}: no package regrasp.{rel}"
 
 
 def test_stages_do_not_import_each_other():
-    for path in (PKG / "stages").glob("*.py"):
+    for path in (PKG / "pipeline" / "stages").glob("*.py"):
         tree = ast.parse(path.read_text())
         for node in ast.walk(tree):
             if isinstance(node, ast.ImportFrom) and node.level == 1:

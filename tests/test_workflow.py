@@ -307,7 +307,8 @@ def _check_plan_paths(results, name):
     each finger on the face it names with that face's inward normal. Returns the count."""
     import trimesh
 
-    from regrasp import closure, contact, tables
+    from regrasp.grasp import closure, contact
+    from regrasp.pipeline.io import tables
 
     pts = pq.read_table(results / "plan_paths" / f"object={name}" / "part-0.parquet").to_pandas()
     plans = pq.read_table(results / "plans" / f"object={name}" / "part-0.parquet").to_pandas()
@@ -357,7 +358,7 @@ def test_bundled_picture_redrawn_without_heavy_imports(bundled, tmp_path):
     out = tmp_path / "banana.png"
     code = f"""
 import json, sys
-from regrasp import figures
+from regrasp.report import figures
 r, o = {str(r)!r}, {o!r}
 figures.object_figure(o, f"{{r}}/objects/{{o}}/decimated.ply",
                       f"{{r}}/contacts/object={{o}}/part-0.parquet",
@@ -450,7 +451,7 @@ def test_plans_are_valid_switch_sequences_of_listed_grasps(plain):
 
 def _exact_fc(points, normals):
     """The exact (HiGHS) verdict on a grasp given as world positions and inward normals."""
-    from regrasp import closure, contact
+    from regrasp.grasp import closure, contact
 
     w = contact.primitive_wrenches(points, normals, mu=0.5, edges=8, margin=0.01,
                                    center=points.mean(axis=0), radius=1.0)
@@ -594,7 +595,7 @@ def test_every_job_peaks_under_its_declared_memory(run, request):
         assert float(row[0]) <= 60 * minutes, (bench, row[0], minutes)
         seen.add(rule)
         if rule in ("slides", "plan"):
-            from regrasp import resources
+            from regrasp.pipeline import jobs as resources
 
             name = Path(bench).stem
             k = pq.ParquetFile(ws.table("grasps", name)).metadata.num_rows
@@ -665,7 +666,7 @@ def _page_tolerance(results, name):
     surfaces, contacts and plans), not of each coordinate."""
     import trimesh
 
-    from regrasp.viewer import render
+    from regrasp.report.viewer import render
 
     obj = results / "objects" / name
     coords = [np.asarray(trimesh.load(obj / f, process=False).vertices).ravel()

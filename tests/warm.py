@@ -19,7 +19,7 @@ import _stages  # noqa: E402
 
 
 def _box(d):
-    from regrasp import shapes
+    from regrasp.geometry import shapes
 
     src = d / "box.obj"
     shapes.mesh("box").export(str(src))

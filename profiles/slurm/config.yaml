@@ -2,7 +2,7 @@
 # needs the executor plugin in the project's env:
 #   .venv/bin/pip install snakemake-executor-plugin-slurm
 # Every rule declares its own threads, mem_mb and runtime (minutes), from the sizes of its
-# inputs (src/regrasp/resources.py): a job asks for what it will use, no flat default.
+# inputs (src/regrasp/pipeline/jobs.py): a job asks for what it will use, no flat default.
 executor: slurm
 jobs: 100
 rerun-incomplete: true

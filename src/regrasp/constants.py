@@ -8,9 +8,9 @@ kernels, so that every compiled kernel and its HiGHS reference agree on what
 
 Tolerances that belong to one concept live in its module, each with a
 ``#:`` comment: mesh repair, decimation and facet tolerances in
-:mod:`regrasp.mesh`, polygon checks in :mod:`regrasp.polygon`, the shrink,
+:mod:`regrasp.geometry.mesh`, polygon checks in :mod:`regrasp.geometry.polygon`, the shrink,
 inset and LP caps of the continuous graph in :mod:`regrasp.continuous` and
-:mod:`regrasp.lp`, and slide sampling in :mod:`regrasp.slide`
+:mod:`regrasp.continuous.lp`, and slide sampling in :mod:`regrasp.continuous.plans`
 (docs/design.md §5, §7).
 """
 

@@ -2,7 +2,7 @@
 
 A stage that raises :class:`Rejected` (or a subclass) rejects the object it
 works on: its status records the message, its outputs are written empty,
-and the other objects go on (:mod:`regrasp.status`). Any other exception in
+and the other objects go on (:mod:`regrasp.pipeline.status`). Any other exception in
 a stage is a bug; it rejects the object too, but with its traceback logged.
 
 - :class:`Rejected`     the base: the object cannot go on, and why
@@ -53,7 +53,7 @@ class PolygonError(ObjectError):
 class WriteError(OSError):
     """An output the pipeline cannot write (full disk, read-only folder, no permission).
 
-    Raised by :func:`regrasp.files.atomic_write` as ``"cannot write <path>: <reason>"``,
+    Raised by :func:`regrasp.pipeline.io.artifacts.atomic_write` as ``"cannot write <path>: <reason>"``,
     with the errno of the failure; the stage's guard lets it through (the job fails, no
     object is rejected for it, and nothing half-written is left).
     """

@@ -5,8 +5,9 @@ import sys
 from snakemake.exceptions import WorkflowError
 from snakemake.utils import validate
 
-from regrasp import discovery, formats, queries, resources, settings
-from regrasp import viewer as viewers
+from regrasp.geometry import formats
+from regrasp.pipeline import config as settings, discovery, jobs as resources, queries
+from regrasp.report import viewer as viewers
 
 
 def _typed(value, spec):
@@ -109,7 +110,7 @@ def stop_timers():
 
 def report_rejected():
     """Name the rejected objects at the end of the run."""
-    from regrasp.files import read_parquet
+    from regrasp.pipeline.io.arrow import read_parquet
 
     path = f"{RESULTS}/summary.parquet"
     if not os.path.exists(path):
@@ -138,7 +139,7 @@ def _rows(path):
 
 def needs(stage, size=None):
     """``resources:`` of a stage's jobs: ``mem_mb`` and ``runtime`` (minutes), from
-    ``size(wildcards, input)`` (the stage's unit, see regrasp.resources), times the
+    ``size(wildcards, input)`` (the stage's unit, see regrasp.pipeline.jobs), times the
     attempt when a job is retried."""
 
     def measure(wildcards, input):
@@ -192,7 +193,7 @@ def grasp_rows(wildcards, input):
 
 
 def viewer_inputs(wildcards):
-    """The files the viewer of an object reads (regrasp.viewer.scene_files): a polygon
+    """The files the viewer of an object reads (regrasp.report.viewer.scene_files): a polygon
     has no discrete chain."""
     files = viewers.scene_files(RESULTS, wildcards.name)
     if wildcards.name in POLYGONS:

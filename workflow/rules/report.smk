@@ -84,7 +84,7 @@ rule sweep_plot:
         "../scripts/sweep_plot.py"
 
 
-# The interactive 3D viewer of each object (regrasp.viewer): one HTML page, with plotly
+# The interactive 3D viewer of each object (regrasp.report.viewer): one HTML page, with plotly
 # loaded from the one copy beside it, so the pages open from disk with no network.
 rule viewer_library:
     output:

@@ -1,10 +1,10 @@
-"""Snakemake script: the continuous switching graph (regrasp.stages.continuous)."""
+"""Snakemake script: the continuous switching graph (regrasp.pipeline.stages.continuous)."""
 import os
 import sys
 
 sys.stderr = open(snakemake.log[0], "w", buffering=1)  # noqa: F821
 os.environ["NUMBA_NUM_THREADS"] = str(snakemake.threads)  # before numba is imported
-from regrasp.stages import continuous  # noqa: E402
+from regrasp.pipeline.stages import continuous  # noqa: E402
 
 inp, out = snakemake.input, snakemake.output
 outs = {"facet_nodes": out.nodes, "facet_edges": out.edges, "facet_queries": out.queries,

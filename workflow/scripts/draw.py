@@ -1,9 +1,9 @@
-"""Snakemake script: picture of one object and one plan (regrasp.figures.object_figure)."""
+"""Snakemake script: picture of one object and one plan (regrasp.report.figures.object_figure)."""
 import sys
 
 sys.stderr = open(snakemake.log[0], "w", buffering=1)  # noqa: F821
-from regrasp import figures  # noqa: E402
-from regrasp.files import read_json  # noqa: E402
+from regrasp.report import figures  # noqa: E402
+from regrasp.pipeline.io.artifacts import read_json  # noqa: E402
 
 inp = snakemake.input
 figures.object_figure(snakemake.wildcards.name, inp.mesh, inp.contacts, inp.plans,

@@ -1,7 +1,7 @@
-"""Snakemake script: load and repair one object (regrasp.stages.load)."""
+"""Snakemake script: load and repair one object (regrasp.pipeline.stages.load)."""
 import sys
 
 sys.stderr = open(snakemake.log[0], "w", buffering=1)  # noqa: F821 (snakemake is injected)
-from regrasp.stages import load  # noqa: E402
+from regrasp.pipeline.stages import load  # noqa: E402
 
 load.run(snakemake.input[0], snakemake.output.mesh, snakemake.output.status)

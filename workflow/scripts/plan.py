@@ -1,8 +1,8 @@
-"""Snakemake script: regrasp queries (regrasp.stages.plan)."""
+"""Snakemake script: regrasp queries (regrasp.pipeline.stages.plan)."""
 import sys
 
 sys.stderr = open(snakemake.log[0], "w", buffering=1)  # noqa: F821
-from regrasp.stages import plan  # noqa: E402
+from regrasp.pipeline.stages import plan  # noqa: E402
 
 inp, out, par = snakemake.input, snakemake.output, snakemake.params
 plan.run(inp.contacts, inp.grasps, inp.stats, inp.status, dict(par.plans), par.seed,

@@ -1,4 +1,4 @@
-"""Snakemake script: convex parts and planar facets (regrasp.stages.segment)."""
+"""Snakemake script: convex parts and planar facets (regrasp.pipeline.stages.segment)."""
 import os
 import sys
 
@@ -6,7 +6,7 @@ sys.stderr = open(snakemake.log[0], "w", buffering=1)  # noqa: F821
 # CoACD's OpenMP loops take every core unless told; the job has `threads` of them (the
 # parts do not depend on the number)
 os.environ["OMP_NUM_THREADS"] = str(snakemake.threads)  # noqa: F821
-from regrasp.stages import segment  # noqa: E402
+from regrasp.pipeline.stages import segment  # noqa: E402
 
 out = snakemake.output
 segment.run(snakemake.input.mesh, snakemake.input.status, dict(snakemake.params.segment),

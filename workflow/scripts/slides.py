@@ -1,10 +1,10 @@
-"""Snakemake script: finger slides on the mesh (regrasp.stages.slides)."""
+"""Snakemake script: finger slides on the mesh (regrasp.pipeline.stages.slides)."""
 import os
 import sys
 
 sys.stderr = open(snakemake.log[0], "w", buffering=1)  # noqa: F821
 os.environ["NUMBA_NUM_THREADS"] = str(snakemake.threads)  # before numba is imported
-from regrasp.stages import slides  # noqa: E402
+from regrasp.pipeline.stages import slides  # noqa: E402
 
 inp, out = snakemake.input, snakemake.output
 slides.run(inp.mesh, inp.contacts, inp.grasps, inp.stats, inp.status, dict(snakemake.params.slides),

@@ -1,8 +1,8 @@
-"""Snakemake script: one summary row per object (regrasp.stages.summarise)."""
+"""Snakemake script: one summary row per object (regrasp.pipeline.stages.summarise)."""
 import sys
 
 sys.stderr = open(snakemake.log[0], "w", buffering=1)  # noqa: F821
-from regrasp.stages import summarise  # noqa: E402
+from regrasp.pipeline.stages import summarise  # noqa: E402
 
 inp, params = snakemake.input, snakemake.params
 bad = summarise.run(dict(zip(params.meshes, inp.discrete)), dict(zip(params.names, inp.continuous)),

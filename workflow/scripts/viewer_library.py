@@ -3,6 +3,6 @@ import os
 import sys
 
 sys.stderr = open(snakemake.log[0], "w", buffering=1)  # noqa: F821
-from regrasp import viewer  # noqa: E402
+from regrasp.report import viewer  # noqa: E402
 
 viewer.write_library(os.path.dirname(snakemake.output[0]))  # noqa: F821

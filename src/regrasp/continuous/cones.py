@@ -24,7 +24,8 @@ from functools import cached_property
 
 import numpy as np
 
-from .. import constants, contact
+from .. import constants
+from ..grasp import contact
 from ..kernels import cones as _kcones
 
 #: Sub-cones use ``mu * (1 - margin) * SHRINK``: strictly inside the exact cone.
@@ -201,7 +202,7 @@ def cone_options(el, mu, cone_edges=constants.CONE_EDGES, margin=constants.MARGI
 
 def _balance_pyramid(n, mu_b, edges, sides):
     """Facet rows (E, sides, 3) of the exact test's ``edges``-sided pyramid
-    (:func:`regrasp.contact.cone_edges`, same tangent basis and angles) with
+    (:func:`regrasp.grasp.contact.cone_edges`, same tangent basis and angles) with
     friction ``mu_b``. With more than ``sides`` edges, the pyramid of
     ``sides`` of them, evenly spread (its edges are edges of the exact
     one, so it lies inside); with fewer, its rows repeat (a repeated row

@@ -16,7 +16,7 @@ and for all with ``reference``.
 
 import numpy as np
 
-from .. import lp
+from . import lp
 from ..kernels import edges as _kedges
 from ..kernels import pieces as _kpieces
 from .pieces import _geometry, _piece_args

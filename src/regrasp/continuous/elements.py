@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import contact
+from ..grasp import contact
 
 #: Fingers stay this far (a fraction of the element's size) from element borders.
 INSET = 0.02
@@ -157,7 +157,7 @@ def polygon_elements(vertices, inset=INSET):
     -------
     Elements
     """
-    from .. import polygon as polymod
+    from ..geometry import polygon as polymod
 
     v = np.asarray(vertices, dtype=np.float64)
     start, direction, length, normal = polymod.edges(v)

@@ -2,14 +2,14 @@
 
 docs/design.md §7 (and §5 for the test). The pieces are sufficient
 conditions; :func:`exact_fc` is the test they are checked against (the
-exact friction pyramids of :mod:`regrasp.contact`, decided by
-:mod:`regrasp.closure`), and :func:`contains` asks whether given grasps
+exact friction pyramids of :mod:`regrasp.grasp.contact`, decided by
+:mod:`regrasp.grasp.closure`), and :func:`contains` asks whether given grasps
 lie in given pieces.
 """
 
 import numpy as np
 
-from .. import closure, contact
+from ..grasp import closure, contact
 from .rows import BATCH, TOUCH, _solve, piece_rows
 
 #: Grasps given to the exact test at once (bounds memory).

@@ -5,7 +5,7 @@ set: its pieces join when their projections on ``u`` meet (one LP over both
 lifted polytopes with ``u`` tied; the solution is kept as the join). The
 edges between nodes come from :mod:`regrasp.continuous.edges`. A slide
 inside a piece is a straight segment in the lifted space, so it stays in
-the piece: plans (:mod:`regrasp.slide`) are exact.
+the piece: plans (:mod:`regrasp.continuous.plans`) are exact.
 """
 
 import functools

@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import lp
+from . import lp
 from ..kernels import cones as _kcones
 from ..kernels import pieces as _kpieces
 from ..kernels.pieces import KIND_BALANCED, KIND_CONCURRENT, KIND_PAIR

@@ -22,7 +22,7 @@ stress per waypoint, the most robust, and one direction).
 
 import numpy as np
 
-from .. import lp
+from . import lp
 from ..kernels import pieces as _kpieces
 from .pieces import FIT_MIN_RADIUS, _balanced, _concat, _geometry
 from .rows import TOUCH, _joint_solve, _ragged_rows, lifted_dim, piece_rows

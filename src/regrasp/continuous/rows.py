@@ -3,7 +3,7 @@
 docs/design.md §7. A piece's rows are over ``z = (u_1 .. u_k, q)``
 (:func:`piece_rows`, padded to one shape, or ragged: only the rows with a
 non-zero coefficient, :func:`_ragged_rows`). Each piece's Chebyshev centre
-(:mod:`regrasp.lp`) decides whether it has an interior and gives a point
+(:mod:`regrasp.continuous.lp`) decides whether it has an interior and gives a point
 deep inside it (:func:`_piece_cheb`); over ragged rows, pieces with some
 variables fixed (:func:`_fixed_solve`) and pairs of pieces with some
 variables tied (:func:`_joint_solve`) are solved the same way. Compiled,
@@ -13,7 +13,7 @@ with HiGHS for any LP the kernel cannot settle (and for all with
 
 import numpy as np
 
-from .. import lp
+from . import lp
 from ..kernels import lp as _lp
 from ..kernels import pieces as _kpieces
 from .pieces import _geometry, _piece_args

@@ -4,18 +4,18 @@ Private: the public modules call them and keep the exact references (HiGHS)
 that the tests compare them with.
 
 - :mod:`.simplex`    simplex steps shared by the two solvers below (inlined)
-- :mod:`.closure`    the force-closure decision of one grasp (:mod:`regrasp.closure`)
-- :mod:`.enumerate`  FC d-subsets by heads, compaction, union-find (:mod:`regrasp.switching`)
-- :mod:`.search`     widest-bottleneck search over hinge groups (:mod:`regrasp.search`)
-- :mod:`.lp`         batches of small dense LPs, Chebyshev centres (:mod:`regrasp.lp`)
+- :mod:`.closure`    the force-closure decision of one grasp (:mod:`regrasp.grasp.closure`)
+- :mod:`.enumerate`  FC d-subsets by heads, compaction, union-find (:mod:`regrasp.discrete.switching`)
+- :mod:`.search`     widest-bottleneck search over hinge groups (:mod:`regrasp.discrete.search`)
+- :mod:`.lp`         batches of small dense LPs, Chebyshev centres (:mod:`regrasp.continuous.lp`)
 - :mod:`.cones`      sub-cone choices by covering radius, hopeless tuples
   (:mod:`regrasp.continuous.cones`)
 - :mod:`.pieces`     piece rows, their Chebyshev LPs and boxes, fitted stresses
   (:mod:`regrasp.continuous.pieces`, :mod:`regrasp.continuous.rows`)
 - :mod:`.edges`      the edge search: witness extension, joint LPs
   (:mod:`regrasp.continuous.edges`)
-- :mod:`.slides`     candidate two-finger slides of a grasp (:mod:`regrasp.sliding.plan`)
-- :mod:`.friction`   the bisection of each grasp's critical friction (:mod:`regrasp.friction`)
+- :mod:`.slides`     candidate two-finger slides of a grasp (:mod:`regrasp.discrete.slides.plans`)
+- :mod:`.friction`   the bisection of each grasp's critical friction (:mod:`regrasp.discrete.friction`)
 
 Every kernel is decorated with :func:`njit` (``numba.njit(cache=True)``),
 which caches it under a folder named by a hash of all the kernels' sources

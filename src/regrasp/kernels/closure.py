@@ -1,6 +1,6 @@
-"""Compiled (numba) force-closure kernel (docs/design.md §5); see :mod:`regrasp.closure`.
+"""Compiled (numba) force-closure kernel (docs/design.md §5); see :mod:`regrasp.grasp.closure`.
 
-Private: call :func:`regrasp.closure.fc_batch`. The kernel solves, for each
+Private: call :func:`regrasp.grasp.closure.fc_batch`. The kernel solves, for each
 grasp with centred wrenches ``x_j = w_j - m`` and ``c = -m``,
 
     gamma = max c . y  s.t.  x_j . y <= 1  (j < N),

@@ -1,6 +1,6 @@
-"""Compiled search of every grasp's critical friction (:mod:`regrasp.friction`).
+"""Compiled search of every grasp's critical friction (:mod:`regrasp.discrete.friction`).
 
-Private: call :func:`regrasp.friction.mu_min`. Each grasp's primitive wrenches are
+Private: call :func:`regrasp.discrete.friction.mu_min`. Each grasp's primitive wrenches are
 affine in the effective friction ``u = mu (1 - margin)``: ``W(u) = A + u B``. The search
 keeps a bracket ``(lo, hi]`` of ``mu`` (not force closure at ``lo``, force closure at
 ``hi``) and tests points of it with the force-closure kernel of :mod:`.closure`. A test

@@ -1,6 +1,6 @@
-"""Compiled (numba) solver for many small dense LPs (docs/design.md §7); see :mod:`regrasp.lp`.
+"""Compiled (numba) solver for many small dense LPs (docs/design.md §7); see :mod:`regrasp.continuous.lp`.
 
-Private: call :func:`regrasp.lp.chebyshev_batch`. Each problem is
+Private: call :func:`regrasp.continuous.lp.chebyshev_batch`. Each problem is
 
     max c . x   s.t.   A x <= b,   x free,   with b > 0,
 

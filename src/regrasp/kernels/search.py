@@ -1,4 +1,4 @@
-"""Compiled graph searches over hinge groups (private; see :mod:`regrasp.search`).
+"""Compiled graph searches over hinge groups (private; see :mod:`regrasp.discrete.search`).
 
 The switching graph is given by its hinge CSR arrays: grasp ``i`` has
 ``hinge_of[i, r]`` for each finger ``r``; group ``h`` holds

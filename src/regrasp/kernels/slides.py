@@ -1,6 +1,6 @@
-"""Compiled candidate moves of the slide search (private; see :mod:`regrasp.sliding.plan`).
+"""Compiled candidate moves of the slide search (private; see :mod:`regrasp.discrete.slides.plans`).
 
-A grasp is looked up by its integer key (:func:`regrasp.switching.grasp_keys` of its
+A grasp is looked up by its integer key (:func:`regrasp.discrete.switching.grasp_keys` of its
 sorted contacts) in the graph's sorted keys, a one-finger slide edge by the key
 ``a k + b`` in the sorted keys of both directions. Nothing here allocates per grasp of
 the graph.

@@ -1,0 +1,315 @@
+"""Regrasp plans on a discrete switching graph.
+
+A plan is a sequence of FC grasps, consecutive ones sharing ``d - 1``
+contacts: each step places the spare finger on a new contact, then lifts an
+old one. Objectives:
+
+- ``"switches"`` (default): the fewest finger switches (A* with the
+  admissible, consistent bound "contacts of the goal not yet held"); among
+  those plans, the one whose weakest grasp has the largest score. With
+  ``extra_switches = K > 0``, the plan with the strongest weakest grasp among
+  all plans of at most ``D + K`` switches (``D`` the minimum), ties going to
+  fewer switches: a bounded trade of switches for robustness.
+- ``"widest"``: the strongest weakest grasp over plans of any length
+  (a widest-path search), then the fewest switches at that strength.
+
+Unreachable queries (start and goal in different components) say why.
+"""
+
+import heapq
+
+import numpy as np
+
+
+class Plan:
+    """The answer to one query.
+
+    Attributes
+    ----------
+    found : bool
+    reason : str
+        Empty when found; why not otherwise.
+    nodes : (L + 1,) int64
+        Grasp rows, start first (empty when not found).
+    """
+
+    def __init__(self, found, nodes=(), reason=""):
+        self.found = bool(found)
+        self.nodes = np.asarray(nodes, dtype=np.int64)
+        self.reason = reason
+
+    @property
+    def switches(self):
+        """Finger switches in the plan (-1 when not found)."""
+        return len(self.nodes) - 1 if self.found else -1
+
+    def steps(self, graph):
+        """Steps of the plan as a list of dicts (the ``plans`` table's columns).
+
+        Parameters
+        ----------
+        graph : SwitchingGraph
+
+        Returns
+        -------
+        list of dict
+            ``step``, ``action`` (``start`` or ``switch``), ``release`` and
+            ``place`` (None for the start), ``points`` (the grasp after the
+            step), ``score``.
+        """
+        rows = []
+        prev = None
+        for s, i in enumerate(self.nodes):
+            g = graph.grasps[i]
+            if prev is None:
+                rows.append({"step": 0, "action": "start", "release": None, "place": None,
+                             "points": g.tolist(), "score": float(graph.score[i])})
+            else:
+                released = np.setdiff1d(prev, g)
+                placed = np.setdiff1d(g, prev)
+                if len(released) != 1 or len(placed) != 1:
+                    raise AssertionError("consecutive plan grasps must differ by one contact")
+                rows.append({"step": s, "action": "switch", "release": int(released[0]),
+                             "place": int(placed[0]), "points": g.tolist(),
+                             "score": float(graph.score[i])})
+            prev = g
+        return rows
+
+    def bottleneck(self, graph):
+        """Score of the weakest grasp of the plan (nan when not found)."""
+        if not self.found:
+            return float("nan")
+        return float(graph.score[self.nodes].min())
+
+
+def _neighbours(graph, i):
+    """Neighbour rows of grasp row ``i``."""
+    nbrs, _ = graph.groups.neighbours(i)
+    return nbrs.astype(np.int64)
+
+
+def _missing(graph, rows, goal_set_mask):
+    """Heuristic for each row: contacts of the goal not yet held."""
+    held = goal_set_mask[graph.grasps[rows]].sum(axis=1)
+    return graph.d - held
+
+
+def _check_query(graph, start, goal):
+    s = graph.index(start)
+    g = graph.index(goal)
+    if s < 0:
+        raise ValueError(f"start grasp {sorted(int(v) for v in start)} is not force closure")
+    if g < 0:
+        raise ValueError(f"goal grasp {sorted(int(v) for v in goal)} is not force closure")
+    return s, g
+
+
+def _astar(graph, s, g, threshold=-np.inf):
+    """A*: a plan with the fewest switches from row ``s`` to row ``g``.
+
+    Only grasps scoring at least ``threshold`` are used. The bound "contacts
+    of the goal not yet held" is admissible and consistent (a switch places
+    one contact), so the first time ``g`` leaves the queue its path is
+    shortest. Among equal ``f``, deeper rows go first.
+
+    Returns
+    -------
+    list of int or None
+    """
+    if s == g:
+        return [s]
+    score = graph.score
+    mask = np.zeros(graph.n_points, bool)
+    mask[graph.grasps[g]] = True
+    h0 = int(graph.d - mask[graph.grasps[s]].sum())
+    best = {s: 0}
+    parent = {s: -1}
+    heap = [(h0, 0, s)]  # (f, -depth, row)
+    closed = set()
+    while heap:
+        f, neg_depth, u = heapq.heappop(heap)
+        if u in closed:
+            continue
+        if u == g:
+            path = [g]
+            while parent[path[-1]] >= 0:
+                path.append(parent[path[-1]])
+            return path[::-1]
+        closed.add(u)
+        du = best[u]
+        nb = _neighbours(graph, u)
+        if threshold > -np.inf:
+            nb = nb[score[nb] >= threshold]
+        if len(nb) == 0:
+            continue
+        hv = _missing(graph, nb, mask)
+        dv = du + 1
+        for v, h in zip(nb.tolist(), hv.tolist()):
+            if v not in closed and dv < best.get(v, 1 << 60):
+                best[v] = dv
+                parent[v] = u
+                heapq.heappush(heap, (dv + h, -dv, v))
+    return None
+
+
+def min_switches(graph, s, g):
+    """The minimum number of switches from row ``s`` to row ``g`` (-1: unreachable)."""
+    path = _astar(graph, s, g)
+    return -1 if path is None else len(path) - 1
+
+
+def _layered_bottleneck(graph, s, g, bound, dedup=True):
+    """Max-bottleneck walk of at most ``bound`` switches, ties to fewer switches.
+
+    Dynamic programming over layers ``(steps, node)``, pruned by
+    ``steps + h(node) <= bound``. With ``dedup`` a node lives only in the
+    first layer that reaches it (breadth-first layers): exact when ``bound``
+    is the minimum number of switches, since every node of a shortest plan
+    sits at its own distance from the start. Without it, walks revisit
+    nodes, as plans longer than the minimum need. Returns the rows or None.
+    """
+    mask = np.zeros(graph.n_points, bool)
+    mask[graph.grasps[g]] = True
+    score = graph.score
+    layer = {s: (float(score[s]), None)}  # node -> (bottleneck, parent in previous layer)
+    history = [layer]
+    seen = {s}
+    best = None  # (bottleneck, steps)
+    if s == g:
+        best = (float(score[s]), 0)
+    for step in range(1, bound + 1):
+        nxt = {}
+        for u, (bu, _) in layer.items():
+            nb = _neighbours(graph, u)
+            if len(nb) == 0:
+                continue
+            hv = _missing(graph, nb, mask)
+            ok = step + hv <= bound
+            nb = nb[ok]
+            bv = np.minimum(bu, score[nb])
+            for v, b in zip(nb.tolist(), bv.tolist()):
+                if dedup and v in seen:
+                    continue
+                cur = nxt.get(v)
+                if cur is None or b > cur[0]:
+                    nxt[v] = (b, u)
+        if dedup:
+            seen.update(nxt)
+        history.append(nxt)
+        layer = nxt
+        if g in nxt and (best is None or nxt[g][0] > best[0]):
+            best = (nxt[g][0], step)
+        if not layer:
+            break
+    if best is None:
+        return None
+    steps = best[1]
+    path = [g]
+    for layer_i in range(steps, 0, -1):
+        path.append(history[layer_i][path[-1]][1])
+    return path[::-1]
+
+
+def _widest(graph, s, g):
+    """Strongest weakest grasp over all plans (compiled union-find sweep)."""
+    from ..kernels import search as _search
+
+    gr = graph.groups
+    u = _search.widest_bottleneck(gr.hinge_of, gr.starts, gr.members, graph.score_order(),
+                                  s, g)
+    return None if u < 0 else float(graph.score[u])
+
+
+def plan(graph, start, goal, objective="switches", extra_switches=0):
+    """Plan a regrasp from ``start`` to ``goal``.
+
+    Parameters
+    ----------
+    graph : SwitchingGraph
+    start, goal : (d,) int
+        Contact ids of FC grasps (any order).
+    objective : {"switches", "widest"}
+    extra_switches : int
+        With ``"switches"``: switches beyond the minimum that may be spent
+        for a stronger weakest grasp.
+
+    Returns
+    -------
+    Plan
+
+    Raises
+    ------
+    ValueError
+        When start or goal is not an FC grasp of the graph, or an argument
+        is out of range.
+    """
+    if objective not in ("switches", "widest"):
+        raise ValueError(f"objective must be 'switches' or 'widest', got {objective!r}")
+    extra_switches = int(extra_switches)
+    if extra_switches < 0:
+        raise ValueError(f"extra_switches must be >= 0, got {extra_switches}")
+    s, g = _check_query(graph, start, goal)
+    return plan_rows(graph, s, g, objective=objective, extra_switches=extra_switches)
+
+
+def plan_rows(graph, s, g, objective="switches", extra_switches=0):
+    """:func:`plan` between grasp rows ``s`` and ``g`` (already validated)."""
+    cs, cg = int(graph.component[s]), int(graph.component[g])
+    if cs != cg:
+        return Plan(False, reason=f"different components (start in {cs}, goal in {cg})")
+    if objective == "widest":
+        b = _widest(graph, s, g)
+        path = _astar(graph, s, g, threshold=b)
+        return Plan(True, path)
+    dmin = min_switches(graph, s, g)
+    if dmin < 0:  # cannot happen within one component; kept as a guard
+        return Plan(False, reason="no path within the component")
+    path = _layered_bottleneck(graph, s, g, dmin + extra_switches, dedup=extra_switches == 0)
+    return Plan(True, path)
+
+
+def random_queries(graph, count, seed=0):
+    """Seeded random queries: half within one component, half across.
+
+    The first half draws a start uniformly and a goal uniformly within the
+    start's component; the second half draws both uniformly over all grasps
+    (across components whenever the graph has more than one).
+
+    Returns
+    -------
+    (count, 2) int64
+        Start and goal grasp rows.
+    """
+    count = int(count)
+    if count < 0:
+        raise ValueError(f"count must be >= 0, got {count}")
+    k = len(graph.grasps)
+    if k == 0 or count == 0:
+        return np.zeros((0, 2), np.int64)
+    rng = np.random.default_rng(seed)
+    out = np.empty((count, 2), np.int64)
+    same = (count + 1) // 2
+    order = np.argsort(graph.component, kind="stable")
+    bounds = np.concatenate([[0], np.cumsum(np.bincount(graph.component))])
+    starts = rng.integers(0, k, size=count)
+    out[:, 0] = starts
+    for q in range(same):
+        c = graph.component[starts[q]]
+        lo, hi = bounds[c], bounds[c + 1]
+        out[q, 1] = order[rng.integers(lo, hi)]
+    if count > same:
+        if graph.component.max() > 0:
+            # cross-component pairs: draw goals outside the start's component
+            for q in range(same, count):
+                c = graph.component[starts[q]]
+                outside = k - (bounds[c + 1] - bounds[c])
+                if outside == 0:
+                    out[q, 1] = rng.integers(0, k)
+                    continue
+                r = rng.integers(0, outside)
+                # the r-th grasp, in component order, skipping component c
+                r = r if r < bounds[c] else r + (bounds[c + 1] - bounds[c])
+                out[q, 1] = order[r]
+        else:
+            out[same:, 1] = rng.integers(0, k, size=count - same)
+    return out

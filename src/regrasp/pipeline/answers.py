@@ -1,0 +1,272 @@
+"""Answering an object's regrasp queries, with the exact re-check of every plan.
+
+The plan and continuous stages call these; they return the columns of the
+``queries``/``plans`` and ``facet_queries``/``facet_plans`` tables
+(:mod:`regrasp.pipeline.io.tables`). Every plan is checked again by the exact test
+(HiGHS). A plan that fails the check stays in the tables with ``found =
+False``, ``verified = False`` and a reason naming the step that failed
+(docs/design.md §6, §7); ``verified`` is null where no plan was found.
+"""
+
+import time
+
+import numpy as np
+
+from .io import tables
+
+
+def discrete_jobs(graph, points, plans_cfg, seed, user_path=None):
+    """The queries to answer on a discrete graph: random ones, then the user's.
+
+    Returns
+    -------
+    jobs : list of (source, start row, goal row, start ids, goal ids, snaps, reason)
+        ``reason`` is set when a user's grasp is not in the graph (not FC).
+    user_note : str
+        Why the user's file was not read ("" when it was, or there is none).
+    """
+    from . import queries
+    from ..discrete import search
+
+    jobs = []
+    for s, g in search.random_queries(graph, plans_cfg["queries"], seed=seed):
+        jobs.append(("random", int(s), int(g), graph.grasps[s].tolist(),
+                     graph.grasps[g].tolist(), (0.0, 0.0), ""))
+    user_note = ""
+    if user_path:
+        try:
+            for q, sids, gids, ssnap, gsnap in queries.read_contact_queries(user_path, points,
+                                                                              graph.d):
+                rows, reason = [], ""
+                for label, ids in (("start", sids), ("goal", gids)):
+                    r = graph.index(ids)
+                    if r < 0 and not reason:
+                        reason = f"{label} grasp {ids} (snapped) is not force closure"
+                    rows.append(r)
+                jobs.append((f"user:{q}", rows[0], rows[1], sids, gids, (ssnap, gsnap), reason))
+        except ValueError as exc:
+            user_note = str(exc)
+    return jobs, user_note
+
+
+def first_failure(wrenches, grasps):
+    """Index of the first grasp (rows of contact ids) that fails the exact test, or -1."""
+    from ..grasp import closure, contact
+
+    for i, g in enumerate(grasps):
+        if not closure.fc_reference(contact.grasp_wrenches(wrenches, g))[0]:
+            return i
+    return -1
+
+
+def answer_discrete(graph, wrenches, jobs, plans_cfg, sg=None, hand=None):
+    """Plan every job on a discrete graph; the ``queries``, ``plans`` and ``plan_paths`` columns.
+
+    ``wrenches`` are the contacts' primitive wrenches
+    (:func:`regrasp.grasp.contact.primitive_wrenches`), for the exact re-check and
+    the Ferrari-Canny epsilon of each plan's weakest grasp. ``sg`` is the
+    :class:`~regrasp.discrete.slides.plans.SlideGraph` when slides are available: with
+    the objective ``lifts`` plans then mix switches and slides (docs/design.md §9),
+    and every slide is re-checked by HiGHS at every sample and certified where the
+    Ferrari-Canny bound covers it. ``hand`` is the config section (``spare_finger``).
+    The query columns also hold ``seconds``, each query's time, which is not a column of
+    the table: the caller moves it to the ``timings`` table.
+    """
+    from ..grasp import closure, contact
+    from ..discrete import search
+
+    spare = True if hand is None else bool(hand["spare_finger"])
+    qcols = {f.name: [] for f in tables.schema("object_queries")}
+    qcols["seconds"] = []  # each query's time, not a column: the timings table's
+    pcols = {f.name: [] for f in tables.schema("plans")}
+    paths = {f.name: [] for f in tables.schema("plan_paths")}
+    sliding = sg is not None and plans_cfg["objective"] == "lifts"
+    for qi, (source, s, g, sids, gids, snaps, reason) in enumerate(jobs):
+        tq = time.perf_counter()
+        found, switches, bottleneck, eps, verified = False, None, None, None, None
+        extra = dict(slides=None, lifts=None, slide_length=None, certified=None,
+                     switch_only=None)
+        if not reason and not spare and not sliding:
+            reason = ("a hand with no spare finger can only slide, and slides are not "
+                      "available" + ("" if sg is not None else " for this object"))
+        if not reason:
+            if sliding:
+                rows, found, reason, switches, extra, verified = _answer_slides(
+                    sg, wrenches, qi, s, g, spare, pcols, paths)
+            else:
+                objective = "switches" if plans_cfg["objective"] == "lifts" else \
+                    plans_cfg["objective"]
+                p = search.plan_rows(graph, s, g, objective=objective,
+                                     extra_switches=plans_cfg["extra_switches"])
+                found, reason, rows = p.found, p.reason, p.nodes
+                if p.found:
+                    switches = p.switches
+                    extra.update(slides=0, lifts=switches, slide_length=0.0, switch_only=switches)
+                    bad = first_failure(wrenches, graph.grasps[p.nodes])
+                    verified = bad < 0
+                    if not verified:
+                        found = False
+                        reason = (f"step {bad}: grasp {graph.grasps[p.nodes[bad]].tolist()} "
+                                  "fails the exact force-closure test (HiGHS)")
+                    for row in p.steps(graph):
+                        pcols["query"].append(qi)
+                        for k in ("step", "action", "release", "place", "points", "score"):
+                            pcols[k].append(row[k])
+                        for k in ("slide_from", "slide_to", "path"):
+                            pcols[k].append(None)
+            if len(rows):
+                bottleneck = float(graph.score[rows].min())
+                weakest = rows[np.argmin(graph.score[rows])]
+                eps = closure.ferrari_canny(contact.grasp_wrenches(wrenches,
+                                                                   graph.grasps[weakest]))
+        for k, v in (("query", qi), ("start", sids), ("goal", gids), ("found", found),
+                     ("switches", switches), ("reason", reason), ("source", source),
+                     ("start_snap", snaps[0]), ("goal_snap", snaps[1]),
+                     ("bottleneck", bottleneck), ("epsilon", eps), ("verified", verified),
+                     *extra.items()):
+            qcols[k].append(v)
+        qcols["seconds"].append(time.perf_counter() - tq)
+    return qcols, pcols, paths
+
+
+def _answer_slides(sg, wrenches, qi, s, g, spare, pcols, paths):
+    """One query with slides: plan, exact re-check of every step and sample, the rows."""
+    from ..discrete import search
+    from ..discrete.slides import moves, plans as splan
+
+    graph, sp = sg.graph, sg.sp
+    r = splan.plan(sg, s, g)
+    extra = dict(slides=None, lifts=None, slide_length=None, certified=None, switch_only=None)
+    if spare:
+        extra["switch_only"] = search.min_switches(graph, s, g)
+        if extra["switch_only"] < 0:
+            extra["switch_only"] = None
+    if not r.found:
+        return np.zeros(0, np.int64), False, r.reason, None, extra, None
+    rows = np.array([st.row for st in r.steps], np.int64)
+    bad, certified, path_id = None, True, 0
+    for i, st in enumerate(r.steps):
+        grasp = graph.grasps[st.row]
+        row = {"query": qi, "step": i, "action": st.kind, "release": None, "place": None,
+               "points": grasp.tolist(), "score": float(graph.score[st.row]),
+               "slide_from": None, "slide_to": None, "path": None}
+        if st.kind == "switch":
+            row.update(release=int(st.release), place=int(st.place))
+        if st.kind in ("start", "switch") and bad is None and first_failure(
+                wrenches, grasp[None]) >= 0:
+            bad = f"step {i}: grasp {grasp.tolist()} fails the exact force-closure test (HiGHS)"
+        if st.kind == "slide":
+            before = graph.grasps[r.steps[i - 1].row]
+            states = moves.slide_states(sp, before, st.moves)
+            fc, depth, ok, _ = moves.certify(sp, states)
+            certified &= ok
+            if bad is None and not fc.all():
+                j = int(np.flatnonzero(~fc)[0])
+                bad = (f"step {i}: slide sample {j} of {len(fc)} fails the exact "
+                       "force-closure test (HiGHS)")
+            row.update(release=int(st.moves[0][0]), place=int(st.moves[0][1]),
+                       slide_from=[int(m[0]) for m in st.moves],
+                       slide_to=[int(m[1]) for m in st.moves], path=path_id)
+            for j in range(len(states)):
+                for k, v in (("query", qi), ("path", path_id), ("step", j),
+                             ("positions", states.pos[j].ravel().tolist()),
+                             ("normals", states.normal[j].ravel().tolist()),
+                             ("faces", states.face[j].tolist()), ("depth", float(depth[j]))):
+                    paths[k].append(v)
+            path_id += 1
+        for k, v in row.items():
+            pcols[k].append(v)
+    lifts = r.lifts()
+    extra.update(slides=r.slides(), lifts=lifts, slide_length=r.length(sp),
+                 certified=bool(certified) and bad is None)
+    if bad is not None:
+        return rows, False, bad, lifts, extra, False
+    return rows, True, "", lifts, extra, True
+
+
+def node_positions(graph):
+    """World finger positions of every node's witness grasp, (N, 3 k)."""
+    k = graph.elements.fingers
+    if not graph.n_nodes:
+        return np.zeros((0, 3 * k))
+    return graph.positions(*graph.node_witnesses()).reshape(graph.n_nodes, 3 * k)
+
+
+def continuous_jobs(graph, node_pos, count, seed, user_path=None):
+    """The switch-and-slide queries to answer: random ones, then the user's.
+
+    A random query goes from a random node's witness to the centre of a
+    random piece of another node of its component (of the same node when
+    its component has no other): queries across components would only say
+    what ``facet_components`` says.
+
+    Returns
+    -------
+    jobs : list of (source, start (k, 3), goal (k, 3))
+    user_note : str
+        Why the user's file was not read ("" when it was, or there is none).
+    """
+    from . import queries
+
+    g = graph
+    k, d1 = g.elements.fingers, g.elements.dim - 1
+    N = g.n_nodes
+    rng = np.random.default_rng(seed)
+    jobs = []
+    for _ in range(int(count) if N else 0):
+        a = int(rng.integers(N))
+        mates = np.flatnonzero((g.node_component == g.node_component[a]) & (np.arange(N) != a))
+        b = int(rng.choice(mates)) if len(mates) else a
+        pb = int(rng.choice(np.flatnonzero(g.piece_node == b)))
+        ub = g.pieces.centre[pb, :k * d1].reshape(k, d1)
+        jobs.append(("random", node_pos[a].reshape(k, 3),
+                     g.positions(g.tuples[g.pieces.tuple[pb]], ub)))
+    user_note = ""
+    if user_path:
+        try:
+            for qid, start, goal in queries.read_facet_queries(user_path, k):
+                jobs.append((f"user:{qid}", start, goal))
+        except ValueError as exc:
+            user_note = str(exc)
+    return jobs, user_note
+
+
+def answer_continuous(graph, jobs, ids):
+    """Plan every job on a continuous graph; the ``facet_queries`` and ``facet_plans`` columns.
+
+    ``ids`` maps the graph's elements to the object's facet (or edge) ids. The query
+    columns also hold ``seconds``, each query's time, which is not a column of the table:
+    the caller moves it to the ``timings`` table.
+    """
+    from ..continuous import plans as facet_plans
+
+    fid = np.asarray(ids)
+    q = {f.name: [] for f in tables.schema("facet_queries")}
+    q["seconds"] = []
+    pl = {f.name: [] for f in tables.schema("facet_plans")}
+    for qi, (source, start, goal) in enumerate(jobs):
+        tq = time.perf_counter()
+        try:
+            r = facet_plans.plan(graph, start, goal)
+        except ValueError as exc:
+            r = facet_plans.SlidePlan(False, str(exc))
+        planned = bool(r.steps)
+        se = [] if r.start_elements is None else [int(fid[e]) for e in r.start_elements]
+        ge = [] if r.goal_elements is None else [int(fid[e]) for e in r.goal_elements]
+        for key, v in (("query", qi), ("source", source), ("start_facets", se),
+                       ("goal_facets", ge), ("found", r.found),
+                       ("switches", r.switches if planned else None),
+                       ("slides", r.slides if planned else None),
+                       ("verified", r.verified if planned else None),
+                       ("reason", r.reason)):
+            q[key].append(v)
+        q["seconds"].append(time.perf_counter() - tq)
+        for si, st in enumerate(r.steps):
+            for key, v in (("query", qi), ("step", si), ("action", st.action),
+                           ("facets", [int(fid[e]) for e in st.elements]),
+                           ("positions", st.positions.ravel().tolist()),
+                           ("release", int(fid[st.release]) if st.release >= 0 else None),
+                           ("place", int(fid[st.place]) if st.place >= 0 else None),
+                           ("depth", st.depth)):
+                pl[key].append(v)
+    return q, pl

@@ -1,0 +1,130 @@
+"""regrasp.report.viewer: the 3D viewer page of an object (scene, payload, library).
+
+The workflow's pages of real runs, the report's links and the headless-browser test are in
+tests/test_workflow.py (they share its runs)."""
+
+import json
+import re
+
+import numpy as np
+import pyarrow as pa
+import pytest
+
+from regrasp.pipeline.io import tables
+from regrasp.report import viewer
+from regrasp.report.viewer import render
+from regrasp.report.viewer import scene as scene_module
+
+
+def payload(text):
+    """The JSON the page's script reads."""
+    m = re.search(r'<script type="application/json" id="regrasp-data">(.*?)</script>', text,
+                  re.S)
+    assert m, "no data block"
+    return json.loads(m.group(1))
+
+
+def cube_scene(name="cube"):
+    v = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float) * 0.05
+    f = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                  [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+    pts = v[:6] + 0.001
+    start = {"fingers": pts[:4], "land": None, "lift": None, "paths": [], "text": "start",
+             "depth": 0.1}
+    switch = {"fingers": pts[[0, 1, 2, 4]], "land": pts[4], "lift": pts[3], "paths": [],
+              "text": "switch", "depth": 0.2}
+    slide = {"fingers": pts[[0, 1, 2, 5]], "land": None, "lift": None,
+             "paths": [np.stack([pts[4], (pts[4] + pts[5]) / 2, pts[5]])], "text": "slide",
+             "depth": 0.3}
+    return {"name": name, "notes": [], "contacts": {
+        "points": pts, "component": np.array([0, 0, 1, 0, 1, -1]), "sizes": {0: 5, 1: 2}},
+        "surfaces": [{"name": "decimated mesh", "kind": "mesh", "vertices": v, "faces": f}],
+        "plans": [{"label": "plan 0", "model": "mesh", "steps": [start, switch, slide]}]}
+
+
+def test_the_payload_holds_every_step_s_finger_positions():
+    scene = cube_scene()
+    data = payload(viewer.page(scene, library="beside"))
+    steps = data["plans"][0]["steps"]
+    assert len(steps) == 3
+    for got, want in zip(steps, scene["plans"][0]["steps"]):
+        assert np.allclose(np.array(got["fingers"]).T, want["fingers"], atol=1e-8)
+        for key in ("land", "lift"):
+            if want[key] is None:
+                assert got[key] == [[], [], []]
+            else:
+                assert np.allclose(np.array(got[key]).T, [want[key]], atol=1e-8)
+    # a slide's path: its samples, then a gap (plotly's None) before the next path
+    xs = steps[2]["paths"][0]
+    assert len(xs) == 4 and xs[-1] is None
+    assert np.allclose(np.array([c[:3] for c in steps[2]["paths"]]).T,
+                       scene["plans"][0]["steps"][2]["paths"][0], atol=1e-8)
+    # the finger traces the script restyles are the figure's last four
+    ix = data["index"]
+    assert sorted([ix["paths"], ix["fingers"], ix["land"], ix["lift"]]) == \
+        list(range(ix["paths"], ix["paths"] + 4))
+
+
+def test_a_page_loads_plotly_from_beside_it_or_embeds_it():
+    from plotly.offline import get_plotlyjs
+
+    beside = viewer.page(cube_scene(), library="beside")
+    srcs = re.findall(r'<script[^>]*src="([^"]*)"', beside)
+    assert srcs == [viewer.LIBRARY]
+    assert len(beside) < 200_000
+    embedded = viewer.page(cube_scene(), library="embed")
+    assert re.findall(r'<script[^>]*src="([^"]*)"', embedded) == []
+    assert get_plotlyjs()[:2000] in embedded
+    with pytest.raises(ValueError, match="library"):
+        viewer.page(cube_scene(), library="cdn")
+
+
+def test_a_hostile_name_cannot_break_out_of_the_page():
+    name = "x</script><script>alert(1)</script>&"
+    text = viewer.page(cube_scene(name), library="beside")
+    assert "<script>alert(1)" not in text
+    assert "&lt;/script&gt;" in text
+    payload(text)  # the data block still parses
+
+
+def test_library_is_plotly_s_own(tmp_path):
+    from plotly.offline import get_plotlyjs
+
+    path = viewer.write_library(tmp_path)
+    assert open(path, encoding="utf-8").read() == get_plotlyjs()
+    assert [p.name for p in tmp_path.iterdir()] == [viewer.LIBRARY]  # no temporary left
+
+
+def test_contacts_take_the_component_with_most_grasps_through_them(tmp_path):
+    pts = np.random.default_rng(0).normal(size=(7, 3))
+    tables.write_table(tables.contacts_table(pts, pts / np.linalg.norm(pts, axis=1)[:, None]),
+                       tmp_path / "contacts.parquet")
+    grasps = np.array([[0, 1, 2, 3], [0, 1, 2, 4], [0, 2, 3, 4], [1, 2, 3, 5], [1, 3, 4, 5]])
+    comp = np.array([0, 0, 0, 1, 1])
+    tables.write_table(pa.table({
+        "grasp": pa.array(np.arange(5), pa.int64()),
+        "points": tables.list_array(grasps),
+        "component": pa.array(comp, pa.int32()), "score": pa.array(np.ones(5)),
+        "mu_min": pa.array(np.zeros(5))}, schema=tables.schema("grasps")),
+        tmp_path / "grasps.parquet")
+    got = scene_module._contacts({"contacts": tmp_path / "contacts.parquet",
+                                  "grasps": tmp_path / "grasps.parquet"})
+    assert np.allclose(got["points"], pts)
+    # contact 1: two grasps of each; the tie goes to the larger component (0, 3 grasps)
+    # contact 3: 2 of component 0, 2 of 1 -> 0; contact 5: only component 1; 6: none
+    assert got["component"].tolist() == [0, 0, 0, 0, 0, 1, -1]
+    assert got["sizes"] == {0: 3, 1: 2}
+
+
+def test_a_planar_scene_is_seen_from_above():
+    ring = [np.array([[0, 0, 0], [0.08, 0, 0]]), np.array([[0.08, 0, 0], [0.08, 0.03, 0]]),
+            np.array([[0.08, 0.03, 0], [0, 0, 0]])]
+    scene = {"name": "tri", "notes": [], "contacts": None, "plans": [],
+             "surfaces": [{"name": "polygon", "kind": "lines", "lines": ring, "coarse": True}]}
+    fig, index = render._figure(scene, 7)
+    layout = fig["layout"]["scene"]
+    assert layout["aspectmode"] == "manual" and layout["aspectratio"]["z"] < 0.1
+    assert layout["camera"]["eye"]["z"] > 1 and layout["camera"]["eye"]["x"] == 0
+    assert index["coarse"] == [0] and index["mesh"] == [] and index["contacts"] == []
+    text = viewer.page(scene, library="beside")
+    assert "no plan to show" in text and 'id="plan" disabled' in text
