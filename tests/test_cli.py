@@ -738,8 +738,32 @@ def test_plan_with_slides_on_the_mesh(tmp_path, capsys):
     # bad input: one line, exit 2
     rc, _, err = run(["plan", out, "--random", 2, "--mesh", tmp_path / "none.ply"], capsys)
     assert rc == 2 and "no such file" in err
-    rc, _, err = run(["plan", out, "--random", 2, "--objective", "lifts"], capsys)
-    assert rc == 2 and "needs --mesh" in err
+    # options of the slides need --mesh; a step or radius of 0 is refused
+    for extra in (["--radius", 1.5], ["--step", 0.2], ["--neighbours", 3],
+                  ["--no-spare-finger"]):
+        rc, _, err = run(["plan", out, "--random", 2, *extra], capsys)
+        assert rc == 2 and f"{extra[0]} needs --mesh" in err, (extra, err)
+    for bad, why in ((["--step", 0], "> 0"), (["--radius", 0], "> 0"),
+                     (["--step", -1], ">= 0")):
+        rc, _, err = run(["plan", out, "--random", 2, "--mesh", mesh, *bad], capsys)
+        assert rc == 2 and f"must be a finite number {why}" in err, (bad, err)
+    # the pipeline's twin without --mesh too: the same queries schema, every plan re-checked
+    # by HiGHS, and no plan_paths left from the run with slides
+    with_mesh = pq.read_schema(out / "queries.parquet").names
+    rc, _, err = run(["plan", out, "--random", 4], capsys)
+    assert rc == 0, err
+    q = pq.read_table(out / "queries.parquet").to_pandas()
+    assert pq.read_schema(out / "queries.parquet").names == with_mesh
+    assert q.found.all() and q.verified.all() and (q.slides == 0).all()
+    assert (q.lifts == q.switches).all() and (q.switch_only == q.switches).all()
+    assert pq.read_table(out / "plan_paths.parquet").num_rows == 0
+    assert tables.read_params(out / "queries.parquet")["objective"] == "lifts"  # the schema's
+    assert "mesh" not in tables.read_params(out / "plan_paths.parquet")
+    # without slides, fewest lifts is fewest switches
+    rc, _, err = run(["plan", out, "--random", 4, "--objective", "switches"], capsys)
+    assert rc == 0, err
+    assert pq.read_table(out / "queries.parquet").to_pandas()[["start", "goal", "switches"]] \
+        .equals(q[["start", "goal", "switches"]])
 
 
 def test_graph_shows_a_progress_bar_on_a_terminal(workdir, tmp_path, capsys, monkeypatch):

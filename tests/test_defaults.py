@@ -8,7 +8,7 @@ import yaml
 from regrasp import constants
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
-SCHEMA = REPO / "workflow" / "schemas" / "config.schema.yaml"
+SCHEMA = REPO / "src" / "regrasp" / "pipeline" / "config.schema.yaml"
 
 
 def _schema_defaults(node, prefix=""):

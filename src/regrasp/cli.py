@@ -19,7 +19,6 @@ traceback.
 import argparse
 import os
 import sys
-import time
 
 import numpy as np
 
@@ -41,6 +40,20 @@ def _positive_float(text):
     if not np.isfinite(v) or v < 0:
         raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text}")
     return v
+
+
+def _above_zero(text):
+    v = _positive_float(text)
+    if v == 0:
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
+    return v
+
+
+def _defaults():
+    """The workflow's defaults (its config schema): the CLI's are the same."""
+    from .pipeline import config
+
+    return config.defaults()
 
 
 def _margin(text):
@@ -111,25 +124,31 @@ def build_parser():
     how.add_argument("--start", type=_ids, help="start grasp: contact ids a,b,c,d")
     q.add_argument("--goal", type=_ids, help="goal grasp: contact ids e,f,g,h")
     q.add_argument("--seed", type=int, default=0, help="seed of the random queries")
-    q.add_argument("--objective", choices=("lifts", "switches", "widest"), default=None,
-                   help="lifts: fewest lifts, then shortest slide length (the default with "
-                        "--mesh); switches: fewest switches, then strongest weakest grasp "
-                        "(the default without); widest: the widest path")
+    d = _defaults()
+    q.add_argument("--objective", choices=("lifts", "switches", "widest"),
+                   default=d["plans.objective"],
+                   help="lifts: fewest lifts, then shortest slide length (without --mesh "
+                        "every lift is a switch: fewest switches); switches: fewest switches, "
+                        "then strongest weakest grasp; widest: the widest path (default "
+                        f"{d['plans.objective']}, the workflow's plans.objective)")
     q.add_argument("--mesh", metavar="MESH",
                    help="the mesh the contacts were sampled from (their 'face' column names "
                         "its faces): plan with finger slides on it")
-    q.add_argument("--neighbours", type=_int_at_least(1), default=6,
-                   help="slide to this many nearest contacts (with --mesh; default 6)")
-    q.add_argument("--radius", type=_positive_float, default=0.5,
-                   help="within this geodesic distance, a fraction of the object's radius "
-                        "(default 0.5)")
-    q.add_argument("--step", type=_positive_float, default=0.1,
-                   help="slide samples at most this far apart, a fraction of the object's "
-                        "radius (default 0.1)")
+    q.add_argument("--neighbours", type=_int_at_least(1), default=None,
+                   help="with --mesh: slide to this many nearest contacts (default "
+                        f"{d['slides.neighbours']}, the workflow's slides.neighbours)")
+    q.add_argument("--radius", type=_above_zero, default=None,
+                   help="with --mesh: within this geodesic distance, a fraction of the "
+                        f"object's radius (default {d['slides.radius']})")
+    q.add_argument("--step", type=_above_zero, default=None,
+                   help="with --mesh: slide samples at most this far apart, a fraction of "
+                        f"the object's radius (default {d['slides.step']})")
     q.add_argument("--no-spare-finger", action="store_true",
-                   help="a 4-finger hand: plans may only slide (with --mesh)")
-    q.add_argument("--extra-switches", type=_int_at_least(0), default=0,
-                   help="switches beyond the minimum that may be spent for robustness")
+                   help="with --mesh: a 4-finger hand, plans may only slide")
+    q.add_argument("--extra-switches", type=_int_at_least(0),
+                   default=d["plans.extra_switches"],
+                   help="switches beyond the minimum that may be spent for robustness "
+                        f"(default {d['plans.extra_switches']})")
     q.add_argument("--mu", type=_positive_float, default=None,
                    help="plan at this smaller friction: on the grasps whose mu_min is at "
                         "most it (the same tables, no new graph)")
@@ -257,20 +276,29 @@ def load_graph(folder):
 
 
 def cmd_plan(args):
-    import pyarrow as pa
-
+    """Answer queries on a graph folder the way the workflow's plan stage does
+    (:func:`regrasp.pipeline.answers.answer_discrete`): the same tables, every plan
+    re-checked by HiGHS; with ``--mesh``, finger slides too."""
     from .discrete import search
+    from .grasp import contact
+    from .pipeline import answers
     from .pipeline.io import tables
 
     graph = load_graph(args.dir)
+    given = [f"--{k}" for k in ("neighbours", "radius", "step") if getattr(args, k) is not None]
+    if args.no_spare_finger:
+        given.append("--no-spare-finger")
+    if given and not args.mesh:
+        raise UserError(f"{given[0]} needs --mesh (slides on the mesh)")
+    d = _defaults()
+    for k in ("neighbours", "radius", "step"):
+        if getattr(args, k) is None:
+            setattr(args, k, d[f"slides.{k}"])
+    source = graph.params.get("source")
+    if not source or not os.path.exists(source):
+        raise UserError(f"{args.dir}: the graph's contacts file ({source}) is gone")
     if args.mu is not None:
         graph = _at_friction(args, graph)
-    if args.objective is None:
-        args.objective = "lifts" if args.mesh else "switches"
-    if args.objective == "lifts" and not args.mesh:
-        raise UserError("--objective lifts needs --mesh (slides)")
-    if args.no_spare_finger and not args.mesh:
-        raise UserError("--no-spare-finger needs --mesh: a 4-finger hand can only slide")
     if args.start is not None:
         if args.goal is None:
             raise UserError("--start needs --goal")
@@ -294,43 +322,46 @@ def cmd_plan(args):
             raise UserError("--goal needs --start")
         queries = search.random_queries(graph, args.random, seed=args.seed)
 
+    points, normals, center, radius = tables.read_contacts(source)
+    center, radius = contact.frame(points, center, radius)
+    sg, slide_stats = _slides(args, graph, source, points, normals, center, radius) \
+        if args.mesh else (None, None)
+    jobs = [("random" if args.start is None else "given", int(s), int(g),
+             graph.grasps[s].tolist(), graph.grasps[g].tolist(), (0.0, 0.0), "")
+            for s, g in queries]
+    p = graph.params
+    w = contact.primitive_wrenches(points, normals, mu=p["mu"], edges=p["cone_edges"],
+                                   margin=p["margin"], center=center, radius=radius)
+    cfg = {"objective": args.objective, "extra_switches": args.extra_switches}
+    hand = {"spare_finger": not args.no_spare_finger}
+    qcols, pcols, paths = answers.answer_discrete(graph, w, jobs, cfg, sg, hand)
+    params = dict(p, **cfg, seed=args.seed if args.random is not None else None)
     if args.mesh:
-        return _plan_with_slides(args, graph, queries)
-    qcols = {"query": [], "start": [], "goal": [], "found": [], "switches": [], "reason": [],
-             "seconds": []}
-    pcols = {"query": [], "step": [], "action": [], "release": [], "place": [], "points": [],
-             "score": []}
-    for qi, (s, g) in enumerate(queries):
-        t0 = time.perf_counter()
-        p = search.plan_rows(graph, int(s), int(g), objective=args.objective,
-                             extra_switches=args.extra_switches)
-        qcols["seconds"].append(time.perf_counter() - t0)
-        qcols["query"].append(qi)
-        qcols["start"].append(graph.grasps[s].tolist())
-        qcols["goal"].append(graph.grasps[g].tolist())
-        qcols["found"].append(p.found)
-        qcols["switches"].append(p.switches if p.found else None)
-        qcols["reason"].append(p.reason)
-        if p.found:
-            for row in p.steps(graph):
-                pcols["query"].append(qi)
-                for k in ("step", "action", "release", "place", "points", "score"):
-                    pcols[k].append(row[k])
-                for k in ("slide_from", "slide_to", "path"):
-                    pcols.setdefault(k, []).append(None)
-    for k in ("slide_from", "slide_to", "path"):
-        pcols.setdefault(k, [])
-    qs = tables.schema("queries").append(pa.field("seconds", pa.float64()))
-    params = dict(graph.params, objective=args.objective, extra_switches=args.extra_switches,
-                  seed=args.seed if args.random is not None else None)
-    tables.write_table(tables.arrow_table(qcols, schema=qs),
-                       os.path.join(args.dir, "queries.parquet"),
-                       params=params)
-    tables.write_table(tables.table("plans", pcols),
-                       os.path.join(args.dir, "plans.parquet"), params=params)
+        params.update(mesh=os.path.abspath(args.mesh), spare_finger=hand["spare_finger"],
+                      neighbours=args.neighbours, radius=args.radius, step=args.step)
+    _write_plans(args.dir, qcols, pcols, paths, params)
     found = sum(qcols["found"])
-    print(f"{len(queries)} queries, {found} found")
+    line = f"{len(queries)} queries, {found} found"
+    if sg is not None:
+        line += (f"; {slide_stats['slide1_edges']} one-finger slide edges, "
+                 f"{sum((v or 0) > 0 for v in qcols['slides'])} plans slide")
+    print(line)
     return 0
+
+
+def _write_plans(folder, qcols, pcols, paths, params):
+    """The ``queries`` (with each query's ``seconds``), ``plans`` and ``plan_paths`` tables
+    of ``regrasp plan``: all three every time, so none is left from an earlier call."""
+    import pyarrow as pa
+
+    from .pipeline.io import tables
+
+    qs = tables.schema("object_queries").append(pa.field("seconds", pa.float64()))
+    for schema, cols, file in ((qs, qcols, "queries.parquet"),
+                               (tables.schema("plans"), pcols, "plans.parquet"),
+                               (tables.schema("plan_paths"), paths, "plan_paths.parquet")):
+        tables.write_table(tables.arrow_table(cols, schema=schema), os.path.join(folder, file),
+                           params=params)
 
 
 def _at_friction(args, graph):
@@ -349,32 +380,22 @@ def _at_friction(args, graph):
         raise UserError(f"{args.dir}: {exc}") from None
 
 
-def _plan_with_slides(args, graph, queries):
-    """``regrasp plan --mesh``: slides on the mesh, then the pipeline's own answers."""
-    import pyarrow as pa
-
-    from .pipeline import answers
-    from .grasp import contact
-    from .discrete.slides import geodesics
-    from .pipeline.io import tables
+def _slides(args, graph, source, points, normals, center, radius):
+    """``regrasp plan --mesh``: the slide graph on the mesh (as the slides stage builds
+    it) and its statistics."""
+    from .discrete.slides import edges, geodesics, plans as splan
     from .pipeline.io.arrow import read_parquet
     from .pipeline.io.artifacts import read_mesh_arrays
-    from .discrete.slides import edges, plans as splan
 
-    source = graph.params.get("source")
-    if not source or not os.path.exists(source):
-        raise UserError(f"{args.dir}: the graph's contacts file ({source}) is gone")
     if graph.dim != 3:
         raise UserError("--mesh needs a 3D graph")
     if not os.path.exists(args.mesh):
         raise UserError(f"{args.mesh}: no such file")
-    points, normals, center, radius = tables.read_contacts(source)
     ct = read_parquet(source)
     if "face" not in ct.column_names:
         raise UserError(f"{source}: no 'face' column: --mesh needs contacts sampled from the "
                         "mesh (the pipeline's contacts table)")
     vertices, faces = read_mesh_arrays(args.mesh)
-    center, radius = contact.frame(points, center, radius)
     try:
         surf = geodesics.Surface(vertices, faces, points, ct["face"].to_numpy())
         cfg = {"neighbours": args.neighbours, "radius": args.radius, "step": args.step}
@@ -382,29 +403,7 @@ def _plan_with_slides(args, graph, queries):
                                 not args.no_spare_finger)
     except ValueError as exc:
         raise UserError(f"{args.mesh}: {exc}") from None
-    sg = splan.SlideGraph(graph, sp, e, spare_finger=not args.no_spare_finger)
-    jobs = [("random" if args.start is None else "given", int(s), int(g),
-             graph.grasps[s].tolist(), graph.grasps[g].tolist(), (0.0, 0.0), "")
-            for s, g in queries]
-    p = graph.params
-    w = contact.primitive_wrenches(points, normals, mu=p["mu"], edges=p["cone_edges"],
-                                   margin=p["margin"], center=center, radius=radius)
-    cfg = {"objective": args.objective, "extra_switches": args.extra_switches}
-    qcols, pcols, paths = answers.answer_discrete(
-        graph, w, jobs, cfg, sg, {"spare_finger": not args.no_spare_finger})
-    params = dict(p, **cfg, mesh=os.path.abspath(args.mesh),
-                  spare_finger=not args.no_spare_finger, neighbours=args.neighbours,
-                  radius=args.radius, step=args.step,
-                  seed=args.seed if args.random is not None else None)
-    qs = tables.schema("object_queries").append(pa.field("seconds", pa.float64()))
-    for schema, cols, file in ((qs, qcols, "queries.parquet"),
-                               (tables.schema("plans"), pcols, "plans.parquet"),
-                               (tables.schema("plan_paths"), paths, "plan_paths.parquet")):
-        tables.write_table(tables.arrow_table(cols, schema=schema),
-                           os.path.join(args.dir, file), params=params)
-    print(f"{len(queries)} queries, {sum(qcols['found'])} found; {st['slide1_edges']} "
-          f"one-finger slide edges, {sum((v or 0) > 0 for v in qcols['slides'])} plans slide")
-    return 0
+    return splan.SlideGraph(graph, sp, e, spare_finger=not args.no_spare_finger), st
 
 
 def cmd_show(args):

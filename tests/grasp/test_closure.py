@@ -432,3 +432,19 @@ def test_kernel_coefficients_are_an_equilibrium_at_the_highs_depth():
             assert np.abs(W.T @ a).max() <= 1e-9 and abs(a.sum() - 1.0) <= 1e-9
             assert a.min() >= t - 1e-12
     assert checked > 100 and rejected > 50
+
+
+def test_the_exact_test_prints_no_solver_banner():
+    """HiGHS's constructor prints a banner to the C standard output whatever its options;
+    a process that runs the exact test writes only its own lines."""
+    import subprocess
+    import sys
+
+    code = ("from regrasp.grasp import closure, contact; from regrasp.geometry import shapes\n"
+            "p, n = shapes.sample_shape('box', 12, seed=1)\n"
+            "w = contact.primitive_wrenches(p, n)\n"
+            "print('fc', closure.fc_reference(contact.grasp_wrenches(w, [0, 3, 6, 9]))[0])\n")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert res.stdout == "fc True\n", res.stdout
+    assert "HiGHS" not in res.stderr, res.stderr

@@ -1,6 +1,6 @@
 """The configuration's errors name their key (regrasp.pipeline.config), for every key of the schema.
 
-The test walks workflow/schemas/config.schema.yaml: each leaf gets a value of the wrong
+The test walks src/regrasp/pipeline/config.schema.yaml: each leaf gets a value of the wrong
 type and, where the schema bounds it, values just out of range; each section gets an
 unknown key. Every such config must be refused with a message naming the key (the
 workflow tests run a few of them through Snakemake: the run stops before any job).
@@ -15,7 +15,7 @@ import yaml
 from regrasp.pipeline import config as settings
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
-SCHEMA = yaml.safe_load((REPO / "workflow" / "schemas" / "config.schema.yaml").read_text())
+SCHEMA = yaml.safe_load((REPO / "src" / "regrasp" / "pipeline" / "config.schema.yaml").read_text())
 CONFIG = yaml.safe_load((REPO / "config.yaml").read_text())
 
 
@@ -115,3 +115,23 @@ def test_a_sweep_above_the_friction_is_named():
     config["friction"]["sweep"] = [0.2, 0]
     assert settings.bad_value(config, SCHEMA).startswith(
         "config.yaml: bad value for 'friction.sweep': item 2: 0 is less than or equal to")
+
+
+def test_the_defaults_are_the_schema_leaves_defaults():
+    """``config.defaults()`` (what the CLI's defaults come from) holds every leaf default of
+    the schema file, under its dotted key."""
+    from regrasp.pipeline import config
+
+    d = config.defaults()
+    want = {}
+
+    def walk(node, prefix):
+        for key, sub in node.get("properties", {}).items():
+            if "properties" in sub:
+                walk(sub, f"{prefix}{key}.")
+            else:
+                want[f"{prefix}{key}"] = sub["default"]
+
+    walk(SCHEMA, "")
+    assert d == want and len(d) > 20
+    assert config.SCHEMA.endswith("config.schema.yaml")

@@ -32,7 +32,7 @@ def _typed(value, spec):
 
 
 def _validate_config():
-    schema = os.path.join(workflow.basedir, "workflow", "schemas", "config.schema.yaml")
+    schema = settings.SCHEMA  # beside regrasp.pipeline.config: the CLI reads its defaults
     import yaml
 
     with open(schema) as f:

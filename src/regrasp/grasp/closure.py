@@ -25,6 +25,8 @@ reference LP, so every verdict is exact up to :data:`constants.AGREEMENT_BAND`.
 """
 
 import functools
+import os
+import sys
 
 import numpy as np
 
@@ -55,6 +57,28 @@ def wrench_rank(wrenches):
     return int((s > constants.RANK_RTOL * s[0]).sum())
 
 
+def _quiet_highs():
+    """A new ``highspy.Highs`` with its output off and without its banner.
+
+    HiGHS prints "Running HiGHS ... Copyright" to the C-level standard output from its
+    constructor, whatever the options (it cannot be switched off on its own); that moment
+    writes to the null device instead, so no CLI call or job log carries it.
+    """
+    import highspy
+
+    sys.stdout.flush()
+    saved, null = os.dup(1), os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, 1)
+        h = highspy.Highs()
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(null)
+    h.setOptionValue("output_flag", False)
+    return h
+
+
 class _LP:
     """A reusable highspy instance for the depth LP (one per process)."""
 
@@ -63,10 +87,7 @@ class _LP:
     @classmethod
     def highs(cls):
         if cls._highs is None:
-            import highspy
-
-            h = highspy.Highs()
-            h.setOptionValue("output_flag", False)
+            h = _quiet_highs()
             # presolve costs more than it saves on LPs this small (0.7 ms against 1.2 ms
             # per depth LP; the optima agree to 1e-15); lp_depth retries with it on the
             # rare LP left unsolved without

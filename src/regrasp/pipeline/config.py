@@ -1,9 +1,41 @@
-"""The workflow's configuration: which key of it is wrong, and why (docs/design.md §2).
+"""The workflow's configuration: its schema, its defaults, and which key of it is wrong,
+and why (docs/design.md §2).
 
-The rules validate ``config`` against ``workflow/schemas/config.schema.yaml`` before
-any job; :func:`bad_value` turns the schema's errors into the one line a user reads,
-naming the key.
+The schema (:data:`SCHEMA`, ``config.schema.yaml`` beside this module) is the one source of
+every key, its type, bounds and default: the rules validate ``config`` against it before
+any job, and the CLI takes its defaults from it (:func:`defaults`). :func:`bad_value` turns
+the schema's errors into the one line a user reads, naming the key.
 """
+
+import functools
+import os
+
+#: The workflow's config schema (JSON Schema, in YAML).
+SCHEMA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "config.schema.yaml")
+
+
+@functools.lru_cache(maxsize=1)
+def schema():
+    """The config schema, parsed."""
+    import yaml
+
+    with open(SCHEMA) as f:
+        return yaml.safe_load(f)
+
+
+def defaults():
+    """Every leaf default of the schema, as ``{"slides.step": 0.1, ...}``."""
+    out = {}
+
+    def walk(node, prefix):
+        for key, sub in node.get("properties", {}).items():
+            if sub.get("type") == "object" and "properties" in sub:
+                walk(sub, f"{prefix}{key}.")
+            elif "default" in sub:
+                out[f"{prefix}{key}"] = sub["default"]
+
+    walk(schema(), "")
+    return out
 
 
 def bad_value(config, schema):
