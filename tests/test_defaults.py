@@ -50,9 +50,10 @@ def test_the_friction_constants_are_the_config_defaults():
     assert defaults["friction.margin"] == constants.MARGIN
 
 
-def _readme_defaults():
-    """The README's parameter table as {"a.b": "value as written"}."""
-    readme = (REPO / "README.md").read_text()
+def _readme_defaults(doc="docs/config.md"):
+    """A document's parameter table as {"a.b": "value as written"} (docs/config.md's by
+    default)."""
+    readme = (REPO / doc).read_text()
     table = readme.split("| key | default | meaning |", 1)[1].split("\n\n", 1)[0]
     out = {}
     for line in table.strip().splitlines()[1:]:
@@ -67,10 +68,7 @@ def _readme_defaults():
     return out
 
 
-def test_the_readme_documents_every_default():
-    defaults = _schema_defaults(yaml.safe_load(SCHEMA.read_text()))
-    readme = _readme_defaults()
-    assert set(readme) == set(defaults), set(readme) ^ set(defaults)
+def _check_written(defaults, readme):
     for key, value in defaults.items():
         written = readme[key]
         if isinstance(value, str):
@@ -81,3 +79,18 @@ def test_the_readme_documents_every_default():
             assert written == str(value).lower(), (key, written, value)
         else:
             assert float(written) == value, (key, written, value)
+
+
+def test_docs_config_documents_every_default():
+    defaults = _schema_defaults(yaml.safe_load(SCHEMA.read_text()))
+    written = _readme_defaults()
+    assert set(written) == set(defaults), set(written) ^ set(defaults)
+    _check_written(defaults, written)
+
+
+def test_the_readme_s_short_table_gives_the_schema_s_defaults():
+    defaults = _schema_defaults(yaml.safe_load(SCHEMA.read_text()))
+    written = _readme_defaults("README.md")
+    assert set(written) <= set(defaults), set(written) - set(defaults)
+    assert len(written) >= 8
+    _check_written({k: defaults[k] for k in written}, written)
