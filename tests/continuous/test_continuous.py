@@ -609,11 +609,25 @@ def _recount_coverage(g, samples, seed):
     return fc, claimed
 
 
+_RECOUNTS = {}
+
+
+def _recounted(graphs, name, samples, seed):
+    """:func:`_recount_coverage` of ``graphs[name]``, once per module: the cube's serves
+    both the coverage test and its floor (read-only arrays)."""
+    key = (name, samples, seed)
+    if key not in _RECOUNTS:
+        fc, claimed = _recount_coverage(graphs[name], samples, seed)
+        fc.flags.writeable = claimed.flags.writeable = False
+        _RECOUNTS[key] = fc, claimed
+    return _RECOUNTS[key]
+
+
 # slow: over 10 s (fast suite under 3 minutes); CI runs it
 @pytest.mark.slow
 def test_cube_coverage(graphs):
     g = graphs["cube"]
-    cov = C.coverage(g, samples=3000, seed=0)
+    cov = C.coverage(g, samples=2000, seed=0)
     assert cov["false_claims"] == 0
     assert cov["fc"] > 500
     # 7.5 % when written with pieces alone (0.8 % with concurrent and
@@ -621,7 +635,7 @@ def test_cube_coverage(graphs):
     assert cov["coverage"] > 0.05
     assert cov["contained"] <= cov["covered"]
     # the counts are those of its samples, recounted here one grasp at a time
-    fc, claimed = _recount_coverage(g, samples=3000, seed=0)
+    fc, claimed = _recounted(graphs, "cube", 2000, 0)
     assert cov["fc"] == fc.sum() and cov["claimed"] == claimed.sum()
     assert cov["covered"] == (fc & claimed).sum()
     assert cov["coverage"] == (fc & claimed).sum() / fc.sum()
@@ -659,7 +673,7 @@ def test_solid_coverage_floor_from_the_own_piece_guarantee(graphs, name):
     ti = rng.integers(0, len(g.tuples), size=n)
     elements = g.tuples[ti].astype(np.int64)
     u = EL._sample_region(el, elements.reshape(-1), rng).reshape(n, k, d1)
-    fc, claimed = _recount_coverage(g, samples=n, seed=0)
+    fc, claimed = _recounted(graphs, name, n, 0)
     ok, S = C.own_pieces(g, ti, u)
     idx = np.flatnonzero(ok)
     A, b = C.piece_rows(el, g.cones, g.tuples, PC._balanced(ti[idx], S[idx]))
