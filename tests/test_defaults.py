@@ -6,22 +6,9 @@ import re
 import yaml
 
 from regrasp import constants
+from regrasp.pipeline import config
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
-SCHEMA = REPO / "src" / "regrasp" / "pipeline" / "config.schema.yaml"
-
-
-def _schema_defaults(node, prefix=""):
-    """Every leaf default of a JSON schema, as {"a.b": value}."""
-    out = {}
-    for key, sub in node.get("properties", {}).items():
-        name = f"{prefix}{key}"
-        if sub.get("type") == "object":
-            out.update(_schema_defaults(sub, name + "."))
-        else:
-            assert "default" in sub, f"schema key {name} has no default"
-            out[name] = sub["default"]
-    return out
 
 
 def _leaves(node, prefix=""):
@@ -35,16 +22,16 @@ def _leaves(node, prefix=""):
 
 
 def test_config_yaml_and_the_schema_agree_on_every_default():
-    defaults = _schema_defaults(yaml.safe_load(SCHEMA.read_text()))
-    config = _leaves(yaml.safe_load((REPO / "config.yaml").read_text()))
-    assert set(config) == set(defaults), set(config) ^ set(defaults)
-    differ = {k: (config[k], defaults[k]) for k in config if config[k] != defaults[k]
-              or type(config[k]) is not type(defaults[k])}
+    defaults = config.defaults()
+    written = _leaves(yaml.safe_load((REPO / "config.yaml").read_text()))
+    assert set(written) == set(defaults), set(written) ^ set(defaults)
+    differ = {k: (written[k], defaults[k]) for k in written if written[k] != defaults[k]
+              or type(written[k]) is not type(defaults[k])}
     assert not differ, f"config.yaml vs schema default: {differ}"
 
 
 def test_the_friction_constants_are_the_config_defaults():
-    defaults = _schema_defaults(yaml.safe_load(SCHEMA.read_text()))
+    defaults = config.defaults()
     assert defaults["friction.mu"] == constants.MU
     assert defaults["friction.cone_edges"] == constants.CONE_EDGES
     assert defaults["friction.margin"] == constants.MARGIN
@@ -82,14 +69,14 @@ def _check_written(defaults, readme):
 
 
 def test_docs_config_documents_every_default():
-    defaults = _schema_defaults(yaml.safe_load(SCHEMA.read_text()))
+    defaults = config.defaults()
     written = _readme_defaults()
     assert set(written) == set(defaults), set(written) ^ set(defaults)
     _check_written(defaults, written)
 
 
 def test_the_readme_s_short_table_gives_the_schema_s_defaults():
-    defaults = _schema_defaults(yaml.safe_load(SCHEMA.read_text()))
+    defaults = config.defaults()
     written = _readme_defaults("README.md")
     assert set(written) <= set(defaults), set(written) - set(defaults)
     assert len(written) >= 8

@@ -130,6 +130,7 @@ def test_the_defaults_are_the_schema_leaves_defaults():
             if "properties" in sub:
                 walk(sub, f"{prefix}{key}.")
             else:
+                assert "default" in sub, f"schema key {prefix}{key} has no default"
                 want[f"{prefix}{key}"] = sub["default"]
 
     walk(SCHEMA, "")

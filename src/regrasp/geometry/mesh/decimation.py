@@ -113,8 +113,6 @@ def _prepass(vertices, faces, target, volume, bodies):
     import fast_simplification
     import trimesh
 
-    from .repair import _clean, _is_closed
-
     if len(faces) <= PREPASS_FACES or target >= PREPASS_FACES:
         return None
     v, f = fast_simplification.simplify(vertices, faces.astype(np.int64),
