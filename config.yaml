@@ -75,12 +75,15 @@ hand:
 plans:
   # random regrasp queries per object (half within one component, half across)
   queries: 20
-  # lifts: fewest finger lifts, then shortest total slide length (switches and slides);
-  # switches: fewest switches, then strongest weakest grasp; widest: strongest weakest
-  # grasp (both switches only, as without slides)
-  objective: lifts
-  # switches beyond the minimum that may be spent for a stronger weakest grasp
-  extra_switches: 0
+  # robust: least friction needed inside the plan (the highest critical friction of its
+  # grasps and slide samples between start and goal), then fewest lifts, then shortest
+  # slides; lifts: fewest finger lifts, then shortest total slide length (switches and
+  # slides); switches: fewest switches, then strongest weakest grasp; widest: strongest
+  # weakest grasp (both switches only, as without slides)
+  objective: robust
+  # lifts beyond the fewest that a plan may spend: robust, for less friction (null: any
+  # number); switches, for a stronger weakest grasp (null: none)
+  extra_switches: null
 
 continuous:
   # the continuous switching graph over facets (3D) and polygon edges (2D)

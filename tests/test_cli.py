@@ -755,9 +755,11 @@ def test_plan_with_slides_on_the_mesh(tmp_path, capsys):
     q = pq.read_table(out / "queries.parquet").to_pandas()
     assert pq.read_schema(out / "queries.parquet").names == with_mesh
     assert q.found.all() and q.verified.all() and (q.slides == 0).all()
-    assert (q.lifts == q.switches).all() and (q.switch_only == q.switches).all()
+    # the robust plans may spend switches for less friction
+    assert (q.lifts == q.switches).all() and (q.switch_only <= q.switches).all()
+    assert (q.interior_mu <= q.plan_mu).all() and (q.bound_mu <= q.plan_mu).all()
     assert pq.read_table(out / "plan_paths.parquet").num_rows == 0
-    assert tables.read_params(out / "queries.parquet")["objective"] == "lifts"  # the schema's
+    assert tables.read_params(out / "queries.parquet")["objective"] == "robust"  # the schema's
     assert "mesh" not in tables.read_params(out / "plan_paths.parquet")
     # without slides, fewest lifts is fewest switches
     rc, _, err = run(["plan", out, "--random", 4, "--objective", "switches"], capsys)

@@ -58,7 +58,9 @@ def _readme_defaults(doc="docs/config.md"):
 def _check_written(defaults, readme):
     for key, value in defaults.items():
         written = readme[key]
-        if isinstance(value, str):
+        if value is None:
+            assert written == "null", (key, written)
+        elif isinstance(value, str):
             assert written == value, key
         elif isinstance(value, list):
             assert yaml.safe_load(written) == value, (key, written, value)

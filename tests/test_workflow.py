@@ -434,8 +434,10 @@ def test_plans_are_valid_switch_sequences_of_listed_grasps(plain):
             kinds = [s["action"] for s in steps[1:]]
             assert q["switches"] == q["lifts"] == kinds.count("switch")
             assert q["slides"] == kinds.count("slide")
-            if q["switch_only"] is not None:
-                assert q["lifts"] <= q["switch_only"]  # slides never cost a lift
+            # the margins: the plan needs at least what its ends need (robust plans may
+            # spend lifts beyond switch_only for less friction)
+            assert q["bound_mu"] <= q["plan_mu"] and q["interior_mu"] <= q["plan_mu"]
+            assert q["safety"] == pytest.approx(0.5 / q["plan_mu"])
             comps = set()
             for s in steps:
                 g = grasps.get(tuple(s["points"]))

@@ -125,12 +125,14 @@ def build_parser():
     q.add_argument("--goal", type=_ids, help="goal grasp: contact ids e,f,g,h")
     q.add_argument("--seed", type=int, default=0, help="seed of the random queries")
     d = _defaults()
-    q.add_argument("--objective", choices=("lifts", "switches", "widest"),
+    q.add_argument("--objective", choices=("robust", "lifts", "switches", "widest"),
                    default=d["plans.objective"],
-                   help="lifts: fewest lifts, then shortest slide length (without --mesh "
-                        "every lift is a switch: fewest switches); switches: fewest switches, "
-                        "then strongest weakest grasp; widest: the widest path (default "
-                        f"{d['plans.objective']}, the workflow's plans.objective)")
+                   help="robust: least friction needed inside the plan, then fewest lifts, "
+                        "then shortest slides; lifts: fewest lifts, then shortest slide "
+                        "length (without --mesh every lift is a switch: fewest switches); "
+                        "switches: fewest switches, then strongest weakest grasp; widest: "
+                        f"the widest path (default {d['plans.objective']}, the workflow's "
+                        "plans.objective)")
     q.add_argument("--mesh", metavar="MESH",
                    help="the mesh the contacts were sampled from (their 'face' column names "
                         "its faces): plan with finger slides on it")
@@ -147,8 +149,8 @@ def build_parser():
                    help="with --mesh: a 4-finger hand, plans may only slide")
     q.add_argument("--extra-switches", type=_int_at_least(0),
                    default=d["plans.extra_switches"],
-                   help="switches beyond the minimum that may be spent for robustness "
-                        f"(default {d['plans.extra_switches']})")
+                   help="lifts beyond the fewest that a plan may spend for robustness "
+                        "(default: robust any number, switches none)")
     q.add_argument("--mu", type=_positive_float, default=None,
                    help="plan at this smaller friction: on the grasps whose mu_min is at "
                         "most it (the same tables, no new graph)")

@@ -31,6 +31,8 @@ def _wrong(spec):
     """Values of ``spec``'s leaf that the schema must refuse (label, value)."""
     kind = spec.get("type")
     out = []
+    if isinstance(kind, list):  # a value or null (``[integer, "null"]``)
+        (kind,) = [k for k in kind if k != "null"]
     if kind in ("integer", "number"):
         out.append(("a string", "many"))
         out.append(("a list", [1]))

@@ -99,22 +99,69 @@ def mu_min(points, normals, grasps, mu, cone_edges, margin, center=None, radius=
     return out
 
 
-def _search(A, B, grasps, lo, hi, margin, counts=None):
+class Levels:
+    """The critical friction of grasps drawn from one table of contacts, each force closure
+    at ``mu``: slide samples (a grasp a row of ids into the table), whose affine wrenches
+    are made once.
+
+    Parameters
+    ----------
+    points, normals : (n, 3) float
+        The table: contacts and the states of slide paths (inward normals).
+    mu, cone_edges, margin, center, radius
+        The graph's friction pyramid and frame.
+    """
+
+    def __init__(self, points, normals, mu, cone_edges, margin, center, radius):
+        points, normals = contact.check_contacts(points, normals)
+        self.mu, self.margin = float(mu), float(margin)
+        self.A, self.B = _affine(points, normals, cone_edges, np.asarray(center, float),
+                                 float(radius))
+        self._kernel = _layout(self.A, self.B)
+
+    def __call__(self, rows):
+        """``mu_min`` of every grasp ``rows`` (k, d): as :func:`mu_min` (its bracket's top,
+        0 down to the floor), bisected from ``(mu * FLOOR, mu]``."""
+        rows = np.ascontiguousarray(rows, dtype=np.int64)
+        if not len(rows):
+            return np.zeros(0)
+        lo = np.full(len(rows), self.mu * FLOOR)
+        lo, hi = _search(self.A, self.B, rows, lo, np.full(len(rows), self.mu), self.margin,
+                         kernel=self._kernel)
+        hi[lo == self.mu * FLOOR] = 0.0
+        return hi
+
+
+def states_mu(points, normals, mu, cone_edges, margin, center, radius):
+    """The critical friction of every grasp of a slide: ``points``, ``normals`` (T, d, 3),
+    each state force closure at ``mu``; ``(T,)``."""
+    T, d = points.shape[:2]
+    lv = Levels(points.reshape(-1, 3), normals.reshape(-1, 3), mu, cone_edges, margin,
+                center, radius)
+    return lv(np.arange(T * d).reshape(T, d))
+
+
+def _layout(A, B):
+    """The compiled search's layout of the contacts' ``A`` and ``B``: each transposed, and
+    each summed over the pyramid's edges."""
+    At, Bt = (np.ascontiguousarray(x.transpose(0, 2, 1)) for x in (A, B))
+    return At, Bt, np.ascontiguousarray(A.sum(axis=1)), np.ascontiguousarray(B.sum(axis=1))
+
+
+def _search(A, B, grasps, lo, hi, margin, counts=None, kernel=None):
     """Every grasp's bracket ``(lo, hi]`` down to :data:`REL`: the compiled search
     (:mod:`regrasp.kernels.friction`) over the contacts' wrenches ``A + mu_eff B``, then
     HiGHS for the few it could not finish (the kernel undecided at every point it
-    tried)."""
+    tried). ``kernel`` is :func:`_layout` of ``A`` and ``B`` when made already."""
     from ..kernels import call_literal, friction as _kernel
 
     lo, hi = lo.copy(), hi.copy()
     k, d = grasps.shape
-    At, Bt = (np.ascontiguousarray(x.transpose(0, 2, 1)) for x in (A, B))
     done = np.zeros(k, bool)
     tests = np.zeros(k, np.int64)
-    call_literal(_kernel.search, At, Bt, np.ascontiguousarray(A.sum(axis=1)),
-                 np.ascontiguousarray(B.sum(axis=1)), grasps, lo, hi, 1.0 - margin, REL,
-                 KERNEL_ROUNDS, constants.DEPTH_TOL, done, tests, A.shape[2], A.shape[1], d,
-                 literal=3)
+    call_literal(_kernel.search, *(kernel or _layout(A, B)), grasps, lo, hi, 1.0 - margin,
+                 REL, KERNEL_ROUNDS, constants.DEPTH_TOL, done, tests, A.shape[2], A.shape[1],
+                 d, literal=3)
     if counts is not None:
         for key, v in (("searched", k), ("kernel_tests", int(tests.sum())),
                        ("highs", int((~done).sum()))):

@@ -12,6 +12,10 @@ old one. Objectives:
   fewer switches: a bounded trade of switches for robustness.
 - ``"widest"``: the strongest weakest grasp over plans of any length
   (a widest-path search), then the fewest switches at that strength.
+- ``"robust"``: the least *level* (the highest critical friction ``mu_min`` of
+  the grasps strictly between start and goal), over plans of at most ``D + K``
+  switches (``extra_switches = K``; None: any number), then the fewest
+  switches at that level (:func:`robust_level`).
 
 Unreachable queries (start and goal in different components) say why.
 """
@@ -104,10 +108,11 @@ def _check_query(graph, start, goal):
     return s, g
 
 
-def _astar(graph, s, g, threshold=-np.inf):
+def _astar(graph, s, g, threshold=-np.inf, allowed=None):
     """A*: a plan with the fewest switches from row ``s`` to row ``g``.
 
-    Only grasps scoring at least ``threshold`` are used. The bound "contacts
+    Only grasps scoring at least ``threshold`` (and, with ``allowed``, where it is
+    True) are used. The bound "contacts
     of the goal not yet held" is admissible and consistent (a switch places
     one contact), so the first time ``g`` leaves the queue its path is
     shortest. Among equal ``f``, deeper rows go first.
@@ -140,6 +145,8 @@ def _astar(graph, s, g, threshold=-np.inf):
         nb = _neighbours(graph, u)
         if threshold > -np.inf:
             nb = nb[score[nb] >= threshold]
+        if allowed is not None:
+            nb = nb[allowed[nb]]
         if len(nb) == 0:
             continue
         hv = _missing(graph, nb, mask)
@@ -228,10 +235,11 @@ def plan(graph, start, goal, objective="switches", extra_switches=0):
     graph : SwitchingGraph
     start, goal : (d,) int
         Contact ids of FC grasps (any order).
-    objective : {"switches", "widest"}
-    extra_switches : int
+    objective : {"switches", "widest", "robust"}
+    extra_switches : int or None
         With ``"switches"``: switches beyond the minimum that may be spent
-        for a stronger weakest grasp.
+        for a stronger weakest grasp (None: 0). With ``"robust"``: for a
+        lower level (None: any number).
 
     Returns
     -------
@@ -243,13 +251,64 @@ def plan(graph, start, goal, objective="switches", extra_switches=0):
         When start or goal is not an FC grasp of the graph, or an argument
         is out of range.
     """
-    if objective not in ("switches", "widest"):
-        raise ValueError(f"objective must be 'switches' or 'widest', got {objective!r}")
-    extra_switches = int(extra_switches)
-    if extra_switches < 0:
-        raise ValueError(f"extra_switches must be >= 0, got {extra_switches}")
+    if objective not in ("switches", "widest", "robust"):
+        raise ValueError(f"objective must be 'switches', 'widest' or 'robust', got "
+                         f"{objective!r}")
+    if extra_switches is not None:
+        extra_switches = int(extra_switches)
+        if extra_switches < 0:
+            raise ValueError(f"extra_switches must be >= 0, got {extra_switches}")
     s, g = _check_query(graph, start, goal)
     return plan_rows(graph, s, g, objective=objective, extra_switches=extra_switches)
+
+
+def node_levels(graph, s, g):
+    """Every grasp's level in a route from row ``s`` to ``g``: its critical friction, 0 for
+    ``s`` and ``g`` (they are the route's ends, not inside it)."""
+    if graph.mu_min is None:
+        raise ValueError("the graph has no mu_min (a grasps table from before it, or "
+                         "written without it): build it again")
+    w = np.array(graph.mu_min, dtype=np.float64)
+    w[[s, g]] = 0.0
+    return w
+
+
+def robust_level(graph, s, g, extra_switches=None):
+    """The least level of a switch plan from row ``s`` to ``g``: the highest critical
+    friction of its grasps strictly between the two (0 with none), over the plans of at
+    most ``D + extra_switches`` switches (``D`` the fewest; None: any number). Any number:
+    the switch graph's least bottleneck by a compiled union-find sweep; else a compiled
+    Dijkstra search over (grasp, switches) (:func:`regrasp.kernels.search.robust_resume`
+    with no slides). Returns ``(level, w)``, ``w`` every grasp's level in such a plan."""
+    from ..kernels import search as _search
+
+    w = node_levels(graph, s, g)
+    gr = graph.groups
+    if extra_switches is None:
+        u = _search.widest_bottleneck(gr.hinge_of, gr.starts, gr.members,
+                                      np.argsort(w, kind="stable"), s, g)
+        return (np.inf if u < 0 else float(w[u])), w
+    k, cap = len(w), min_switches(graph, s, g) + int(extra_switches)
+    C1 = cap + 1
+    parent, pedge = np.full(k * C1, -1, np.int64), np.full(k * C1, -1, np.int64)
+    hk, hi, n = np.empty((1 << 12, 2)), np.empty((1 << 12, 3), np.int64), np.ones(1, np.int64)
+    hk[0], hi[0] = (0.0, 0.0), (s * C1, -1, -1)
+    none = np.zeros(0, np.int64)
+    while True:
+        status, found = _search.robust_resume(
+            gr.hinge_of, gr.starts, gr.members, np.zeros(k + 1, np.int64), none, none,
+            np.zeros(0), w, np.zeros(k, np.int64), int(g), cap, np.full(k * C1, np.inf),
+            parent, pedge, np.full(k, C1, np.int64), np.full(len(gr.starts) - 1, C1, np.int64),
+            hk, hi, n)
+        if status != _search.FULL:
+            break
+        hk, hi = np.concatenate([hk, hk]), np.concatenate([hi, hi])
+    if status != _search.FOUND:
+        return np.inf, w
+    rows = [found]
+    while parent[rows[-1]] >= 0:
+        rows.append(int(parent[rows[-1]]))
+    return float(w[np.array(rows) // C1].max()), w
 
 
 def plan_rows(graph, s, g, objective="switches", extra_switches=0):
@@ -257,6 +316,10 @@ def plan_rows(graph, s, g, objective="switches", extra_switches=0):
     cs, cg = int(graph.component[s]), int(graph.component[g])
     if cs != cg:
         return Plan(False, reason=f"different components (start in {cs}, goal in {cg})")
+    if objective == "robust":
+        level, w = robust_level(graph, s, g, extra_switches)
+        return Plan(True, _astar(graph, s, g, allowed=w <= level))
+    extra_switches = int(extra_switches or 0)
     if objective == "widest":
         b = _widest(graph, s, g)
         path = _astar(graph, s, g, threshold=b)

@@ -76,26 +76,32 @@ def answer_discrete(graph, wrenches, jobs, plans_cfg, sg=None, hand=None):
     from ..discrete import search
 
     spare = True if hand is None else bool(hand["spare_finger"])
+    mu_min = graph.mu_min
+    mu = float(graph.params.get("mu", np.nan))
     qcols = {f.name: [] for f in tables.schema("object_queries")}
     qcols["seconds"] = []  # each query's time, not a column: the timings table's
     pcols = {f.name: [] for f in tables.schema("plans")}
     paths = {f.name: [] for f in tables.schema("plan_paths")}
-    sliding = sg is not None and plans_cfg["objective"] == "lifts"
+    sliding = sg is not None and plans_cfg["objective"] in ("lifts", "robust")
     for qi, (source, s, g, sids, gids, snaps, reason) in enumerate(jobs):
         tq = time.perf_counter()
         found, switches, bottleneck, eps, verified = False, None, None, None, None
         extra = dict(slides=None, lifts=None, slide_length=None, certified=None,
                      switch_only=None)
+        margin = dict(plan_mu=None, interior_mu=None, bound_mu=None, safety=None)
+        inner = []  # the critical friction of every slide sample strictly inside the plan
         if not reason and not spare and not sliding:
             reason = ("a hand with no spare finger can only slide, and slides are not "
                       "available" + ("" if sg is not None else " for this object"))
         if not reason:
             if sliding:
                 rows, found, reason, switches, extra, verified = _answer_slides(
-                    sg, wrenches, qi, s, g, spare, pcols, paths)
+                    sg, wrenches, qi, s, g, spare, pcols, paths, plans_cfg, inner)
             else:
                 objective = "switches" if plans_cfg["objective"] == "lifts" else \
                     plans_cfg["objective"]
+                if objective == "robust" and mu_min is None:
+                    objective = "switches"  # a graph without mu_min (an older grasps table)
                 p = search.plan_rows(graph, s, g, objective=objective,
                                      extra_switches=plans_cfg["extra_switches"])
                 found, reason, rows = p.found, p.reason, p.nodes
@@ -114,6 +120,8 @@ def answer_discrete(graph, wrenches, jobs, plans_cfg, sg=None, hand=None):
                             pcols[k].append(row[k])
                         for k in ("slide_from", "slide_to", "path"):
                             pcols[k].append(None)
+            if len(rows) and mu_min is not None:
+                margin = plan_margin(mu_min[rows], inner, mu)
             if len(rows):
                 bottleneck = float(graph.score[rows].min())
                 weakest = rows[np.argmin(graph.score[rows])]
@@ -123,19 +131,38 @@ def answer_discrete(graph, wrenches, jobs, plans_cfg, sg=None, hand=None):
                      ("switches", switches), ("reason", reason), ("source", source),
                      ("start_snap", snaps[0]), ("goal_snap", snaps[1]),
                      ("bottleneck", bottleneck), ("epsilon", eps), ("verified", verified),
-                     *extra.items()):
+                     *extra.items(), *margin.items()):
             qcols[k].append(v)
         qcols["seconds"].append(time.perf_counter() - tq)
     return qcols, pcols, paths
 
 
-def _answer_slides(sg, wrenches, qi, s, g, spare, pcols, paths):
-    """One query with slides: plan, exact re-check of every step and sample, the rows."""
+def plan_margin(step_mu, inner, mu):
+    """A plan's friction margins: ``plan_mu`` (the highest critical friction of all it
+    holds: every step's grasp, ``step_mu``, and every slide sample strictly inside a slide,
+    ``inner``), ``interior_mu`` (the same strictly between its start and goal grasps; 0
+    when there is nothing between), ``bound_mu`` (the higher of the start's and the
+    goal's: no plan needs less) and ``safety`` (``mu / plan_mu``)."""
+    step_mu = np.asarray(step_mu, dtype=np.float64)
+    bound = float(max(step_mu[0], step_mu[-1]))
+    interior = float(max([0.0, *step_mu[1:-1].tolist(), *inner]))
+    plan_mu = max(bound, interior)
+    return dict(plan_mu=plan_mu, interior_mu=interior, bound_mu=bound,
+                safety=mu / plan_mu if plan_mu > 0 else float("inf"))
+
+
+def _answer_slides(sg, wrenches, qi, s, g, spare, pcols, paths, plans_cfg=None, inner=None):
+    """One query with slides: plan, exact re-check of every step and sample, the rows.
+    The critical friction of every sample strictly inside a slide goes to ``inner``."""
     from ..discrete import search
-    from ..discrete.slides import moves, plans as splan
+    from ..discrete.slides import moves, plans as splan, robust
 
     graph, sp = sg.graph, sg.sp
-    r = splan.plan(sg, s, g)
+    if plans_cfg is not None and plans_cfg["objective"] == "robust" and \
+            graph.mu_min is not None:
+        r = robust.robust(sg, s, g, plans_cfg["extra_switches"])
+    else:
+        r = splan.plan(sg, s, g)
     extra = dict(slides=None, lifts=None, slide_length=None, certified=None, switch_only=None)
     if spare:
         extra["switch_only"] = search.min_switches(graph, s, g)
@@ -160,6 +187,8 @@ def _answer_slides(sg, wrenches, qi, s, g, spare, pcols, paths):
             states = moves.slide_states(sp, before, st.moves)
             fc, depth, ok, _ = moves.certify(sp, states)
             certified &= ok
+            if inner is not None and fc.all() and graph.mu_min is not None:
+                inner.append(robust.states_level(sp, states))
             if bad is None and not fc.all():
                 j = int(np.flatnonzero(~fc)[0])
                 bad = (f"step {i}: slide sample {j} of {len(fc)} fails the exact "

@@ -181,13 +181,13 @@ properties:
         default: 20
       objective:
         type: string
-        enum: [lifts, switches, widest]
-        default: lifts
+        enum: [robust, lifts, switches, widest]
+        default: robust
       extra_switches:
-        type: integer
+        type: [integer, "null"]
         minimum: 0
         maximum: 8
-        default: 0
+        default: null
   continuous:
     type: object
     additionalProperties: false

@@ -400,7 +400,9 @@ QUERIES_TYPES = {"query": pa.int32(), "start": pa.list_(pa.int32()),
                  "goal_snap": pa.float64(), "bottleneck": pa.float64(),
                  "epsilon": pa.float64(), "verified": pa.bool_(),
                  "slides": pa.int32(), "lifts": pa.int32(), "slide_length": pa.float64(),
-                 "certified": pa.bool_(), "switch_only": pa.int32()}
+                 "certified": pa.bool_(), "switch_only": pa.int32(),
+                 "plan_mu": pa.float64(), "interior_mu": pa.float64(),
+                 "bound_mu": pa.float64(), "safety": pa.float64()}
 PLANS_TYPES = {"query": pa.int32(), "step": pa.int32(), "action": pa.string(),
                "release": pa.int32(), "place": pa.int32(), "points": pa.list_(pa.int32()),
                "score": pa.float64(), "slide_from": pa.list_(pa.int32()),

@@ -50,13 +50,19 @@ class SlideEdges:
             pid = np.concatenate([self.path, self.path])
             order = np.argsort(ends, kind="stable")
             start = np.searchsorted(ends[order], np.arange(self.k + 1)).astype(np.int64)
-            self._csr = (start, other[order], pid[order])
-        return self._csr
+            self._csr = (start, other[order], pid[order], order % max(len(self.a), 1))
+        return self._csr[:3]
 
-    def of(self, row):
-        """Other ends and paths of the slide edges at grasp ``row``."""
+    def edge_ids(self):
+        """The edge (index into ``a``, ``b``, ``path``) of every entry of :meth:`adjacency`."""
+        self.adjacency()
+        return self._csr[3]
+
+    def of(self, row, ids=False):
+        """Other ends and paths of the slide edges at grasp ``row`` (and their edge ids)."""
         start, other, pid = self.adjacency()
-        return other[start[row]:start[row + 1]], pid[start[row]:start[row + 1]]
+        sl = slice(start[row], start[row + 1])
+        return (other[sl], pid[sl], self._csr[3][sl]) if ids else (other[sl], pid[sl])
 
 
 def regions(a, b, k, parent=None):

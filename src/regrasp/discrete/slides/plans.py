@@ -25,7 +25,7 @@ import itertools
 
 import numpy as np
 
-from .moves import two_finger_ok
+from .moves import slide_states, two_finger_ok
 
 #: Grasps a search may take off its queue before it gives up.
 MAX_EXPANSIONS = 5000
@@ -91,6 +91,14 @@ class SlideGraph:
         self._searches = 0
         self.two_checked = 0
         self.two_valid = 0
+        #: each one-finger slide edge's level (:meth:`slide_levels`; nan until computed)
+        self.edge_level = np.full(len(edges), np.nan)
+        self._levels = None
+        self._route = None
+        self._two_level = {}
+
+        #: slide samples whose critical friction was computed (the robust objective's work)
+        self.samples_levelled = 0
 
     def new_search(self):
         """The number of a new search (stamps its entries in the reused arrays)."""
@@ -165,6 +173,77 @@ class SlideGraph:
             self._edge_keys = np.sort(np.concatenate([ea * k + eb, eb * k + ea]))
         return self._edge_keys
 
+    def hinge_arrays(self):
+        """The hinge CSR arrays of the switches (none without a spare finger)."""
+        if not self.spare_finger:
+            k = len(self.graph.grasps)
+            return (np.zeros((k, 0), np.int32), np.zeros(1, np.int64), np.zeros(0, np.int32))
+        gr = self.graph.groups
+        return gr.hinge_of, gr.starts, gr.members
+
+    def route_arrays(self):
+        """The slide CSR of the compiled searches: ``start, other, edge id`` by grasp, and
+        each edge's cost."""
+        if self._route is None:
+            start, other, _ = self.edges.adjacency()
+            self._route = (start, other.astype(np.int64),
+                           self.edges.edge_ids().astype(np.int64),
+                           self.cost[self.edges.path])
+        return self._route
+
+    def levels(self):
+        """The critical friction of grasps of contacts and path states
+        (:class:`~regrasp.discrete.friction.Levels` over the contacts, then every state)."""
+        if self._levels is None:
+            from ..friction import Levels
+
+            sp, f = self.sp, self.sp.friction
+            self._levels = Levels(np.vstack([sp.points, sp.pos]),
+                                  np.vstack([sp.normals, sp.normal]), f["mu"], f["cone_edges"],
+                                  f["margin"], sp.center, sp.scale)
+        return self._levels
+
+    def slide_levels(self, ids):
+        """The level of one-finger slide edges ``ids``: the highest critical friction of the
+        slide's samples strictly between its two grasps (0 when it has none), computed once
+        per edge, all of ``ids`` in one call of the compiled search."""
+        ids = np.asarray(ids, np.int64)
+        todo = np.unique(ids[np.isnan(self.edge_level[ids])])
+        if len(todo):
+            rows, rep = self._sample_rows(todo)
+            mu = self.levels()(rows)
+            self.samples_levelled += len(mu)
+            lev = np.zeros(len(todo))
+            np.maximum.at(lev, rep, mu)
+            self.edge_level[todo] = lev
+        return self.edge_level[ids]
+
+    def _sample_rows(self, ids):
+        """The samples strictly inside slide edges ``ids``: grasps as rows of ids into the
+        contacts then the path states, and the edge (position in ``ids``) of each."""
+        sp = self.sp
+        p = self.edges.path[ids].astype(np.int64)
+        G = self.graph.grasps[self.edges.a[ids]].astype(np.int64)
+        hinge = G[G != sp.pairs[p, 0].astype(np.int64)[:, None]].reshape(len(ids), -1)
+        lo, hi = sp.start[p] + 1, sp.start[p + 1] - 1
+        cnt = np.maximum(hi - lo, 0)
+        rep = np.repeat(np.arange(len(ids)), cnt)
+        state = np.repeat(lo, cnt) + (np.arange(int(cnt.sum())) -
+                                      np.repeat(np.cumsum(cnt) - cnt, cnt))
+        return np.column_stack([hinge[rep], sp.n + state]), rep
+
+    def two_finger_level(self, row, moves):
+        """The level of a two-finger slide from grasp ``row`` (as :meth:`slide_levels`)."""
+        moves = [tuple(int(x) for x in m) for m in moves]
+        key = (row, tuple(sorted((a, b) for a, b, _ in moves)))
+        if key not in self._two_level:
+            st = slide_states(self.sp, self.graph.grasps[row], moves)
+            from .robust import states_level
+
+            self._two_level[key] = states_level(self.sp, st)
+            self.samples_levelled += max(len(st) - 2, 0)
+        return self._two_level[key]
+
     def two_finger_valid(self, row, moves):
         moves = [tuple(int(x) for x in m) for m in moves]
         key = (row, tuple(sorted((a, b) for a, b, _ in moves)))
@@ -202,8 +281,12 @@ def _len_bounds(dist, rows_grasps, lifts):
     return (c * mask).sum(axis=2).min(axis=1)
 
 
-def plan(sg, s, g, max_expansions=MAX_EXPANSIONS):
+def plan(sg, s, g, max_expansions=MAX_EXPANSIONS, level=None, w=None):
     """Fewest lifts, then shortest slide length, from grasp row ``s`` to row ``g``.
+
+    With ``level``, only through grasps whose ``w`` (their critical friction, 0 at ``s`` and
+    ``g``) and slides whose level (:meth:`SlideGraph.slide_levels`,
+    :meth:`SlideGraph.two_finger_level`) are at most ``level``.
 
     Returns
     -------
@@ -242,6 +325,9 @@ def plan(sg, s, g, max_expansions=MAX_EXPANSIONS):
     expansions = 0
 
     def push(u, gl, gd, rows, dl, dd, kind, aux, m2):
+        if level is not None and len(rows):
+            ok = np.flatnonzero(w[rows] <= level)
+            rows, dl, dd, kind, aux = rows[ok], dl[ok], dd[ok], kind[ok], aux[ok]
         if not len(rows):
             return
         dl, dd = gl + dl, gd + dd
@@ -275,7 +361,8 @@ def plan(sg, s, g, max_expansions=MAX_EXPANSIONS):
             continue
         if par is not None:
             move = _move(sg, par, u, *move)
-            if not checked and not sg.two_finger_valid(par, move.moves):
+            if not checked and not (sg.two_finger_valid(par, move.moves) and (
+                    level is None or sg.two_finger_level(par, move.moves) <= level)):
                 continue  # a lazy two-finger slide, checked when first taken off the queue
         parent[u] = (par, move)
         done[u] = q
@@ -286,7 +373,11 @@ def plan(sg, s, g, max_expansions=MAX_EXPANSIONS):
         if expansions > max_expansions:
             return SlidePlan(False, reason=f"no plan within {max_expansions} expanded grasps "
                              "(search budget)", expansions=expansions)
-        o, pid = sg.edges.of(u)
+        o, pid, eid = sg.edges.of(u, ids=True)
+        if level is not None:  # the slides to grasps within the level, at most the level
+            ok = np.flatnonzero(w[o] <= level)
+            ok = ok[sg.slide_levels(eid[ok]) <= level]
+            o, pid = o[ok], pid[ok]
         push(u, gl, gd, o.astype(np.int64), np.zeros(len(o), np.int64), cost[pid],
              np.zeros(len(o), np.int8), pid, None)
         if sg.two_finger:

@@ -21,7 +21,7 @@ def run(in_contacts, in_grasps, in_stats, in_json, plans_cfg, seed, user_queries
     (HiGHS) again (:func:`regrasp.pipeline.answers.answer_discrete`), and the slide
     columns. ``slides`` is the slides stage's output, a dict ``npz``, ``status``
     (its files) and ``cfg`` (the config section), or None when there is none: when
-    its status is ok and the objective is ``lifts``, plans mix switches and slides,
+    its status is ok and the objective is ``robust`` or ``lifts``, plans mix switches and slides,
     and every slide sample goes to the ``plan_paths`` table. The ``timings`` hold each
     ``query`` (its plan and the exact re-checks) and the ``total``.
     """
@@ -62,6 +62,7 @@ def run(in_contacts, in_grasps, in_stats, in_json, plans_cfg, seed, user_queries
         done = dict(status, queries=len(qcols["query"]), found=int(found.sum()),
                      unverified=sum(v is False for v in qcols["verified"]),
                      switches_median=float(np.median(switches)) if switches else None,
+                     **_medians(qcols, found),
                      slides_status=slides_status.get("status"),
                      slides_reason=slides_status.get("reason"),
                      slide1_edges=slides_status.get("slide1_edges"),
@@ -78,6 +79,15 @@ def run(in_contacts, in_grasps, in_stats, in_json, plans_cfg, seed, user_queries
         return done
 
     guard("plan", status, work, empty, out_json)
+
+
+def _medians(qcols, found):
+    """The median ``safety`` and ``interior_mu`` of the found plans (None without any)."""
+    out = {}
+    for key in ("safety", "interior_mu"):
+        v = [x for x, f in zip(qcols[key], found) if f and x is not None]
+        out[f"{key}_median"] = float(np.median(v)) if v else None
+    return out
 
 
 def slide_graph(graph, arrays, in_contacts, slides_cfg, hand_cfg, contacts):

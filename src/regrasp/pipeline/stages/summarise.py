@@ -32,7 +32,8 @@ def row(name, discrete, facet):
     out = {"object": name, "status": st.get("status"), "reason": st.get("reason", "")}
     for key in ("source", "kind", "surface", "faces_in", "faces", "diagonal", "volume", "parts",
                 "facets", "contacts", "n_grasps", "n_edges", "n_components", "queries",
-                "found", "unverified", "switches_median", *SLIDE_COLUMNS):
+                "found", "unverified", "switches_median", "safety_median",
+                "interior_mu_median", *SLIDE_COLUMNS):
         out[key] = st.get(key)
     out.update(extent_x=ext[0], extent_y=ext[1], extent_z=ext[2])
     good = ok(facet)

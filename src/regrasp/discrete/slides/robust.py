@@ -1,0 +1,180 @@
+"""The objective ``robust``: plans that need the least friction (docs/design.md §9).
+
+A plan's *level* is the highest critical friction (:mod:`regrasp.discrete.friction`) of
+what it holds strictly between its start and goal grasps: every grasp after a step but
+the last, and every slide sample strictly inside a slide. The most robust plan has the
+least level, then the fewest lifts, then the shortest slides. A grasp's critical friction
+is the graph's ``mu_min``; a slide's level is computed when a search first needs it, a
+batch at a time, and kept (:meth:`~regrasp.discrete.slides.plans.SlideGraph.slide_levels`).
+"""
+
+import numpy as np
+
+from ..search import node_levels
+from .plans import Move, SlidePlan, plan
+
+
+def states_level(sp, states, inner=True):
+    """The highest critical friction of a slide's states (each force closure at the
+    graph's ``mu``), strictly between its ends with ``inner``; 0 when there are none."""
+    from ..friction import states_mu
+
+    sl = slice(1, len(states) - 1) if inner else slice(None)
+    pos, nrm = states.pos[sl], states.normal[sl]
+    if not len(pos):
+        return 0.0
+    f = sp.friction
+    return float(states_mu(pos, nrm, f["mu"], f["cone_edges"], f["margin"], sp.center,
+                           sp.scale).max())
+
+
+#: Slides whose levels a robust search computes at once: the one it needs and those
+#: nearest the top of its queue whose levels are not known yet.
+LEVEL_BATCH = 32
+
+
+class _Queue:
+    """The queue of a resumable compiled search (:mod:`regrasp.kernels.search`)."""
+
+    def __init__(self, k1, k2, state, size=1 << 12):
+        self.hk = np.empty((size, 2))
+        self.hi = np.empty((size, 3), np.int64)
+        self.n = np.ones(1, np.int64)
+        self.hk[0] = k1, k2
+        self.hi[0] = state, -1, -1
+
+    def grow(self):
+        self.hk = np.concatenate([self.hk, np.empty_like(self.hk)])
+        self.hi = np.concatenate([self.hi, np.empty_like(self.hi)])
+
+
+def _resume(kernel, args, queue, known, evaluate):
+    """Run a resumable search to its end; ``evaluate(ids)`` fills ``known`` (the levels
+    the search reads, nan where not known) for the slides it asks for.
+    Returns ``(status, value, rounds)``."""
+    from ...kernels import search as _search
+
+    rounds = 0
+    while True:
+        status, value = kernel(*args, queue.hk, queue.hi, queue.n)
+        if status == _search.NEED:
+            rounds += 1
+            n = int(queue.n[0])
+            e = queue.hi[:n, 1]
+            cand = np.flatnonzero(e >= 0)
+            cand = cand[np.isnan(known[e[cand]])]
+            if len(cand) > LEVEL_BATCH:
+                key = queue.hk[cand]
+                cand = cand[np.lexsort((key[:, 1], key[:, 0]))[:LEVEL_BATCH]]
+            evaluate(np.unique(np.append(e[cand], value)))
+        elif status == _search.FULL:
+            queue.grow()
+        else:
+            return status, value, rounds
+
+
+def _unwind_route(parent, pedge, found, div):
+    """Grasps and slide edges of a found route (states ``grasp * div + lifts``)."""
+    states = [found]
+    while parent[states[-1]] >= 0:
+        states.append(int(parent[states[-1]]))
+    states = np.array(states[::-1], np.int64)
+    return states // div, pedge[states[1:]]
+
+
+def robust(sg, s, g, extra_lifts=0):
+    """The most robust plan from grasp row ``s`` to ``g`` (the objective ``robust``).
+
+    Its *level* is the highest critical friction of what it holds strictly between the two
+    ends: every grasp after a step but the last, and every slide sample. Over the plans of
+    switches and one-finger slides with at most ``D + extra_lifts`` lifts (``D`` the
+    fewest): first the least level, then the fewest lifts, then the shortest slides, each
+    exact. Two compiled Dijkstra searches (:func:`regrasp.kernels.search.robust_resume`
+    over (grasp, lifts) by level; :func:`~regrasp.kernels.search.lifts_resume` at that
+    level by lifts and length) compute a slide's level only when they take the slide off
+    their queue (:data:`LEVEL_BATCH` at a time). ``level`` and ``rounds`` (the batches of
+    slide levels computed) are set on the result.
+
+    Returns
+    -------
+    SlidePlan
+    """
+    from ...kernels import search as _search
+
+    graph = sg.graph
+    if s == g:
+        r = SlidePlan(True, [Move("start", s)])
+        r.level, r.rounds = 0.0, 0
+        return r
+    w = node_levels(graph, s, g)
+    reg = sg.edges.region.astype(np.int64)
+    hinge = sg.hinge_arrays()
+    if sg.spare_finger:
+        rl = sg.region_lifts(int(reg[g]))
+        lifts = int(rl[reg[s]])
+        hl = np.maximum(rl, 0)[reg]
+    else:
+        lifts = 0 if reg[s] == reg[g] else -1
+        hl = np.zeros(len(w), np.int64)
+    if lifts < 0:  # only a two-finger slide can join the ends: the lifts objective's plan
+        r = plan(sg, s, g)
+        r.level, r.rounds = None, 0
+        return r
+    start, other, eid, ecost = sg.route_arrays()
+    k, H = len(w), len(hinge[1]) - 1
+    r1 = 0
+    if extra_lifts is None and sg.spare_finger:
+        # lifts are free: a slide joins two grasps that a switch joins too (they share a
+        # hinge), and the switch holds nothing but the two grasps, so slides cannot lower
+        # the level: the switch graph's least bottleneck (a compiled union-find sweep)
+        u = _search.widest_bottleneck(*hinge, np.argsort(w, kind="stable"), int(s), int(g))
+        level = float(w[u])
+    else:
+        cap = lifts + int(extra_lifts or 0) if sg.spare_finger else 0
+        C1 = cap + 1
+        parent = np.full(k * C1, -1, np.int64)
+        pedge = np.full(k * C1, -1, np.int64)
+        args = (*hinge, start, other, eid, sg.edge_level, w, hl, int(g), cap,
+                np.full(k * C1, np.inf), parent, pedge, np.full(k, C1, np.int64),
+                np.full(H, C1, np.int64))
+        status, found, r1 = _resume(_search.robust_resume, args, _Queue(0.0, 0.0, s * C1),
+                                    sg.edge_level, sg.slide_levels)
+        if status != _search.FOUND:  # cannot happen within a slide component: a guard
+            r = plan(sg, s, g)
+            r.level, r.rounds = None, r1
+            return r
+        level = _route_level(sg, w, *_unwind_route(parent, pedge, found, C1))
+    parent, pedge = np.full(k, -1, np.int64), np.full(k, -1, np.int64)
+    args = (*hinge, start, other, eid, ecost, sg.edge_level, w, level, hl, int(g),
+            sg.spare_finger, np.full(k, 1 << 60, np.int64), np.full(k, np.inf), parent, pedge,
+            np.zeros(k, bool), np.full(H, 1 << 60, np.int64), np.full(H, np.inf))
+    status, found, r2 = _resume(_search.lifts_resume, args, _Queue(float(hl[s]), 0.0, s),
+                                sg.edge_level, sg.slide_levels)
+    nodes, edges = _unwind_route(parent, pedge, found, 1)
+    r = SlidePlan(True, _route_moves(sg, nodes, edges))
+    r.level, r.rounds = level, r1 + r2
+    return r
+
+
+def _route_level(sg, w, nodes, edges):
+    """The level of a route: the largest ``w`` of its grasps and level of its slides."""
+    lev = float(w[nodes].max())
+    sl = edges[edges >= 0]
+    return max(lev, float(sg.edge_level[sl].max())) if len(sl) else lev
+
+
+def _route_moves(sg, nodes, edges):
+    """The :class:`Move` list of a route of grasp rows and slide edges (-1 for a switch)."""
+    G = sg.graph.grasps
+    out = [Move("start", nodes[0])]
+    for u, v, e in zip(nodes[:-1].tolist(), nodes[1:].tolist(), edges.tolist()):
+        gu, gv = G[u].tolist(), G[v].tolist()
+        if e >= 0:
+            p = int(sg.edges.path[e])
+            a, b = int(sg.sp.pairs[p, 0]), int(sg.sp.pairs[p, 1])
+            frm, to = (a, b) if a in gu else (b, a)
+            out.append(Move("slide", v, [(frm, to, p)]))
+        else:
+            rel = set(gu).difference(gv).pop()
+            out.append(Move("switch", v, release=rel, place=set(gv).difference(gu).pop()))
+    return out
