@@ -68,12 +68,13 @@ test-fast: system-deps $(STAMP)
 	$(PY) -m pytest $(XDIST) -m "not slow"
 
 # every benchmarks/bench_*.py at full size; bench_dataset, which takes a dataset folder,
-# on the bundled dataset
+# on the bundled dataset, whose results bench_plans then reads
 BENCH = $(filter-out benchmarks/bench_dataset.py,$(sort $(wildcard benchmarks/bench_*.py)))
 
 bench: system-deps $(STAMP)
-	for b in $(BENCH); do $(PY) $$b || exit 1; done
-	$(PY) benchmarks/bench_dataset.py data/objects
+	for b in $(filter-out benchmarks/bench_plans.py,$(BENCH)); do $(PY) $$b || exit 1; done
+	$(PY) benchmarks/bench_dataset.py data/objects --results /tmp/regrasp-bench-results
+	$(PY) benchmarks/bench_plans.py --results /tmp/regrasp-bench-results
 
 # every benchmark at its --quick size (tests/test_benchmarks.py runs the same); bench_dataset
 # on one bundled object (the L-prism) copied to a temporary folder of its own

@@ -71,6 +71,14 @@ slides:
 hand:
   # true: a spare finger (4 + 1), switches and slides mix; false: a 4-finger hand, slides only
   spare_finger: true
+  # the least distance between two fingers (a fraction of the object's diagonal)
+  min_separation: 0
+  # half-spaces [a, b, c, d] (object coordinates) no finger may enter: a x + b y + c z > d
+  keep_out: []
+  # the object rests on a table: e.g. {up: [0, 0, 1], clearance: 0.1} keeps fingers 0.1
+  # diagonals above its lowest point along up (null: no table). <name>.hand.yaml beside an
+  # object sets these three keys for that object
+  table: null
 
 plans:
   # random regrasp queries per object (half within one component, half across)

@@ -89,6 +89,17 @@ def check_graph(out):
                      out), out
 
 
+def check_plans(out):
+    rows = json_lines(out)
+    assert len(rows) == 1 and rows[0]["object"] == "024_bowl", out
+    robust, lifts = rows[0]["robust"], rows[0]["lifts"]
+    for r in (robust, lifts):
+        assert r["found"] == r["verified"] == rows[0]["queries"] > 0, out
+    # the robust plans never need more friction inside than the lifts objective's
+    assert robust["interior_mu_median"] <= lifts["interior_mu_median"], out
+    assert robust["plan_mu_is_bound_share"] >= lifts["plan_mu_is_bound_share"], out
+
+
 def check_scale(out):
     rows = json_lines(out)
     cases = {r["case"]: r for r in rows if "case" in r}
@@ -116,6 +127,7 @@ KNOWN = {
     "bench_fits": (None, check_fits),
     "bench_friction": (None, check_friction),
     "bench_graph": (None, check_graph),
+    "bench_plans": (None, check_plans),
     "bench_scale": (lambda tmp: ["--root", str(tmp / "root")], check_scale),
     "bench_slides": (None, check_slides),
 }

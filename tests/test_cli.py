@@ -350,6 +350,44 @@ def test_plan_random_queries(box_dir, capsys, objective):
     assert tables.read_params(box_dir / "queries.parquet")["seed"] == 4
 
 
+def test_plan_keeps_the_hand_constraints_and_names_a_broken_one(box_dir, capsys, tmp_path):
+    """--hand: random queries among the grasps that keep the constraints, every plan grasp
+    and landing keeping them; a given start on the table is not found, with the reason."""
+    hand = tmp_path / "box.hand.yaml"
+    hand.write_text("table: {up: [0, 0, 1], clearance: 0.05}\nkeep_out: [[0, 1, 0, 0.55]]\n")
+    rc, out, err = run(["plan", box_dir, "--random", 6, "--hand", hand], capsys)
+    assert rc == 0, err
+    q = pq.read_table(box_dir / "queries.parquet").to_pandas()
+    p = pq.read_table(box_dir / "plans.parquet").to_pandas()
+    source = tables.read_params(box_dir / "grasps.parquet")["source"]
+    pts = pq.read_table(source).to_pandas()[["x", "y", "z"]].to_numpy()
+    floor = pts[:, 2].min() + 0.05 * np.linalg.norm(np.ptp(pts, axis=0))
+    assert q.found.any()
+    prev = {}
+    for row in p.itertuples():
+        for c in list(row.points) + ([int(row.place)] if row.action == "switch" else []):
+            assert pts[c, 2] >= floor and pts[c, 1] <= 0.55, row
+        prev[row.query] = row.points
+    # a start with a finger on the table's side
+    low = [g for g in _fc_grasps(box_dir) if (pts[list(g), 2] < floor).any()
+           and (pts[list(g), 1] <= 0.55).all()][0]
+    goal = q.start[q.found].iloc[0]
+    rc, _, err = run(["plan", box_dir, "--start", ",".join(map(str, low)), "--goal",
+                      ",".join(map(str, goal)), "--hand", hand], capsys)
+    assert rc == 0, err
+    q = pq.read_table(box_dir / "queries.parquet").to_pandas()
+    assert not q.found[0] and "breaks a hand constraint" in q.reason[0]
+    assert "hand.table" in q.reason[0] and "finger" in q.reason[0]
+    bad = tmp_path / "bad.hand.yaml"
+    bad.write_text("min_separation: 2")
+    rc, _, err = run(["plan", box_dir, "--random", 2, "--hand", bad], capsys)
+    assert rc == 2 and str(bad) in err and "hand.min_separation" in err, err
+
+
+def _fc_grasps(folder):
+    return [tuple(g) for g in pq.read_table(folder / "grasps.parquet")["points"].to_pylist()]
+
+
 def test_plan_random_is_seeded(box_dir, capsys):
     def tables_of(seed):
         assert run(["plan", box_dir, "--random", 8, "--seed", seed], capsys)[0] == 0

@@ -151,6 +151,10 @@ def build_parser():
                    default=d["plans.extra_switches"],
                    help="lifts beyond the fewest that a plan may spend for robustness "
                         "(default: robust any number, switches none)")
+    q.add_argument("--hand", metavar="HAND.yaml",
+                   help="hand constraints (min_separation, keep_out, table: the workflow's "
+                        "hand keys, as in a <name>.hand.yaml); shares of the diagonal of "
+                        "the mesh (--mesh) or else of the contacts' bounding box")
     q.add_argument("--mu", type=_positive_float, default=None,
                    help="plan at this smaller friction: on the grasps whose mu_min is at "
                         "most it (the same tables, no new graph)")
@@ -326,7 +330,12 @@ def cmd_plan(args):
 
     points, normals, center, radius = tables.read_contacts(source)
     center, radius = contact.frame(points, center, radius)
-    sg, slide_stats = _slides(args, graph, source, points, normals, center, radius) \
+    hand = _hand(args, points)
+    if hand is not None and args.start is None:  # random queries among the allowed grasps
+        jobs, _ = answers.discrete_jobs(graph, points, {"queries": args.random}, args.seed,
+                                        constraints=hand)
+        queries = np.array([j[1:3] for j in jobs], np.int64).reshape(-1, 2)
+    sg, slide_stats = _slides(args, graph, source, points, normals, center, radius, hand) \
         if args.mesh else (None, None)
     jobs = [("random" if args.start is None else "given", int(s), int(g),
              graph.grasps[s].tolist(), graph.grasps[g].tolist(), (0.0, 0.0), "")
@@ -335,11 +344,12 @@ def cmd_plan(args):
     w = contact.primitive_wrenches(points, normals, mu=p["mu"], edges=p["cone_edges"],
                                    margin=p["margin"], center=center, radius=radius)
     cfg = {"objective": args.objective, "extra_switches": args.extra_switches}
-    hand = {"spare_finger": not args.no_spare_finger}
-    qcols, pcols, paths = answers.answer_discrete(graph, w, jobs, cfg, sg, hand)
+    spare = {"spare_finger": not args.no_spare_finger}
+    qcols, pcols, paths = answers.answer_discrete(graph, w, jobs, cfg, sg, spare,
+                                                  constraints=hand, points=points)
     params = dict(p, **cfg, seed=args.seed if args.random is not None else None)
     if args.mesh:
-        params.update(mesh=os.path.abspath(args.mesh), spare_finger=hand["spare_finger"],
+        params.update(mesh=os.path.abspath(args.mesh), spare_finger=spare["spare_finger"],
                       neighbours=args.neighbours, radius=args.radius, step=args.step)
     _write_plans(args.dir, qcols, pcols, paths, params)
     found = sum(qcols["found"])
@@ -382,7 +392,29 @@ def _at_friction(args, graph):
         raise UserError(f"{args.dir}: {exc}") from None
 
 
-def _slides(args, graph, source, points, normals, center, radius):
+def _hand(args, points):
+    """``regrasp plan --hand``: the hand's constraints (None without the option)."""
+    from .grasp import hand
+    from .pipeline import config
+
+    if not args.hand:
+        return None
+    try:
+        cfg = hand.read_file(args.hand, config.schema()["properties"]["hand"])
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
+    vertices = points
+    if args.mesh:
+        from .pipeline.io.artifacts import read_mesh_arrays
+
+        vertices, _ = read_mesh_arrays(args.mesh)
+    vertices = np.asarray(vertices, dtype=np.float64)
+    diagonal = float(np.linalg.norm(vertices.max(axis=0) - vertices.min(axis=0)))
+    h = hand.Hand(cfg, diagonal, vertices)
+    return h if h.active else None
+
+
+def _slides(args, graph, source, points, normals, center, radius, hand=None):
     """``regrasp plan --mesh``: the slide graph on the mesh (as the slides stage builds
     it) and its statistics."""
     from .discrete.slides import edges, geodesics, plans as splan
@@ -405,7 +437,7 @@ def _slides(args, graph, source, points, normals, center, radius):
                                 not args.no_spare_finger)
     except ValueError as exc:
         raise UserError(f"{args.mesh}: {exc}") from None
-    return splan.SlideGraph(graph, sp, e, spare_finger=not args.no_spare_finger), st
+    return splan.SlideGraph(graph, sp, e, spare_finger=not args.no_spare_finger, hand=hand), st
 
 
 def cmd_show(args):

@@ -7,6 +7,7 @@ workflow tests run a few of them through Snakemake: the run stops before any job
 """
 
 import copy
+import re
 import pathlib
 
 import pytest
@@ -51,9 +52,16 @@ def _wrong(spec):
             out.append(("not one of the choices", "no-such-choice"))
         if spec.get("minLength", 0) > 0:
             out.append(("empty", ""))
+    elif kind == "object":  # hand.table
+        out += [("a number", 5), ("a key missing", {"up": [0, 0, 1]}),
+                ("an unknown key", {"up": [0, 0, 1], "clearance": 0.1, "height": 1}),
+                ("a negative clearance", {"up": [0, 0, 1], "clearance": -0.1}),
+                ("a short up", {"up": [0, 1], "clearance": 0.1})]
     elif kind == "array":
         out.append(("a string", "x"))
         items = spec.get("items", {})
+        if items.get("type") == "array" and "minItems" in items:  # hand.keep_out
+            out.append(("an item too short", [[1] * (items["minItems"] - 1)]))
         if "exclusiveMinimum" in items:
             out.append(("an item at its exclusive minimum", [items["exclusiveMinimum"]]))
         if "maxItems" in spec:
@@ -93,7 +101,9 @@ def test_a_wrong_value_names_its_key(key, label, value):
     _set(config, key.split("."), value)
     message = settings.bad_value(config, SCHEMA)
     assert message is not None, f"{key} = {value!r} ({label}) was accepted"
-    assert message.startswith(f"config.yaml: bad value for '{key}': "), message
+    # the key, or one inside it (hand.table.clearance)
+    assert re.match(rf"config\.yaml: bad value for '{re.escape(key)}(\.\w+)?': ", message), \
+        message
     assert "\n" not in message
 
 
@@ -129,7 +139,7 @@ def test_the_defaults_are_the_schema_leaves_defaults():
 
     def walk(node, prefix):
         for key, sub in node.get("properties", {}).items():
-            if "properties" in sub:
+            if sub.get("type") == "object" and "properties" in sub:  # not a nullable leaf
                 walk(sub, f"{prefix}{key}.")
             else:
                 assert "default" in sub, f"schema key {prefix}{key} has no default"

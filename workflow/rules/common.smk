@@ -91,6 +91,12 @@ def user_queries(wildcards):
     return [path] if os.path.exists(path) else []
 
 
+def user_hand(wildcards):
+    """The object's hand constraints beside it (<name>.hand.yaml), when there is one."""
+    path = os.path.join(DATASET, wildcards.name + ".hand.yaml")
+    return [path] if os.path.exists(path) else []
+
+
 def user_facet_queries(wildcards):
     """The user's switch-and-slide query file beside the object, when there is one."""
     path = os.path.join(DATASET, wildcards.name + queries.FACET_QUERY_SUFFIX)

@@ -125,6 +125,8 @@ rule plan:
         slides=rules.slides.output.slides,
         slides_status=rules.slides.output.status,
         user=user_queries,
+        mesh=rules.decimate.output.mesh,
+        hand=user_hand,
     output:
         queries=f"{RESULTS}/queries/object={{name}}/part-0.parquet",
         plans=f"{RESULTS}/plans/object={{name}}/part-0.parquet",

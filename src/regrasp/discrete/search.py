@@ -108,11 +108,21 @@ def _check_query(graph, start, goal):
     return s, g
 
 
-def _astar(graph, s, g, threshold=-np.inf, allowed=None):
+def _lands(graph, u, nb, far):
+    """Whether each switch from row ``u`` to its neighbour rows ``nb`` may land the new
+    finger while the old one holds (``far[old, new]``, :meth:`regrasp.grasp.hand.Hand.far`)."""
+    gu = graph.grasps[u].astype(np.int64)
+    gv = graph.grasps[nb].astype(np.int64)
+    kept = (gv * np.isin(gv, gu)).sum(axis=1)  # the d - 1 contacts the switch keeps
+    return far[gu.sum() - kept, gv.sum(axis=1) - kept]
+
+
+def _astar(graph, s, g, threshold=-np.inf, allowed=None, far=None):
     """A*: a plan with the fewest switches from row ``s`` to row ``g``.
 
     Only grasps scoring at least ``threshold`` (and, with ``allowed``, where it is
-    True) are used. The bound "contacts
+    True) are used, and, with ``far``, switches whose new and old fingers may be held at
+    once. The bound "contacts
     of the goal not yet held" is admissible and consistent (a switch places
     one contact), so the first time ``g`` leaves the queue its path is
     shortest. Among equal ``f``, deeper rows go first.
@@ -147,6 +157,8 @@ def _astar(graph, s, g, threshold=-np.inf, allowed=None):
             nb = nb[score[nb] >= threshold]
         if allowed is not None:
             nb = nb[allowed[nb]]
+        if far is not None and len(nb):
+            nb = nb[_lands(graph, u, nb, far)]
         if len(nb) == 0:
             continue
         hv = _missing(graph, nb, mask)
@@ -159,13 +171,13 @@ def _astar(graph, s, g, threshold=-np.inf, allowed=None):
     return None
 
 
-def min_switches(graph, s, g):
+def min_switches(graph, s, g, allowed=None, far=None):
     """The minimum number of switches from row ``s`` to row ``g`` (-1: unreachable)."""
-    path = _astar(graph, s, g)
+    path = _astar(graph, s, g, allowed=allowed, far=far)
     return -1 if path is None else len(path) - 1
 
 
-def _layered_bottleneck(graph, s, g, bound, dedup=True):
+def _layered_bottleneck(graph, s, g, bound, dedup=True, allowed=None, far=None):
     """Max-bottleneck walk of at most ``bound`` switches, ties to fewer switches.
 
     Dynamic programming over layers ``(steps, node)``, pruned by
@@ -188,6 +200,12 @@ def _layered_bottleneck(graph, s, g, bound, dedup=True):
         nxt = {}
         for u, (bu, _) in layer.items():
             nb = _neighbours(graph, u)
+            if len(nb) == 0:
+                continue
+            if allowed is not None:
+                nb = nb[allowed[nb]]
+            if far is not None and len(nb):
+                nb = nb[_lands(graph, u, nb, far)]
             if len(nb) == 0:
                 continue
             hv = _missing(graph, nb, mask)
@@ -217,13 +235,16 @@ def _layered_bottleneck(graph, s, g, bound, dedup=True):
     return path[::-1]
 
 
-def _widest(graph, s, g):
-    """Strongest weakest grasp over all plans (compiled union-find sweep)."""
+def _widest(graph, s, g, allowed=None):
+    """Strongest weakest grasp over all plans (compiled union-find sweep), through the
+    ``allowed`` grasps."""
     from ..kernels import search as _search
 
     gr = graph.groups
-    u = _search.widest_bottleneck(gr.hinge_of, gr.starts, gr.members, graph.score_order(),
-                                  s, g)
+    order = graph.score_order()
+    if allowed is not None:
+        order = order[allowed[order]]
+    u = _search.widest_bottleneck(gr.hinge_of, gr.starts, gr.members, order, s, g)
     return None if u < 0 else float(graph.score[u])
 
 
@@ -273,7 +294,21 @@ def node_levels(graph, s, g):
     return w
 
 
-def robust_level(graph, s, g, extra_switches=None):
+#: Switches beyond the fewest that "any number" (``extra_switches`` None) allows where the
+#: union-find sweep cannot give the level (the hand's ``min_separation`` refuses landings).
+FREE_EXTRA = 8
+
+
+def constraints(graph, hand, points):
+    """The ``allowed`` grasps (rows whose fingers keep every constraint of ``hand``, a
+    :class:`regrasp.grasp.hand.Hand`) and the ``far`` contact pairs (two fingers may be on
+    them at once); None, None without constraints."""
+    if hand is None or not hand.active:
+        return None, None
+    return hand.grasps_ok(np.asarray(points)[graph.grasps]), hand.far(points)
+
+
+def robust_level(graph, s, g, extra_switches=None, allowed=None, far=None):
     """The least level of a switch plan from row ``s`` to ``g``: the highest critical
     friction of its grasps strictly between the two (0 with none), over the plans of at
     most ``D + extra_switches`` switches (``D`` the fewest; None: any number). Any number:
@@ -283,12 +318,20 @@ def robust_level(graph, s, g, extra_switches=None):
     from ..kernels import search as _search
 
     w = node_levels(graph, s, g)
+    if allowed is not None:
+        w[~allowed] = np.inf
     gr = graph.groups
-    if extra_switches is None:
+    if extra_switches is None and far is None:
+        order = np.argsort(w, kind="stable")
         u = _search.widest_bottleneck(gr.hinge_of, gr.starts, gr.members,
-                                      np.argsort(w, kind="stable"), s, g)
+                                      order[np.isfinite(w[order])], s, g)
         return (np.inf if u < 0 else float(w[u])), w
-    k, cap = len(w), min_switches(graph, s, g) + int(extra_switches)
+    if extra_switches is None:  # a landing may be refused: the union-find cannot say
+        extra_switches = FREE_EXTRA
+    fewest = min_switches(graph, s, g, allowed, far)
+    if fewest < 0:
+        return np.inf, w
+    k, cap = len(w), fewest + int(extra_switches)
     C1 = cap + 1
     parent, pedge = np.full(k * C1, -1, np.int64), np.full(k * C1, -1, np.int64)
     hk, hi, n = np.empty((1 << 12, 2)), np.empty((1 << 12, 3), np.int64), np.ones(1, np.int64)
@@ -297,7 +340,9 @@ def robust_level(graph, s, g, extra_switches=None):
     while True:
         status, found = _search.robust_resume(
             gr.hinge_of, gr.starts, gr.members, np.zeros(k + 1, np.int64), none, none,
-            np.zeros(0), w, np.zeros(k, np.int64), int(g), cap, np.full(k * C1, np.inf),
+            np.zeros(0), w, np.zeros(k, np.int64), int(g), cap, graph.grasps,
+            np.ones((graph.n_points, graph.n_points), bool) if far is None else far,
+            np.full(k * C1, np.inf),
             parent, pedge, np.full(k, C1, np.int64), np.full(len(gr.starts) - 1, C1, np.int64),
             hk, hi, n)
         if status != _search.FULL:
@@ -311,23 +356,28 @@ def robust_level(graph, s, g, extra_switches=None):
     return float(w[np.array(rows) // C1].max()), w
 
 
-def plan_rows(graph, s, g, objective="switches", extra_switches=0):
-    """:func:`plan` between grasp rows ``s`` and ``g`` (already validated)."""
+def plan_rows(graph, s, g, objective="switches", extra_switches=0, allowed=None, far=None):
+    """:func:`plan` between grasp rows ``s`` and ``g`` (already validated); ``allowed`` and
+    ``far`` are the hand's :func:`constraints` (None: none)."""
     cs, cg = int(graph.component[s]), int(graph.component[g])
     if cs != cg:
         return Plan(False, reason=f"different components (start in {cs}, goal in {cg})")
+    held = "" if allowed is None else " that keeps the hand constraints"
     if objective == "robust":
-        level, w = robust_level(graph, s, g, extra_switches)
-        return Plan(True, _astar(graph, s, g, allowed=w <= level))
+        level, w = robust_level(graph, s, g, extra_switches, allowed, far)
+        path = _astar(graph, s, g, allowed=w <= level, far=far) if np.isfinite(level) else None
+        return Plan(True, path) if path else Plan(False, reason=f"no plan{held}")
     extra_switches = int(extra_switches or 0)
     if objective == "widest":
-        b = _widest(graph, s, g)
-        path = _astar(graph, s, g, threshold=b)
-        return Plan(True, path)
-    dmin = min_switches(graph, s, g)
-    if dmin < 0:  # cannot happen within one component; kept as a guard
-        return Plan(False, reason="no path within the component")
-    path = _layered_bottleneck(graph, s, g, dmin + extra_switches, dedup=extra_switches == 0)
+        b = _widest(graph, s, g, allowed)
+        path = None if b is None else _astar(graph, s, g, threshold=b, allowed=allowed,
+                                             far=far)
+        return Plan(True, path) if path else Plan(False, reason=f"no plan{held}")
+    dmin = min_switches(graph, s, g, allowed, far)
+    if dmin < 0:  # within a component: only where the hand constraints cut it
+        return Plan(False, reason=f"no plan{held}")
+    path = _layered_bottleneck(graph, s, g, dmin + extra_switches, dedup=extra_switches == 0,
+                               allowed=allowed, far=far)
     return Plan(True, path)
 
 

@@ -109,6 +109,16 @@ def _pop(hk, hi, n):
 
 
 @njit()
+def _sum(grasps, v):
+    """The sum of grasp ``v``'s contact ids (the new contact of a switch is the sum of the
+    new grasp's ids less the ones it keeps)."""
+    t = 0
+    for j in range(grasps.shape[1]):
+        t += grasps[v, j]
+    return t
+
+
+@njit()
 def _room(hinge_of, starts, e_start, v):
     """Entries that expanding grasp ``v`` may push."""
     r = e_start[v + 1] - e_start[v]
@@ -120,15 +130,17 @@ def _room(hinge_of, starts, e_start, v):
 
 @njit()
 def robust_resume(hinge_of, starts, members, e_start, e_other, e_id, ew, w, hl, g, cap,
-                  best, parent, pedge, settled, opened, hk, hi, n):
+                  grasps, far, best, parent, pedge, settled, opened, hk, hi, n):
     """The route ``s -> g`` whose level is least, with at most ``cap`` lifts (resumable).
 
     Moves: a switch to another member of one of the grasp's hinge groups (one lift), and a
     one-finger slide (no lift): the slides of grasp ``v`` are ``e_other[e_start[v]:
     e_start[v + 1]]``, edge ids ``e_id[...]``, whose levels are ``ew`` (nan: not computed
     yet). A route's level is the largest ``w`` of the grasps it reaches (the caller sets
-    ``w`` of ``s`` and ``g`` to 0: they are not inside it) and the largest level of its
-    slides. ``hl[v]`` is a lower bound on the lifts from ``v`` to ``g``. A Dijkstra search
+    ``w`` of ``s`` and ``g`` to 0: they are not inside it, and ``inf`` where a grasp may
+    not be held) and the largest level of its slides. A switch from ``v`` to ``u`` lands
+    the new finger while the old one still holds: only where ``far[old, new]`` (contacts of
+    ``grasps``). ``hl[v]`` is a lower bound on the lifts from ``v`` to ``g``. A Dijkstra search
     over the states ``(grasp, lifts) = grasp * (cap + 1) + lifts`` by level, then lifts.
     A queue entry's key is a lower bound of its route's level while its slide's level is
     not known; a state is settled only off the queue with its exact key, and
@@ -191,9 +203,13 @@ def robust_resume(hinge_of, starts, members, e_start, e_other, e_id, ew, w, hl, 
             if l >= opened[h]:
                 continue
             opened[h] = l
+            old = grasps[v, r]
+            rest = _sum(grasps, v) - old
             for m in range(starts[h], starts[h + 1]):
                 u = np.int64(members[m])
                 if u == v or l + 1 >= settled[u] or l + 1 + hl[u] > cap:
+                    continue
+                if not far[old, _sum(grasps, u) - rest]:
                     continue
                 nb = b
                 if w[u] > nb:
@@ -207,7 +223,8 @@ def robust_resume(hinge_of, starts, members, e_start, e_other, e_id, ew, w, hl, 
 
 @njit()
 def lifts_resume(hinge_of, starts, members, e_start, e_other, e_id, e_cost, ew, w, level, hl,
-                 g, switches, best_l, best_c, parent, pedge, done, open_l, open_c, hk, hi, n):
+                 g, switches, grasps, far, best_l, best_c, parent, pedge, done, open_l, open_c,
+                 hk, hi, n):
     """The route ``s -> g`` with the fewest lifts, then the least slide cost, through grasps
     with ``w <= level`` and slides with ``ew <= level`` (resumable, as
     :func:`robust_resume`): moves as there (switches only with ``switches``), a slide
@@ -216,7 +233,8 @@ def lifts_resume(hinge_of, starts, members, e_start, e_other, e_id, e_cost, ew, 
     entry whose slide's level is not known is taken off the queue only once it is
     (``NEED``), and dropped when it is above ``level``. A hinge group is opened again only
     by a grasp reached with fewer lifts, or as many and a lower cost, than before
-    (``open_l``, ``open_c``). Returns as :func:`robust_resume` (a state is a grasp)."""
+    (``open_l``, ``open_c``). A switch lands only where ``far`` (as there). Returns as
+    :func:`robust_resume` (a state is a grasp)."""
     while n[0] > 0:
         i = _pop(hk, hi, n)
         f, c = hk[i, 0], hk[i, 1]
@@ -257,9 +275,11 @@ def lifts_resume(hinge_of, starts, members, e_start, e_other, e_id, e_cost, ew, 
                 continue
             open_l[h] = l
             open_c[h] = c
+            old = grasps[v, r]
+            rest = _sum(grasps, v) - old
             for m in range(starts[h], starts[h + 1]):
                 u = np.int64(members[m])
-                if done[u] or w[u] > level:
+                if done[u] or w[u] > level or not far[old, _sum(grasps, u) - rest]:
                     continue
                 if l + 1 < best_l[u] or (l + 1 == best_l[u] and c < best_c[u]):
                     best_l[u] = l + 1

@@ -15,8 +15,11 @@ import numpy as np
 from .io import tables
 
 
-def discrete_jobs(graph, points, plans_cfg, seed, user_path=None):
+def discrete_jobs(graph, points, plans_cfg, seed, user_path=None, constraints=None):
     """The queries to answer on a discrete graph: random ones, then the user's.
+
+    With ``constraints`` (the hand's :class:`~regrasp.grasp.hand.Hand`), the random ones
+    are drawn among the grasps that keep them (half within a component of those).
 
     Returns
     -------
@@ -29,7 +32,16 @@ def discrete_jobs(graph, points, plans_cfg, seed, user_path=None):
     from ..discrete import search
 
     jobs = []
-    for s, g in search.random_queries(graph, plans_cfg["queries"], seed=seed):
+    allowed, _ = search.constraints(graph, constraints, points)
+    if allowed is None:
+        pairs = search.random_queries(graph, plans_cfg["queries"], seed=seed)
+    else:
+        from ..discrete.switching import SwitchingGraph
+
+        rows = np.flatnonzero(allowed)
+        sub = SwitchingGraph(graph.n_points, graph.grasps[rows], graph.score[rows])
+        pairs = rows[search.random_queries(sub, plans_cfg["queries"], seed=seed)]
+    for s, g in pairs:
         jobs.append(("random", int(s), int(g), graph.grasps[s].tolist(),
                      graph.grasps[g].tolist(), (0.0, 0.0), ""))
     user_note = ""
@@ -59,7 +71,8 @@ def first_failure(wrenches, grasps):
     return -1
 
 
-def answer_discrete(graph, wrenches, jobs, plans_cfg, sg=None, hand=None):
+def answer_discrete(graph, wrenches, jobs, plans_cfg, sg=None, hand=None, constraints=None,
+                    points=None):
     """Plan every job on a discrete graph; the ``queries``, ``plans`` and ``plan_paths`` columns.
 
     ``wrenches`` are the contacts' primitive wrenches
@@ -68,7 +81,10 @@ def answer_discrete(graph, wrenches, jobs, plans_cfg, sg=None, hand=None):
     :class:`~regrasp.discrete.slides.plans.SlideGraph` when slides are available: with
     the objective ``lifts`` plans then mix switches and slides (docs/design.md §9),
     and every slide is re-checked by HiGHS at every sample and certified where the
-    Ferrari-Canny bound covers it. ``hand`` is the config section (``spare_finger``).
+    Ferrari-Canny bound covers it. ``hand`` is the config section (``spare_finger``);
+    ``constraints`` the hand's :class:`~regrasp.grasp.hand.Hand` (None: none), on the
+    contacts ``points``: a query whose start or goal breaks one is not found, and every
+    plan keeps them (the slide graph ``sg`` is made with them).
     The query columns also hold ``seconds``, each query's time, which is not a column of
     the table: the caller moves it to the ``timings`` table.
     """
@@ -76,6 +92,7 @@ def answer_discrete(graph, wrenches, jobs, plans_cfg, sg=None, hand=None):
     from ..discrete import search
 
     spare = True if hand is None else bool(hand["spare_finger"])
+    allowed, far = search.constraints(graph, constraints, points)
     mu_min = graph.mu_min
     mu = float(graph.params.get("mu", np.nan))
     qcols = {f.name: [] for f in tables.schema("object_queries")}
@@ -90,6 +107,12 @@ def answer_discrete(graph, wrenches, jobs, plans_cfg, sg=None, hand=None):
                      switch_only=None)
         margin = dict(plan_mu=None, interior_mu=None, bound_mu=None, safety=None)
         inner = []  # the critical friction of every slide sample strictly inside the plan
+        if not reason and allowed is not None:
+            for label, ids in (("start", sids), ("goal", gids)):
+                why = constraints.why(np.asarray(points)[ids], ids)
+                if why:
+                    reason = f"{label} grasp {list(ids)} breaks a hand constraint: {why}"
+                    break
         if not reason and not spare and not sliding:
             reason = ("a hand with no spare finger can only slide, and slides are not "
                       "available" + ("" if sg is not None else " for this object"))
@@ -103,7 +126,8 @@ def answer_discrete(graph, wrenches, jobs, plans_cfg, sg=None, hand=None):
                 if objective == "robust" and mu_min is None:
                     objective = "switches"  # a graph without mu_min (an older grasps table)
                 p = search.plan_rows(graph, s, g, objective=objective,
-                                     extra_switches=plans_cfg["extra_switches"])
+                                     extra_switches=plans_cfg["extra_switches"],
+                                     allowed=allowed, far=far)
                 found, reason, rows = p.found, p.reason, p.nodes
                 if p.found:
                     switches = p.switches

@@ -59,6 +59,12 @@ def bad_value(config, schema):
 
 def _across(config):
     """What the schema cannot say: values bounded by other keys."""
+    from ..grasp import hand
+
+    try:
+        hand.check(config.get("hand", {}))
+    except ValueError as exc:
+        return str(exc)
     friction = config.get("friction", {})
     mu = friction.get("mu", 0.5)
     above = [v for v in friction.get("sweep", []) if v > mu]

@@ -169,6 +169,35 @@ properties:
       spare_finger:
         type: boolean
         default: true
+      min_separation:
+        type: number
+        minimum: 0
+        exclusiveMaximum: 1
+        default: 0
+      keep_out:
+        type: array
+        items:
+          type: array
+          items:
+            type: number
+          minItems: 4
+          maxItems: 4
+        default: []
+      table:
+        type: [object, "null"]
+        additionalProperties: false
+        required: [up, clearance]
+        properties:
+          up:
+            type: array
+            items:
+              type: number
+            minItems: 3
+            maxItems: 3
+          clearance:
+            type: number
+            minimum: 0
+        default: null
   plans:
     type: object
     additionalProperties: false

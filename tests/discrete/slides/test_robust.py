@@ -13,7 +13,7 @@ import trimesh
 
 from regrasp.grasp import closure
 from regrasp.discrete import friction, search, switching
-from regrasp.discrete.slides import edges, geodesics, moves, plans as splan, robust
+from regrasp.discrete.slides import edges, geodesics, plans as splan, robust
 from regrasp.geometry.mesh import sample_contacts
 from regrasp.pipeline import answers
 
@@ -166,3 +166,82 @@ def _wrenches(sp, pos, nrm, mu):
     return contact.primitive_wrenches(pos, nrm, mu=mu, edges=FRICTION["cone_edges"],
                                       margin=FRICTION["margin"], center=sp.center,
                                       radius=sp.scale)
+
+
+# --------------------------------------------------------------------------- the hand
+
+
+HAND = {"min_separation": 0.25, "keep_out": [[1.0, 0.0, 0.0, 0.7]],
+        "table": {"up": [0.0, 0.0, 1.0], "clearance": 0.1}}
+
+
+@pytest.mark.parametrize("objective", ["robust", "lifts", "switches"])
+def test_no_grasp_or_sample_of_a_plan_breaks_the_hand_constraints(sphere, objective):
+    """Checked from the tables' own columns: every plan grasp, every landing (old and new
+    fingers at once) and every slide sample."""
+    from regrasp.grasp.hand import Hand
+
+    g, sp, e = sphere
+    m = trimesh.creation.icosphere(subdivisions=3)
+    m.apply_scale([1.0, 0.8, 0.6])
+    diag = float(np.linalg.norm(m.extents))
+    hand = Hand(HAND, diag, m.vertices)
+    sg = splan.SlideGraph(g, sp, e, hand=hand)
+    ok = hand.grasps_ok(sp.points[g.grasps])
+    assert 0 < ok.sum() < len(ok)  # the constraints bite
+    jobs, _ = answers.discrete_jobs(g, sp.points, {"queries": 10}, seed=6, constraints=hand)
+    # and a query whose start breaks a constraint (the table)
+    low = np.flatnonzero(~ok)[0]
+    jobs.append(("user:0", int(low), jobs[0][2], g.grasps[low].tolist(), jobs[0][4],
+                 (0.0, 0.0), ""))
+    w = sp.state_wrenches(sp.points, sp.normals)
+    q, plans, paths = answers.answer_discrete(
+        g, w, jobs, {"objective": objective, "extra_switches": None},
+        sg if objective != "switches" else None, constraints=hand, points=sp.points)
+    floor = (m.vertices @ [0, 0, 1]).min() + 0.1 * diag
+
+    def keeps(pos):
+        pos = np.reshape(pos, (-1, 3))
+        gaps = [np.linalg.norm(a - b) for i, a in enumerate(pos) for b in pos[i + 1:]]
+        return ((pos[:, 0] <= 0.7).all() and (pos[:, 2] >= floor).all()
+                and min(gaps) >= 0.25 * diag)
+
+    found = [i for i, f in enumerate(q["found"]) if f]
+    for i, (s_ids, reason) in enumerate(zip(q["start"], q["reason"])):
+        if not keeps(sp.points[s_ids]) or not keeps(sp.points[q["goal"][i]]):
+            assert not q["found"][i] and "breaks a hand constraint" in reason
+            assert "finger" in reason and "hand." in reason
+    assert found  # some queries keep the constraints at both ends, and are answered
+    prev = {}
+    for qi, action, pts, rel, place in zip(plans["query"], plans["action"], plans["points"],
+                                            plans["release"], plans["place"]):
+        assert keeps(sp.points[pts]), (qi, pts)
+        if action == "switch":  # the landing: the new finger beside the old one
+            assert keeps(sp.points[sorted(set(prev[qi]) | {place})])
+        prev[qi] = pts
+    for pos in paths["positions"]:
+        assert keeps(pos)
+
+
+def test_bad_hand_values_name_the_key(tmp_path):
+    from regrasp.grasp import hand
+    from regrasp.pipeline import config
+
+    cases = [({"keep_out": [[0, 0, 0, 1]]}, "hand.keep_out"),
+             ({"table": {"up": [0, 0, 0], "clearance": 0.1}}, "hand.table.up")]
+    for cfg, key in cases:
+        with pytest.raises(ValueError, match=key.replace(".", r"\.")):
+            hand.check(cfg)
+        assert key in config.bad_value({"hand": cfg}, config.schema())
+    schema = config.schema()["properties"]["hand"]
+    files = {"neg.hand.yaml": ("table: {up: [0, 0, 1], clearance: -0.1}", "hand.table"),
+             "sep.hand.yaml": ("min_separation: 1.0", "hand.min_separation"),
+             "bad.hand.yaml": ("keep_out: [[1, 2, 3]]", "hand.keep_out"),
+             "yaml.hand.yaml": ("table: [unclosed", "cannot be read as YAML"),
+             "list.hand.yaml": ("- 1", "must be a mapping")}
+    for name, (text, key) in files.items():
+        path = tmp_path / name
+        path.write_text(text)
+        with pytest.raises(ValueError) as err:
+            hand.read_file(str(path), schema)
+        assert str(path) in str(err.value) and key in str(err.value), err.value

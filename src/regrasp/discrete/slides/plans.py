@@ -73,8 +73,17 @@ class SlidePlan:
 class SlideGraph:
     """A switching graph with its slide paths and one-finger slide edges."""
 
-    def __init__(self, graph, sp, edges, spare_finger=True, two_finger=True):
+    def __init__(self, graph, sp, edges, spare_finger=True, two_finger=True, hand=None):
         self.graph, self.sp, self.edges = graph, sp, edges
+        #: the hand's constraints (:class:`regrasp.grasp.hand.Hand`; None: none), the grasps
+        #: they allow and the contact pairs two fingers may hold at once
+        self.hand = hand if hand is not None and hand.active else None
+        from ..search import constraints
+
+        self.allowed, self.far = constraints(graph, self.hand, sp.points)
+        #: each one-finger slide edge's samples keep the constraints (1), break them (0),
+        #: or are not checked yet (-1)
+        self.edge_ok = np.full(len(edges), -1 if self.hand else 1, np.int8)
         #: each path's length in the search's cost: whole quanta, as float64 (exact)
         self.cost = np.rint(sp.length / (sp.scale * COST_QUANTUM))
         self.spare_finger = bool(spare_finger)
@@ -212,11 +221,31 @@ class SlideGraph:
         if len(todo):
             rows, rep = self._sample_rows(todo)
             mu = self.levels()(rows)
+            if self.hand is not None:  # a sample that breaks a constraint: never held
+                mu[~self._rows_ok(rows)] = np.inf
             self.samples_levelled += len(mu)
             lev = np.zeros(len(todo))
             np.maximum.at(lev, rep, mu)
             self.edge_level[todo] = lev
         return self.edge_level[ids]
+
+    def _rows_ok(self, rows):
+        """Whether the grasps ``rows`` (ids into the contacts, then the path states) keep
+        the hand's constraints."""
+        sp = self.sp
+        return self.hand.grasps_ok(np.vstack([sp.points, sp.pos])[rows])
+
+    def slides_allowed(self, ids):
+        """Whether one-finger slide edges ``ids`` keep the hand's constraints at every
+        sample (a geometric check, computed once per edge)."""
+        ids = np.asarray(ids, np.int64)
+        todo = np.unique(ids[self.edge_ok[ids] < 0])
+        if len(todo):
+            rows, rep = self._sample_rows(todo)
+            bad = np.zeros(len(todo), bool)
+            bad[rep[~self._rows_ok(rows)]] = True
+            self.edge_ok[todo] = ~bad
+        return self.edge_ok[ids] == 1
 
     def _sample_rows(self, ids):
         """The samples strictly inside slide edges ``ids``: grasps as rows of ids into the
@@ -250,6 +279,9 @@ class SlideGraph:
         if key not in self._two_cache:
             self.two_checked += 1
             ok = two_finger_ok(self.sp, self.graph.grasps[row], moves)
+            if ok and self.hand is not None:
+                st = slide_states(self.sp, self.graph.grasps[row], moves)
+                ok = bool(self.hand.grasps_ok(st.pos).all())
             self.two_valid += ok
             self._two_cache[key] = ok
         return self._two_cache[key]
@@ -328,6 +360,15 @@ def plan(sg, s, g, max_expansions=MAX_EXPANSIONS, level=None, w=None):
         if level is not None and len(rows):
             ok = np.flatnonzero(w[rows] <= level)
             rows, dl, dd, kind, aux = rows[ok], dl[ok], dd[ok], kind[ok], aux[ok]
+        if sg.allowed is not None and len(rows):
+            ok = sg.allowed[rows]
+            if sg.far is not None and len(rows) and (kind == 1).any():
+                from ..search import _lands
+
+                sw = np.flatnonzero(kind == 1)
+                ok[sw] &= _lands(sg.graph, u, rows[sw], sg.far)
+            ok = np.flatnonzero(ok)
+            rows, dl, dd, kind, aux = rows[ok], dl[ok], dd[ok], kind[ok], aux[ok]
         if not len(rows):
             return
         dl, dd = gl + dl, gd + dd
@@ -374,6 +415,9 @@ def plan(sg, s, g, max_expansions=MAX_EXPANSIONS, level=None, w=None):
             return SlidePlan(False, reason=f"no plan within {max_expansions} expanded grasps "
                              "(search budget)", expansions=expansions)
         o, pid, eid = sg.edges.of(u, ids=True)
+        if sg.hand is not None:  # the slides whose samples keep the constraints
+            ok = sg.slides_allowed(eid)
+            o, pid, eid = o[ok], pid[ok], eid[ok]
         if level is not None:  # the slides to grasps within the level, at most the level
             ok = np.flatnonzero(w[o] <= level)
             ok = ok[sg.slide_levels(eid[ok]) <= level]

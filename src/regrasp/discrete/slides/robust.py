@@ -10,7 +10,7 @@ batch at a time, and kept (:meth:`~regrasp.discrete.slides.plans.SlideGraph.slid
 
 import numpy as np
 
-from ..search import node_levels
+from ..search import FREE_EXTRA, node_levels
 from .plans import Move, SlidePlan, plan
 
 
@@ -107,6 +107,9 @@ def robust(sg, s, g, extra_lifts=0):
         r.level, r.rounds = 0.0, 0
         return r
     w = node_levels(graph, s, g)
+    if sg.allowed is not None:
+        w[~sg.allowed] = np.inf  # grasps the hand may not hold
+    far = sg.far if sg.far is not None else np.ones((graph.n_points,) * 2, bool)
     reg = sg.edges.region.astype(np.int64)
     hinge = sg.hinge_arrays()
     if sg.spare_finger:
@@ -123,30 +126,32 @@ def robust(sg, s, g, extra_lifts=0):
     start, other, eid, ecost = sg.route_arrays()
     k, H = len(w), len(hinge[1]) - 1
     r1 = 0
-    if extra_lifts is None and sg.spare_finger:
+    if extra_lifts is None and sg.spare_finger and sg.hand is None:
         # lifts are free: a slide joins two grasps that a switch joins too (they share a
         # hinge), and the switch holds nothing but the two grasps, so slides cannot lower
         # the level: the switch graph's least bottleneck (a compiled union-find sweep)
         u = _search.widest_bottleneck(*hinge, np.argsort(w, kind="stable"), int(s), int(g))
         level = float(w[u])
     else:
-        cap = lifts + int(extra_lifts or 0) if sg.spare_finger else 0
+        # with constraints, "any number" is FREE_EXTRA beyond the regions' fewest
+        extra = FREE_EXTRA if extra_lifts is None else int(extra_lifts)
+        cap = lifts + extra if sg.spare_finger else 0
         C1 = cap + 1
         parent = np.full(k * C1, -1, np.int64)
         pedge = np.full(k * C1, -1, np.int64)
-        args = (*hinge, start, other, eid, sg.edge_level, w, hl, int(g), cap,
-                np.full(k * C1, np.inf), parent, pedge, np.full(k, C1, np.int64),
+        args = (*hinge, start, other, eid, sg.edge_level, w, hl, int(g), cap, graph.grasps,
+                far, np.full(k * C1, np.inf), parent, pedge, np.full(k, C1, np.int64),
                 np.full(H, C1, np.int64))
         status, found, r1 = _resume(_search.robust_resume, args, _Queue(0.0, 0.0, s * C1),
                                     sg.edge_level, sg.slide_levels)
-        if status != _search.FOUND:  # cannot happen within a slide component: a guard
+        if status != _search.FOUND:  # no route keeps the hand's constraints: say why
             r = plan(sg, s, g)
             r.level, r.rounds = None, r1
             return r
         level = _route_level(sg, w, *_unwind_route(parent, pedge, found, C1))
     parent, pedge = np.full(k, -1, np.int64), np.full(k, -1, np.int64)
     args = (*hinge, start, other, eid, ecost, sg.edge_level, w, level, hl, int(g),
-            sg.spare_finger, np.full(k, 1 << 60, np.int64), np.full(k, np.inf), parent, pedge,
+            sg.spare_finger, graph.grasps, far, np.full(k, 1 << 60, np.int64), np.full(k, np.inf), parent, pedge,
             np.zeros(k, bool), np.full(H, 1 << 60, np.int64), np.full(H, np.inf))
     status, found, r2 = _resume(_search.lifts_resume, args, _Queue(float(hl[s]), 0.0, s),
                                 sg.edge_level, sg.slide_levels)

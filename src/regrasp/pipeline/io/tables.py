@@ -135,6 +135,7 @@ _SCHEMAS = {
         ("slide_plans", "int64"), ("uncertified", "int64"), ("lifts_saved", "int64"),
         ("fewer_lifts", "int64"), ("slide2_checked", "int64"), ("slide2_valid", "int64"),
         ("safety_median", "float64"), ("interior_mu_median", "float64"),
+        ("hand_grasps", "int64"), ("hand_components", "int64"),
         ("facet_status", "string"), ("facet_reason", "string"), ("facet_note", "string"),
         ("facet_nodes", "int64"), ("facet_edges", "int64"), ("facet_components", "int64"),
         ("facet_coverage", "float64"), ("facet_coverage_low", "float64"),

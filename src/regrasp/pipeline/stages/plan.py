@@ -11,7 +11,8 @@ from ..status import guard
 
 
 def run(in_contacts, in_grasps, in_stats, in_json, plans_cfg, seed, user_queries, out_queries,
-        out_plans, out_json, *, hand_cfg, out_paths, out_timings=None, slides=None):
+        out_plans, out_json, *, hand_cfg, out_paths, out_timings=None, slides=None,
+        in_mesh=None, user_hand=None):
     """Answer ``plans.queries`` random queries and the user's (``<name>.queries.csv``).
 
     The ``queries`` table has the core columns plus ``source`` (``random`` or
@@ -23,7 +24,10 @@ def run(in_contacts, in_grasps, in_stats, in_json, plans_cfg, seed, user_queries
     (its files) and ``cfg`` (the config section), or None when there is none: when
     its status is ok and the objective is ``robust`` or ``lifts``, plans mix switches and slides,
     and every slide sample goes to the ``plan_paths`` table. The ``timings`` hold each
-    ``query`` (its plan and the exact re-checks) and the ``total``.
+    ``query`` (its plan and the exact re-checks) and the ``total``. The hand's
+    constraints (``hand_cfg``'s, or those of ``user_hand``, the object's
+    ``<name>.hand.yaml``) hold in every plan; ``in_mesh`` (the decimated surface) gives
+    the table's lowest point.
     """
     from .. import answers
     from ...grasp import contact
@@ -41,15 +45,18 @@ def run(in_contacts, in_grasps, in_stats, in_json, plans_cfg, seed, user_queries
         t0 = time.perf_counter()
         graph = tables.read_graph(in_grasps, in_stats)
         points, normals, center, radius = tables.read_contacts(in_contacts)
-        jobs, user_note = answers.discrete_jobs(graph, points, plans_cfg, seed, user_queries)
+        hand = constraints(hand_cfg, user_hand, status, in_mesh, points)
+        jobs, user_note = answers.discrete_jobs(graph, points, plans_cfg, seed, user_queries,
+                                                hand)
         p = graph.params
         w = contact.primitive_wrenches(points, normals, mu=p["mu"], edges=p["cone_edges"],
                                        margin=p["margin"], center=center, radius=radius)
         sg = None
         if slides_status.get("status") == "ok":
             sg = slide_graph(graph, read_npz(slides["npz"]), in_contacts, slides["cfg"],
-                             hand_cfg, (points, normals, center, radius))
-        qcols, pcols, paths = answers.answer_discrete(graph, w, jobs, plans_cfg, sg, hand_cfg)
+                             hand_cfg, (points, normals, center, radius), hand)
+        qcols, pcols, paths = answers.answer_discrete(graph, w, jobs, plans_cfg, sg, hand_cfg,
+                                                      constraints=hand, points=points)
         times = qcols.pop("seconds")
         meta = dict(plans_cfg, seed=seed, spare_finger=hand_cfg["spare_finger"])
         for name, cols, out in (("object_queries", qcols, out_queries),
@@ -62,6 +69,7 @@ def run(in_contacts, in_grasps, in_stats, in_json, plans_cfg, seed, user_queries
         done = dict(status, queries=len(qcols["query"]), found=int(found.sum()),
                      unverified=sum(v is False for v in qcols["verified"]),
                      switches_median=float(np.median(switches)) if switches else None,
+                     **_held(graph, hand, points),
                      **_medians(qcols, found),
                      slides_status=slides_status.get("status"),
                      slides_reason=slides_status.get("reason"),
@@ -81,6 +89,37 @@ def run(in_contacts, in_grasps, in_stats, in_json, plans_cfg, seed, user_queries
     guard("plan", status, work, empty, out_json)
 
 
+def constraints(hand_cfg, user_hand, status, in_mesh, points):
+    """The object's :class:`~regrasp.grasp.hand.Hand` (None when no constraint is set): the
+    config's ``hand`` keys, overridden by the object's ``<name>.hand.yaml``."""
+    from ...grasp import hand as _hand
+    from .. import config
+
+    cfg = {k: hand_cfg.get(k) for k in _hand.KEYS}
+    if user_hand:
+        cfg.update(_hand.read_file(user_hand, config.schema()["properties"]["hand"]))
+    if not (cfg.get("min_separation") or cfg.get("keep_out") or cfg.get("table")):
+        return None
+    vertices = points
+    if cfg.get("table") is not None and in_mesh:
+        import trimesh
+
+        vertices = trimesh.load(in_mesh, force="mesh", process=False).vertices
+    return _hand.Hand(cfg, float(status.get("diagonal") or 1.0), vertices)
+
+
+def _held(graph, hand, points):
+    """The grasps the hand's constraints leave, and their components (null without)."""
+    if hand is None:
+        return {"hand_grasps": None, "hand_components": None}
+    from ...discrete.hinges import hinge_counts
+
+    ok = hand.grasps_ok(np.asarray(points)[graph.grasps])
+    comps = hinge_counts(graph.grasps[ok], graph.n_points).labels if ok.any() else []
+    return {"hand_grasps": int(ok.sum()),
+            "hand_components": int(np.max(comps)) + 1 if len(comps) else 0}
+
+
 def _medians(qcols, found):
     """The median ``safety`` and ``interior_mu`` of the found plans (None without any)."""
     out = {}
@@ -90,7 +129,7 @@ def _medians(qcols, found):
     return out
 
 
-def slide_graph(graph, arrays, in_contacts, slides_cfg, hand_cfg, contacts):
+def slide_graph(graph, arrays, in_contacts, slides_cfg, hand_cfg, contacts, hand=None):
     """The :class:`~regrasp.discrete.slides.plans.SlideGraph` of the slides stage's arrays.
 
     ``contacts`` are the ``contacts`` table's points, normals, centre and radius (read by
@@ -104,4 +143,4 @@ def slide_graph(graph, arrays, in_contacts, slides_cfg, hand_cfg, contacts):
                                       slides_cfg["step"], graph.params, center, radius)
     e = edges.SlideEdges(arrays["a"], arrays["b"], arrays["path"], 0, len(graph.grasps))
     return plan.SlideGraph(graph, sp, e, spare_finger=hand_cfg["spare_finger"],
-                           two_finger=slides_cfg["two_finger"])
+                           two_finger=slides_cfg["two_finger"], hand=hand)

@@ -33,7 +33,7 @@ def row(name, discrete, facet):
     for key in ("source", "kind", "surface", "faces_in", "faces", "diagonal", "volume", "parts",
                 "facets", "contacts", "n_grasps", "n_edges", "n_components", "queries",
                 "found", "unverified", "switches_median", "safety_median",
-                "interior_mu_median", *SLIDE_COLUMNS):
+                "interior_mu_median", "hand_grasps", "hand_components", *SLIDE_COLUMNS):
         out[key] = st.get(key)
     out.update(extent_x=ext[0], extent_y=ext[1], extent_z=ext[2])
     good = ok(facet)
