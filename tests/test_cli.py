@@ -435,7 +435,7 @@ def test_plan_start_goal(box_dir, capsys):
     start, goal, switches = _far_pair("box")
     assert switches >= 2
     rc, out, err = run(["plan", box_dir, "--start", ",".join(map(str, start[::-1])),
-                        "--goal", ",".join(map(str, goal))], capsys)
+                        "--goal", ",".join(map(str, goal)), "--objective", "switches"], capsys)
     assert rc == 0 and err == "" and out.strip() == "1 queries, 1 found"
     qt, pt = check_plans(box_dir)
     q = qt.to_pylist()
@@ -699,7 +699,8 @@ def test_console_script_round_trip(workdir, graph_dir, tmp_path):
         row.pop("seconds")
     assert sa == sb
 
-    res = subprocess.run([console_script(), "plan", str(out), "--random", "6", "--seed", "2"],
+    res = subprocess.run([console_script(), "plan", str(out), "--random", "6", "--seed", "2",
+                          "--objective", "switches"],
                          capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr
     assert res.stdout.strip() == "6 queries, 6 found"
@@ -758,7 +759,9 @@ def test_plan_with_slides_on_the_mesh(tmp_path, capsys):
     tables.write_table(tables.contacts_table(p, n, extra={"face": face}), contacts)
     out = tmp_path / "g"
     assert run(["graph", contacts, "--out", out], capsys)[0] == 0
-    rc, text, err = run(["plan", out, "--random", 4, "--mesh", mesh, "--radius", 1.5], capsys)
+    # the lifts objective: fewest lifts (the robust one may spend more, for less friction)
+    rc, text, err = run(["plan", out, "--random", 4, "--mesh", mesh, "--radius", 1.5,
+                         "--objective", "lifts"], capsys)
     assert rc == 0, err
     assert "one-finger slide edges" in text
     q = pq.read_table(out / "queries.parquet").to_pandas()
@@ -800,6 +803,9 @@ def test_plan_with_slides_on_the_mesh(tmp_path, capsys):
     assert tables.read_params(out / "queries.parquet")["objective"] == "robust"  # the schema's
     assert "mesh" not in tables.read_params(out / "plan_paths.parquet")
     # without slides, fewest lifts is fewest switches
+    rc, _, err = run(["plan", out, "--random", 4, "--objective", "lifts"], capsys)
+    assert rc == 0, err
+    q = pq.read_table(out / "queries.parquet").to_pandas()
     rc, _, err = run(["plan", out, "--random", 4, "--objective", "switches"], capsys)
     assert rc == 0, err
     assert pq.read_table(out / "queries.parquet").to_pandas()[["start", "goal", "switches"]] \
