@@ -128,3 +128,32 @@ def test_a_planar_scene_is_seen_from_above():
     assert index["coarse"] == [0] and index["mesh"] == [] and index["contacts"] == []
     text = viewer.page(scene, library="beside")
     assert "no plan to show" in text and 'id="plan" disabled' in text
+
+
+def test_the_hand_s_planes_lie_on_their_planes_and_the_steps_say_their_friction(tmp_path):
+    """The keep-out planes and the table are drawn where the plan status puts them (not
+    counted in the scene's extent), plan labels give plan_mu and safety, and a step's line
+    its grasp's mu_min."""
+    v = np.random.default_rng(1).uniform(-1, 1, (50, 3))
+    hand = {"keep_out": [[1.0, 0.0, 0.0, 0.5]], "table_up": [0.0, 0.0, 1.0],
+            "table_floor": -0.8, "min_separation": 0.0}
+    planes = scene_module._hand_planes(hand, v)
+    assert [p["name"] for p in planes] == ["keep-out 1", "table"]
+    assert np.allclose(planes[0]["vertices"][:, 0], 0.5)
+    assert np.allclose(planes[1]["vertices"][:, 2], -0.8)
+    scene = cube_scene()
+    extent = render._extent(scene)
+    scene["surfaces"] += planes
+    assert np.allclose(render._extent(scene), extent)
+    label = scene_module._label("plan", 3, {"source": "random", "switches": 2, "slides": 1,
+                                            "plan_mu": 0.125, "safety": 4.0})
+    assert label.endswith("needs friction 0.125 (safety 4.00)")
+    grasps = np.array([[0, 1, 2, 3], [0, 1, 2, 4], [1, 2, 3, 5]])
+    tables.write_table(pa.table({
+        "grasp": pa.array(np.arange(3), pa.int64()), "points": tables.list_array(grasps),
+        "component": pa.array(np.zeros(3), pa.int32()), "score": pa.array(np.ones(3)),
+        "mu_min": pa.array([0.25, 0.125, 0.375])}, schema=tables.schema("grasps")),
+        tmp_path / "grasps.parquet")
+    mu = scene_module._grasp_mu({"grasps": tmp_path / "grasps.parquet"},
+                                {0: [{"points": [0, 1, 2, 4]}, {"points": [1, 2, 3, 5]}]}, 7)
+    assert mu == {(0, 1, 2, 4): 0.125, (1, 2, 3, 5): 0.375}

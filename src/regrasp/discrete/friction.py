@@ -133,10 +133,10 @@ class Levels:
 
 
 def states_mu(points, normals, mu, cone_edges, margin, center, radius):
-    """The critical friction of every grasp of a slide: ``points``, ``normals`` (T, d, 3),
+    """The critical friction of every grasp of a slide: ``points``, ``normals`` (T, d, D),
     each state force closure at ``mu``; ``(T,)``."""
-    T, d = points.shape[:2]
-    lv = Levels(points.reshape(-1, 3), normals.reshape(-1, 3), mu, cone_edges, margin,
+    T, d, D = points.shape
+    lv = Levels(points.reshape(-1, D), normals.reshape(-1, D), mu, cone_edges, margin,
                 center, radius)
     return lv(np.arange(T * d).reshape(T, d))
 

@@ -284,6 +284,20 @@ def continuous_jobs(graph, node_pos, count, seed, user_path=None):
     return jobs, user_note
 
 
+def facet_margin(graph, steps):
+    """:func:`plan_margin` of a facet plan over its grasps (the grasp after every step, with
+    each finger on its facet's normal). A slide inside a piece holds at the graph's ``mu``
+    at every point by construction; the friction its inner points need is not computed."""
+    from ..discrete.friction import states_mu
+
+    el = graph.elements
+    d = el.dim
+    pos = np.stack([np.asarray(st.positions, dtype=np.float64)[:, :d] for st in steps])
+    nrm = np.stack([el.normal[np.asarray(st.elements)] for st in steps])
+    mu = states_mu(pos, nrm, graph.mu, graph.cone_edges, graph.margin, el.center, el.radius)
+    return plan_margin(mu, [], graph.mu)
+
+
 def answer_continuous(graph, jobs, ids):
     """Plan every job on a continuous graph; the ``facet_queries`` and ``facet_plans`` columns.
 
@@ -306,12 +320,15 @@ def answer_continuous(graph, jobs, ids):
         planned = bool(r.steps)
         se = [] if r.start_elements is None else [int(fid[e]) for e in r.start_elements]
         ge = [] if r.goal_elements is None else [int(fid[e]) for e in r.goal_elements]
+        margin = facet_margin(graph, r.steps) if r.found and r.verified else {}
         for key, v in (("query", qi), ("source", source), ("start_facets", se),
                        ("goal_facets", ge), ("found", r.found),
                        ("switches", r.switches if planned else None),
                        ("slides", r.slides if planned else None),
                        ("verified", r.verified if planned else None),
-                       ("reason", r.reason)):
+                       ("reason", r.reason),
+                       *((k, margin.get(k)) for k in ("plan_mu", "interior_mu", "bound_mu",
+                                                      "safety"))):
             q[key].append(v)
         q["seconds"].append(time.perf_counter() - tq)
         for si, st in enumerate(r.steps):

@@ -570,6 +570,20 @@ def test_stage_continuous_plans_on_the_box_transfer_to_its_mesh(box_stages, tmp_
     for query, depth in zip(q["query"], q["transfer_depth"]):
         assert 0 < depth <= plans[plans["query"] == query]["depth"].min() + 1e-9
     assert st["facet_transfers"] == 3 and st["facet_transfer_share"] == 1.0
+    # each plan's margins, and every plan grasp force closure by HiGHS at its plan_mu
+    from regrasp.grasp import closure, contact
+
+    facets = pq.read_table(p["facets.parquet"]).to_pandas().set_index("facet")
+    for query, pm, bound, inner, safety in zip(q["query"], q["plan_mu"], q["bound_mu"],
+                                               q["interior_mu"], q["safety"]):
+        assert 0 < bound <= pm and inner <= pm and safety == pytest.approx(0.5 / pm)
+        for row in plans[plans["query"] == query].itertuples():
+            pos = np.reshape(row.positions, (-1, 3))
+            nrm = facets.loc[list(row.facets), ["nx", "ny", "nz"]].to_numpy()
+            # force closure does not depend on the frame the torques are taken in
+            w = contact.primitive_wrenches(pos, nrm, mu=pm * (1 + 2.0 ** -13), edges=8,
+                                           margin=0.01, center=pos.mean(axis=0), radius=1.0)
+            assert closure.fc_reference(w.reshape(-1, 6))[0], (query, row.step)
     # the box is its own coarse model, and the tables say so
     (row,) = pq.read_table(outs["facet_stats"]).to_pylist()
     assert row["coarse_method"] == st["coarse_method"] == "surface"

@@ -69,7 +69,7 @@ def run(in_contacts, in_grasps, in_stats, in_json, plans_cfg, seed, user_queries
         done = dict(status, queries=len(qcols["query"]), found=int(found.sum()),
                      unverified=sum(v is False for v in qcols["verified"]),
                      switches_median=float(np.median(switches)) if switches else None,
-                     **_held(graph, hand, points),
+                     **_held(graph, hand, points), hand=_drawn(hand),
                      **_medians(qcols, found),
                      slides_status=slides_status.get("status"),
                      slides_reason=slides_status.get("reason"),
@@ -106,6 +106,16 @@ def constraints(hand_cfg, user_hand, status, in_mesh, points):
 
         vertices = trimesh.load(in_mesh, force="mesh", process=False).vertices
     return _hand.Hand(cfg, float(status.get("diagonal") or 1.0), vertices)
+
+
+def _drawn(hand):
+    """What the viewer draws of the hand: its keep-out planes and its table (None without)."""
+    if hand is None:
+        return None
+    return {"keep_out": hand.planes.tolist(),
+            "table_up": None if hand.up is None else hand.up.tolist(),
+            "table_floor": None if hand.up is None else float(hand.floor),
+            "min_separation": float(hand.separation)}
 
 
 def _held(graph, hand, points):

@@ -26,7 +26,7 @@ def _resource(name):
 
 
 def _points(scene):
-    pts = [s["vertices"] for s in scene["surfaces"] if s["kind"] == "mesh"]
+    pts = [s["vertices"] for s in scene["surfaces"] if s["kind"] == "mesh" and not s.get("hand")]
     pts += [np.concatenate(s["lines"]) for s in scene["surfaces"] if s["kind"] == "lines"]
     if scene["contacts"] is not None:
         pts.append(scene["contacts"]["points"])
@@ -67,8 +67,10 @@ def _figure(scene, decimals):
             i, j, k = (s["faces"][:, c].tolist() for c in range(3))
             data.append({"type": "mesh3d", "x": x, "y": y, "z": z, "i": i, "j": j, "k": k,
                          "name": s["name"], "flatshading": True, "showlegend": True,
-                         "color": "#c9a57a" if group == "coarse" else "#9aa7c0",
-                         "opacity": 0.45 if group == "mesh" else 0.6, "hoverinfo": "skip"})
+                         "color": "#d9534f" if s.get("hand") else (
+                             "#c9a57a" if group == "coarse" else "#9aa7c0"),
+                         "opacity": 0.2 if s.get("hand") else (
+                             0.45 if group == "mesh" else 0.6), "hoverinfo": "skip"})
         else:
             line = []
             for seg in s["lines"]:

@@ -48,7 +48,35 @@ def _label(kind, q, info):
     if info:
         label += (f" ({info.get('source') or 'query'}): {int(info.get('switches') or 0)} "
                   f"switches, {int(info.get('slides') or 0)} slides")
+        if info.get("plan_mu") is not None:
+            label += (f"; needs friction {info['plan_mu']:.3g} (safety "
+                      f"{info['safety']:.2f})")
     return label
+
+
+def _hand_planes(hand, vertices):
+    """Translucent squares of the hand's keep-out planes and its table, over the object."""
+    out = []
+    if not hand or vertices is None or not len(vertices):
+        return out
+    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+    centre, half = 0.5 * (lo + hi), 0.6 * float(np.linalg.norm(hi - lo))
+    planes = [(f"keep-out {i + 1}", np.asarray(p[:3], float), float(p[3]))
+              for i, p in enumerate(hand.get("keep_out") or [])]
+    if hand.get("table_up") is not None:
+        planes.append(("table", np.asarray(hand["table_up"], float), float(hand["table_floor"])))
+    for name, n, d in planes:
+        nn = float(np.linalg.norm(n))
+        n, d = n / nn, d / nn
+        c = centre + (d - centre @ n) * n  # the centre's projection on the plane
+        u = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+        u /= np.linalg.norm(u)
+        v = np.cross(n, u)
+        quad = np.array([c + half * (a * u + b * v) for a, b in ((-1, -1), (1, -1), (1, 1),
+                                                               (-1, 1))])
+        out.append({"name": name, "kind": "mesh", "vertices": quad, "hand": True,
+                    "faces": np.array([[0, 1, 2], [0, 2, 3]])})
+    return out
 
 
 def load(name, files):
@@ -72,9 +100,12 @@ def load(name, files):
     from ...pipeline.io.artifacts import read_json, read_mesh_arrays
 
     notes = []
+    hand = None
     for key, what in (("status", "discrete plans"), ("facet_status", "coarse model plans")):
         if _present(files.get(key)):
             st = read_json(files[key])
+            if key == "status":
+                hand = st.get("hand")
             if st.get("status") != "ok":
                 notes.append(f"{what}: {st.get('status', 'rejected')} ({st.get('reason', '')})")
     surfaces = []
@@ -94,6 +125,8 @@ def load(name, files):
         if all(len(r) == 2 for r in rings):  # a polygon: its edges
             surfaces.append({"name": "polygon", "kind": "lines", "lines": rings,
                              "coarse": True})
+    meshes = [x["vertices"] for x in surfaces if x["kind"] == "mesh"]
+    surfaces += _hand_planes(hand, meshes[0] if meshes else None)
     contacts = _contacts(files)
     plans = _discrete_plans(files, contacts) + _coarse_plans(files)
     return {"name": name, "notes": notes, "surfaces": surfaces, "contacts": contacts,
@@ -153,6 +186,7 @@ def _discrete_plans(files, contacts):
         return []
     pts = contacts["points"]
     info = {int(r["query"]): r for r in _rows(files.get("queries"))}
+    mu = _grasp_mu(files, plans, len(pts))
     paths = {}  # (query, path) -> its samples in step order
     for r in _rows(files.get("paths")):
         paths.setdefault((int(r["query"]), int(r["path"])), []).append(r)
@@ -182,11 +216,37 @@ def _discrete_plans(files, contacts):
                     + " (orange: the fingertip's path on the surface)"
             else:
                 text = "start grasp"
-            step["text"] = f"{text}; grasp {grasp}, LP depth {r['score']:.4g}"
+            need = mu.get(tuple(int(i) for i in held))
+            need = "" if need is None else f", needs friction {need:.3g}"
+            step["text"] = f"{text}; grasp {grasp}, LP depth {r['score']:.4g}{need}"
             steps.append(step)
             before = held
         out.append({"label": _label("plan", q, info.get(q)), "model": "mesh",
                     "steps": steps})
+    return out
+
+
+def _grasp_mu(files, plans, n):
+    """The critical friction ``mu_min`` of every grasp the plans hold (by its contacts)."""
+    from ...pipeline.io.arrow import numpy_column, read_parquet
+    from ...pipeline.io.tables import list_column_to_array
+
+    if not _present(files.get("grasps")):
+        return {}
+    g = read_parquet(files["grasps"], columns=["points", "mu_min"])
+    if not g.num_rows or g.column("mu_min").null_count:
+        return {}
+    ids = list_column_to_array(g.column("points"), len(g.column("points")[0])).astype(np.int64)
+    mu = numpy_column(g.column("mu_min"))
+    keys = ids @ (n ** np.arange(ids.shape[1], dtype=np.int64))[::-1]
+    order = np.argsort(keys)
+    want = {tuple(int(i) for i in r["points"]) for rows in plans.values() for r in rows}
+    out = {}
+    for w in want:
+        k = int(np.array(w, np.int64) @ (n ** np.arange(len(w), dtype=np.int64))[::-1])
+        i = np.searchsorted(keys[order], k)
+        if i < len(order) and keys[order[i]] == k:
+            out[w] = float(mu[order[i]])
     return out
 
 
