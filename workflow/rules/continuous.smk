@@ -7,6 +7,7 @@ rule continuous:
         # the real surface that facet plans are checked on (transfers)
         mesh=rules.decimate.output.mesh,
         user=user_facet_queries,
+        hand=user_hand,
     output:
         nodes=f"{RESULTS}/facet_nodes/object={{name}}/part-0.parquet",
         edges=f"{RESULTS}/facet_edges/object={{name}}/part-0.parquet",
@@ -19,6 +20,7 @@ rule continuous:
         source=object_file,
         continuous=config["continuous"],
         friction=config["friction"],
+        hand=config["hand"],
         seed=config["seed"],
     # right after its segment (see segment)
     priority: 2
@@ -39,6 +41,7 @@ use rule continuous as continuous_polygon with:
     input:
         source=object_file,
         user=user_facet_queries,
+        hand=user_hand,
     output:
         nodes=f"{RESULTS}/facet_nodes/object={{name}}/part-0.parquet",
         edges=f"{RESULTS}/facet_edges/object={{name}}/part-0.parquet",

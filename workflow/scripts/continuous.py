@@ -14,4 +14,6 @@ if "facets" in out.keys():
 continuous.run(snakemake.params.source, inp.get("facets"), inp.get("status"),
                dict(snakemake.params.continuous), dict(snakemake.params.friction),
                snakemake.params.seed, outs, out.status,
-               user_queries=inp.user[0] if inp.get("user") else None, in_mesh=inp.get("mesh"))
+               user_queries=inp.user[0] if inp.get("user") else None, in_mesh=inp.get("mesh"),
+               hand_cfg=dict(snakemake.params.hand),
+               user_hand=inp.hand[0] if inp.get("hand") else None)

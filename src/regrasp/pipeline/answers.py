@@ -15,6 +15,31 @@ import numpy as np
 from .io import tables
 
 
+def hand_of(hand_cfg, user_hand, diagonal, in_mesh, points):
+    """The object's :class:`~regrasp.grasp.hand.Hand` (None when no constraint is set): the
+    config's ``hand`` keys, overridden by the object's ``<name>.hand.yaml`` (``user_hand``;
+    ValueError naming the file and the key). The table's lowest point is the decimated
+    mesh's (``in_mesh``), else that of ``points``."""
+    from ..grasp import hand as _hand
+    from . import config
+
+    cfg = {k: (hand_cfg or {}).get(k) for k in _hand.KEYS}
+    if user_hand:
+        cfg.update(_hand.read_file(user_hand, config.schema()["properties"]["hand"]))
+    if not (cfg.get("min_separation") or cfg.get("keep_out") or cfg.get("table")):
+        return None
+    vertices = np.asarray(points, dtype=np.float64)
+    if cfg.get("table") is not None and in_mesh:
+        import trimesh
+
+        vertices = trimesh.load(in_mesh, force="mesh", process=False).vertices
+    if vertices.shape[1] == 2:
+        vertices = np.column_stack([vertices, np.zeros(len(vertices))])
+    if diagonal is None:
+        diagonal = float(np.linalg.norm(vertices.max(axis=0) - vertices.min(axis=0)))
+    return _hand.Hand(cfg, float(diagonal), vertices)
+
+
 def discrete_jobs(graph, points, plans_cfg, seed, user_path=None, constraints=None):
     """The queries to answer on a discrete graph: random ones, then the user's.
 
@@ -298,12 +323,47 @@ def facet_margin(graph, steps):
     return plan_margin(mu, [], graph.mu)
 
 
-def answer_continuous(graph, jobs, ids):
+def _xyz(p):
+    """Positions as (n, 3) (a polygon's in the plane z = 0)."""
+    p = np.asarray(p, dtype=np.float64)
+    return np.column_stack([p, np.zeros(len(p))]) if p.shape[1] == 2 else p
+
+
+def _facet_hand(constraints, steps, samples=16):
+    """Why a facet plan breaks the hand's constraints ("" when it keeps them): at every
+    grasp, every landing (the old and the new fingers at once) and ``samples`` points of
+    every slide (each finger on a straight line within its facet)."""
+    before = None
+    for i, st in enumerate(steps):
+        pos = _xyz(st.positions)
+        ids = [int(e) for e in st.elements]
+        why = constraints.why(pos, ids)
+        if not why and before is not None and st.action == "switch":
+            moved = [j for j, p in enumerate(pos) if not np.isclose(before, p).all(1).any()]
+            held = np.vstack([before, pos[moved]])
+            if not constraints.grasps_ok(held[None])[0]:
+                why = constraints.why(held, list(range(len(held)))) or "the landing"
+        if not why and before is not None and st.action == "slide":
+            t = np.linspace(0.0, 1.0, samples)[:, None, None]
+            inner = (1 - t) * before[None] + t * pos[None]
+            bad = np.flatnonzero(~constraints.grasps_ok(inner))
+            if len(bad):
+                why = f"slide sample {int(bad[0])}: " + constraints.why(inner[bad[0]], ids)
+        if why:
+            return f"step {i} breaks a hand constraint: {why}"
+        before = pos
+    return ""
+
+
+def answer_continuous(graph, jobs, ids, constraints=None):
     """Plan every job on a continuous graph; the ``facet_queries`` and ``facet_plans`` columns.
 
     ``ids`` maps the graph's elements to the object's facet (or edge) ids. The query
     columns also hold ``seconds``, each query's time, which is not a column of the table:
-    the caller moves it to the ``timings`` table.
+    the caller moves it to the ``timings`` table. With ``constraints`` (the hand's
+    :class:`~regrasp.grasp.hand.Hand`), a query whose start or goal breaks one is not
+    planned, and a plan that breaks one (checked after the search, which does not avoid
+    them) is reported not found, with the step.
     """
     from ..continuous import plans as facet_plans
 
@@ -313,10 +373,21 @@ def answer_continuous(graph, jobs, ids):
     pl = {f.name: [] for f in tables.schema("facet_plans")}
     for qi, (source, start, goal) in enumerate(jobs):
         tq = time.perf_counter()
+        why = ""
+        for label, p in (("start", start), ("goal", goal)) if constraints is not None else ():
+            broken = constraints.why(_xyz(p), range(len(p)))
+            if broken:
+                why = f"{label} grasp breaks a hand constraint: {broken}"
+                break
         try:
-            r = facet_plans.plan(graph, start, goal)
+            r = facet_plans.SlidePlan(False, why) if why else facet_plans.plan(graph, start,
+                                                                                goal)
         except ValueError as exc:
             r = facet_plans.SlidePlan(False, str(exc))
+        if constraints is not None and r.found:
+            why = _facet_hand(constraints, r.steps)
+            if why:
+                r.found, r.reason = False, why
         planned = bool(r.steps)
         se = [] if r.start_elements is None else [int(fid[e]) for e in r.start_elements]
         ge = [] if r.goal_elements is None else [int(fid[e]) for e in r.goal_elements]

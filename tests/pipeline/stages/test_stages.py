@@ -590,6 +590,36 @@ def test_stage_continuous_plans_on_the_box_transfer_to_its_mesh(box_stages, tmp_
     assert row["coarse_error"] == st["coarse_error"] == 0.0
 
 
+def test_stage_continuous_facet_plans_keep_the_hand_constraints(box_stages, tmp_path):
+    """With a table under the box, no facet plan holds a finger within the clearance, at a
+    grasp or along a slide; a query that would is reported not found, with the step."""
+    p = box_stages
+    outs = _continuous_outs(tmp_path)
+    js = str(tmp_path / "continuous.json")
+    hand = {"min_separation": 0, "keep_out": [],
+            "table": {"up": [0, 0, 1], "clearance": 0.05}}
+    s_continuous.run(p["dir"] + "/box.obj", p["facets.parquet"], p["segment.json"],
+                     dict(CONTINUOUS, queries=8), FRICTION, 0, outs, js,
+                     in_mesh=p["decimated.ply"], hand_cfg=hand)
+    assert read_status(js)["status"] == "ok"
+    q = pq.read_table(outs["facet_queries"]).to_pandas()
+    plans = pq.read_table(outs["facet_plans"]).to_pandas()
+    import trimesh
+
+    mesh = trimesh.load(p["decimated.ply"], force="mesh")
+    floor = mesh.vertices[:, 2].min() + 0.05 * float(read_status(p["segment.json"])["diagonal"])
+    for row in q.itertuples():
+        if row.found:
+            steps = plans[plans["query"] == row.query].sort_values("step")
+            pos = [np.reshape(x, (-1, 3)) for x in steps["positions"]]
+            for a, b in zip(pos, pos[1:] + pos[-1:]):
+                for t in np.linspace(0, 1, 9):
+                    assert ((1 - t) * a + t * b)[:, 2].min() >= floor - 1e-12, row.query
+        else:
+            assert "breaks a hand constraint" in row.reason, row.reason
+    assert (~q.found).any() and "hand.table" in " ".join(q.reason)
+
+
 def test_stage_continuous_reports_plans_that_do_not_transfer(box_stages, tmp_path):
     """A "real surface" far from the coarse model: every finger lands on one small sphere
     far away, no plan holds there, and the plans are reported all the same (found and

@@ -131,7 +131,7 @@ def _transfer(q, pl, el, ids, friction, in_mesh, planar):
 
 
 def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_queries=None,
-        in_mesh=None):
+        in_mesh=None, hand_cfg=None, user_hand=None):
     """The continuous switching graph, its coverage and switch-and-slide queries.
 
     ``in_facets``/``in_json`` are the segment stage's ``facets`` table and
@@ -143,7 +143,8 @@ def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_qu
     checked by the exact test (``verified``), and again on the real surface
     ``in_mesh`` (the decimated mesh; ``transfers``, :func:`_transfer`). The
     ``facet_stats`` row and the status carry the statistics, including the coverage
-    of the sufficient conditions.
+    of the sufficient conditions. The hand's constraints (``hand_cfg``, the object's
+    ``user_hand``) are checked at every plan (:func:`regrasp.pipeline.answers.answer_continuous`).
     """
     from .. import answers
     from ...geometry import polygon
@@ -176,7 +177,10 @@ def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_qu
         tables.write_table(nodes, outs["facet_nodes"], params=meta)
         tables.write_table(edges, outs["facet_edges"], params=meta)
         jobs, user_note = answers.continuous_jobs(g, pos, params["queries"], seed, user_queries)
-        q, pl = answers.answer_continuous(g, jobs, ids)
+        hand = answers.hand_of(hand_cfg, user_hand, status.get("diagonal"),
+                               None if v is not None else in_mesh,
+                               v if v is not None else np.vstack(el.vertices))
+        q, pl = answers.answer_continuous(g, jobs, ids, hand)
         times = q.pop("seconds")
         t3 = time.perf_counter()
         _transfer(q, pl, el, ids, friction, in_mesh, v is not None)

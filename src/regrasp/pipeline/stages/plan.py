@@ -45,7 +45,7 @@ def run(in_contacts, in_grasps, in_stats, in_json, plans_cfg, seed, user_queries
         t0 = time.perf_counter()
         graph = tables.read_graph(in_grasps, in_stats)
         points, normals, center, radius = tables.read_contacts(in_contacts)
-        hand = constraints(hand_cfg, user_hand, status, in_mesh, points)
+        hand = answers.hand_of(hand_cfg, user_hand, status.get("diagonal"), in_mesh, points)
         jobs, user_note = answers.discrete_jobs(graph, points, plans_cfg, seed, user_queries,
                                                 hand)
         p = graph.params
@@ -87,25 +87,6 @@ def run(in_contacts, in_grasps, in_stats, in_json, plans_cfg, seed, user_queries
         return done
 
     guard("plan", status, work, empty, out_json)
-
-
-def constraints(hand_cfg, user_hand, status, in_mesh, points):
-    """The object's :class:`~regrasp.grasp.hand.Hand` (None when no constraint is set): the
-    config's ``hand`` keys, overridden by the object's ``<name>.hand.yaml``."""
-    from ...grasp import hand as _hand
-    from .. import config
-
-    cfg = {k: hand_cfg.get(k) for k in _hand.KEYS}
-    if user_hand:
-        cfg.update(_hand.read_file(user_hand, config.schema()["properties"]["hand"]))
-    if not (cfg.get("min_separation") or cfg.get("keep_out") or cfg.get("table")):
-        return None
-    vertices = points
-    if cfg.get("table") is not None and in_mesh:
-        import trimesh
-
-        vertices = trimesh.load(in_mesh, force="mesh", process=False).vertices
-    return _hand.Hand(cfg, float(status.get("diagonal") or 1.0), vertices)
 
 
 def _drawn(hand):
