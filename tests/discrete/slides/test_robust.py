@@ -93,7 +93,7 @@ def test_the_robust_level_is_the_least_that_joins_start_and_goal(sphere, extra):
             lo, hi = (lo, mid) if feasible(mid) else (mid, hi)
         best = levels[hi]
         r = robust.robust(sg, s, t, extra)
-        assert r.found
+        assert r.found and not r.budget  # within the search's budget: exact
         assert r.level == pytest.approx(best, rel=1e-12), (s, t)
         # at that level, the fewest lifts
         assert r.lifts() == _fewest_lifts(mv, w, ew, s, t, best)

@@ -28,6 +28,10 @@ def states_level(sp, states, inner=True):
                            sp.scale).max())
 
 
+#: Batches of slide levels the fewest-lifts search at the level may compute before it gives
+#: a route at that level that may lift more: the capped level search's route, or the fewest
+#: switches at the level.
+MAX_ROUNDS = 64
 #: Slides whose levels a robust search computes at once: the one it needs and those
 #: nearest the top of its queue whose levels are not known yet.
 LEVEL_BATCH = 32
@@ -48,16 +52,18 @@ class _Queue:
         self.hi = np.concatenate([self.hi, np.empty_like(self.hi)])
 
 
-def _resume(kernel, args, queue, known, evaluate):
+def _resume(kernel, args, queue, known, evaluate, budget=None):
     """Run a resumable search to its end; ``evaluate(ids)`` fills ``known`` (the levels
-    the search reads, nan where not known) for the slides it asks for.
-    Returns ``(status, value, rounds)``."""
+    the search reads, nan where not known) for the slides it asks for, at most ``budget``
+    times (then the status is ``NEED``). Returns ``(status, value, rounds)``."""
     from ...kernels import search as _search
 
     rounds = 0
     while True:
         status, value = kernel(*args, queue.hk, queue.hi, queue.n)
         if status == _search.NEED:
+            if budget is not None and rounds >= budget:
+                return status, value, rounds
             rounds += 1
             n = int(queue.n[0])
             e = queue.hi[:n, 1]
@@ -104,7 +110,7 @@ def robust(sg, s, g, extra_lifts=0):
     graph = sg.graph
     if s == g:
         r = SlidePlan(True, [Move("start", s)])
-        r.level, r.rounds = 0.0, 0
+        r.level, r.rounds, r.budget = 0.0, 0, False
         return r
     w = node_levels(graph, s, g)
     if sg.allowed is not None:
@@ -121,11 +127,11 @@ def robust(sg, s, g, extra_lifts=0):
         hl = np.zeros(len(w), np.int64)
     if lifts < 0:  # only a two-finger slide can join the ends: the lifts objective's plan
         r = plan(sg, s, g)
-        r.level, r.rounds = None, 0
+        r.level, r.rounds, r.budget = None, 0, False
         return r
     start, other, eid, ecost = sg.route_arrays()
     k, H = len(w), len(hinge[1]) - 1
-    r1 = 0
+    r1, route = 0, None
     if extra_lifts is None and sg.spare_finger and sg.hand is None:
         # lifts are free: a slide joins two grasps that a switch joins too (they share a
         # hinge), and the switch holds nothing but the two grasps, so slides cannot lower
@@ -146,17 +152,27 @@ def robust(sg, s, g, extra_lifts=0):
                                     sg.edge_level, sg.slide_levels)
         if status != _search.FOUND:  # no route keeps the hand's constraints: say why
             r = plan(sg, s, g)
-            r.level, r.rounds = None, r1
+            r.level, r.rounds, r.budget = None, r1, False
             return r
-        level = _route_level(sg, w, *_unwind_route(parent, pedge, found, C1))
+        route = _unwind_route(parent, pedge, found, C1)
+        level = _route_level(sg, w, *route)
     parent, pedge = np.full(k, -1, np.int64), np.full(k, -1, np.int64)
     args = (*hinge, start, other, eid, ecost, sg.edge_level, w, level, hl, int(g),
             sg.spare_finger, graph.grasps, far, np.full(k, 1 << 60, np.int64), np.full(k, np.inf), parent, pedge,
             np.zeros(k, bool), np.full(H, 1 << 60, np.int64), np.full(H, np.inf))
     status, found, r2 = _resume(_search.lifts_resume, args, _Queue(float(hl[s]), 0.0, s),
-                                sg.edge_level, sg.slide_levels)
-    nodes, edges = _unwind_route(parent, pedge, found, 1)
-    r = SlidePlan(True, _route_moves(sg, nodes, edges))
+                                sg.edge_level, sg.slide_levels, budget=MAX_ROUNDS)
+    if status == _search.FOUND:
+        nodes, edges = _unwind_route(parent, pedge, found, 1)
+        r = SlidePlan(True, _route_moves(sg, nodes, edges))
+    elif route is not None:  # the budget: the level's route found above (within the cap)
+        r = SlidePlan(True, _route_moves(sg, *route))
+    else:  # the budget: the fewest switches at the level (the same level, more lifts)
+        from ..search import _astar
+
+        path = _astar(graph, s, g, allowed=w <= level, far=sg.far)
+        r = SlidePlan(True, _route_moves(sg, np.asarray(path), np.full(len(path) - 1, -1)))
+    r.budget = status != _search.FOUND
     r.level, r.rounds = level, r1 + r2
     return r
 
