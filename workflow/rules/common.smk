@@ -93,7 +93,7 @@ def user_queries(wildcards):
 
 def user_hand(wildcards):
     """The object's hand constraints beside it (<name>.hand.yaml), when there is one."""
-    path = os.path.join(DATASET, wildcards.name + ".hand.yaml")
+    path = os.path.join(DATASET, f"{wildcards.name}.hand.yaml")
     return [path] if os.path.exists(path) else []
 
 
