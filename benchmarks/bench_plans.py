@@ -14,7 +14,8 @@ Per object and objective: the median and 90th percentile of ``interior_mu``, the
 of plans whose ``plan_mu`` is ``bound_mu`` (within the ``mu_min`` bracket, ``2^-14``)
 among the queries whose ends the graph at ``bound_mu`` joins (all of them when lifts are
 free), the median ``safety``, the median lifts and slide length, and the query time
-(median, 90th percentile: each query's plan, margins and HiGHS re-check).
+(median, 90th percentile: each query's plan, margins and HiGHS re-check), and the search's
+own time (the same queries, the search alone, on a slide graph with no slide level known).
 
 ``--quick``: one YCB object (the bowl, 40 contacts, 6 queries), prepared in process as
 ``bench_slides.py`` does (no run needed).
@@ -70,12 +71,34 @@ def quick_object():
     return graph, splan.SlideGraph(graph, sp, e)
 
 
+def search_ms(sg, jobs, objective):
+    """Each query's search alone (no re-check, no margins), in ms, levels computed by an
+    earlier search of the same object kept (as in the plan stage)."""
+    import time
+
+    from regrasp.discrete.slides import plans as splan, robust
+
+    out = []
+    for _, s, g, *_ in jobs:
+        t0 = time.perf_counter()
+        if objective == "robust":
+            robust.robust(sg, s, g)
+        else:
+            splan.plan(sg, s, g)
+        out.append(1e3 * (time.perf_counter() - t0))
+    return np.array(out)
+
+
 def measure(name, graph, sg, queries, seed):
+    from regrasp.discrete.slides import plans as splan
     from regrasp.pipeline import answers
 
     jobs, _ = answers.discrete_jobs(graph, sg.sp.points, {"queries": queries}, seed)
     w = sg.sp.state_wrenches(sg.sp.points, sg.sp.normals)
     row = {"object": name, "grasps": len(graph.grasps), "queries": len(jobs)}
+    # the searches alone first, on a fresh slide graph (no slide level known yet)
+    fresh = splan.SlideGraph(graph, sg.sp, sg.edges)
+    alone = {o: search_ms(fresh, jobs, o) for o in ("robust", "lifts")}
     for objective in ("robust", "lifts"):
         q, _, _ = answers.answer_discrete(graph, w, jobs, {"objective": objective,
                                                            "extra_switches": None}, sg)
@@ -93,6 +116,8 @@ def measure(name, graph, sg, queries, seed):
             "slide_length_median": round(float(np.median(pick("slide_length"))), 4),
             "query_ms_median": round(float(np.median(secs)), 1),
             "query_ms_p90": round(float(np.percentile(secs, 90)), 1),
+            "search_ms_median": round(float(np.median(alone[objective])), 1),
+            "search_ms_p90": round(float(np.percentile(alone[objective], 90)), 1),
         }
     return row
 

@@ -351,9 +351,12 @@ def cmd_plan(args):
     if args.mesh:
         params.update(mesh=os.path.abspath(args.mesh), spare_finger=spare["spare_finger"],
                       neighbours=args.neighbours, radius=args.radius, step=args.step)
+    budget = sum(qcols.pop("budget"))
     _write_plans(args.dir, qcols, pcols, paths, params)
     found = sum(qcols["found"])
     line = f"{len(queries)} queries, {found} found"
+    if budget:
+        line += f" ({budget} robust searches stopped at their budget: see docs/design.md §9)"
     if sg is not None:
         line += (f"; {slide_stats['slide1_edges']} one-finger slide edges, "
                  f"{sum((v or 0) > 0 for v in qcols['slides'])} plans slide")

@@ -122,6 +122,7 @@ def answer_discrete(graph, wrenches, jobs, plans_cfg, sg=None, hand=None, constr
     mu = float(graph.params.get("mu", np.nan))
     qcols = {f.name: [] for f in tables.schema("object_queries")}
     qcols["seconds"] = []  # each query's time, not a column: the timings table's
+    qcols["budget"] = []  # whether a robust search stopped at its budget: the status's
     pcols = {f.name: [] for f in tables.schema("plans")}
     paths = {f.name: [] for f in tables.schema("plan_paths")}
     sliding = sg is not None and plans_cfg["objective"] in ("lifts", "robust")
@@ -176,6 +177,7 @@ def answer_discrete(graph, wrenches, jobs, plans_cfg, sg=None, hand=None, constr
                 weakest = rows[np.argmin(graph.score[rows])]
                 eps = closure.ferrari_canny(contact.grasp_wrenches(wrenches,
                                                                    graph.grasps[weakest]))
+        qcols["budget"].append(bool(extra.pop("budget", False)))
         for k, v in (("query", qi), ("start", sids), ("goal", gids), ("found", found),
                      ("switches", switches), ("reason", reason), ("source", source),
                      ("start_snap", snaps[0]), ("goal_snap", snaps[1]),
@@ -212,7 +214,8 @@ def _answer_slides(sg, wrenches, qi, s, g, spare, pcols, paths, plans_cfg=None, 
         r = robust.robust(sg, s, g, plans_cfg["extra_switches"])
     else:
         r = splan.plan(sg, s, g)
-    extra = dict(slides=None, lifts=None, slide_length=None, certified=None, switch_only=None)
+    extra = dict(slides=None, lifts=None, slide_length=None, certified=None, switch_only=None,
+                 budget=getattr(r, "budget", False))
     if spare:
         extra["switch_only"] = search.min_switches(graph, s, g)
         if extra["switch_only"] < 0:

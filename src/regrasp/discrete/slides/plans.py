@@ -100,8 +100,14 @@ class SlideGraph:
         self._searches = 0
         self.two_checked = 0
         self.two_valid = 0
-        #: each one-finger slide edge's level (:meth:`slide_levels`; nan until computed)
+        #: each one-finger slide edge's level (:meth:`slide_levels`; nan until computed), and
+        #: bounds on it from tests at one friction (:meth:`slides_within`)
         self.edge_level = np.full(len(edges), np.nan)
+        self.edge_lo = np.zeros(len(edges))
+        self.edge_hi = np.full(len(edges), np.inf)
+        self._level_wrenches = None
+        #: slide samples tested at one friction
+        self.samples_tested = 0
         self._levels = None
         self._route = None
         self._two_level = {}
@@ -227,7 +233,43 @@ class SlideGraph:
             lev = np.zeros(len(todo))
             np.maximum.at(lev, rep, mu)
             self.edge_level[todo] = lev
+            self.edge_lo[todo] = np.nextafter(lev, -np.inf)
+            self.edge_hi[todo] = lev
         return self.edge_level[ids]
+
+    def within_view(self, level):
+        """Every one-finger slide edge as the fewest-lifts search at ``level`` reads it: 0
+        where its level is known to be at most ``level``, inf where above, nan where not
+        known (then :meth:`slides_within` decides it)."""
+        return np.where(self.edge_hi <= level, 0.0,
+                        np.where(self.edge_lo >= level, np.inf, np.nan))
+
+    def slides_within(self, ids, level, view):
+        """Whether one-finger slide edges ``ids`` hold at friction ``level`` at every sample
+        strictly inside (one exact test a sample: the compiled kernel, HiGHS where it cannot
+        decide) and keep the hand's constraints; the bounds it gives each edge's level are
+        kept (``edge_lo < level <= edge_hi``), and ``view`` is updated."""
+        from ...grasp import closure, contact
+
+        ids = np.asarray(ids, np.int64)
+        rows, rep = self._sample_rows(ids)
+        if self._level_wrenches is None or self._level_wrenches[0] != level:
+            sp, f = self.sp, self.sp.friction
+            w = contact.primitive_wrenches(np.vstack([sp.points, sp.pos]),
+                                           np.vstack([sp.normals, sp.normal]), mu=level,
+                                           edges=f["cone_edges"], margin=f["margin"],
+                                           center=sp.center, radius=sp.scale)
+            self._level_wrenches = (level, w)
+        ok = closure.fc_batch(self._level_wrenches[1], rows)[0] if len(rows) else \
+            np.zeros(0, bool)
+        if self.hand is not None and len(rows):
+            ok &= self._rows_ok(rows)
+        self.samples_tested += len(rows)
+        bad = np.zeros(len(ids), bool)
+        bad[rep[~ok]] = True
+        self.edge_hi[ids[~bad]] = np.minimum(self.edge_hi[ids[~bad]], level)
+        self.edge_lo[ids[bad]] = np.maximum(self.edge_lo[ids[bad]], level)
+        view[ids] = np.where(bad, np.inf, 0.0)
 
     def _rows_ok(self, rows):
         """Whether the grasps ``rows`` (ids into the contacts, then the path states) keep

@@ -28,9 +28,11 @@ def states_level(sp, states, inner=True):
                            sp.scale).max())
 
 
-#: Batches of slide levels the fewest-lifts search at the level may compute before it gives
+#: Searches (each then testing its route's slides) the fewest-lifts search at the level may
+#: run, or batches of slide levels the capped level search may compute, before it gives
 #: a route at that level that may lift more: the capped level search's route, or the fewest
-#: switches at the level.
+#: switches at the level. The capped level search (``extra_lifts`` set) may compute as
+#: many before it gives the ``lifts`` objective's plan instead.
 MAX_ROUNDS = 64
 #: Slides whose levels a robust search computes at once: the one it needs and those
 #: nearest the top of its queue whose levels are not known yet.
@@ -88,18 +90,23 @@ def _unwind_route(parent, pedge, found, div):
     return states // div, pedge[states[1:]]
 
 
-def robust(sg, s, g, extra_lifts=0):
+def robust(sg, s, g, extra_lifts=None):
     """The most robust plan from grasp row ``s`` to ``g`` (the objective ``robust``).
 
     Its *level* is the highest critical friction of what it holds strictly between the two
     ends: every grasp after a step but the last, and every slide sample. Over the plans of
     switches and one-finger slides with at most ``D + extra_lifts`` lifts (``D`` the
     fewest): first the least level, then the fewest lifts, then the shortest slides, each
-    exact. Two compiled Dijkstra searches (:func:`regrasp.kernels.search.robust_resume`
-    over (grasp, lifts) by level; :func:`~regrasp.kernels.search.lifts_resume` at that
-    level by lifts and length) compute a slide's level only when they take the slide off
-    their queue (:data:`LEVEL_BATCH` at a time). ``level`` and ``rounds`` (the batches of
-    slide levels computed) are set on the result.
+    exact. The least level: with lifts free, the switch graph's least bottleneck (a
+    compiled union-find sweep: a one-finger slide joins two grasps a switch joins too, and
+    holds no less); with a budget of lifts, a compiled Dijkstra search over (grasp, lifts) by
+    level (:func:`regrasp.kernels.search.robust_resume`) that computes a slide's level when
+    it takes the slide off its queue (:data:`LEVEL_BATCH` at a time). At that level, an A*
+    search by (lifts, length) (:func:`~regrasp.kernels.search.lifts_resume`) that counts a
+    slide not yet tested at the level as within it; its route's slides are then tested (one
+    exact test a sample) and it runs again, until its route has none left to test (then no
+    route does better). Past :data:`MAX_ROUNDS`, ``budget`` is set on the result and the plan
+    is one at the same level that may lift more. ``level`` and ``rounds`` are set too.
 
     Returns
     -------
@@ -149,19 +156,39 @@ def robust(sg, s, g, extra_lifts=0):
                 far, np.full(k * C1, np.inf), parent, pedge, np.full(k, C1, np.int64),
                 np.full(H, C1, np.int64))
         status, found, r1 = _resume(_search.robust_resume, args, _Queue(0.0, 0.0, s * C1),
-                                    sg.edge_level, sg.slide_levels)
-        if status != _search.FOUND:  # no route keeps the hand's constraints: say why
-            r = plan(sg, s, g)
-            r.level, r.rounds, r.budget = None, r1, False
+                                    sg.edge_level, sg.slide_levels, budget=MAX_ROUNDS)
+        if status != _search.FOUND:  # the budget, or no route within the cap keeps the
+            r = plan(sg, s, g)       # hand's constraints: the fewest lifts (and its reason)
+            r.level, r.rounds, r.budget = None, r1, status == _search.NEED
             return r
         route = _unwind_route(parent, pedge, found, C1)
         level = _route_level(sg, w, *route)
     parent, pedge = np.full(k, -1, np.int64), np.full(k, -1, np.int64)
-    args = (*hinge, start, other, eid, ecost, sg.edge_level, w, level, hl, int(g),
-            sg.spare_finger, graph.grasps, far, np.full(k, 1 << 60, np.int64), np.full(k, np.inf), parent, pedge,
-            np.zeros(k, bool), np.full(H, 1 << 60, np.int64), np.full(H, np.inf))
-    status, found, r2 = _resume(_search.lifts_resume, args, _Queue(float(hl[s]), 0.0, s),
-                                sg.edge_level, sg.slide_levels, budget=MAX_ROUNDS)
+    # at the level, a slide needs only to hold there: one test a sample, not its level. The
+    # search counts a slide not tested yet as within the level (a lower bound on the lifts);
+    # the slides of its route are then tested, and it runs again until none is left
+    view = sg.within_view(level)
+    r2 = 0
+    while True:
+        parent, pedge = np.full(k, -1, np.int64), np.full(k, -1, np.int64)
+        args = (*hinge, start, other, eid, ecost, np.nan_to_num(view, nan=0.0), w, level, hl,
+                int(g), sg.spare_finger, graph.grasps, far, np.full(k, 1 << 60, np.int64),
+                np.full(k, np.inf), parent, pedge, np.zeros(k, bool),
+                np.full(H, 1 << 60, np.int64), np.full(H, np.inf))
+        status, found, _ = _resume(_search.lifts_resume, args, _Queue(float(hl[s]), 0.0, s),
+                                   view, None)
+        r2 += 1
+        if status != _search.FOUND:
+            break
+        nodes, edges = _unwind_route(parent, pedge, found, 1)
+        todo = edges[edges >= 0]
+        todo = todo[np.isnan(view[todo])]
+        if not len(todo):
+            break
+        if r2 >= MAX_ROUNDS:
+            status = _search.NEED
+            break
+        sg.slides_within(todo, level, view)
     if status == _search.FOUND:
         nodes, edges = _unwind_route(parent, pedge, found, 1)
         r = SlidePlan(True, _route_moves(sg, nodes, edges))

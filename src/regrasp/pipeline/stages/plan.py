@@ -58,6 +58,7 @@ def run(in_contacts, in_grasps, in_stats, in_json, plans_cfg, seed, user_queries
         qcols, pcols, paths = answers.answer_discrete(graph, w, jobs, plans_cfg, sg, hand_cfg,
                                                       constraints=hand, points=points)
         times = qcols.pop("seconds")
+        budget = qcols.pop("budget")
         meta = dict(plans_cfg, seed=seed, spare_finger=hand_cfg["spare_finger"])
         for name, cols, out in (("object_queries", qcols, out_queries),
                                 ("plans", pcols, out_plans), ("plan_paths", paths, out_paths)):
@@ -70,6 +71,7 @@ def run(in_contacts, in_grasps, in_stats, in_json, plans_cfg, seed, user_queries
                      unverified=sum(v is False for v in qcols["verified"]),
                      switches_median=float(np.median(switches)) if switches else None,
                      **_held(graph, hand, points), hand=_drawn(hand),
+                     robust_budget=int(sum(budget)),
                      **_medians(qcols, found),
                      slides_status=slides_status.get("status"),
                      slides_reason=slides_status.get("reason"),
