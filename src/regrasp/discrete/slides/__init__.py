@@ -8,5 +8,8 @@
 - :mod:`.checks`: whether a slide holds (every sampled grasp force closure), compiled,
   with the exact HiGHS re-check and the whole-path certificate;
 - :mod:`.edges`: the one-finger slide edges of a switching graph, and components;
-- :mod:`.plans`: plans that mix switches and slides.
+- :mod:`.plans`: plans that mix switches and slides;
+- :mod:`.levels`: each slide's level (the friction its samples need), its bounds at one
+  friction, the hand's check of its samples;
+- :mod:`.robust`: the objective ``robust``, the plans that need the least friction.
 """
