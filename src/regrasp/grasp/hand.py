@@ -90,22 +90,29 @@ class Hand:
         dist = np.linalg.norm(points[:, None] - points[None], axis=-1)
         return dist >= self.separation
 
-    def why(self, pos, ids):
-        """Why fingers at ``pos`` (f, 3), on contacts ``ids``, break a constraint ("" if
-        they do not): the constraint and the finger."""
+    def why(self, pos, ids=None, what="contact"):
+        """Why fingers at ``pos`` (f, 3) break a constraint ("" if they do not): the
+        constraint and the finger, with the ``what`` (contact, facet) it is on when ``ids``
+        are given."""
         pos = np.asarray(pos, dtype=np.float64)
-        for f, (p, c) in enumerate(zip(pos, ids)):
-            for i, (a, b, cc, d) in enumerate(self.planes):
-                if p @ np.array([a, b, cc]) > d:
-                    return f"finger {f + 1} (contact {int(c)}) is in hand.keep_out item {i + 1}"
+
+        def on(*fs):
+            if ids is None:
+                return ""
+            return f" ({what}{'s' if len(fs) > 1 else ''} " + \
+                ", ".join(str(int(ids[f])) for f in fs) + ")"
+
+        for f, p in enumerate(pos):
+            for i, (a, b, c, d) in enumerate(self.planes):
+                if p @ np.array([a, b, c]) > d:
+                    return f"finger {f + 1}{on(f)} is in hand.keep_out item {i + 1}"
             if self.up is not None and p @ self.up < self.floor:
-                return (f"finger {f + 1} (contact {int(c)}) is within hand.table's clearance "
-                        "of the table")
+                return f"finger {f + 1}{on(f)} is within hand.table's clearance of the table"
         for i in range(len(pos)):
             for j in range(i + 1, len(pos)):
                 if np.linalg.norm(pos[i] - pos[j]) < self.separation:
-                    return (f"fingers {i + 1} and {j + 1} (contacts {int(ids[i])}, "
-                            f"{int(ids[j])}) are closer than hand.min_separation")
+                    return (f"fingers {i + 1} and {j + 1}{on(i, j)} are closer than "
+                            "hand.min_separation")
         return ""
 
 

@@ -273,13 +273,15 @@ def node_positions(graph):
     return graph.positions(*graph.node_witnesses()).reshape(graph.n_nodes, 3 * k)
 
 
-def continuous_jobs(graph, node_pos, count, seed, user_path=None):
+def continuous_jobs(graph, node_pos, count, seed, user_path=None, constraints=None):
     """The switch-and-slide queries to answer: random ones, then the user's.
 
     A random query goes from a random node's witness to the centre of a
     random piece of another node of its component (of the same node when
     its component has no other): queries across components would only say
-    what ``facet_components`` says.
+    what ``facet_components`` says. With ``constraints`` (the hand's
+    :class:`~regrasp.grasp.hand.Hand`), among the nodes whose witness keeps them, and to
+    the other node's witness where the piece's centre does not.
 
     Returns
     -------
@@ -293,15 +295,22 @@ def continuous_jobs(graph, node_pos, count, seed, user_path=None):
     k, d1 = g.elements.fingers, g.elements.dim - 1
     N = g.n_nodes
     rng = np.random.default_rng(seed)
+    ok = np.ones(N, bool)
+    if constraints is not None and N:
+        ok = constraints.grasps_ok(np.asarray(node_pos, dtype=np.float64).reshape(N, k, 3))
+    pool = np.flatnonzero(ok)
     jobs = []
-    for _ in range(int(count) if N else 0):
-        a = int(rng.integers(N))
-        mates = np.flatnonzero((g.node_component == g.node_component[a]) & (np.arange(N) != a))
+    for _ in range(int(count) if len(pool) else 0):
+        a = int(rng.integers(N)) if constraints is None else int(rng.choice(pool))
+        mates = np.flatnonzero((g.node_component == g.node_component[a]) & (np.arange(N) != a)
+                               & ok)
         b = int(rng.choice(mates)) if len(mates) else a
         pb = int(rng.choice(np.flatnonzero(g.piece_node == b)))
         ub = g.pieces.centre[pb, :k * d1].reshape(k, d1)
-        jobs.append(("random", node_pos[a].reshape(k, 3),
-                     g.positions(g.tuples[g.pieces.tuple[pb]], ub)))
+        goal = g.positions(g.tuples[g.pieces.tuple[pb]], ub)
+        if constraints is not None and not constraints.grasps_ok(_xyz(goal)[None])[0]:
+            goal = node_pos[b].reshape(k, 3)
+        jobs.append(("random", node_pos[a].reshape(k, 3), goal))
     user_note = ""
     if user_path:
         try:
@@ -332,26 +341,27 @@ def _xyz(p):
     return np.column_stack([p, np.zeros(len(p))]) if p.shape[1] == 2 else p
 
 
-def _facet_hand(constraints, steps, samples=16):
+def _facet_hand(constraints, steps, fid, samples=16):
     """Why a facet plan breaks the hand's constraints ("" when it keeps them): at every
     grasp, every landing (the old and the new fingers at once) and ``samples`` points of
     every slide (each finger on a straight line within its facet)."""
     before = None
     for i, st in enumerate(steps):
         pos = _xyz(st.positions)
-        ids = [int(e) for e in st.elements]
-        why = constraints.why(pos, ids)
+        ids = [int(fid[e]) for e in st.elements]
+        why = constraints.why(pos, ids, "facet")
         if not why and before is not None and st.action == "switch":
             moved = [j for j, p in enumerate(pos) if not np.isclose(before, p).all(1).any()]
             held = np.vstack([before, pos[moved]])
             if not constraints.grasps_ok(held[None])[0]:
-                why = constraints.why(held, list(range(len(held)))) or "the landing"
+                why = constraints.why(held) or "the landing"
         if not why and before is not None and st.action == "slide":
             t = np.linspace(0.0, 1.0, samples)[:, None, None]
             inner = (1 - t) * before[None] + t * pos[None]
             bad = np.flatnonzero(~constraints.grasps_ok(inner))
             if len(bad):
-                why = f"slide sample {int(bad[0])}: " + constraints.why(inner[bad[0]], ids)
+                why = f"slide sample {int(bad[0])}: " + constraints.why(inner[bad[0]], ids,
+                                                                        "facet")
         if why:
             return f"step {i} breaks a hand constraint: {why}"
         before = pos
@@ -378,7 +388,7 @@ def answer_continuous(graph, jobs, ids, constraints=None):
         tq = time.perf_counter()
         why = ""
         for label, p in (("start", start), ("goal", goal)) if constraints is not None else ():
-            broken = constraints.why(_xyz(p), range(len(p)))
+            broken = constraints.why(_xyz(p))
             if broken:
                 why = f"{label} grasp breaks a hand constraint: {broken}"
                 break
@@ -388,7 +398,7 @@ def answer_continuous(graph, jobs, ids, constraints=None):
         except ValueError as exc:
             r = facet_plans.SlidePlan(False, str(exc))
         if constraints is not None and r.found:
-            why = _facet_hand(constraints, r.steps)
+            why = _facet_hand(constraints, r.steps, fid)
             if why:
                 r.found, r.reason = False, why
         planned = bool(r.steps)

@@ -617,6 +617,8 @@ def test_stage_continuous_facet_plans_keep_the_hand_constraints(box_stages, tmp_
                     assert ((1 - t) * a + t * b)[:, 2].min() >= floor - 1e-12, row.query
         else:
             assert "breaks a hand constraint" in row.reason, row.reason
+            # random queries start from the node witnesses that keep the constraints
+            assert not row.reason.startswith(("start grasp", "goal grasp")), row.reason
     assert (~q.found).any() and "hand.table" in " ".join(q.reason)
 
 

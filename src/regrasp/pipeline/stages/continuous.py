@@ -176,10 +176,11 @@ def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_qu
         nodes, edges = tables.facet_graph_tables(g, ids, pos)
         tables.write_table(nodes, outs["facet_nodes"], params=meta)
         tables.write_table(edges, outs["facet_edges"], params=meta)
-        jobs, user_note = answers.continuous_jobs(g, pos, params["queries"], seed, user_queries)
         hand = answers.hand_of(hand_cfg, user_hand, status.get("diagonal"),
                                None if v is not None else in_mesh,
                                v if v is not None else np.vstack(el.vertices))
+        jobs, user_note = answers.continuous_jobs(g, pos, params["queries"], seed, user_queries,
+                                                  hand)
         q, pl = answers.answer_continuous(g, jobs, ids, hand)
         times = q.pop("seconds")
         t3 = time.perf_counter()
