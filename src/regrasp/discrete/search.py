@@ -86,10 +86,16 @@ class Plan:
         return float(graph.score[self.nodes].min())
 
 
-def _neighbours(graph, i):
-    """Neighbour rows of grasp row ``i``."""
+def _neighbours(graph, i, allowed=None, far=None):
+    """Neighbour rows of grasp row ``i``: with ``allowed`` only those where it is True, with
+    ``far`` only those a switch may land on (:func:`_lands`)."""
     nbrs, _ = graph.groups.neighbours(i)
-    return nbrs.astype(np.int64)
+    nb = nbrs.astype(np.int64)
+    if allowed is not None:
+        nb = nb[allowed[nb]]
+    if far is not None and len(nb):
+        nb = nb[_lands(graph, i, nb, far)]
+    return nb
 
 
 def _missing(graph, rows, goal_set_mask):
@@ -152,13 +158,9 @@ def _astar(graph, s, g, threshold=-np.inf, allowed=None, far=None):
             return path[::-1]
         closed.add(u)
         du = best[u]
-        nb = _neighbours(graph, u)
+        nb = _neighbours(graph, u, allowed, far)
         if threshold > -np.inf:
             nb = nb[score[nb] >= threshold]
-        if allowed is not None:
-            nb = nb[allowed[nb]]
-        if far is not None and len(nb):
-            nb = nb[_lands(graph, u, nb, far)]
         if len(nb) == 0:
             continue
         hv = _missing(graph, nb, mask)
@@ -199,13 +201,7 @@ def _layered_bottleneck(graph, s, g, bound, dedup=True, allowed=None, far=None):
     for step in range(1, bound + 1):
         nxt = {}
         for u, (bu, _) in layer.items():
-            nb = _neighbours(graph, u)
-            if len(nb) == 0:
-                continue
-            if allowed is not None:
-                nb = nb[allowed[nb]]
-            if far is not None and len(nb):
-                nb = nb[_lands(graph, u, nb, far)]
+            nb = _neighbours(graph, u, allowed, far)
             if len(nb) == 0:
                 continue
             hv = _missing(graph, nb, mask)
@@ -308,6 +304,62 @@ def constraints(graph, hand, points):
     return hand.grasps_ok(np.asarray(points)[graph.grasps]), hand.far(points)
 
 
+#: Slides whose levels a robust search computes at once: the one it needs and those
+#: nearest the top of its queue whose levels are not known yet.
+LEVEL_BATCH = 32
+
+
+class Queue:
+    """The queue of a resumable compiled search (:mod:`regrasp.kernels.search`)."""
+
+    def __init__(self, k1, k2, state, size=1 << 12):
+        self.hk = np.empty((size, 2))
+        self.hi = np.empty((size, 3), np.int64)
+        self.n = np.ones(1, np.int64)
+        self.hk[0] = k1, k2
+        self.hi[0] = state, -1, -1
+
+    def grow(self):
+        self.hk = np.concatenate([self.hk, np.empty_like(self.hk)])
+        self.hi = np.concatenate([self.hi, np.empty_like(self.hi)])
+
+
+def resume(kernel, args, queue, known, evaluate, budget=None):
+    """Run a resumable search to its end; ``evaluate(ids)`` fills ``known`` (the levels
+    the search reads, nan where not known) for the slides it asks for, at most ``budget``
+    times (then the status is ``NEED``). Returns ``(status, value, rounds)``."""
+    from ..kernels import search as _search
+
+    rounds = 0
+    while True:
+        status, value = kernel(*args, queue.hk, queue.hi, queue.n)
+        if status == _search.NEED:
+            if budget is not None and rounds >= budget:
+                return status, value, rounds
+            rounds += 1
+            n = int(queue.n[0])
+            e = queue.hi[:n, 1]
+            cand = np.flatnonzero(e >= 0)
+            cand = cand[np.isnan(known[e[cand]])]
+            if len(cand) > LEVEL_BATCH:
+                key = queue.hk[cand]
+                cand = cand[np.lexsort((key[:, 1], key[:, 0]))[:LEVEL_BATCH]]
+            evaluate(np.unique(np.append(e[cand], value)))
+        elif status == _search.FULL:
+            queue.grow()
+        else:
+            return status, value, rounds
+
+
+def unwind_route(parent, pedge, found, div):
+    """Grasps and slide edges of a found route (states ``grasp * div + lifts``)."""
+    states = [found]
+    while parent[states[-1]] >= 0:
+        states.append(int(parent[states[-1]]))
+    states = np.array(states[::-1], np.int64)
+    return states // div, pedge[states[1:]]
+
+
 def robust_level(graph, s, g, extra_switches=None, allowed=None, far=None):
     """The least level of a switch plan from row ``s`` to ``g``: the highest critical
     friction of its grasps strictly between the two (0 with none), over the plans of at
@@ -334,26 +386,17 @@ def robust_level(graph, s, g, extra_switches=None, allowed=None, far=None):
     k, cap = len(w), fewest + int(extra_switches)
     C1 = cap + 1
     parent, pedge = np.full(k * C1, -1, np.int64), np.full(k * C1, -1, np.int64)
-    hk, hi, n = np.empty((1 << 12, 2)), np.empty((1 << 12, 3), np.int64), np.ones(1, np.int64)
-    hk[0], hi[0] = (0.0, 0.0), (s * C1, -1, -1)
     none = np.zeros(0, np.int64)
-    while True:
-        status, found = _search.robust_resume(
-            gr.hinge_of, gr.starts, gr.members, np.zeros(k + 1, np.int64), none, none,
+    args = (gr.hinge_of, gr.starts, gr.members, np.zeros(k + 1, np.int64), none, none,
             np.zeros(0), w, np.zeros(k, np.int64), int(g), cap, graph.grasps,
             np.ones((graph.n_points, graph.n_points), bool) if far is None else far,
-            np.full(k * C1, np.inf),
-            parent, pedge, np.full(k, C1, np.int64), np.full(len(gr.starts) - 1, C1, np.int64),
-            hk, hi, n)
-        if status != _search.FULL:
-            break
-        hk, hi = np.concatenate([hk, hk]), np.concatenate([hi, hi])
+            np.full(k * C1, np.inf), parent, pedge, np.full(k, C1, np.int64),
+            np.full(len(gr.starts) - 1, C1, np.int64))
+    # no slides: the search never asks for a level
+    status, found, _ = resume(_search.robust_resume, args, Queue(0.0, 0.0, s * C1), None, None)
     if status != _search.FOUND:
         return np.inf, w
-    rows = [found]
-    while parent[rows[-1]] >= 0:
-        rows.append(int(parent[rows[-1]]))
-    return float(w[np.array(rows) // C1].max()), w
+    return float(w[unwind_route(parent, pedge, found, C1)[0]].max()), w
 
 
 def plan_rows(graph, s, g, objective="switches", extra_switches=0, allowed=None, far=None):

@@ -25,6 +25,7 @@ import itertools
 
 import numpy as np
 
+from ..search import _lands, constraints
 from .levels import SlideLevels
 from .moves import slide_states, two_finger_ok
 
@@ -79,8 +80,6 @@ class SlideGraph(SlideLevels):
         #: the hand's constraints (:class:`regrasp.grasp.hand.Hand`; None: none), the grasps
         #: they allow and the contact pairs two fingers may hold at once
         self.hand = hand if hand is not None and hand.active else None
-        from ..search import constraints
-
         self.allowed, self.far = constraints(graph, self.hand, sp.points)
         #: each one-finger slide edge's samples keep the constraints (1), break them (0),
         #: or are not checked yet (-1)
@@ -297,8 +296,6 @@ def plan(sg, s, g, max_expansions=MAX_EXPANSIONS, level=None, w=None):
         if sg.allowed is not None and len(rows):
             ok = sg.allowed[rows]
             if sg.far is not None and len(rows) and (kind == 1).any():
-                from ..search import _lands
-
                 sw = np.flatnonzero(kind == 1)
                 ok[sw] &= _lands(sg.graph, u, rows[sw], sg.far)
             ok = np.flatnonzero(ok)

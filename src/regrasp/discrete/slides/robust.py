@@ -10,7 +10,7 @@ batch at a time, and kept (:meth:`~regrasp.discrete.slides.plans.SlideGraph.slid
 
 import numpy as np
 
-from ..search import FREE_EXTRA, node_levels
+from ..search import FREE_EXTRA, Queue, node_levels, resume, unwind_route
 from .plans import Move, SlidePlan, plan
 
 
@@ -34,62 +34,6 @@ def states_level(sp, states, inner=True):
 #: switches at the level. The capped level search (``extra_lifts`` set) may compute as
 #: many before it gives the ``lifts`` objective's plan instead.
 MAX_ROUNDS = 64
-#: Slides whose levels a robust search computes at once: the one it needs and those
-#: nearest the top of its queue whose levels are not known yet.
-LEVEL_BATCH = 32
-
-
-class _Queue:
-    """The queue of a resumable compiled search (:mod:`regrasp.kernels.search`)."""
-
-    def __init__(self, k1, k2, state, size=1 << 12):
-        self.hk = np.empty((size, 2))
-        self.hi = np.empty((size, 3), np.int64)
-        self.n = np.ones(1, np.int64)
-        self.hk[0] = k1, k2
-        self.hi[0] = state, -1, -1
-
-    def grow(self):
-        self.hk = np.concatenate([self.hk, np.empty_like(self.hk)])
-        self.hi = np.concatenate([self.hi, np.empty_like(self.hi)])
-
-
-def _resume(kernel, args, queue, known, evaluate, budget=None):
-    """Run a resumable search to its end; ``evaluate(ids)`` fills ``known`` (the levels
-    the search reads, nan where not known) for the slides it asks for, at most ``budget``
-    times (then the status is ``NEED``). Returns ``(status, value, rounds)``."""
-    from ...kernels import search as _search
-
-    rounds = 0
-    while True:
-        status, value = kernel(*args, queue.hk, queue.hi, queue.n)
-        if status == _search.NEED:
-            if budget is not None and rounds >= budget:
-                return status, value, rounds
-            rounds += 1
-            n = int(queue.n[0])
-            e = queue.hi[:n, 1]
-            cand = np.flatnonzero(e >= 0)
-            cand = cand[np.isnan(known[e[cand]])]
-            if len(cand) > LEVEL_BATCH:
-                key = queue.hk[cand]
-                cand = cand[np.lexsort((key[:, 1], key[:, 0]))[:LEVEL_BATCH]]
-            evaluate(np.unique(np.append(e[cand], value)))
-        elif status == _search.FULL:
-            queue.grow()
-        else:
-            return status, value, rounds
-
-
-def _unwind_route(parent, pedge, found, div):
-    """Grasps and slide edges of a found route (states ``grasp * div + lifts``)."""
-    states = [found]
-    while parent[states[-1]] >= 0:
-        states.append(int(parent[states[-1]]))
-    states = np.array(states[::-1], np.int64)
-    return states // div, pedge[states[1:]]
-
-
 def robust(sg, s, g, extra_lifts=None):
     """The most robust plan from grasp row ``s`` to ``g`` (the objective ``robust``).
 
@@ -101,7 +45,7 @@ def robust(sg, s, g, extra_lifts=None):
     compiled union-find sweep: a one-finger slide joins two grasps a switch joins too, and
     holds no less); with a budget of lifts, a compiled Dijkstra search over (grasp, lifts) by
     level (:func:`regrasp.kernels.search.robust_resume`) that computes a slide's level when
-    it takes the slide off its queue (:data:`LEVEL_BATCH` at a time). At that level, an A*
+    it takes the slide off its queue (:data:`regrasp.discrete.search.LEVEL_BATCH` at a time). At that level, an A*
     search by (lifts, length) (:func:`~regrasp.kernels.search.lifts_resume`) that counts a
     slide not yet tested at the level as within it; its route's slides are then tested (one
     exact test a sample) and it runs again, until its route has none left to test (then no
@@ -155,13 +99,13 @@ def robust(sg, s, g, extra_lifts=None):
         args = (*hinge, start, other, eid, sg.edge_level, w, hl, int(g), cap, graph.grasps,
                 far, np.full(k * C1, np.inf), parent, pedge, np.full(k, C1, np.int64),
                 np.full(H, C1, np.int64))
-        status, found, r1 = _resume(_search.robust_resume, args, _Queue(0.0, 0.0, s * C1),
+        status, found, r1 = resume(_search.robust_resume, args, Queue(0.0, 0.0, s * C1),
                                     sg.edge_level, sg.slide_levels, budget=MAX_ROUNDS)
         if status != _search.FOUND:  # the budget, or no route within the cap keeps the
             r = plan(sg, s, g)       # hand's constraints: the fewest lifts (and its reason)
             r.level, r.rounds, r.budget = None, r1, status == _search.NEED
             return r
-        route = _unwind_route(parent, pedge, found, C1)
+        route = unwind_route(parent, pedge, found, C1)
         level = _route_level(sg, w, *route)
     parent, pedge = np.full(k, -1, np.int64), np.full(k, -1, np.int64)
     # at the level, a slide needs only to hold there: one test a sample, not its level. The
@@ -175,12 +119,12 @@ def robust(sg, s, g, extra_lifts=None):
                 int(g), sg.spare_finger, graph.grasps, far, np.full(k, 1 << 60, np.int64),
                 np.full(k, np.inf), parent, pedge, np.zeros(k, bool),
                 np.full(H, 1 << 60, np.int64), np.full(H, np.inf))
-        status, found, _ = _resume(_search.lifts_resume, args, _Queue(float(hl[s]), 0.0, s),
+        status, found, _ = resume(_search.lifts_resume, args, Queue(float(hl[s]), 0.0, s),
                                    view, None)
         r2 += 1
         if status != _search.FOUND:
             break
-        nodes, edges = _unwind_route(parent, pedge, found, 1)
+        nodes, edges = unwind_route(parent, pedge, found, 1)
         todo = edges[edges >= 0]
         todo = todo[np.isnan(view[todo])]
         if not len(todo):
@@ -190,7 +134,7 @@ def robust(sg, s, g, extra_lifts=None):
             break
         sg.slides_within(todo, level, view)
     if status == _search.FOUND:
-        nodes, edges = _unwind_route(parent, pedge, found, 1)
+        nodes, edges = unwind_route(parent, pedge, found, 1)
         r = SlidePlan(True, _route_moves(sg, nodes, edges))
     elif route is not None:  # the budget: the level's route found above (within the cap)
         r = SlidePlan(True, _route_moves(sg, *route))
