@@ -231,6 +231,28 @@ def test_compiled_lps_give_the_graph_highs_gives():
         assert np.allclose(a.pieces.radius, b.pieces.radius, atol=1e-8)
 
 
+def test_lps_highs_cannot_settle_drop_pieces_never_the_graph(monkeypatch):
+    # a Chebyshev LP that no HiGHS setting settles (lp.Unsolved) is counted and taken as an
+    # empty polytope: the graph is built without that piece or join, every claim exact
+    from regrasp.continuous import lp
+
+    el = solid(trimesh.creation.box((2, 2, 2)))
+    real, calls = lp.chebyshev_reference, [0]
+
+    def flaky(A, b, cap=lp.CAP):
+        calls[0] += 1
+        if calls[0] % 5 == 0:
+            raise lp.Unsolved("HiGHS could not solve the Chebyshev LP (test)")
+        return real(A, b, cap)
+
+    monkeypatch.setattr(lp, "chebyshev_reference", flaky)
+    g = C.build_graph(el, reference=True)
+    assert g.stats["lp_unsolved"] == calls[0] // 5 > 0
+    assert g.n_nodes > 0 and len(g.edges) > 0
+    fc_n, fc_e = _witnesses_fc(g, reference=True)
+    assert fc_n.all() and fc_e.all()
+
+
 def _row_values(el, cones, tuples, pieces, z):
     """What the rows of pieces must evaluate to at points z (P, V), written
     from the definitions with world positions (not from the assembly):

@@ -1,5 +1,7 @@
 """The compiled batch LP (Chebyshev centres) against HiGHS."""
 
+import os
+
 import numpy as np
 import pytest
 
@@ -64,3 +66,58 @@ def test_maximize_matches_highs():
         ref, _ = lp._maximize_reference(A[p], b[p], c[p], N)
         assert val[p] == pytest.approx(ref, abs=1e-8)
     assert (np.einsum("pmn,pn->pm", A, x) - b).max() < 1e-8
+
+
+DATA = os.path.join(os.path.dirname(__file__), os.pardir, "data")
+
+
+def test_chebyshev_lp_highs_leaves_unknown_as_posed_is_solved():
+    # a piece's Chebyshev LP of the flattened capsule (capsule(height=2, radius=0.25,
+    # count=[24, 24]) scaled (1, 0.6, 0.08), the continuous graph's defaults), which HiGHS
+    # left "Unknown" as posed (coefficients from 8e-18 to 1.3): it cost the object its graph
+    import highspy
+
+    d = np.load(os.path.join(DATA, "flatcap_chebyshev.npz"))
+    A, b = d["A"], d["b"]
+    M, N = A.shape
+    full = np.zeros((M + 1, N + 1))
+    full[:M, :N], full[:M, N], full[M, N] = A, np.linalg.norm(A, axis=1), 1.0
+    status, _, _ = lp._highs_max(full, np.r_[b, 1.0], np.r_[np.zeros(N), 1.0])
+    as_posed = status not in (highspy.HighsModelStatus.kOptimal,
+                              highspy.HighsModelStatus.kInfeasible)
+    r, z = lp.chebyshev_reference(A, b)
+    # the compiled simplex, an independent solver, on the same polytope (its rows divided
+    # by their norms: as posed it hands the problem to HiGHS) gives the same radius
+    s = np.linalg.norm(A, axis=1)
+    r_k, _, fallback = lp.chebyshev_batch((A / s[:, None])[None], (b / s)[None])
+    assert fallback == 0 and r > 0 and r == pytest.approx(r_k[0], abs=1e-9)
+    assert (A @ z + s * r - b).max() < 1e-9
+    # this HiGHS still needs the retry (else the test shows nothing about it)
+    assert as_posed
+
+
+def test_an_lp_no_attempt_solves_is_counted_and_taken_as_empty(monkeypatch):
+    import highspy
+
+    real = lp._highs_max
+    tried = []
+
+    def unknown(A, b, c, options=None):
+        tried.append(options)
+        status, h, x = real(A, b, c, options)
+        return highspy.HighsModelStatus.kUnknown, h, x
+
+    A = np.array([[[1.0, 0], [-1, 0], [0, 1], [0, -1]]] * 3)
+    b = np.array([[2.0, 0, 1, 0]] * 3)
+    monkeypatch.setattr(lp, "_highs_max", unknown)
+    with pytest.raises(lp.Unsolved, match="ipm: Unknown"):
+        lp.chebyshev_reference(A[0], b[0])
+    assert tried == [None, None, {"presolve": "on"}, {"solver": "ipm"}]
+    before = lp.unsolved
+    r, z, _ = lp.chebyshev_batch(A, b, reference=True)
+    assert lp.unsolved - before == 3 and (r == -np.inf).all() and not z.any()
+    # the options hold for one solve: the shared HiGHS keeps its own after
+    from regrasp.grasp.closure import _LP
+
+    assert _LP.highs().getOptionValue("presolve")[1] == "off"
+    assert _LP.highs().getOptionValue("solver")[1] == "choose"

@@ -225,7 +225,10 @@ def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=con
     -------
     ContinuousGraph
     """
+    from . import lp
+
     t0 = time.perf_counter()
+    unsolved0 = lp.unsolved
     tuples = _tuples(el, max_tuples)
     cones = cone_options(el, mu, cone_edges, margin, shrink,
                          PYRAMID_SIDES if sides is None else int(sides), balance)
@@ -261,7 +264,7 @@ def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=con
     stats = _stats(el, tuples, cand, pieces, node_component, len(edges), counts,
                    (t0, t1, t2, t3))
     stats.update(fit_samples=int(fit_samples), max_pieces=int(max_pieces),
-                 bridge_pieces=int(n_bridges))
+                 bridge_pieces=int(n_bridges), lp_unsolved=lp.unsolved - unsolved0)
     return ContinuousGraph(el, cones, float(mu), int(cone_edges), float(margin),
                            tuples.astype(np.int32), pieces, piece_node.astype(np.int64),
                            node_tuple, node_piece, node_component.astype(np.int64), edges,

@@ -46,12 +46,14 @@ def chebyshev_batch(A, b, n=None, cap=CAP, reference=False):
     Returns
     -------
     radius : (P,) float64
-        ``r*``; ``-inf`` when a constant row fails (the polytope is empty).
+        ``r*``; ``-inf`` when a constant row fails (the polytope is empty), and for a
+        problem no HiGHS attempt settles (:data:`unsolved` counts them).
     centre : (P, N) float64
         ``z*`` (zeros in unused columns).
     fallback : int
         How many problems the kernel handed to HiGHS.
     """
+    global unsolved
     A = np.ascontiguousarray(A, dtype=np.float64)
     b = np.ascontiguousarray(b, dtype=np.float64)
     P, M, N = A.shape
@@ -79,7 +81,12 @@ def chebyshev_batch(A, b, n=None, cap=CAP, reference=False):
         if (b[p][~real] < -_lp._ZERO_ROW).any():
             radius[p] = -np.inf
             continue
-        radius[p], c = chebyshev_reference(A[p][real][:, used], b[p][real], cap)
+        try:
+            radius[p], c = chebyshev_reference(A[p][real][:, used], b[p][real], cap)
+        except Unsolved:  # counted, and taken as empty: a piece or join dropped
+            unsolved += 1
+            radius[p] = -np.inf
+            continue
         if np.isfinite(radius[p]):
             centre[p, used] = c
         else:
@@ -87,8 +94,25 @@ def chebyshev_batch(A, b, n=None, cap=CAP, reference=False):
     return radius, centre, 0 if reference else len(todo)
 
 
-def _highs_max(A, b, c):
-    """``max c.x  s.t.  A x <= b``, x free, by HiGHS: (model status, objective, x)."""
+#: HiGHS settings tried in turn on a Chebyshev LP whose status is neither optimal nor
+#: infeasible (HiGHS's "Unknown" on badly scaled rows): as posed, then with every row
+#: divided by its norm (the same polytope and optimum), then with presolve, then by the
+#: interior point method.
+ATTEMPTS = ("as posed", "rows normalised", "presolve", "ipm")
+
+
+class Unsolved(RuntimeError):
+    """A Chebyshev LP that HiGHS settled under none of :data:`ATTEMPTS`."""
+
+
+#: Chebyshev LPs of this process that no attempt settled (:func:`chebyshev_batch` counts
+#: each as an empty polytope: a piece or a join dropped, never a claim).
+unsolved = 0
+
+
+def _highs_max(A, b, c, options=None):
+    """``max c.x  s.t.  A x <= b``, x free, by HiGHS: (model status, objective, x);
+    ``options`` (HiGHS option names and values) hold for this solve only."""
     import highspy
 
     from ..grasp.closure import _LP
@@ -113,15 +137,23 @@ def _highs_max(A, b, c):
     lp.a_matrix_.value_ = cols[nz].astype(np.float64)
     h = _LP.highs()
     h.clearSolver()
-    h.passModel(lp)
-    h.run()
+    saved = {k: h.getOptionValue(k)[1] for k in (options or {})}
+    try:
+        for k, v in (options or {}).items():
+            h.setOptionValue(k, v)
+        h.passModel(lp)
+        h.run()
+    finally:
+        for k, v in saved.items():
+            h.setOptionValue(k, v)
     status = h.getModelStatus()
     x = np.asarray(h.getSolution().col_value, dtype=np.float64)
     return status, h, x
 
 
 def chebyshev_reference(A, b, cap=CAP):
-    """The Chebyshev LP of one polytope, solved by HiGHS.
+    """The Chebyshev LP of one polytope, solved by HiGHS (each of :data:`ATTEMPTS` in
+    turn until one gives optimal or infeasible).
 
     Parameters
     ----------
@@ -133,22 +165,35 @@ def chebyshev_reference(A, b, cap=CAP):
     -------
     radius : float
     centre : (N,) float64
+
+    Raises
+    ------
+    Unsolved
+        When no attempt settles it.
     """
     import highspy
 
     A = np.asarray(A, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
     M, N = A.shape
-    full = np.zeros((M + 1, N + 1))
-    full[:M, :N] = A
-    full[:M, N] = np.linalg.norm(A, axis=1)
-    full[M, N] = 1.0
-    status, h, sol = _highs_max(full, np.r_[b, float(cap)], np.r_[np.zeros(N), 1.0])
-    if status == highspy.HighsModelStatus.kOptimal:
-        return float(sol[N]), sol[:N].copy()
-    if status == highspy.HighsModelStatus.kInfeasible:
-        return float("-inf"), np.zeros(N)
-    raise RuntimeError(f"HiGHS could not solve the Chebyshev LP: {h.modelStatusToString(status)}")
+    norm = np.linalg.norm(A, axis=1)
+    seen = []
+    for attempt in ATTEMPTS:
+        s = norm if attempt != "as posed" else np.ones(M)
+        full = np.zeros((M + 1, N + 1))
+        full[:M, :N] = A / s[:, None]
+        full[:M, N] = norm / s
+        full[M, N] = 1.0
+        options = {"presolve": "on"} if attempt == "presolve" else \
+            {"solver": "ipm"} if attempt == "ipm" else None
+        status, h, sol = _highs_max(full, np.r_[b / s, float(cap)],
+                                    np.r_[np.zeros(N), 1.0], options)
+        if status == highspy.HighsModelStatus.kOptimal:
+            return float(sol[N]), sol[:N].copy()
+        if status == highspy.HighsModelStatus.kInfeasible:
+            return float("-inf"), np.zeros(N)
+        seen.append(f"{attempt}: {h.modelStatusToString(status)}")
+    raise Unsolved(f"HiGHS could not solve the Chebyshev LP ({'; '.join(seen)})")
 
 
 def maximize_batch(A, b, c, n=None):

@@ -68,6 +68,7 @@ FACET_STATS = [
     ("facet_note", "string"), ("facet_tuples", "int64"), ("facet_pieces", "int64"),
     ("facet_nodes", "int64"), ("facet_edges", "int64"), ("facet_components", "int64"),
     ("facet_largest_component", "int64"), ("facet_lps", "int64"),
+    ("facet_lp_unsolved", "int64"),
     ("facet_coverage", "float64"), ("facet_coverage_low", "float64"),
     ("facet_coverage_high", "float64"), ("facet_coverage_samples", "int64"),
     ("facet_fc_samples", "int64"), ("facet_contained", "float64"),

@@ -77,6 +77,7 @@ def _stats(g, cov, used, queries):
                 facet_note=note, facet_tuples=s["tuples"], facet_pieces=s["pieces"],
                 facet_nodes=s["nodes"], facet_edges=s["edges"], facet_components=s["components"],
                 facet_largest_component=s["largest_component"], facet_lps=s["lps"],
+                facet_lp_unsolved=s.get("lp_unsolved", 0),
                 facet_coverage=cov["coverage"], facet_coverage_low=cov["coverage_low"],
                 facet_coverage_high=cov["coverage_high"], facet_coverage_samples=cov["samples"],
                 facet_fc_samples=cov["fc"],
