@@ -290,6 +290,21 @@ def node_levels(graph, s, g):
     return w
 
 
+def level_order(graph, s, g, allowed=None):
+    """The rows by ascending :func:`node_levels` (``s`` and ``g`` first), those ``allowed``
+    only: the sweep order of the least-level union-find, from one sort of ``mu_min`` per
+    graph (kept)."""
+    kept = getattr(graph, "_mu_order", None)
+    if kept is None or kept[0] is not graph.mu_min:  # mu_min may be set again
+        kept = graph._mu_order = (graph.mu_min, np.argsort(graph.mu_min, kind="stable"))
+    base = kept[1]
+    keep = (base != s) & (base != g)
+    if allowed is not None:
+        keep &= allowed[base]
+    ends = [s] if s == g else sorted((int(s), int(g)))
+    return np.concatenate([np.asarray(ends, np.int64), base[keep]])
+
+
 #: Switches beyond the fewest that "any number" (``extra_switches`` None) allows where the
 #: union-find sweep cannot give the level (the hand's ``min_separation`` refuses landings).
 FREE_EXTRA = 8
@@ -374,9 +389,8 @@ def robust_level(graph, s, g, extra_switches=None, allowed=None, far=None):
         w[~allowed] = np.inf
     gr = graph.groups
     if extra_switches is None and far is None:
-        order = np.argsort(w, kind="stable")
         u = _search.widest_bottleneck(gr.hinge_of, gr.starts, gr.members,
-                                      order[np.isfinite(w[order])], s, g)
+                                      level_order(graph, s, g, allowed), s, g)
         return (np.inf if u < 0 else float(w[u])), w
     if extra_switches is None:  # a landing may be refused: the union-find cannot say
         extra_switches = FREE_EXTRA

@@ -64,6 +64,32 @@ def _fewest_lifts(mv, w, ew, s, g, level):
     return dist.get(g)
 
 
+def _least_route(mv, w, ew, cost, s, g, level):
+    """(fewest lifts, then the least slide cost) from s to g within ``level`` (Dijkstra)."""
+    import heapq
+
+    best = {s: (0, 0.0)}
+    heap = [(0, 0.0, s)]
+    while heap:
+        l, c, u = heapq.heappop(heap)
+        if (l, c) > best[u]:
+            continue
+        if u == g:
+            return l, c
+        for v, dl, x in mv[u]:
+            if w[v] > level or (x >= 0 and ew[x] > level):
+                continue
+            key = (l + dl, c + (cost[x] if x >= 0 else 0.0))
+            if key < best.get(v, (1 << 30, 0.0)):
+                best[v] = key
+                heapq.heappush(heap, (*key, v))
+    return None
+
+
+def _cost(sg, r):
+    return float(sum(sg.cost[p] for st in r.steps for _, _, p in st.moves))
+
+
 @pytest.mark.parametrize("extra", [None, 0, 1])
 def test_the_robust_level_is_the_least_that_joins_start_and_goal(sphere, extra):
     g, sp, e = sphere
@@ -95,8 +121,23 @@ def test_the_robust_level_is_the_least_that_joins_start_and_goal(sphere, extra):
         r = robust.robust(sg, s, t, extra)
         assert r.found and not r.budget  # within the search's budget: exact
         assert r.level == pytest.approx(best, rel=1e-12), (s, t)
-        # at that level, the fewest lifts
+        # at that level, the fewest lifts, then the least slide cost
         assert r.lifts() == _fewest_lifts(mv, w, ew, s, t, best)
+        least = _least_route(mv, w, ew, sg.cost[e.path], s, t, best)
+        assert (r.lifts(), _cost(sg, r)) == least
+        if extra is None:
+            # with no slide's level known, the search at the level tests only the slides
+            # it needs (one exact test a sample at the level, which may pass a slide whose
+            # level the bisection puts a bracket above): the least route over every slide
+            # tested so
+            fresh = splan.SlideGraph(g, sp, e, two_finger=False)
+            rf = robust.robust(fresh, s, t, extra)
+            assert rf.found and not rf.budget and rf.level == r.level
+            view = np.full(len(e), np.nan)
+            splan.SlideGraph(g, sp, e, two_finger=False).slides_within(np.arange(len(e)),
+                                                                        best, view)
+            assert (rf.lifts(), _cost(fresh, rf)) == _least_route(mv, w, view, sg.cost[e.path],
+                                                                  s, t, best)
         # the route holds nothing above its level
         rows = [st.row for st in r.steps]
         assert rows[0] == s and rows[-1] == t

@@ -66,15 +66,19 @@ class SlideLevels:
 
         ids = np.asarray(ids, np.int64)
         rows, rep = self._sample_rows(ids)
-        if self._level_wrenches is None or self._level_wrenches[0] != level:
+        ok = np.zeros(0, bool)
+        if len(rows):  # the wrenches of the contacts and states these samples hold only
             sp, f = self.sp, self.sp.friction
-            w = contact.primitive_wrenches(np.vstack([sp.points, sp.pos]),
-                                           np.vstack([sp.normals, sp.normal]), mu=level,
-                                           edges=f["cone_edges"], margin=f["margin"],
-                                           center=sp.center, radius=sp.scale)
-            self._level_wrenches = (level, w)
-        ok = closure.fc_batch(self._level_wrenches[1], rows)[0] if len(rows) else \
-            np.zeros(0, bool)
+            used, local = np.unique(rows, return_inverse=True)
+            n = sp.n
+            pos = np.where((used < n)[:, None], sp.points[np.minimum(used, n - 1)],
+                           sp.pos[np.maximum(used - n, 0)])
+            nrm = np.where((used < n)[:, None], sp.normals[np.minimum(used, n - 1)],
+                           sp.normal[np.maximum(used - n, 0)])
+            w = contact.primitive_wrenches(pos, nrm, mu=level, edges=f["cone_edges"],
+                                           margin=f["margin"], center=sp.center,
+                                           radius=sp.scale)
+            ok = closure.fc_batch(w, local.reshape(rows.shape))[0]
         if self.hand is not None and len(rows):
             ok &= self._rows_ok(rows)
         self.samples_tested += len(rows)

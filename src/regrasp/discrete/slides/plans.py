@@ -105,7 +105,6 @@ class SlideGraph(SlideLevels):
         self.edge_level = np.full(len(edges), np.nan)
         self.edge_lo = np.zeros(len(edges))
         self.edge_hi = np.full(len(edges), np.inf)
-        self._level_wrenches = None
         #: slide samples tested at one friction
         self.samples_tested = 0
         self._levels = None

@@ -10,7 +10,7 @@ batch at a time, and kept (:meth:`~regrasp.discrete.slides.plans.SlideGraph.slid
 
 import numpy as np
 
-from ..search import FREE_EXTRA, Queue, node_levels, resume, unwind_route
+from ..search import FREE_EXTRA, Queue, level_order, node_levels, resume, unwind_route
 from .plans import Move, SlidePlan, plan
 
 
@@ -87,7 +87,7 @@ def robust(sg, s, g, extra_lifts=None):
         # lifts are free: a slide joins two grasps that a switch joins too (they share a
         # hinge), and the switch holds nothing but the two grasps, so slides cannot lower
         # the level: the switch graph's least bottleneck (a compiled union-find sweep)
-        u = _search.widest_bottleneck(*hinge, np.argsort(w, kind="stable"), int(s), int(g))
+        u = _search.widest_bottleneck(*hinge, level_order(graph, s, g), int(s), int(g))
         level = float(w[u])
     else:
         # with constraints, "any number" is FREE_EXTRA beyond the regions' fewest
@@ -112,30 +112,35 @@ def robust(sg, s, g, extra_lifts=None):
     # search counts a slide not tested yet as within the level (a lower bound on the lifts);
     # the slides of its route are then tested, and it runs again until none is left
     view = sg.within_view(level)
+    sub = _AtLevel(sg, w, level, hl, np.nan_to_num(view, nan=0.0))
+    kl = len(sub.at)
     r2 = 0
     while True:
-        parent, pedge = np.full(k, -1, np.int64), np.full(k, -1, np.int64)
-        args = (*hinge, start, other, eid, ecost, np.nan_to_num(view, nan=0.0), w, level, hl,
-                int(g), sg.spare_finger, graph.grasps, far, np.full(k, 1 << 60, np.int64),
-                np.full(k, np.inf), parent, pedge, np.zeros(k, bool),
-                np.full(H, 1 << 60, np.int64), np.full(H, np.inf))
-        status, found, _ = resume(_search.lifts_resume, args, Queue(float(hl[s]), 0.0, s),
-                                   view, None)
+        parent, pedge = np.full(kl, -1, np.int64), np.full(kl, -1, np.int64)
+        args = (*sub.hinge, *sub.slides, sub.hopeful, w[sub.at], level, hl[sub.at],
+                int(sub.new[g]), sg.spare_finger, graph.grasps[sub.at], far,
+                np.full(kl, 1 << 60, np.int64), np.full(kl, np.inf), parent, pedge,
+                np.zeros(kl, bool), np.full(sub.H, 1 << 60, np.int64), np.full(sub.H, np.inf))
+        status, found, _ = resume(_search.lifts_resume, args,
+                                  Queue(float(hl[s]), 0.0, int(sub.new[s])), sub.hopeful, None)
         r2 += 1
         if status != _search.FOUND:
             break
         nodes, edges = unwind_route(parent, pedge, found, 1)
-        todo = edges[edges >= 0]
-        todo = todo[np.isnan(view[todo])]
-        if not len(todo):
+        local = edges[edges >= 0]
+        local = local[np.isnan(view[sub.edge[local]])]
+        if not len(local):
             break
         if r2 >= MAX_ROUNDS:
             status = _search.NEED
             break
-        sg.slides_within(todo, level, view)
+        sg.slides_within(sub.edge[local], level, view)
+        sub.hopeful[local] = view[sub.edge[local]]
     if status == _search.FOUND:
         nodes, edges = unwind_route(parent, pedge, found, 1)
-        r = SlidePlan(True, _route_moves(sg, nodes, edges))
+        glob = np.full(len(edges), -1, np.int64)
+        glob[edges >= 0] = sub.edge[edges[edges >= 0]]
+        r = SlidePlan(True, _route_moves(sg, sub.at[nodes], glob))
     elif route is not None:  # the budget: the level's route found above (within the cap)
         r = SlidePlan(True, _route_moves(sg, *route))
     else:  # the budget: the fewest switches at the level (the same level, more lifts)
@@ -146,6 +151,43 @@ def robust(sg, s, g, extra_lifts=None):
     r.budget = status != _search.FOUND
     r.level, r.rounds = level, r1 + r2
     return r
+
+
+class _AtLevel:
+    """The switches and slides among the grasps whose ``w`` is at most ``level`` (all a
+    search at the level may hold), renumbered: the search then reads arrays of the grasps
+    at the level only, not of the whole graph.
+
+    ``at`` the grasp rows (``new`` maps rows to them, -1 elsewhere); ``hinge`` their hinge
+    CSR ``(hinge_of, starts, members)`` over their own groups (``H`` of them), each group
+    holding the grasps at the level; ``slides`` the slide CSR ``(start, other, edge id,
+    cost)`` of the slides between two of them not known to fail (``hopeful`` finite), by
+    local edge id; ``edge`` the slide graph's edge of each local one, ``hopeful`` its view.
+    """
+
+    def __init__(self, sg, w, level, hl, hopeful):
+        at = np.flatnonzero(w <= level)
+        self.at = at
+        self.new = np.full(len(w), -1, np.int64)
+        self.new[at] = np.arange(len(at))
+        hinge_of = sg.hinge_arrays()[0][at]
+        d = hinge_of.shape[1]
+        hid, hloc = np.unique(hinge_of, return_inverse=True)
+        hloc = hloc.reshape(hinge_of.shape).astype(np.int64)
+        order = np.argsort(hloc.ravel(), kind="stable")  # each group's members by row
+        self.H = len(hid)
+        starts = np.searchsorted(hloc.ravel()[order], np.arange(self.H + 1))
+        self.hinge = (hloc, starts.astype(np.int64), (order // max(d, 1)).astype(np.int64))
+        start, other, eid, ecost = sg.route_arrays()
+        cnt = start[at + 1] - start[at]
+        idx = np.repeat(start[at] - np.cumsum(cnt) + cnt, cnt) + np.arange(int(cnt.sum()))
+        src = np.repeat(np.arange(len(at)), cnt)
+        keep = (self.new[other[idx]] >= 0) & np.isfinite(hopeful[eid[idx]])
+        idx, src = idx[keep], src[keep]
+        self.edge, eloc = np.unique(eid[idx], return_inverse=True)
+        e_start = np.searchsorted(src, np.arange(len(at) + 1)).astype(np.int64)
+        self.slides = (e_start, self.new[other[idx]], eloc.astype(np.int64), ecost[self.edge])
+        self.hopeful = hopeful[self.edge].copy()
 
 
 def _route_level(sg, w, nodes, edges):
