@@ -88,12 +88,8 @@ def _push(hk, hi, n, k1, k2, state, edge, parent):
 
 
 @njit()
-def _pop(hk, hi, n):
-    """Moves the least entry to position ``n - 1`` (the new end) and returns it."""
-    last = n[0] - 1
-    _swap(hk, hi, 0, last)
-    n[0] = last
-    i = 0
+def _down(hk, hi, i, last):
+    """Sifts entry ``i`` down a heap of ``last`` entries."""
     while True:
         a, b = 2 * i + 1, 2 * i + 2
         m = i
@@ -105,6 +101,15 @@ def _pop(hk, hi, n):
             break
         _swap(hk, hi, i, m)
         i = m
+
+
+@njit()
+def _pop(hk, hi, n):
+    """Moves the least entry to position ``n - 1`` (the new end) and returns it."""
+    last = n[0] - 1
+    _swap(hk, hi, 0, last)
+    n[0] = last
+    _down(hk, hi, 0, last)
     return last
 
 
@@ -224,7 +229,7 @@ def robust_resume(hinge_of, starts, members, e_start, e_other, e_id, ew, w, hl, 
 @njit()
 def lifts_resume(hinge_of, starts, members, e_start, e_other, e_id, e_cost, ew, w, level, hl,
                  g, switches, grasps, far, best_l, best_c, parent, pedge, done, open_l, open_c,
-                 hk, hi, n):
+                 open_by, seq, nseq, sl, sc, hk, hi, n):
     """The route ``s -> g`` with the fewest lifts, then the least slide cost, through grasps
     with ``w <= level`` and slides with ``ew <= level`` (resumable, as
     :func:`robust_resume`): moves as there (switches only with ``switches``), a slide
@@ -233,8 +238,10 @@ def lifts_resume(hinge_of, starts, members, e_start, e_other, e_id, e_cost, ew, 
     entry whose slide's level is not known is taken off the queue only once it is
     (``NEED``), and dropped when it is above ``level``. A hinge group is opened again only
     by a grasp reached with fewer lifts, or as many and a lower cost, than before
-    (``open_l``, ``open_c``). A switch lands only where ``far`` (as there). Returns as
-    :func:`robust_resume` (a state is a grasp)."""
+    (``open_l``, ``open_c``; ``open_by`` the grasp that did). A switch lands only where
+    ``far`` (as there). The grasps settled, in order, are ``seq[:nseq[0]]``, each with its
+    key ``sl``, ``sc`` (for :func:`lifts_repair`). Returns as :func:`robust_resume` (a state
+    is a grasp)."""
     while n[0] > 0:
         i = _pop(hk, hi, n)
         f, c = hk[i, 0], hk[i, 1]
@@ -255,6 +262,10 @@ def lifts_resume(hinge_of, starts, members, e_start, e_other, e_id, e_cost, ew, 
         done[v] = True
         parent[v] = par
         pedge[v] = e
+        sl[v] = l
+        sc[v] = c
+        seq[nseq[0]] = v
+        nseq[0] += 1
         if v == g:
             return FOUND, v
         for j in range(e_start[v], e_start[v + 1]):
@@ -275,6 +286,7 @@ def lifts_resume(hinge_of, starts, members, e_start, e_other, e_id, e_cost, ew, 
                 continue
             open_l[h] = l
             open_c[h] = c
+            open_by[h] = v
             old = grasps[v, r]
             rest = _sum(grasps, v) - old
             for m in range(starts[h], starts[h + 1]):
@@ -286,3 +298,89 @@ def lifts_resume(hinge_of, starts, members, e_start, e_other, e_id, e_cost, ew, 
                     best_c[u] = c
                     _push(hk, hi, n, l + 1 + hl[u], c, u, -1, v)
     return EMPTY, -1
+
+
+@njit()
+def lifts_repair(hinge_of, starts, members, e_start, e_other, e_id, e_cost, ew, w, level, hl,
+                 switches, grasps, far, best_l, best_c, parent, pedge, done, open_l, open_c,
+                 open_by, seq, nseq, sl, sc, hk, hi, n):
+    """Repairs a :func:`lifts_resume` search after slides it holds fail (``ew`` above
+    ``level`` now), so that it resumes as if it had never held them.
+
+    The grasps whose route holds a failed slide are settled no more (found in settling
+    order: a grasp after its parent), nor are the hinge groups they opened; the entries they
+    pushed, and those along a failed slide, are dropped. Every grasp that lost an entry so (or its settling) gets one entry,
+    its best from the grasps still settled (whose keys are exact: their routes hold no
+    failed slide, and a failed slide only lengthens routes), and the queue is made a heap
+    again. The queue must have room for one more entry a grasp. Returns the grasps
+    un-settled."""
+    k = done.shape[0]
+    bad = np.zeros(k, np.bool_)
+    m = 0
+    for t in range(nseq[0]):
+        v = seq[t]
+        e = pedge[v]
+        p = parent[v]
+        if (e >= 0 and ew[e] > level) or (p >= 0 and bad[p]):
+            bad[v] = True
+        else:
+            seq[m] = v
+            m += 1
+    unsettled = nseq[0] - m
+    nseq[0] = m
+    if unsettled == 0:
+        return 0
+    cand = bad.copy()
+    for v in range(k):
+        if bad[v]:
+            done[v] = False
+            parent[v] = -1
+            pedge[v] = -1
+    for h in range(open_by.shape[0]):
+        if open_by[h] >= 0 and bad[open_by[h]]:
+            open_l[h] = 1 << 60
+            open_c[h] = np.inf
+            open_by[h] = -1
+    j = 0
+    for i in range(n[0]):
+        u, e, p = hi[i, 0], hi[i, 1], hi[i, 2]
+        if (p >= 0 and bad[p]) or (e >= 0 and ew[e] > level):  # its best may be this one
+            cand[u] = True
+            continue
+        hk[j, 0], hk[j, 1] = hk[i, 0], hk[i, 1]
+        hi[j, 0], hi[j, 1], hi[j, 2] = hi[i, 0], hi[i, 1], hi[i, 2]
+        j += 1
+    n[0] = j
+    for u in range(k):
+        if not cand[u] or done[u] or w[u] > level:
+            continue
+        bl, bc, be, bp = np.int64(1 << 60), np.inf, np.int64(-1), np.int64(-1)
+        for jj in range(e_start[u], e_start[u + 1]):
+            x = np.int64(e_other[jj])
+            if not done[x] or ew[e_id[jj]] > level:
+                continue
+            c = sc[x] + e_cost[e_id[jj]]
+            if sl[x] < bl or (sl[x] == bl and c < bc):
+                bl, bc, be, bp = sl[x], c, np.int64(e_id[jj]), x
+        if switches:
+            su = _sum(grasps, u)
+            for r in range(hinge_of.shape[1]):
+                h = hinge_of[u, r]
+                new = grasps[u, r]
+                rest = su - new
+                for mm in range(starts[h], starts[h + 1]):
+                    x = np.int64(members[mm])
+                    if x == u or not done[x] or not far[_sum(grasps, x) - rest, new]:
+                        continue
+                    if sl[x] + 1 < bl or (sl[x] + 1 == bl and sc[x] < bc):
+                        bl, bc, be, bp = sl[x] + 1, sc[x], np.int64(-1), x
+        best_l[u] = bl
+        best_c[u] = bc
+        if bp >= 0:
+            i = n[0]
+            n[0] += 1
+            hk[i, 0], hk[i, 1] = bl + hl[u], bc
+            hi[i, 0], hi[i, 1], hi[i, 2] = u, be, bp
+    for i in range(n[0] // 2 - 1, -1, -1):
+        _down(hk, hi, i, n[0])
+    return unsettled

@@ -146,6 +146,30 @@ def test_the_robust_level_is_the_least_that_joins_start_and_goal(sphere, extra):
     assert checked >= 3
 
 
+def test_the_search_at_the_level_repaired_after_failed_slides_gives_the_least_route(sphere):
+    # no slide's level known: the search at the level tests its route's slides, and where
+    # one fails it is repaired (kernels.search.lifts_repair) and resumes; its plan's lifts
+    # and slide cost equal a Dijkstra search's over every slide tested at the level
+    g, sp, e = sphere
+    mv = _moves(g, splan.SlideGraph(g, sp, e, two_finger=False))
+    repaired = 0
+    for s, t in search.random_queries(g, 16, seed=11):
+        s, t = int(s), int(t)
+        if s == t:
+            continue
+        fresh = splan.SlideGraph(g, sp, e, two_finger=False)
+        r = robust.robust(fresh, s, t)
+        assert r.found and not r.budget
+        w = search.node_levels(g, s, t)
+        view = np.full(len(e), np.inf)  # a slide from a grasp above the level: not held
+        at = np.flatnonzero((w[e.a] <= r.level) & (w[e.b] <= r.level))
+        splan.SlideGraph(g, sp, e, two_finger=False).slides_within(at, r.level, view)
+        assert (r.lifts(), _cost(fresh, r)) == _least_route(mv, w, view, fresh.cost[e.path], s,
+                                                            t, r.level), (s, t)
+        repaired += r.rounds > 1
+    assert repaired >= 5  # searches that met a failed slide and were repaired
+
+
 def test_robust_switch_plans_agree_with_a_union_find_over_levels(sphere):
     g, _, _ = sphere
     for s, t in search.random_queries(g, 10, seed=4)[:5]:

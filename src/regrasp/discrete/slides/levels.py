@@ -15,6 +15,10 @@ import numpy as np
 from .moves import slide_states
 
 
+#: Samples from which one test of slides at a level runs on every core.
+PARALLEL_ROWS = 4096
+
+
 class SlideLevels:
     """The slide levels, bounds and hand checks of a slide graph (its base class: the
     attributes are made by :class:`~regrasp.discrete.slides.plans.SlideGraph`)."""
@@ -50,18 +54,20 @@ class SlideLevels:
             self.edge_hi[todo] = lev
         return self.edge_level[ids]
 
-    def within_view(self, level):
-        """Every one-finger slide edge as the fewest-lifts search at ``level`` reads it: 0
-        where its level is known to be at most ``level``, inf where above, nan where not
-        known (then :meth:`slides_within` decides it)."""
-        return np.where(self.edge_hi <= level, 0.0,
-                        np.where(self.edge_lo >= level, np.inf, np.nan))
+    def within_view(self, level, ids=None):
+        """One-finger slide edges ``ids`` (None: all) as the fewest-lifts search at
+        ``level`` reads them: 0 where the level is known to be at most ``level``, inf where
+        above, nan where not known (then :meth:`slides_within` decides it)."""
+        hi, lo = (self.edge_hi, self.edge_lo) if ids is None else \
+            (self.edge_hi[ids], self.edge_lo[ids])
+        return np.where(hi <= level, 0.0, np.where(lo >= level, np.inf, np.nan))
 
-    def slides_within(self, ids, level, view):
+    def slides_within(self, ids, level, view=None):
         """Whether one-finger slide edges ``ids`` hold at friction ``level`` at every sample
         strictly inside (one exact test a sample: the compiled kernel, HiGHS where it cannot
-        decide) and keep the hand's constraints; the bounds it gives each edge's level are
-        kept (``edge_lo < level <= edge_hi``), and ``view`` is updated."""
+        decide) and keep the hand's constraints: a bool per edge. The bounds it gives each
+        edge's level are kept (``edge_lo < level <= edge_hi``), and ``view`` (of every
+        edge, as :meth:`within_view`) is updated when given."""
         from ...grasp import closure, contact
 
         ids = np.asarray(ids, np.int64)
@@ -78,7 +84,9 @@ class SlideLevels:
             w = contact.primitive_wrenches(pos, nrm, mu=level, edges=f["cone_edges"],
                                            margin=f["margin"], center=sp.center,
                                            radius=sp.scale)
-            ok = closure.fc_batch(w, local.reshape(rows.shape))[0]
+            # a route's samples are a few hundred: threads would cost more than they save
+            ok = closure.fc_batch(w, local.reshape(rows.shape),
+                                  parallel=len(rows) > PARALLEL_ROWS)[0]
         if self.hand is not None and len(rows):
             ok &= self._rows_ok(rows)
         self.samples_tested += len(rows)
@@ -86,7 +94,9 @@ class SlideLevels:
         bad[rep[~ok]] = True
         self.edge_hi[ids[~bad]] = np.minimum(self.edge_hi[ids[~bad]], level)
         self.edge_lo[ids[bad]] = np.maximum(self.edge_lo[ids[bad]], level)
-        view[ids] = np.where(bad, np.inf, 0.0)
+        if view is not None:
+            view[ids] = np.where(bad, np.inf, 0.0)
+        return ~bad
 
     def _rows_ok(self, rows):
         """Whether the grasps ``rows`` (ids into the contacts, then the path states) keep
@@ -110,6 +120,8 @@ class SlideLevels:
         """The samples strictly inside slide edges ``ids``: grasps as rows of ids into the
         contacts then the path states, and the edge (position in ``ids``) of each."""
         sp = self.sp
+        if not len(ids):
+            return np.zeros((0, self.graph.grasps.shape[1]), np.int64), np.zeros(0, np.int64)
         p = self.edges.path[ids].astype(np.int64)
         G = self.graph.grasps[self.edges.a[ids]].astype(np.int64)
         hinge = G[G != sp.pairs[p, 0].astype(np.int64)[:, None]].reshape(len(ids), -1)

@@ -125,8 +125,9 @@ class SlideGraph(SlideLevels):
             gr = self.graph.groups
             reg = self.edges.region
             R = int(reg.max()) + 1 if len(reg) else 0
-            h = np.repeat(np.arange(len(gr.sizes)), gr.sizes)
-            pairs = np.unique(np.column_stack([h, reg[gr.members]]), axis=0)
+            h = np.repeat(np.arange(len(gr.sizes), dtype=np.int64), gr.sizes)
+            key = np.unique(h * max(R, 1) + reg[gr.members])  # (hinge, region) pairs, sorted
+            pairs = np.column_stack([key // max(R, 1), key % max(R, 1)])
             # regions of one hinge form a clique
             starts = np.searchsorted(pairs[:, 0], np.arange(len(gr.sizes) + 1))
             big = np.diff(starts) > 1

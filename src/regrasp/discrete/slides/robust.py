@@ -28,12 +28,15 @@ def states_level(sp, states, inner=True):
                            sp.scale).max())
 
 
-#: Searches (each then testing its route's slides) the fewest-lifts search at the level may
-#: run, or batches of slide levels the capped level search may compute, before it gives
-#: a route at that level that may lift more: the capped level search's route, or the fewest
-#: switches at the level. The capped level search (``extra_lifts`` set) may compute as
-#: many before it gives the ``lifts`` objective's plan instead.
+#: Rounds (a search or its resumption after a repair, each then testing its route's slides)
+#: the fewest-lifts search at the level may run, or batches of slide levels the capped
+#: level search may compute, before it gives a route at that level that may lift more: the
+#: capped level search's route, or the fewest switches at the level. The capped level
+#: search (``extra_lifts`` set) may compute as many before it gives the ``lifts``
+#: objective's plan instead.
 MAX_ROUNDS = 64
+
+
 def robust(sg, s, g, extra_lifts=None):
     """The most robust plan from grasp row ``s`` to ``g`` (the objective ``robust``).
 
@@ -48,8 +51,9 @@ def robust(sg, s, g, extra_lifts=None):
     it takes the slide off its queue (:data:`regrasp.discrete.search.LEVEL_BATCH` at a time). At that level, an A*
     search by (lifts, length) (:func:`~regrasp.kernels.search.lifts_resume`) that counts a
     slide not yet tested at the level as within it; its route's slides are then tested (one
-    exact test a sample) and it runs again, until its route has none left to test (then no
-    route does better). Past :data:`MAX_ROUNDS`, ``budget`` is set on the result and the plan
+    exact test a sample), and where one fails the search is repaired
+    (:func:`~regrasp.kernels.search.lifts_repair`: what was settled through it is settled
+    again) and resumes, until its route has none left to test (then no route does better). Past :data:`MAX_ROUNDS`, ``budget`` is set on the result and the plan
     is one at the same level that may lift more. ``level`` and ``rounds`` are set too.
 
     Returns
@@ -110,32 +114,41 @@ def robust(sg, s, g, extra_lifts=None):
     parent, pedge = np.full(k, -1, np.int64), np.full(k, -1, np.int64)
     # at the level, a slide needs only to hold there: one test a sample, not its level. The
     # search counts a slide not tested yet as within the level (a lower bound on the lifts);
-    # the slides of its route are then tested, and it runs again until none is left
-    view = sg.within_view(level)
-    sub = _AtLevel(sg, w, level, hl, np.nan_to_num(view, nan=0.0))
+    # the slides of its route are then tested; where one fails, the search is repaired (the
+    # grasps settled through it settled again) and resumes, until its route holds none
+    # untested (then no route does better)
+    sub = _AtLevel(sg, w, level)
     kl = len(sub.at)
+    parent, pedge = np.full(kl, -1, np.int64), np.full(kl, -1, np.int64)
+    args = (*sub.hinge, *sub.slides, sub.hopeful, w[sub.at], level, hl[sub.at])
+    state = (sub.spare_finger, graph.grasps[sub.at], far, np.full(kl, 1 << 60, np.int64),
+             np.full(kl, np.inf), parent, pedge, np.zeros(kl, bool),
+             np.full(sub.H, 1 << 60, np.int64), np.full(sub.H, np.inf),
+             np.full(sub.H, -1, np.int64), np.empty(kl, np.int64), np.zeros(1, np.int64),
+             np.zeros(kl, np.int64), np.zeros(kl))
+    queue = Queue(float(hl[s]), 0.0, int(sub.new[s]))
     r2 = 0
     while True:
-        parent, pedge = np.full(kl, -1, np.int64), np.full(kl, -1, np.int64)
-        args = (*sub.hinge, *sub.slides, sub.hopeful, w[sub.at], level, hl[sub.at],
-                int(sub.new[g]), sg.spare_finger, graph.grasps[sub.at], far,
-                np.full(kl, 1 << 60, np.int64), np.full(kl, np.inf), parent, pedge,
-                np.zeros(kl, bool), np.full(sub.H, 1 << 60, np.int64), np.full(sub.H, np.inf))
-        status, found, _ = resume(_search.lifts_resume, args,
-                                  Queue(float(hl[s]), 0.0, int(sub.new[s])), sub.hopeful, None)
+        status, found, _ = resume(_search.lifts_resume, (*args, int(sub.new[g]), *state),
+                                  queue, sub.hopeful, None)
         r2 += 1
         if status != _search.FOUND:
             break
         nodes, edges = unwind_route(parent, pedge, found, 1)
         local = edges[edges >= 0]
-        local = local[np.isnan(view[sub.edge[local]])]
+        local = local[np.isnan(sub.view[local])]
         if not len(local):
             break
         if r2 >= MAX_ROUNDS:
             status = _search.NEED
             break
-        sg.slides_within(sub.edge[local], level, view)
-        sub.hopeful[local] = view[sub.edge[local]]
+        sub.view[local] = np.where(sg.slides_within(sub.edge[local], level), 0.0, np.inf)
+        sub.hopeful[local] = sub.view[local]
+        if not (sub.hopeful[local] > level).any():
+            break  # every slide of the route holds: no route does better
+        while len(queue.hk) < int(queue.n[0]) + kl:
+            queue.grow()
+        _search.lifts_repair(*args, *state, queue.hk, queue.hi, queue.n)
     if status == _search.FOUND:
         nodes, edges = unwind_route(parent, pedge, found, 1)
         glob = np.full(len(edges), -1, np.int64)
@@ -161,11 +174,13 @@ class _AtLevel:
     ``at`` the grasp rows (``new`` maps rows to them, -1 elsewhere); ``hinge`` their hinge
     CSR ``(hinge_of, starts, members)`` over their own groups (``H`` of them), each group
     holding the grasps at the level; ``slides`` the slide CSR ``(start, other, edge id,
-    cost)`` of the slides between two of them not known to fail (``hopeful`` finite), by
-    local edge id; ``edge`` the slide graph's edge of each local one, ``hopeful`` its view.
+    cost)`` of the slides between two of them not known to fail at the level, by local edge
+    id; ``edge`` the slide graph's edge of each local one, ``view`` its
+    :meth:`~regrasp.discrete.slides.levels.SlideLevels.within_view` and ``hopeful`` the
+    same with a slide not tested yet counted as within.
     """
 
-    def __init__(self, sg, w, level, hl, hopeful):
+    def __init__(self, sg, w, level):
         at = np.flatnonzero(w <= level)
         self.at = at
         self.new = np.full(len(w), -1, np.int64)
@@ -182,12 +197,15 @@ class _AtLevel:
         cnt = start[at + 1] - start[at]
         idx = np.repeat(start[at] - np.cumsum(cnt) + cnt, cnt) + np.arange(int(cnt.sum()))
         src = np.repeat(np.arange(len(at)), cnt)
-        keep = (self.new[other[idx]] >= 0) & np.isfinite(hopeful[eid[idx]])
+        idx, src = idx[self.new[other[idx]] >= 0], src[self.new[other[idx]] >= 0]
+        keep = sg.within_view(level, eid[idx]) != np.inf  # not known to fail
         idx, src = idx[keep], src[keep]
         self.edge, eloc = np.unique(eid[idx], return_inverse=True)
         e_start = np.searchsorted(src, np.arange(len(at) + 1)).astype(np.int64)
         self.slides = (e_start, self.new[other[idx]], eloc.astype(np.int64), ecost[self.edge])
-        self.hopeful = hopeful[self.edge].copy()
+        self.view = sg.within_view(level, self.edge)
+        self.hopeful = np.nan_to_num(self.view, nan=0.0)
+        self.spare_finger = sg.spare_finger
 
 
 def _route_level(sg, w, nodes, edges):
