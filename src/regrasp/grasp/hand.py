@@ -84,6 +84,31 @@ class Hand:
                     ok &= np.linalg.norm(pos[:, i] - pos[:, j], axis=1) >= self.separation
         return ok
 
+    def line_ok(self, a, b):
+        """Whether fingers moving on straight lines from ``a`` to ``b`` (f, 3), all at
+        once and at proportional speeds, keep every constraint all the way: exact (a
+        keep-out half-space's complement and the table's side are convex, so the ends
+        decide; two fingers' distance is least where the derivative of its square is 0)."""
+        return not self.line_why(a, b)
+
+    def line_why(self, a, b, ids=None, what="contact"):
+        """Why a straight move from ``a`` to ``b`` (as :meth:`line_ok`) breaks a constraint
+        ("" when it does not): :meth:`why` at an end, or where two fingers come too close."""
+        a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+        for end in (a, b):
+            why = self.why(end, ids, what)
+            if why:
+                return why
+        for i in range(len(a) if self.separation > 0 else 0):
+            for j in range(i + 1, len(a)):
+                d0, dv = a[i] - a[j], (b[i] - a[i]) - (b[j] - a[j])
+                vv = float(dv @ dv)
+                t = min(max(-float(d0 @ dv) / vv, 0.0), 1.0) if vv > 0 else 0.0
+                if np.linalg.norm(d0 + t * dv) < self.separation:
+                    return f"at {t:.2f} of the move, " + self.why((1 - t) * a + t * b, ids,
+                                                                   what)
+        return ""
+
     def far(self, points):
         """``(n, n)`` bool: whether two fingers may be at points ``i`` and ``j`` at once."""
         points = np.asarray(points, dtype=np.float64)

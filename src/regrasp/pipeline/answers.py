@@ -341,10 +341,11 @@ def _xyz(p):
     return np.column_stack([p, np.zeros(len(p))]) if p.shape[1] == 2 else p
 
 
-def _facet_hand(constraints, steps, fid, samples=16):
+def _facet_hand(constraints, steps, fid):
     """Why a facet plan breaks the hand's constraints ("" when it keeps them): at every
-    grasp, every landing (the old and the new fingers at once) and ``samples`` points of
-    every slide (each finger on a straight line within its facet)."""
+    grasp, every landing (the old and the new fingers at once) and all along every slide
+    (each finger on a straight line within its facet: exact,
+    :meth:`~regrasp.grasp.hand.Hand.line_why`)."""
     before = None
     for i, st in enumerate(steps):
         pos = _xyz(st.positions)
@@ -356,12 +357,7 @@ def _facet_hand(constraints, steps, fid, samples=16):
             if not constraints.grasps_ok(held[None])[0]:
                 why = constraints.why(held) or "the landing"
         if not why and before is not None and st.action == "slide":
-            t = np.linspace(0.0, 1.0, samples)[:, None, None]
-            inner = (1 - t) * before[None] + t * pos[None]
-            bad = np.flatnonzero(~constraints.grasps_ok(inner))
-            if len(bad):
-                why = f"slide sample {int(bad[0])}: " + constraints.why(inner[bad[0]], ids,
-                                                                        "facet")
+            why = constraints.line_why(before, pos, ids, "facet")
         if why:
             return f"step {i} breaks a hand constraint: {why}"
         before = pos
