@@ -135,13 +135,26 @@ def _tuple_index(graph, elements):
     return int(i) if i < len(enc) and enc[i] == want else -1
 
 
-def _node_path(graph, start, goal):
+def _edge_keeps(graph, rec, forward, keep):
+    """Whether an edge's witness grasps keep ``keep`` (world positions (f, 3) -> bool): the
+    grasp before the switch, the ``k + 1`` fingers of its landing, and the grasp after."""
+    el = graph.elements
+    k, d1 = el.fingers, el.dim - 1
+    (_, ea, za), (_, eb, zb), _, pl = _edge_points(graph, rec, forward)
+    ua, ub = za[:k * d1].reshape(k, d1), zb[:k * d1].reshape(k, d1)
+    landing = np.vstack([ua, ub[list(eb).index(pl)][None]])
+    return bool(keep(graph.positions(ea, ua)) and keep(graph.positions(eb, ub)) and
+                keep(graph.positions(np.r_[ea, pl], landing)))
+
+
+def _node_path(graph, start, goal, keep=None):
     """Fewest-switch node path: [(node, next node, edge record)...], None when unreachable.
 
     A* over the graph's edges, each node's searched when the search first
     expands it (:meth:`continuous.ContinuousGraph.edges_of`), with the bound
     "elements of the goal's tuple not yet held" (a switch places one
-    element: admissible and consistent). After :data:`MAX_EXPANSIONS`
+    element: admissible and consistent). With ``keep``, only edges whose witness
+    grasps keep it (:func:`_edge_keeps`). After :data:`MAX_EXPANSIONS`
     expansions it takes the path in the stored spanning forest instead (a
     valid plan, perhaps with more switches).
     """
@@ -173,10 +186,14 @@ def _node_path(graph, start, goal):
             continue
         expansions += 1
         for o, rec in graph.edges_of(n):
+            if keep is not None and not _edge_keeps(graph, rec, rec[0] == n, keep):
+                continue
             if best[n] + 1 < best.get(o, np.inf):
                 best[o] = best[n] + 1
                 prev[o] = (n, rec)
                 heapq.heappush(heap, (best[o] + bound(o), -best[o], o))
+    if keep is not None and not heap:  # every switch path breaks ``keep``
+        return None
     return _forest_path(graph, start, goal)
 
 
@@ -260,7 +277,7 @@ def _edge_points(graph, rec, forward):
     return (int(pb), eb, zb), (int(pa), ea, za), int(own_b), int(own_a)
 
 
-def plan(graph, start, goal, max_snap=None, reach=True):
+def plan(graph, start, goal, max_snap=None, reach=True, keep=None):
     """A switch-and-slide plan between two grasps given as positions.
 
     Parameters
@@ -275,6 +292,9 @@ def plan(graph, start, goal, max_snap=None, reach=True):
         Hold an end no piece contains through its own piece
         (:func:`continuous.reach.reach`); False asks the stored pieces only
         (as before; for benchmarks).
+    keep : callable or None
+        World positions (f, 3) -> bool: the node search takes only switches whose grasps
+        keep it (the hand's constraints; the plan's slides are not checked here).
 
     Returns
     -------
@@ -296,7 +316,11 @@ def plan(graph, start, goal, max_snap=None, reach=True):
     if graph.node_component[sn] != graph.node_component[gn]:
         out.reason = "start and goal are in different components"
         return out
-    segments = _segments(graph, _node_path(graph, sn, gn), (se, sp, sz), (gp, gz))
+    path = _node_path(graph, sn, gn, keep)
+    if path is None:  # only where ``keep`` cuts the component
+        out.reason = "no switch path whose grasps keep the hand constraints"
+        return out
+    segments = _segments(graph, path, (se, sp, sz), (gp, gz))
     # an end held through its own pieces slides along its trail to where it
     # meets the graph (each slide inside one own piece)
     if sown is not None:

@@ -371,8 +371,8 @@ def answer_continuous(graph, jobs, ids, constraints=None):
     columns also hold ``seconds``, each query's time, which is not a column of the table:
     the caller moves it to the ``timings`` table. With ``constraints`` (the hand's
     :class:`~regrasp.grasp.hand.Hand`), a query whose start or goal breaks one is not
-    planned, and a plan that breaks one (checked after the search, which does not avoid
-    them) is reported not found, with the step.
+    planned; the node search takes only switches whose grasps keep them, and a plan that
+    breaks one (checked after the search: its slides) is reported not found, with the step.
     """
     from ..continuous import plans as facet_plans
 
@@ -389,8 +389,10 @@ def answer_continuous(graph, jobs, ids, constraints=None):
                 why = f"{label} grasp breaks a hand constraint: {broken}"
                 break
         try:
-            r = facet_plans.SlidePlan(False, why) if why else facet_plans.plan(graph, start,
-                                                                                goal)
+            keep = None if constraints is None else \
+                (lambda pos: bool(constraints.grasps_ok(_xyz(pos)[None])[0]))
+            r = facet_plans.SlidePlan(False, why) if why else facet_plans.plan(
+                graph, start, goal, keep=keep)
         except ValueError as exc:
             r = facet_plans.SlidePlan(False, str(exc))
         if constraints is not None and r.found:

@@ -620,6 +620,24 @@ def test_stage_continuous_facet_plans_keep_the_hand_constraints(box_stages, tmp_
             # random queries start from the node witnesses that keep the constraints
             assert not row.reason.startswith(("start grasp", "goal grasp")), row.reason
     assert (~q.found).any() and "hand.table" in " ".join(q.reason)
+    # the node search avoids the switches whose grasps break a constraint: without that
+    # (the plans only checked after the search) fewer of the same queries are answered
+    from regrasp.continuous import plans as facet_plans
+
+    plain = facet_plans.plan
+    outs2 = _continuous_outs(tmp_path / "plain")
+    try:
+        facet_plans.plan = lambda *a, keep=None, **k: plain(*a, **k)
+        s_continuous.run(p["dir"] + "/box.obj", p["facets.parquet"], p["segment.json"],
+                         dict(CONTINUOUS, queries=8), FRICTION, 0, outs2,
+                         str(tmp_path / "plain.json"), in_mesh=p["decimated.ply"],
+                         hand_cfg=hand)
+    finally:
+        facet_plans.plan = plain
+    q2 = pq.read_table(outs2["facet_queries"]).to_pandas()
+    assert [list(x) for x in q2["start_facets"]] == [list(x) for x in q["start_facets"]]
+    assert q.found.sum() > q2.found.sum() and not (q2.found & ~q.found).any(), \
+        (q.found.sum(), q2.found.sum())
 
 
 def test_stage_continuous_reports_plans_that_do_not_transfer(box_stages, tmp_path):
