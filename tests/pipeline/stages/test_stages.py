@@ -139,11 +139,14 @@ def test_summarise_a_polygon_row_is_its_continuous_status(tmp_path):
 
 
 FACETS_TYPES = {"facet": pa.int32(), "nx": pa.float64(), "ny": pa.float64(), "nz": pa.float64(),
-                "area": pa.float64(), "vertices": pa.list_(pa.float64())}
+                "area": pa.float64(), "vertices": pa.list_(pa.float64()),
+                "max_angle_deg": pa.float64(), "max_distance": pa.float64(),
+                "faces": pa.list_(pa.int32())}
 
 
-def _facets_table(facets):
-    return tables.facets_table(facets.normals, facets.areas, facets.polygons)
+def _facets_table(facets, mesh=None):
+    bounds = None if mesh is None else meshmod.facet_bounds(mesh, facets)
+    return tables.facets_table(facets.normals, facets.areas, facets.polygons, bounds)
 
 
 def test_facets_table_empty():
@@ -157,7 +160,10 @@ def test_facets_table_empty():
 def test_facets_table_of_a_box():
     box = shapes.mesh("box")
     facets = meshmod.planar_facets(box)
-    table = _facets_table(facets)
+    table = _facets_table(facets, box)
+    # the box is its own coarse model: every face under its own side, no departure
+    assert sorted(f for r in table.to_pylist() for f in r["faces"]) == list(range(12))
+    assert max(r["max_angle_deg"] + r["max_distance"] for r in table.to_pylist()) < 1e-9
     assert {f.name: f.type for f in table.schema} == FACETS_TYPES
     assert table.schema.names == list(FACETS_TYPES)
     assert table.num_rows == 6

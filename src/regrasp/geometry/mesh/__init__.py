@@ -37,7 +37,7 @@ naming the file (``"<path>: <reason>"``).
 
 from ...errors import ObjectError
 from .coarse import (COARSE_ERROR, COARSE_MAX_FACETS, FACET_FACES, CoarseNote, coarse_error,
-                     coarse_model, face_deviation)
+                     coarse_model, face_deviation, facet_bounds)
 from .decimation import decimate
 from .facets import PlanarFacets, planar_facets
 from .load import LoadedObject, load_object
@@ -47,5 +47,5 @@ from .sample import sample_contacts
 __all__ = [
     "COARSE_ERROR", "COARSE_MAX_FACETS", "CoarseNote", "FACET_FACES", "LoadedObject",
     "ObjectError", "PlanarFacets", "coarse_error", "coarse_model", "convex_parts", "decimate",
-    "face_deviation", "load_object", "part_of_faces", "planar_facets", "sample_contacts",
+    "face_deviation", "facet_bounds", "load_object", "part_of_faces", "planar_facets", "sample_contacts",
 ]

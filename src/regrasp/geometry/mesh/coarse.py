@@ -335,3 +335,66 @@ def coarse_model(surface, facet_faces=FACET_FACES, max_facets=COARSE_MAX_FACETS,
     _, _, tri = trimesh.proximity.closest_point(coarse, surface.triangles_center)
     facets = dataclasses.replace(facets, face_facet=np.asarray(facets.face_facet)[tri])
     return coarse, facets, CoarseNote(method, err, k, summary)
+
+
+def polygon_distance(points, polygon, normal):
+    """Distance of every point (n, 3) to a convex planar polygon (m, 3) with unit
+    ``normal``: the distance to its plane and, where a point's projection falls outside
+    it, to its boundary too (exact)."""
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    poly = np.asarray(polygon, dtype=np.float64)
+    n = np.asarray(normal, dtype=np.float64)
+    n = n / np.linalg.norm(n)
+    u = poly[1] - poly[0]
+    u = u - (u @ n) * n
+    u /= np.linalg.norm(u)
+    v = np.cross(n, u)
+    c = poly[0]
+    h = (p - c) @ n
+    q = np.column_stack([(p - c) @ u, (p - c) @ v])
+    r = np.column_stack([(poly - c) @ u, (poly - c) @ v])
+    a, b = r, np.roll(r, -1, axis=0)
+    ab = b - a
+    # the projection is inside where it is on one side of every edge (either orientation)
+    side = ab[None, :, 0] * (q[:, None, 1] - a[None, :, 1]) - \
+        ab[None, :, 1] * (q[:, None, 0] - a[None, :, 0])
+    inside = (side >= -1e-15).all(axis=1) | (side <= 1e-15).all(axis=1)
+    t = np.clip(((q[:, None] - a[None]) * ab[None]).sum(-1) / (ab * ab).sum(-1)[None], 0, 1)
+    near = a[None] + t[..., None] * ab[None]
+    e = np.where(inside, 0.0, np.linalg.norm(q[:, None] - near, axis=-1).min(axis=1))
+    return np.hypot(h, e)
+
+
+def facet_bounds(surface, facets):
+    """How far the surface under each facet departs from it: the largest angle (degrees)
+    between the outward normal of a face under the facet and the facet's own, and the
+    largest distance of a point of those faces to the facet's polygon (exact: the
+    distance to a convex set is convex, so it is largest at a vertex), and the faces.
+
+    A face is under the facet ``facets.face_facet`` gives it (the facet of the coarse face
+    nearest its centre). A facet with no face under it has bounds 0.
+
+    Returns
+    -------
+    max_angle_deg : (k,) float64
+    max_distance : (k,) float64
+        In the units of ``surface``.
+    faces : list of (f_i,) int64
+    """
+    V = np.asarray(surface.vertices, dtype=np.float64)
+    F = np.asarray(surface.faces, dtype=np.int64)
+    fn = np.asarray(surface.face_normals, dtype=np.float64)
+    k = len(facets.normals)
+    angle, dist, faces = np.zeros(k), np.zeros(k), []
+    ff = np.asarray(facets.face_facet)
+    for f in range(k):
+        under = np.flatnonzero(ff == f)
+        faces.append(under)
+        if not len(under):
+            continue
+        out = -np.asarray(facets.normals[f], dtype=np.float64)
+        cos = np.clip(fn[under] @ out, -1.0, 1.0)
+        angle[f] = float(np.degrees(np.arccos(cos.min())))
+        verts = V[np.unique(F[under])]
+        dist[f] = float(polygon_distance(verts, facets.polygons[f], out).max())
+    return angle, dist, faces

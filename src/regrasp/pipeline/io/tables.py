@@ -63,21 +63,18 @@ _QUERIES = [("query", "int32"), ("start", "list<int32>"), ("goal", "list<int32>"
 
 #: The continuous graph's statistics (``facet_stats`` table, ``facet_*`` status keys).
 FACET_STATS = [
-    ("facet_elements", "int64"),
-    ("facet_elements_total", "int64"), ("facet_size_share", "float64"),
-    ("facet_note", "string"), ("facet_tuples", "int64"), ("facet_pieces", "int64"),
-    ("facet_nodes", "int64"), ("facet_edges", "int64"), ("facet_components", "int64"),
-    ("facet_largest_component", "int64"), ("facet_lps", "int64"),
-    ("facet_lp_unsolved", "int64"),
-    ("facet_coverage", "float64"), ("facet_coverage_low", "float64"),
-    ("facet_coverage_high", "float64"), ("facet_coverage_samples", "int64"),
-    ("facet_fc_samples", "int64"), ("facet_contained", "float64"),
-    ("facet_false_claims", "int64"),
+    ("facet_elements", "int64"), ("facet_elements_total", "int64"),
+    ("facet_size_share", "float64"), ("facet_note", "string"), ("facet_tuples", "int64"),
+    ("facet_pieces", "int64"), ("facet_nodes", "int64"), ("facet_edges", "int64"),
+    ("facet_components", "int64"), ("facet_largest_component", "int64"),
+    ("facet_lps", "int64"), ("facet_lp_unsolved", "int64"), ("facet_coverage", "float64"),
+    ("facet_coverage_low", "float64"), ("facet_coverage_high", "float64"),
+    ("facet_coverage_samples", "int64"), ("facet_fc_samples", "int64"),
+    ("facet_contained", "float64"), ("facet_false_claims", "int64"),
     ("facet_queries", "int64"), ("facet_found", "int64"), ("facet_verified", "int64"),
     ("facet_unverified", "int64"), ("facet_missed", "int64"), ("facet_missed_share", "float64"),
     ("facet_transfers", "int64"), ("facet_transfer_share", "float64"),
-    ("coarse_method", "string"), ("coarse_error", "float64"),
-    ("facet_user_query_error", "string"),
+    ("coarse_method", "string"), ("coarse_error", "float64"), ("facet_user_query_error", "string"),
 ]
 
 _SCHEMAS = {
@@ -104,7 +101,9 @@ _SCHEMAS = {
               ("n_components", "int64"), ("largest_component", "int64"),
               ("fc_tests", "int64")],
     "facets": [("facet", "int32"), ("nx", "float64"), ("ny", "float64"), ("nz", "float64"),
-               ("area", "float64"), ("vertices", "list<float64>")],
+               ("area", "float64"), ("vertices", "list<float64>"),
+               ("max_angle_deg", "float64"), ("max_distance", "float64"),
+               ("faces", "list<int32>")],
     "facet_nodes": [("node", "int32"), ("facets", "list<int32>"), ("component", "int32"),
                     ("positions", "list<float64>"), ("radius", "float64"),
                     ("pieces", "int32")],
@@ -435,19 +434,24 @@ def read_graph(grasps_path, stats_path):
     return graph
 
 
-def facets_table(normals, areas, polygons):
-    """The ``facets`` table: facet id, inward normal, area, vertices (flat xyz list)."""
+def facets_table(normals, areas, polygons, bounds=None):
+    """The ``facets`` table: facet id, inward normal, area, vertices (flat xyz list), and
+    ``bounds = (max_angle_deg, max_distance, faces)`` of the surface under each facet
+    (:func:`regrasp.geometry.mesh.facet_bounds`; None: 0 and no faces, a polygon's edges)."""
     pa = _pa()
     n = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
     if len(n) == 0:
         return empty("facets")
+    angle, dist, faces = bounds or (np.zeros(len(n)), np.zeros(len(n)), [[]] * len(n))
+    flat = [np.asarray(p, dtype=np.float64).ravel().tolist() for p in polygons]
     return arrow_table({
-        "facet": arrow_array(np.arange(len(n), dtype=np.int32)),
-        "nx": n[:, 0], "ny": n[:, 1], "nz": n[:, 2],
-        "area": np.asarray(areas, dtype=np.float64),
-        "vertices": arrow_array([np.asarray(p, dtype=np.float64).ravel().tolist()
-                                 for p in polygons], type=pa.list_(pa.float64())),
-    }, schema=schema("facets"))
+        "facet": arrow_array(np.arange(len(n), dtype=np.int32)), "nx": n[:, 0],
+        "ny": n[:, 1], "nz": n[:, 2], "area": np.asarray(areas, dtype=np.float64),
+        "vertices": arrow_array(flat, type=pa.list_(pa.float64())),
+        "max_angle_deg": np.asarray(angle, dtype=np.float64),
+        "max_distance": np.asarray(dist, dtype=np.float64),
+        "faces": arrow_array([np.asarray(f, np.int32).tolist() for f in faces],
+                             type=pa.list_(pa.int32()))}, schema=schema("facets"))
 
 
 def read_facets(path):

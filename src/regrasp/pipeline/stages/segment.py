@@ -54,6 +54,8 @@ def run(in_mesh, in_json, params, out_parts, out_labels, out_facets, out_coarse,
             min_area_frac=params["facet_min_area"], seed=params["seed"])
         # the report's coarse model panel: where the model parts from the surface
         deviation = mesh.face_deviation(unit, coarse)
+        # how far the surface under each facet departs from it (normals, distance)
+        angle, dist, under = mesh.facet_bounds(unit, facets)
         t2 = time.perf_counter()
         for m in parts + [coarse]:
             m.vertices = np.asarray(m.vertices) * size + center
@@ -63,7 +65,8 @@ def run(in_mesh, in_json, params, out_parts, out_labels, out_facets, out_coarse,
                      np.array([len(p.faces) for p in parts], np.int64), deviation)
         tables.write_table(tables.facets_table(
             facets.normals, np.asarray(facets.areas) * size**2,
-            [np.asarray(p) * size + center for p in facets.polygons]), out_facets, params=params)
+            [np.asarray(p) * size + center for p in facets.polygons],
+            (angle, dist * size, under)), out_facets, params=params)
         return dict(status, parts=len(parts), facets=len(facets), coarse_faces=len(coarse.faces),
                     coarse_method=chosen.method, coarse_error=chosen.error,
                     coarse_tried=[list(t) for t in chosen.tried],
