@@ -170,6 +170,47 @@ def test_the_search_at_the_level_repaired_after_failed_slides_gives_the_least_ro
     assert repaired >= 5  # searches that met a failed slide and were repaired
 
 
+def test_a_capped_search_out_of_budget_gives_a_route_within_the_cap_near_the_least(
+        sphere, monkeypatch):
+    # with a cap of lifts and no slide level known, the exact level search may run out of
+    # its budget (forced here); the plan is then the fewest-lifts route at the least grasp
+    # level where it lifts within the cap: within the cap, every grasp and slide within
+    # that level, at or above the exact least level and below the level of the next grasp
+    g, sp, e = sphere
+    known = splan.SlideGraph(g, sp, e, two_finger=False)
+    known.slide_levels(np.arange(len(e)))
+    mv = _moves(g, known)
+    checked = 0
+    for s, t in search.random_queries(g, 12, seed=5)[:8]:
+        s, t = int(s), int(t)
+        if s == t:
+            continue
+        exact = robust.robust(known, s, t, 0)  # every level known: exact, no budget
+        w = search.node_levels(g, s, t)
+        fewest = _fewest_lifts(mv, w, known.edge_level, s, t, np.inf)
+        monkeypatch.setattr(robust, "CAPPED_BATCHES", 1)
+        fresh = splan.SlideGraph(g, sp, e, two_finger=False)
+        r = robust.robust(fresh, s, t, 0)
+        monkeypatch.undo()
+        if not r.budget:
+            continue
+        assert r.found and r.lifts() <= fewest
+        rows = [st.row for st in r.steps]
+        assert rows[0] == s and rows[-1] == t and w[rows].max() <= r.level
+        ids = [p for st in r.steps for _, _, p in st.moves]
+        edges_of = {(int(a), int(b)): x for x, (a, b) in enumerate(zip(e.a, e.b))}
+        slides = [edges_of.get((u, v), edges_of.get((v, u))) for u, v, st in
+                  zip(rows[:-1], rows[1:], r.steps[1:]) if st.kind == "slide"]
+        assert len(slides) == len(ids) and all(x is not None for x in slides)
+        if slides:
+            assert fresh.slides_within(np.array(slides), r.level).all()
+        above = np.unique(w[w > exact.level])
+        assert exact.level * (1 - 2.0 ** -13) <= r.level
+        assert not len(above) or r.level <= above[0]
+        checked += 1
+    assert checked >= 3
+
+
 def test_robust_switch_plans_agree_with_a_union_find_over_levels(sphere):
     g, _, _ = sphere
     for s, t in search.random_queries(g, 10, seed=4)[:5]:

@@ -29,12 +29,12 @@ def states_level(sp, states, inner=True):
 
 
 #: Rounds (a search or its resumption after a repair, each then testing its route's slides)
-#: the fewest-lifts search at the level may run, or batches of slide levels the capped
-#: level search may compute, before it gives a route at that level that may lift more: the
-#: capped level search's route, or the fewest switches at the level. The capped level
-#: search (``extra_lifts`` set) may compute as many before it gives the ``lifts``
-#: objective's plan instead.
+#: the fewest-lifts search at the level may run before it gives a route at that level
+#: that may lift more: the capped level search's route, or the fewest switches there.
 MAX_ROUNDS = 64
+#: Batches of slide levels the capped level search (``extra_lifts`` set) may compute
+#: before the least grasp level within the cap is sought instead (:func:`_within_cap`).
+CAPPED_BATCHES = 64
 
 
 def robust(sg, s, g, extra_lifts=None):
@@ -48,13 +48,16 @@ def robust(sg, s, g, extra_lifts=None):
     compiled union-find sweep: a one-finger slide joins two grasps a switch joins too, and
     holds no less); with a budget of lifts, a compiled Dijkstra search over (grasp, lifts) by
     level (:func:`regrasp.kernels.search.robust_resume`) that computes a slide's level when
-    it takes the slide off its queue (:data:`regrasp.discrete.search.LEVEL_BATCH` at a time). At that level, an A*
-    search by (lifts, length) (:func:`~regrasp.kernels.search.lifts_resume`) that counts a
+    it takes the slide off its queue (:data:`regrasp.discrete.search.LEVEL_BATCH` at a
+    time). At that level, an A* search by (lifts, length) (:func:`~regrasp.kernels.search.lifts_resume`) that counts a
     slide not yet tested at the level as within it; its route's slides are then tested (one
     exact test a sample), and where one fails the search is repaired
     (:func:`~regrasp.kernels.search.lifts_repair`: what was settled through it is settled
-    again) and resumes, until its route has none left to test (then no route does better). Past :data:`MAX_ROUNDS`, ``budget`` is set on the result and the plan
-    is one at the same level that may lift more. ``level`` and ``rounds`` are set too.
+    again) and resumes, until its route has none left to test (then no route does better).
+    Past :data:`MAX_ROUNDS`, ``budget`` is set on the result and the plan is one at the
+    same level that may lift more; past :data:`CAPPED_BATCHES`, it is the fewest-lifts route
+    at the least grasp level within the cap (:func:`_within_cap`). ``level`` and ``rounds``
+    are set too.
 
     Returns
     -------
@@ -104,56 +107,23 @@ def robust(sg, s, g, extra_lifts=None):
                 far, np.full(k * C1, np.inf), parent, pedge, np.full(k, C1, np.int64),
                 np.full(H, C1, np.int64))
         status, found, r1 = resume(_search.robust_resume, args, Queue(0.0, 0.0, s * C1),
-                                    sg.edge_level, sg.slide_levels, budget=MAX_ROUNDS)
+                                    sg.edge_level, sg.slide_levels, budget=CAPPED_BATCHES)
+        if status == _search.NEED:  # the budget: the least grasp level within the cap
+            got = _within_cap(sg, w, hl, s, g, far, cap)
+            if got is not None:
+                level, nodes, edges, r2 = got
+                r = SlidePlan(True, _route_moves(sg, nodes, edges))
+                r.level, r.rounds, r.budget = level, r1 + r2, True
+                return r
         if status != _search.FOUND:  # the budget, or no route within the cap keeps the
             r = plan(sg, s, g)       # hand's constraints: the fewest lifts (and its reason)
             r.level, r.rounds, r.budget = None, r1, status == _search.NEED
             return r
         route = unwind_route(parent, pedge, found, C1)
         level = _route_level(sg, w, *route)
-    parent, pedge = np.full(k, -1, np.int64), np.full(k, -1, np.int64)
-    # at the level, a slide needs only to hold there: one test a sample, not its level. The
-    # search counts a slide not tested yet as within the level (a lower bound on the lifts);
-    # the slides of its route are then tested; where one fails, the search is repaired (the
-    # grasps settled through it settled again) and resumes, until its route holds none
-    # untested (then no route does better)
-    sub = _AtLevel(sg, w, level)
-    kl = len(sub.at)
-    parent, pedge = np.full(kl, -1, np.int64), np.full(kl, -1, np.int64)
-    args = (*sub.hinge, *sub.slides, sub.hopeful, w[sub.at], level, hl[sub.at])
-    state = (sub.spare_finger, graph.grasps[sub.at], far, np.full(kl, 1 << 60, np.int64),
-             np.full(kl, np.inf), parent, pedge, np.zeros(kl, bool),
-             np.full(sub.H, 1 << 60, np.int64), np.full(sub.H, np.inf),
-             np.full(sub.H, -1, np.int64), np.empty(kl, np.int64), np.zeros(1, np.int64),
-             np.zeros(kl, np.int64), np.zeros(kl))
-    queue = Queue(float(hl[s]), 0.0, int(sub.new[s]))
-    r2 = 0
-    while True:
-        status, found, _ = resume(_search.lifts_resume, (*args, int(sub.new[g]), *state),
-                                  queue, sub.hopeful, None)
-        r2 += 1
-        if status != _search.FOUND:
-            break
-        nodes, edges = unwind_route(parent, pedge, found, 1)
-        local = edges[edges >= 0]
-        local = local[np.isnan(sub.view[local])]
-        if not len(local):
-            break
-        if r2 >= MAX_ROUNDS:
-            status = _search.NEED
-            break
-        sub.view[local] = np.where(sg.slides_within(sub.edge[local], level), 0.0, np.inf)
-        sub.hopeful[local] = sub.view[local]
-        if not (sub.hopeful[local] > level).any():
-            break  # every slide of the route holds: no route does better
-        while len(queue.hk) < int(queue.n[0]) + kl:
-            queue.grow()
-        _search.lifts_repair(*args, *state, queue.hk, queue.hi, queue.n)
+    status, nodes, edges, r2 = _fewest_at(sg, w, level, hl, s, g, far)
     if status == _search.FOUND:
-        nodes, edges = unwind_route(parent, pedge, found, 1)
-        glob = np.full(len(edges), -1, np.int64)
-        glob[edges >= 0] = sub.edge[edges[edges >= 0]]
-        r = SlidePlan(True, _route_moves(sg, sub.at[nodes], glob))
+        r = SlidePlan(True, _route_moves(sg, nodes, edges))
     elif route is not None:  # the budget: the level's route found above (within the cap)
         r = SlidePlan(True, _route_moves(sg, *route))
     else:  # the budget: the fewest switches at the level (the same level, more lifts)
@@ -206,6 +176,89 @@ class _AtLevel:
         self.view = sg.within_view(level, self.edge)
         self.hopeful = np.nan_to_num(self.view, nan=0.0)
         self.spare_finger = sg.spare_finger
+
+
+def _fewest_at(sg, w, level, hl, s, g, far):
+    """The route from ``s`` to ``g`` with the fewest lifts, then the least slide cost,
+    through grasps and slides within ``level``: ``(status, grasp rows, slide edges (-1 a
+    switch), rounds)``, the rows and edges None unless ``status`` is ``FOUND``."""
+    from ...kernels import search as _search
+
+    graph = sg.graph
+    # at the level, a slide needs only to hold there: one test a sample, not its level. The
+    # search counts a slide not tested yet as within the level (a lower bound on the lifts);
+    # the slides of its route are then tested; where one fails, the search is repaired (the
+    # grasps settled through it settled again) and resumes, until its route holds none
+    # untested (then no route does better)
+    sub = _AtLevel(sg, w, level)
+    kl = len(sub.at)
+    parent, pedge = np.full(kl, -1, np.int64), np.full(kl, -1, np.int64)
+    args = (*sub.hinge, *sub.slides, sub.hopeful, w[sub.at], level, hl[sub.at])
+    state = (sub.spare_finger, graph.grasps[sub.at], far, np.full(kl, 1 << 60, np.int64),
+             np.full(kl, np.inf), parent, pedge, np.zeros(kl, bool),
+             np.full(sub.H, 1 << 60, np.int64), np.full(sub.H, np.inf),
+             np.full(sub.H, -1, np.int64), np.empty(kl, np.int64), np.zeros(1, np.int64),
+             np.zeros(kl, np.int64), np.zeros(kl))
+    queue = Queue(float(hl[s]), 0.0, int(sub.new[s]))
+    r2 = 0
+    while True:
+        status, found, _ = resume(_search.lifts_resume, (*args, int(sub.new[g]), *state),
+                                  queue, sub.hopeful, None)
+        r2 += 1
+        if status != _search.FOUND:
+            break
+        nodes, edges = unwind_route(parent, pedge, found, 1)
+        local = edges[edges >= 0]
+        local = local[np.isnan(sub.view[local])]
+        if not len(local):
+            break
+        if r2 >= MAX_ROUNDS:
+            status = _search.NEED
+            break
+        sub.view[local] = np.where(sg.slides_within(sub.edge[local], level), 0.0, np.inf)
+        sub.hopeful[local] = sub.view[local]
+        if not (sub.hopeful[local] > level).any():
+            break  # every slide of the route holds: no route does better
+        while len(queue.hk) < int(queue.n[0]) + kl:
+            queue.grow()
+        _search.lifts_repair(*args, *state, queue.hk, queue.hi, queue.n)
+    if status != _search.FOUND:
+        return status, None, None, r2
+    nodes, edges = unwind_route(parent, pedge, found, 1)
+    glob = np.full(len(edges), -1, np.int64)
+    glob[edges >= 0] = sub.edge[edges[edges >= 0]]
+    return status, sub.at[nodes], glob, r2
+
+
+def _within_cap(sg, w, hl, s, g, far, cap):
+    """Where the capped level search runs out of its budget: the least grasp level (a
+    bisection over the grasps' levels) at which the fewest-lifts route (:func:`_fewest_at`)
+    lifts at most ``cap`` times (the graph's friction when none does), and that route:
+    ``(level, rows, edges, rounds)``, None when not even that one does. Its level is within
+    one grasp level of the least (a slide's own level between two grasp levels is not
+    sought)."""
+    from ...kernels import search as _search
+
+    # the graph's friction last: every grasp and slide holds there
+    levels = np.unique(np.r_[w[np.isfinite(w)], sg.sp.friction["mu"]])
+    rounds = 0
+
+    def fewest(i):
+        nonlocal rounds
+        st, nodes, edges, r = _fewest_at(sg, w, float(levels[i]), hl, s, g, far)
+        rounds += r
+        return (nodes, edges) if st == _search.FOUND and int((edges < 0).sum()) <= cap \
+            else None
+
+    lo, hi = -1, len(levels) - 1
+    best = fewest(hi)
+    if best is None:
+        return None
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        got = fewest(mid)
+        lo, hi, best = (lo, mid, got) if got is not None else (mid, hi, best)
+    return float(levels[hi]), best[0], best[1], rounds
 
 
 def _route_level(sg, w, nodes, edges):
