@@ -133,15 +133,9 @@ def _distance_to_element(points, verts, dim):
         ab = b - a
         t = np.clip(((points - a) @ ab) / (ab @ ab), 0.0, 1.0)
         return np.linalg.norm(points - (a + t[:, None] * ab), axis=1)
-    import trimesh
+    from ..geometry.mesh.coarse import polygon_distance
 
-    c = verts.mean(axis=0)
-    tris = np.array([[c, verts[i], verts[(i + 1) % len(verts)]] for i in range(len(verts))])
-    best = np.full(len(points), np.inf)
-    for tri in tris:
-        p = trimesh.triangles.closest_point(np.repeat(tri[None], len(points), axis=0), points)
-        best = np.minimum(best, np.linalg.norm(points - p, axis=1))
-    return best
+    return polygon_distance(points, verts)
 
 
 def polygon_elements(vertices, inset=INSET):

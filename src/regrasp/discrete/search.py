@@ -294,10 +294,7 @@ def level_order(graph, s, g, allowed=None):
     """The rows by ascending :func:`node_levels` (``s`` and ``g`` first), those ``allowed``
     only: the sweep order of the least-level union-find, from one sort of ``mu_min`` per
     graph (kept)."""
-    kept = getattr(graph, "_mu_order", None)
-    if kept is None or kept[0] is not graph.mu_min:  # mu_min may be set again
-        kept = graph._mu_order = (graph.mu_min, np.argsort(graph.mu_min, kind="stable"))
-    base = kept[1]
+    base = graph.mu_order()
     keep = (base != s) & (base != g)
     if allowed is not None:
         keep &= allowed[base]

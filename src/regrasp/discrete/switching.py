@@ -383,6 +383,14 @@ class SwitchingGraph:
             self._score_order = np.lexsort((np.arange(len(self.score)), -self.score))
         return self._score_order
 
+    def mu_order(self):
+        """Rows by ascending ``mu_min`` (stable), computed once per ``mu_min`` array (it
+        may be set again)."""
+        kept = getattr(self, "_mu_order", None)
+        if kept is None or kept[0] is not self.mu_min:
+            kept = self._mu_order = (self.mu_min, np.argsort(self.mu_min, kind="stable"))
+        return kept[1]
+
     def index(self, grasp):
         """Row of a grasp (any order of ids), or -1 when it is not FC.
 

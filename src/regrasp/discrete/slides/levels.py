@@ -76,11 +76,7 @@ class SlideLevels:
         if len(rows):  # the wrenches of the contacts and states these samples hold only
             sp, f = self.sp, self.sp.friction
             used, local = np.unique(rows, return_inverse=True)
-            n = sp.n
-            pos = np.where((used < n)[:, None], sp.points[np.minimum(used, n - 1)],
-                           sp.pos[np.maximum(used - n, 0)])
-            nrm = np.where((used < n)[:, None], sp.normals[np.minimum(used, n - 1)],
-                           sp.normal[np.maximum(used - n, 0)])
+            pos, nrm = self._states(used)
             w = contact.primitive_wrenches(pos, nrm, mu=level, edges=f["cone_edges"],
                                            margin=f["margin"], center=sp.center,
                                            radius=sp.scale)
@@ -98,11 +94,20 @@ class SlideLevels:
             view[ids] = np.where(bad, np.inf, 0.0)
         return ~bad
 
+    def _states(self, ids):
+        """Positions and normals of ``ids`` into the contacts, then the path states."""
+        sp = self.sp
+        ids = np.asarray(ids, np.int64)
+        pos, nrm = np.empty(ids.shape + (3,)), np.empty(ids.shape + (3,))
+        c = ids < sp.n
+        pos[c], nrm[c] = sp.points[ids[c]], sp.normals[ids[c]]
+        pos[~c], nrm[~c] = sp.pos[ids[~c] - sp.n], sp.normal[ids[~c] - sp.n]
+        return pos, nrm
+
     def _rows_ok(self, rows):
         """Whether the grasps ``rows`` (ids into the contacts, then the path states) keep
         the hand's constraints."""
-        sp = self.sp
-        return self.hand.grasps_ok(np.vstack([sp.points, sp.pos])[rows])
+        return self.hand.grasps_ok(self._states(rows)[0])
 
     def slides_allowed(self, ids):
         """Whether one-finger slide edges ``ids`` keep the hand's constraints at every

@@ -167,7 +167,8 @@ class _AtLevel:
         cnt = start[at + 1] - start[at]
         idx = np.repeat(start[at] - np.cumsum(cnt) + cnt, cnt) + np.arange(int(cnt.sum()))
         src = np.repeat(np.arange(len(at)), cnt)
-        idx, src = idx[self.new[other[idx]] >= 0], src[self.new[other[idx]] >= 0]
+        both = self.new[other[idx]] >= 0
+        idx, src = idx[both], src[both]
         keep = sg.within_view(level, eid[idx]) != np.inf  # not known to fail
         idx, src = idx[keep], src[keep]
         self.edge, eloc = np.unique(eid[idx], return_inverse=True)

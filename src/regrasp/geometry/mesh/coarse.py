@@ -337,12 +337,14 @@ def coarse_model(surface, facet_faces=FACET_FACES, max_facets=COARSE_MAX_FACETS,
     return coarse, facets, CoarseNote(method, err, k, summary)
 
 
-def polygon_distance(points, polygon, normal):
-    """Distance of every point (n, 3) to a convex planar polygon (m, 3) with unit
-    ``normal``: the distance to its plane and, where a point's projection falls outside
-    it, to its boundary too (exact)."""
+def polygon_distance(points, polygon, normal=None):
+    """Distance of every point (n, 3) to a convex planar polygon (m, 3) with ``normal``
+    (None: the ring's own, Newell's): the distance to its plane and, where a point's
+    projection falls outside it, to its boundary too (exact)."""
     p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     poly = np.asarray(polygon, dtype=np.float64)
+    if normal is None:
+        normal = np.cross(poly, np.roll(poly, -1, axis=0)).sum(axis=0)
     n = np.asarray(normal, dtype=np.float64)
     n = n / np.linalg.norm(n)
     u = poly[1] - poly[0]
