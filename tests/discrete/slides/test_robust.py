@@ -170,31 +170,48 @@ def test_the_search_at_the_level_repaired_after_failed_slides_gives_the_least_ro
     assert repaired >= 5  # searches that met a failed slide and were repaired
 
 
-def test_a_capped_search_out_of_budget_gives_a_route_within_the_cap_near_the_least(
+def test_a_capped_search_out_of_budget_bisects_to_the_least_level_within_the_cap(
         sphere, monkeypatch):
     # with a cap of lifts and no slide level known, the exact level search may run out of
-    # its budget (forced here); the plan is then the fewest-lifts route at the least grasp
-    # level where it lifts within the cap: within the cap, every grasp and slide within
-    # that level, at or above the exact least level and below the level of the next grasp
+    # its budget (forced here); the least level within the cap is then bisected for (grasp
+    # levels, then the slides' levels between two of them): within the cap, every grasp and
+    # slide within that level, and that level the exact one to the critical friction's
+    # tolerance (the exact search with every slide level known). The grasps' levels are
+    # coarsened to steps of 0.05 (as if the grasps needed more), so that the least level
+    # often lies strictly between two grasp levels, at a slide's own level
     g, sp, e = sphere
+    levels_of = search.node_levels
+    monkeypatch.setattr(robust, "node_levels",
+                        lambda *a: np.ceil(levels_of(*a) / 0.05 - 1e-9) * 0.05)
     known = splan.SlideGraph(g, sp, e, two_finger=False)
     known.slide_levels(np.arange(len(e)))
     mv = _moves(g, known)
-    checked = 0
+    calls = []
+    within = robust._within_cap
+
+    def counted(*a, **k):
+        calls.append(1)
+        return within(*a, **k)
+
+    checked = between = 0
+    batches = robust.CAPPED_BATCHES
     for s, t in search.random_queries(g, 12, seed=5)[:8]:
         s, t = int(s), int(t)
         if s == t:
             continue
         exact = robust.robust(known, s, t, 0)  # every level known: exact, no budget
-        w = search.node_levels(g, s, t)
+        w = robust.node_levels(g, s, t)
         fewest = _fewest_lifts(mv, w, known.edge_level, s, t, np.inf)
         monkeypatch.setattr(robust, "CAPPED_BATCHES", 1)
+        monkeypatch.setattr(robust, "_within_cap", counted)
         fresh = splan.SlideGraph(g, sp, e, two_finger=False)
+        n = len(calls)
         r = robust.robust(fresh, s, t, 0)
-        monkeypatch.undo()
-        if not r.budget:
+        monkeypatch.setattr(robust, "CAPPED_BATCHES", batches)
+        if len(calls) == n:
             continue
-        assert r.found and r.lifts() <= fewest
+        between += not np.isclose(exact.level, w).any()
+        assert r.found and not r.budget and r.lifts() <= fewest
         rows = [st.row for st in r.steps]
         assert rows[0] == s and rows[-1] == t and w[rows].max() <= r.level
         ids = [p for st in r.steps for _, _, p in st.moves]
@@ -204,11 +221,10 @@ def test_a_capped_search_out_of_budget_gives_a_route_within_the_cap_near_the_lea
         assert len(slides) == len(ids) and all(x is not None for x in slides)
         if slides:
             assert fresh.slides_within(np.array(slides), r.level).all()
-        above = np.unique(w[w > exact.level])
-        assert exact.level * (1 - 2.0 ** -13) <= r.level
-        assert not len(above) or r.level <= above[0]
+            assert known.edge_level[slides].max() <= r.level
+        assert exact.level <= r.level <= exact.level * (1 + 2.0 ** -13)
         checked += 1
-    assert checked >= 3
+    assert checked >= 3 and between >= 2
 
 
 def test_robust_switch_plans_agree_with_a_union_find_over_levels(sphere):

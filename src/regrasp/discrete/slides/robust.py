@@ -33,8 +33,8 @@ def states_level(sp, states, inner=True):
 #: that may lift more: the capped level search's route, or the fewest switches there.
 MAX_ROUNDS = 64
 #: Batches of slide levels the capped level search (``extra_lifts`` set) may compute
-#: before the least grasp level within the cap is sought instead (:func:`_within_cap`).
-CAPPED_BATCHES = 64
+#: before the least level within the cap is bisected for instead (:func:`_within_cap`).
+CAPPED_BATCHES = 8
 
 
 def robust(sg, s, g, extra_lifts=None):
@@ -55,9 +55,9 @@ def robust(sg, s, g, extra_lifts=None):
     (:func:`~regrasp.kernels.search.lifts_repair`: what was settled through it is settled
     again) and resumes, until its route has none left to test (then no route does better).
     Past :data:`MAX_ROUNDS`, ``budget`` is set on the result and the plan is one at the
-    same level that may lift more; past :data:`CAPPED_BATCHES`, it is the fewest-lifts route
-    at the least grasp level within the cap (:func:`_within_cap`). ``level`` and ``rounds``
-    are set too.
+    same level that may lift more; past :data:`CAPPED_BATCHES`, the least level within the
+    cap is found by bisection instead (:func:`_within_cap`, exact to the critical
+    friction's tolerance). ``level`` and ``rounds`` are set too.
 
     Returns
     -------
@@ -106,14 +106,17 @@ def robust(sg, s, g, extra_lifts=None):
         args = (*hinge, start, other, eid, sg.edge_level, w, hl, int(g), cap, graph.grasps,
                 far, np.full(k * C1, np.inf), parent, pedge, np.full(k, C1, np.int64),
                 np.full(H, C1, np.int64))
-        status, found, r1 = resume(_search.robust_resume, args, Queue(0.0, 0.0, s * C1),
-                                    sg.edge_level, sg.slide_levels, budget=CAPPED_BATCHES)
-        if status == _search.NEED:  # the budget: the least grasp level within the cap
-            got = _within_cap(sg, w, hl, s, g, far, cap)
+        queue = Queue(0.0, 0.0, s * C1)
+        status, found, r1 = resume(_search.robust_resume, args, queue, sg.edge_level,
+                                    sg.slide_levels, budget=CAPPED_BATCHES)
+        if status == _search.NEED:  # the budget: the least level within the cap, by bisection
+            # above the queue's least level (no route lies below what the search settled)
+            got = _within_cap(sg, w, hl, s, g, far, cap,
+                              float(queue.hk[:int(queue.n[0]), 0].min()))
             if got is not None:
                 level, nodes, edges, r2 = got
                 r = SlidePlan(True, _route_moves(sg, nodes, edges))
-                r.level, r.rounds, r.budget = level, r1 + r2, True
+                r.level, r.rounds, r.budget = level, r1 + r2, False
                 return r
         if status != _search.FOUND:  # the budget, or no route within the cap keeps the
             r = plan(sg, s, g)       # hand's constraints: the fewest lifts (and its reason)
@@ -155,14 +158,17 @@ class _AtLevel:
         self.at = at
         self.new = np.full(len(w), -1, np.int64)
         self.new[at] = np.arange(len(at))
-        hinge_of = sg.hinge_arrays()[0][at]
-        d = hinge_of.shape[1]
-        hid, hloc = np.unique(hinge_of, return_inverse=True)
-        hloc = hloc.reshape(hinge_of.shape).astype(np.int64)
-        order = np.argsort(hloc.ravel(), kind="stable")  # each group's members by row
-        self.H = len(hid)
-        starts = np.searchsorted(hloc.ravel()[order], np.arange(self.H + 1))
-        self.hinge = (hloc, starts.astype(np.int64), (order // max(d, 1)).astype(np.int64))
+        # the graph's hinge groups, each cut to its members at the level (no sort: the
+        # members keep their order), the groups left with none dropped
+        hinge_of, gstarts, gmembers = sg.hinge_arrays()
+        keep = self.new[gmembers] >= 0
+        cs = np.r_[0, np.cumsum(keep)]
+        cnt = cs[gstarts[1:]] - cs[gstarts[:-1]]
+        local = np.cumsum(cnt > 0) - 1
+        self.H = int(local[-1]) + 1 if len(local) else 0
+        starts = np.r_[0, np.cumsum(cnt[cnt > 0])].astype(np.int64)
+        self.hinge = (local[hinge_of[at]].astype(np.int64), starts,
+                      self.new[gmembers[keep]].astype(np.int64))
         start, other, eid, ecost = sg.route_arrays()
         cnt = start[at + 1] - start[at]
         idx = np.repeat(start[at] - np.cumsum(cnt) + cnt, cnt) + np.arange(int(cnt.sum()))
@@ -171,7 +177,10 @@ class _AtLevel:
         idx, src = idx[both], src[both]
         keep = sg.within_view(level, eid[idx]) != np.inf  # not known to fail
         idx, src = idx[keep], src[keep]
-        self.edge, eloc = np.unique(eid[idx], return_inverse=True)
+        mark = np.zeros(len(sg.edge_level), bool)  # the local ids, by a mask: no sort
+        mark[eid[idx]] = True
+        self.edge = np.flatnonzero(mark)
+        eloc = (np.cumsum(mark) - 1)[eid[idx]]
         e_start = np.searchsorted(src, np.arange(len(at) + 1)).astype(np.int64)
         self.slides = (e_start, self.new[other[idx]], eloc.astype(np.int64), ecost[self.edge])
         self.view = sg.within_view(level, self.edge)
@@ -231,42 +240,64 @@ def _fewest_at(sg, w, level, hl, s, g, far):
     return status, sub.at[nodes], glob, r2
 
 
-def _within_cap(sg, w, hl, s, g, far, cap):
-    """Where the capped level search runs out of its budget: the least grasp level (a
-    bisection over the grasps' levels) at which the fewest-lifts route (:func:`_fewest_at`)
-    lifts at most ``cap`` times (the graph's friction when none does), and that route:
-    ``(level, rows, edges, rounds)``, None when not even that one does. Its level is within
-    one grasp level of the least (a slide's own level between two grasp levels is not
-    sought)."""
+def _within_cap(sg, w, hl, s, g, far, cap, below=0.0):
+    """Where the capped level search runs out of its budget: the least level at which the
+    fewest-lifts route (:func:`_fewest_at`) lifts at most ``cap`` times, and that route:
+    ``(level, rows, edges, rounds)``, None when not even the graph's friction has one.
+    ``below``: a level no such route lies under (the capped level search's queue).
+
+    First a bisection over the grasps' levels (the graph's friction last) gives the two
+    neighbouring grasp levels ``a < b`` where the route fails and holds. Between them the
+    grasps are those of ``a``; only slides join in, each at its own level. So a bisection on
+    ``log level`` follows, each level that holds lowering the top to its route's own level
+    (the levels of its slides, computed), until the top is within
+    :data:`~regrasp.discrete.friction.REL` of a level that fails: the least level to the
+    critical friction's own tolerance, with the levels of the routes' slides computed only.
+    """
     from ...kernels import search as _search
+    from ..friction import REL
 
     # the graph's friction last: every grasp and slide holds there
     levels = np.unique(np.r_[w[np.isfinite(w)], sg.sp.friction["mu"]])
     rounds = 0
 
-    def fewest(i):
+    def fewest(level):
         nonlocal rounds
-        st, nodes, edges, r = _fewest_at(sg, w, float(levels[i]), hl, s, g, far)
+        st, nodes, edges, r = _fewest_at(sg, w, float(level), hl, s, g, far)
         rounds += r
         return (nodes, edges) if st == _search.FOUND and int((edges < 0).sum()) <= cap \
             else None
 
-    lo, hi = -1, len(levels) - 1
-    best = fewest(hi)
+    lo, hi = int(np.searchsorted(levels, below)) - 1, len(levels) - 1
+    best = fewest(levels[hi])
     if best is None:
         return None
     while hi - lo > 1:
         mid = (lo + hi) // 2
-        got = fewest(mid)
+        got = fewest(levels[mid])
         lo, hi, best = (lo, mid, got) if got is not None else (mid, hi, best)
-    return float(levels[hi]), best[0], best[1], rounds
+    a = float(levels[lo]) if lo >= 0 else 0.0
+    b = _route_level(sg, w, *best)
+    while b > a * (1 + REL) and b > 0:
+        mid = float(np.sqrt(a * b)) if a > 0 else b / 2
+        if not a < mid < b:
+            break
+        got = fewest(mid)
+        if got is None:
+            a = mid
+        else:
+            best, b = got, _route_level(sg, w, *got)
+        if a == 0 and b <= sg.sp.friction["mu"] * 2.0 ** -20:
+            break  # the critical friction's floor
+    return b, best[0], best[1], rounds
 
 
 def _route_level(sg, w, nodes, edges):
-    """The level of a route: the largest ``w`` of its grasps and level of its slides."""
+    """The level of a route: the largest ``w`` of its grasps and level of its slides (the
+    levels of those not known computed)."""
     lev = float(w[nodes].max())
     sl = edges[edges >= 0]
-    return max(lev, float(sg.edge_level[sl].max())) if len(sl) else lev
+    return max(lev, float(sg.slide_levels(sl).max())) if len(sl) else lev
 
 
 def _route_moves(sg, nodes, edges):
