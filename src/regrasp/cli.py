@@ -356,7 +356,7 @@ def cmd_plan(args):
     found = sum(qcols["found"])
     line = f"{len(queries)} queries, {found} found"
     if budget:
-        line += f" ({budget} robust searches stopped at their budget: see docs/design.md §9)"
+        line += f" ({budget} searches stopped at their budget: see docs/design.md §9)"
     if sg is not None:
         line += (f"; {slide_stats['slide1_edges']} one-finger slide edges, "
                  f"{sum((v or 0) > 0 for v in qcols['slides'])} plans slide")

@@ -122,7 +122,7 @@ def answer_discrete(graph, wrenches, jobs, plans_cfg, sg=None, hand=None, constr
     mu = float(graph.params.get("mu", np.nan))
     qcols = {f.name: [] for f in tables.schema("object_queries")}
     qcols["seconds"] = []  # each query's time, not a column: the timings table's
-    qcols["budget"] = []  # whether a robust search stopped at its budget: the status's
+    qcols["budget"] = []  # whether a search stopped at its budget: the status's
     pcols = {f.name: [] for f in tables.schema("plans")}
     paths = {f.name: [] for f in tables.schema("plan_paths")}
     sliding = sg is not None and plans_cfg["objective"] in ("lifts", "robust")
@@ -214,6 +214,8 @@ def _answer_slides(sg, wrenches, qi, s, g, spare, pcols, paths, plans_cfg=None, 
         r = robust.robust(sg, s, g, plans_cfg["extra_switches"])
     else:
         r = splan.plan(sg, s, g)
+        if not r.found and r.reason.endswith("(search budget)"):
+            r = robust.fewest_lifts(sg, s, g) or r  # the compiled search, no two-finger slides
     extra = dict(slides=None, lifts=None, slide_length=None, certified=None, switch_only=None,
                  budget=getattr(r, "budget", False))
     if spare:

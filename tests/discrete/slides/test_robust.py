@@ -345,6 +345,38 @@ def test_no_grasp_or_sample_of_a_plan_breaks_the_hand_constraints(sphere, object
         assert keeps(pos)
 
 
+def test_the_lifts_objective_past_its_search_budget_gets_the_compiled_fewest_lifts(
+        sphere, monkeypatch):
+    """Where the Python search of ``lifts`` runs out of its budget (forced: 2 expanded
+    grasps), the compiled search at the graph's friction answers: the same lifts as the
+    search with its budget, within the hand's constraints, counted as stopped at a budget."""
+    from regrasp.grasp.hand import Hand
+
+    g, sp, e = sphere
+    m = trimesh.creation.icosphere(subdivisions=3)
+    m.apply_scale([1.0, 0.8, 0.6])
+    hand = Hand(HAND, float(np.linalg.norm(m.extents)), m.vertices)
+    jobs, _ = answers.discrete_jobs(g, sp.points, {"queries": 10}, seed=6, constraints=hand)
+    w = sp.state_wrenches(sp.points, sp.normals)
+    cfg = {"objective": "lifts", "extra_switches": None}
+
+    def run():
+        sg = splan.SlideGraph(g, sp, e, hand=hand, two_finger=False)
+        return answers.answer_discrete(g, w, jobs, cfg, sg, constraints=hand,
+                                       points=sp.points)
+
+    full, _, _ = run()
+    plan = splan.plan
+    monkeypatch.setattr(splan, "plan", lambda *a, **k: plan(*a, **dict(k, max_expansions=2)))
+    cut, plans, _ = run()
+    assert sum(full["found"]) >= 3 and cut["found"] == full["found"]
+    assert cut["lifts"] == full["lifts"] and cut["verified"] == full["verified"]
+    assert np.allclose(np.array(cut["slide_length"], float), np.array(full["slide_length"], float))
+    assert not any(full["budget"]) and sum(cut["budget"]) >= 3  # the compiled search's
+    for pts in plans["points"]:
+        assert hand.grasps_ok(sp.points[np.array(pts)][None]).all()
+
+
 def test_bad_hand_values_name_the_key(tmp_path):
     from regrasp.grasp import hand
     from regrasp.pipeline import config

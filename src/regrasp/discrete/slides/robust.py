@@ -139,6 +139,35 @@ def robust(sg, s, g, extra_lifts=None):
     return r
 
 
+def fewest_lifts(sg, s, g):
+    """The fewest-lifts route, then the least slide cost, from grasp row ``s`` to ``g`` over
+    switches and one-finger slides at the graph's friction, by the compiled at-level search
+    (:func:`_fewest_at`): the ``lifts`` objective where its search runs out of its budget
+    (where the hand's constraints block slides and many grasps are searched). A SlidePlan
+    with ``budget`` set (two-finger slides are not its moves), None when there is none."""
+    from ...kernels import search as _search
+
+    graph = sg.graph
+    w = np.zeros(len(graph.grasps))
+    if sg.allowed is not None:
+        w[~sg.allowed] = np.inf
+    far = sg.far if sg.far is not None else np.ones((graph.n_points,) * 2, bool)
+    reg = sg.edges.region.astype(np.int64)
+    if sg.spare_finger:
+        hl = np.maximum(sg.region_lifts(int(reg[g])), 0)[reg]
+    elif reg[s] != reg[g]:
+        return None
+    else:
+        hl = np.zeros(len(w), np.int64)
+    status, nodes, edges, rounds = _fewest_at(sg, w, float(sg.sp.friction["mu"]), hl, s, g,
+                                              far)
+    if status != _search.FOUND:
+        return None
+    r = SlidePlan(True, _route_moves(sg, nodes, edges))
+    r.level, r.rounds, r.budget = None, rounds, True
+    return r
+
+
 class _AtLevel:
     """The switches and slides among the grasps whose ``w`` is at most ``level`` (all a
     search at the level may hold), renumbered: the search then reads arrays of the grasps
