@@ -1,7 +1,8 @@
 """regrasp.report.viewer: the 3D viewer page of an object (scene, payload, library).
 
-The workflow's pages of real runs, the report's links and the headless-browser test are in
-tests/test_workflow.py (they share its runs)."""
+The workflow's pages of real runs, the report's links and the headless-browser test of a
+real run's page are in tests/test_workflow.py (they share its runs); the browser test of
+the hand's planes, on a page made here, is below."""
 
 import json
 import re
@@ -157,3 +158,58 @@ def test_the_hand_s_planes_lie_on_their_planes_and_the_steps_say_their_friction(
     mu = scene_module._grasp_mu({"grasps": tmp_path / "grasps.parquet"},
                                 {0: [{"points": [0, 1, 2, 4]}, {"points": [1, 2, 3, 5]}]}, 7)
     assert mu == {(0, 1, 2, 4): 0.125, (1, 2, 3, 5): 0.375}
+
+
+@pytest.mark.slow
+def test_the_hand_s_planes_are_drawn_in_a_headless_browser(tmp_path):
+    """A page with a keep-out plane and a table, in Debian's Chromium with the network off:
+    no console errors, both planes are traces of the live figure lying on their planes,
+    and hiding them changes the canvas where they are drawn."""
+    import os
+    from pathlib import Path
+
+    chromium = Path(os.environ.get("REGRASP_CHROMIUM", "/usr/bin/chromium"))
+    assert chromium.exists(), f"{chromium} is missing: run 'make browser' (apt chromium)"
+    from PIL import Image
+    from playwright.sync_api import sync_playwright
+
+    scene = cube_scene()
+    v = scene["surfaces"][0]["vertices"]
+    hand = {"keep_out": [[1.0, 0.0, 0.0, 0.04]], "table_up": [0.0, 0.0, 1.0],
+            "table_floor": 0.01, "min_separation": 0.0}
+    scene["surfaces"] += scene_module._hand_planes(hand, v)
+    page_path = tmp_path / "cube.html"
+    page_path.write_text(viewer.page(scene, library="beside"), encoding="utf-8")
+    viewer.write_library(tmp_path)
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=str(chromium), args=[
+            "--no-sandbox", "--enable-unsafe-swiftshader", "--use-angle=swiftshader"])
+        try:
+            context = browser.new_context(offline=True, viewport={"width": 900, "height": 800})
+            page = context.new_page()
+            errors = []
+            page.on("console", lambda m: m.type == "error" and errors.append(m.text))
+            page.on("pageerror", lambda e: errors.append(str(e)))
+            page.goto(page_path.resolve().as_uri())
+            page.wait_for_selector("#viewer .gl-container canvas", timeout=60_000)
+            page.wait_for_timeout(1000)
+            traces = page.evaluate("() => document.getElementById('viewer').data.map("
+                                   "t => [t.name, t.x, t.z])")
+            drawn = {name: (np.array(x, float), np.array(z, float)) for name, x, z in traces}
+            assert np.allclose(drawn["keep-out 1"][0], 0.04)
+            assert np.allclose(drawn["table"][1], 0.01)
+            planes = [i for i, t in enumerate(traces) if t[0] in ("keep-out 1", "table")]
+
+            def shot(name):
+                path = tmp_path / f"{name}.png"
+                page.locator("#viewer").screenshot(path=str(path))
+                return np.asarray(Image.open(path).convert("RGB"), dtype=np.int16)
+
+            with_planes = shot("planes")
+            page.evaluate(f"() => Plotly.restyle('viewer', {{visible: false}}, {planes})")
+            page.wait_for_timeout(1000)
+            without = shot("bare")
+            assert (np.abs(with_planes - without).sum(axis=2) > 30).mean() > 0.01
+            assert errors == [], errors
+        finally:
+            browser.close()
