@@ -98,6 +98,11 @@ continuous:
   # at most this many facets (C(40, 4) = 91,390 tuples); an object with more
   # uses its largest ones (stats facet_note says how many, facet_size_share of the area)
   max_facets: 40
+  # the facets: "surface", convex patches of the decimated mesh whose normals stay within
+  # max_deviation_deg, the cones narrowed by the largest deviation among those used (plans
+  # hold on the real surface); "coarse", the coarse model's facets (no narrowing)
+  elements: surface
+  max_deviation_deg: 10
   # 2D: sub-cone choices tried per tuple; convex pieces kept per tuple (at least:
   # objects with few tuples keep up to 16)
   max_choices: 4

@@ -233,6 +233,10 @@ def test_summary_has_one_row_per_object_matching_the_tables(plain):
         assert fs["facet_transfers"] == sum(q["transfers"] is True for q in fq)
         if name in ("box", POLYGON):
             assert all(q["transfers"] for q in fq if q["found"]), name
+        if name != POLYGON:  # elements of the surface, cones narrowed by their deviation
+            assert fs["facet_method"] == "surface" and 0 <= fs["facet_narrowing_deg"] <= 20
+            assert 0 < fs["facet_surface_share"] <= 1
+            assert fs["facet_transfers"] >= 0.9 * fs["facet_found"], name
         assert fs["facet_unverified"] == sum(q["verified"] is False for q in fq) == 0
         if name == POLYGON:
             assert r["status"] == "ok" and r["kind"] == "polygon" and r["n_grasps"] is None

@@ -57,7 +57,9 @@ rule segment:
         status=f"{RESULTS}/objects/{{name}}/segment.json",
     params:
         segment={**config["segment"], "seed": config["seed"],
-                 "max_facets": config["continuous"]["max_facets"]},
+                 "max_facets": config["continuous"]["max_facets"],
+                 "elements": config["continuous"]["elements"],
+                 "max_deviation_deg": config["continuous"]["max_deviation_deg"]},
     # CoACD and the continuous graph are an object's longest single-thread chain: started
     # first, the discrete chains fill the cores around them
     priority: 2

@@ -124,7 +124,7 @@ TILTS_3D = ((0.6, 0.4),)
 
 
 def cone_options(el, mu, cone_edges=constants.CONE_EDGES, margin=constants.MARGIN,
-                 shrink=SHRINK, sides=PYRAMID_SIDES, balance="pyramid"):
+                 shrink=SHRINK, sides=PYRAMID_SIDES, balance="pyramid", narrow=0.0):
     """The sub-cones of :func:`tuple_cones` for every element.
 
     The whole cone has half-angle ``alpha = atan(shrink * mu_eff * cos(pi /
@@ -139,6 +139,14 @@ def cone_options(el, mu, cone_edges=constants.CONE_EDGES, margin=constants.MARGI
     test's pyramid shrunk (:func:`_balance_pyramid`), or ``"circle"``, the
     whole sub-cone's inscribed pyramid (the representation before; for
     benchmarks).
+
+    ``narrow`` (radians) narrows every sub-cone: the whole cone's half-angle is ``alpha -
+    narrow``, and the balance cone is its inscribed pyramid (a circle: the exact
+    pyramid's orientation depends on the normal). A force that lies in a cone so narrowed
+    about the element's normal lies in the exact test's pyramid about any normal within
+    ``narrow`` of it (the circle of half-angle ``alpha`` about that normal is inside its
+    pyramid): the elements of a real surface whose normals deviate up to ``narrow``
+    (docs/design.md §7).
     """
     if balance not in ("pyramid", "circle"):
         raise ValueError(f"balance must be 'pyramid' or 'circle', got {balance!r}")
@@ -152,6 +160,12 @@ def cone_options(el, mu, cone_edges=constants.CONE_EDGES, margin=constants.MARGI
         tilts = TILTS_2D
     else:
         alpha = math.atan(shrink * mu_eff * math.cos(math.pi / int(cone_edges)))
+        if narrow > 0:
+            alpha -= float(narrow)
+            balance = "circle"
+            if alpha <= 0.0:
+                raise ValueError(f"cones narrowed by {math.degrees(narrow):.1f} degrees "
+                                 f"leave none at friction {mu}")
         u, v = el.basis[:, :, 0], el.basis[:, :, 1]
         tangents = [u, v, -u, -v]
         tilts = TILTS_3D

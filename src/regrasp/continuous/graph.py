@@ -187,7 +187,7 @@ def _components(n, a, b):
 def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=constants.MARGIN,
                 shrink=SHRINK, max_choices=4, max_pieces=2, reference=False, max_tuples=None,
                 fit_samples=None, seed=0, balance="pyramid", sides=None, fixed=None,
-                adapt=True):
+                adapt=True, narrow=0.0):
     """Pieces, nodes, edges and components of an object's continuous graph.
 
     Parameters
@@ -220,6 +220,9 @@ def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=con
         True were the representation before, kept for benchmarks.
     adapt : bool
         Raise the effort per tuple of objects with few tuples.
+    narrow : float
+        Radians every sub-cone is narrowed by (3D; :func:`.cones.cone_options`): the
+        pieces then hold with each normal anywhere within ``narrow`` of its element's.
 
     Returns
     -------
@@ -231,7 +234,7 @@ def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=con
     unsolved0 = lp.unsolved
     tuples = _tuples(el, max_tuples)
     cones = cone_options(el, mu, cone_edges, margin, shrink,
-                         PYRAMID_SIDES if sides is None else int(sides), balance)
+                         PYRAMID_SIDES if sides is None else int(sides), balance, narrow)
     fit_samples = 0 if el.dim == 2 else FIT_SAMPLES if fit_samples is None else fit_samples
     if adapt:
         fit_samples, max_pieces = effort(len(tuples), fit_samples, max_pieces)

@@ -38,7 +38,7 @@ def plan_grasps(steps):
     ts = np.linspace(0.0, 1.0, SLIDE_SAMPLES + 2)[1:-1]
     for step in steps:
         action, pos = step[0], np.asarray(step[1], dtype=np.float64)
-        wrap = (lambda x: x) if len(step) < 3 else (lambda x, n=np.asarray(step[2]): (x, n))
+        wrap = (lambda x: x) if len(step) < 3 else (lambda x, extra=tuple(step[2:]): (x, *extra))
         if action == "slide" and before is not None and before.shape == pos.shape:
             out += [wrap((1 - t) * before + t * pos) for t in ts]
         out.append(wrap(pos))
@@ -46,13 +46,14 @@ def plan_grasps(steps):
     return out
 
 
-def to_surface(vertices, faces, points, facing=None):
+def to_surface(vertices, faces, points, facing=None, on=None):
     """The closest point of a triangle mesh to each point, and the inward unit normal of
     its face there.
 
     With ``facing`` (an inward unit normal for each point, the finger's facet's), only
     faces whose inward normal is within 90 degrees of it count: the closest point on the
-    finger's side of the object.
+    finger's side of the object. With ``on = (element of each point, faces of each
+    element)``, only its element's faces count (elements of the surface itself).
 
     The mesh is moved to a frame of unit size first (trimesh's closest points have
     absolute tolerances). Normals come from the triangle's corners (outward winding, so
@@ -71,7 +72,11 @@ def to_surface(vertices, faces, points, facing=None):
     y = (np.asarray(points, dtype=np.float64).reshape(-1, 3) - lo) / size
     cross = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
     inward = -cross / np.linalg.norm(cross, axis=1)[:, None]
-    if facing is None:
+    if on is not None:  # each point on its element's own faces
+        label = np.asarray(on[0], dtype=np.int64).ravel()
+        groups = [(np.asarray(on[1][e], dtype=np.int64), np.flatnonzero(label == e))
+                  for e in np.unique(label)]
+    elif facing is None:
         groups = [(np.arange(len(f)), np.arange(len(y)))]
     else:  # one sub-mesh per facing direction (a finger's facet)
         facing = np.asarray(facing, dtype=np.float64).reshape(-1, 3)
@@ -87,7 +92,7 @@ def to_surface(vertices, faces, points, facing=None):
     return closest * size + lo, inward[face], distance * size, face
 
 
-def transfer(vertices, faces, plans, mu, cone_edges, margin, center, radius):
+def transfer(vertices, faces, plans, mu, cone_edges, margin, center, radius, on=None):
     """Check facet plans on the real surface.
 
     Parameters
@@ -100,6 +105,9 @@ def transfer(vertices, faces, plans, mu, cone_edges, margin, center, radius):
         side of the object (:func:`to_surface`).
     mu, cone_edges, margin, center, radius
         The friction pyramid and the wrench frame of the plans' own checks.
+    on : list of (f_i,) int or None
+        Each facet's mesh faces (elements of the surface): the steps then carry each
+        finger's facet id last, and a finger lands on its facet's own faces.
 
     Returns
     -------
@@ -121,7 +129,8 @@ def transfer(vertices, faces, plans, mu, cone_edges, margin, center, radius):
     k = (flat[0][0] if oriented else flat[0]).shape[0]
     points, normals, dist, _ = to_surface(
         vertices, faces, np.concatenate([g[0] if oriented else g for g in flat]),
-        np.concatenate([g[1] for g in flat]) if oriented else None)
+        np.concatenate([g[1] for g in flat]) if oriented else None,
+        None if on is None else (np.concatenate([g[2] for g in flat]), on))
     w = contact.primitive_wrenches(points, normals, mu=mu, edges=cone_edges, margin=margin,
                                    center=center, radius=radius)
     start = closure.WarmStart()  # a plan's grasps differ little from one to the next

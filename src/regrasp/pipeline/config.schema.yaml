@@ -227,6 +227,15 @@ properties:
         minimum: 3
         maximum: 200
         default: 40
+      elements:
+        type: string
+        enum: [surface, coarse]
+        default: surface
+      max_deviation_deg:
+        type: number
+        exclusiveMinimum: 0
+        maximum: 20
+        default: 10
       max_choices:
         type: integer
         minimum: 1

@@ -12,7 +12,7 @@ as pure functions, one module a concept:
 - :mod:`~regrasp.geometry.mesh.decimation`  :func:`decimate` to a face count, keeping it closed;
 - :mod:`~regrasp.geometry.mesh.parts`       :func:`convex_parts` (CoACD) and :func:`part_of_faces`;
 - :mod:`~regrasp.geometry.mesh.facets`      :func:`planar_facets` (convex planar facets,
-  :class:`PlanarFacets`);
+  :class:`PlanarFacets`) and :func:`surface_facets` (elements over patches of the surface);
 - :mod:`~regrasp.geometry.mesh.coarse`      :func:`coarse_model` (a closed polyhedron of few facets
   within an error bound, its facets labelling the faces of the surface) and
   :func:`coarse_error` (two-sided Hausdorff distance, a fraction of the diagonal);
@@ -39,7 +39,7 @@ from ...errors import ObjectError
 from .coarse import (COARSE_ERROR, COARSE_MAX_FACETS, FACET_FACES, CoarseNote, coarse_error,
                      coarse_model, face_deviation, facet_bounds)
 from .decimation import decimate
-from .facets import PlanarFacets, planar_facets
+from .facets import PlanarFacets, planar_facets, surface_facets
 from .load import LoadedObject, load_object
 from .parts import convex_parts, part_of_faces
 from .sample import sample_contacts
@@ -47,5 +47,6 @@ from .sample import sample_contacts
 __all__ = [
     "COARSE_ERROR", "COARSE_MAX_FACETS", "CoarseNote", "FACET_FACES", "LoadedObject",
     "ObjectError", "PlanarFacets", "coarse_error", "coarse_model", "convex_parts", "decimate",
-    "face_deviation", "facet_bounds", "load_object", "part_of_faces", "planar_facets", "sample_contacts",
+    "face_deviation", "facet_bounds", "load_object", "part_of_faces", "planar_facets",
+    "sample_contacts", "surface_facets",
 ]

@@ -16,6 +16,11 @@ import numpy as np
 FACET_ANGLE_TOL_DEG = 1.0
 FACET_PLANE_RTOL = 1e-4
 FACET_CONVEX_RTOL = 1e-6
+#: Facets of the surface itself (:func:`surface_facets`): plane distance tolerance (a
+#: fraction of the diagonal) and relative area slack of the convexity test, by measurement
+#: on the bundled scans (docs/design.md §7).
+SURFACE_PLANE_RTOL = 0.02
+SURFACE_CONVEX_RTOL = 0.1
 
 
 @dataclass(frozen=True, eq=False)
@@ -70,7 +75,7 @@ class _Faces:
 
 
 def planar_facets(mesh, angle_tol_deg=FACET_ANGLE_TOL_DEG, plane_rtol=FACET_PLANE_RTOL,
-                  min_area_frac=0.0):
+                  min_area_frac=0.0, convex_rtol=FACET_CONVEX_RTOL):
     """Groups of coplanar adjacent triangles, split into convex planar facets.
 
     Planar regions grow from the largest face not yet in a region, across
@@ -94,6 +99,9 @@ def planar_facets(mesh, angle_tol_deg=FACET_ANGLE_TOL_DEG, plane_rtol=FACET_PLAN
     min_area_frac : float
         Facets with less than this fraction of the surface area are dropped
         (their faces get -1 in ``face_facet``).
+    convex_rtol : float
+        A piece counts as convex while its triangles' area is within this share of their
+        convex hull's (a curved surface's projected triangles are never exactly convex).
 
     Returns
     -------
@@ -117,7 +125,7 @@ def planar_facets(mesh, angle_tol_deg=FACET_ANGLE_TOL_DEG, plane_rtol=FACET_PLAN
     found = []  # (inward normal, polygon, area, faces, region) of every facet
     for r, members in enumerate(regions):
         found += [facet + (r,) for facet in
-                  _region_facets(members, data, start, nbr, label, min_area)]
+                  _region_facets(members, data, start, nbr, label, min_area, convex_rtol)]
     face_facet = np.full(n_faces, -1, dtype=np.int64)
     for k, facet in enumerate(found):
         face_facet[facet[3]] = k
@@ -126,6 +134,17 @@ def planar_facets(mesh, angle_tol_deg=FACET_ANGLE_TOL_DEG, plane_rtol=FACET_PLAN
         polygons=[f[1] for f in found], areas=np.array([f[2] for f in found], dtype=np.float64),
         faces=[f[3] for f in found], region=np.array([f[4] for f in found], dtype=np.int64),
         face_facet=face_facet)
+
+
+def surface_facets(mesh, max_deviation_deg):
+    """Convex planar elements over patches of the (decimated) surface itself, for the
+    continuous graph: regions of faces whose normals are within ``max_deviation_deg`` of
+    their seed's (:func:`planar_facets` with :data:`SURFACE_PLANE_RTOL` and
+    :data:`SURFACE_CONVEX_RTOL`), each with its polygon on the patch's mean plane. The
+    bounds of each (:func:`regrasp.geometry.mesh.coarse.facet_bounds`) are what the
+    graph's cones are narrowed by."""
+    return planar_facets(mesh, angle_tol_deg=max_deviation_deg, plane_rtol=SURFACE_PLANE_RTOL,
+                         convex_rtol=SURFACE_CONVEX_RTOL)
 
 
 def _face_neighbours(mesh, mask_edges=None):
@@ -184,7 +203,8 @@ def _planar_regions(mesh, data, angle_tol_deg, plane_rtol):
     return label, regions, start, nbr
 
 
-def _region_facets(members, data, start, nbr, label, min_area):
+def _region_facets(members, data, start, nbr, label, min_area,
+                   convex_rtol=FACET_CONVEX_RTOL):
     """The convex facets of one planar region of at least ``min_area``.
 
     Returns a list of ``(inward normal, polygon, area, faces)``.
@@ -208,7 +228,7 @@ def _region_facets(members, data, start, nbr, label, min_area):
         # the triangles ``local`` make a convex polygon: their area is their hull's
         pts = tri2[local].reshape(-1, 2)
         s = a2[local].sum()
-        return abs(_hull_area(pts) - s) <= FACET_CONVEX_RTOL * s
+        return abs(_hull_area(pts) - s) <= convex_rtol * s
 
     if convex(np.arange(len(members))):
         pieces = [np.arange(len(members))]

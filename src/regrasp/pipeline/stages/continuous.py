@@ -27,6 +27,18 @@ def _elements(in_facets, status, vertices=None):
                                      else np.asarray(centre, dtype=np.float64))
 
 
+def _bounds(in_facets):
+    """Each facet's bounds and faces of the ``facets`` table: ``(max_angle_deg, faces)``,
+    None for a table without them (a polygon's)."""
+    if in_facets is None:
+        return None
+    t = tables.read_parquet(in_facets).to_pydict()
+    if "max_angle_deg" not in t:
+        return None
+    return (np.asarray(t["max_angle_deg"], dtype=np.float64),
+            [np.asarray(f, dtype=np.int64) for f in t["faces"]])
+
+
 def _largest(el, max_facets):
     """At most ``max_facets`` elements, the largest: (elements, ids, share, note)."""
     total = len(el)
@@ -39,14 +51,23 @@ def _largest(el, max_facets):
     return el, ids, share, note
 
 
-def _build(el, params, friction, seed):
-    """The graph and its coverage; a false claim or a failing witness is a bug (RuntimeError)."""
+def _build(el, params, friction, seed, narrow=0.0):
+    """The graph and its coverage; a false claim or a failing witness is a bug (RuntimeError).
+    ``narrow``: degrees the cones are narrowed by (the elements' largest deviation)."""
     from ... import continuous
 
-    g = continuous.build_graph(el, mu=friction["mu"], cone_edges=friction["cone_edges"],
-                               margin=friction["margin"], max_choices=params["max_choices"],
-                               max_pieces=params["max_pieces"],
-                               fit_samples=params["fit_samples"], seed=seed)
+    try:
+        g = continuous.build_graph(el, mu=friction["mu"], cone_edges=friction["cone_edges"],
+                                   margin=friction["margin"],
+                                   max_choices=params["max_choices"],
+                                   max_pieces=params["max_pieces"],
+                                   fit_samples=params["fit_samples"], seed=seed,
+                                   narrow=np.radians(narrow))
+    except ValueError as e:
+        if narrow <= 0:
+            raise
+        raise Rejected(f"{e} (continuous.max_deviation_deg="
+                       f"{params.get('max_deviation_deg')})") from None
     cov = continuous.coverage(g, samples=params["coverage_samples"], seed=seed)
     if cov["false_claims"]:
         raise RuntimeError(f"{cov['false_claims']} grasps claimed by the sets fail the "
@@ -90,12 +111,13 @@ def _stats(g, cov, used, queries):
                 facet_transfers=held, facet_transfer_share=held / tried if tried else None)
 
 
-def _transfer(q, pl, el, ids, friction, in_mesh, planar):
+def _transfer(q, pl, el, ids, friction, in_mesh, planar, faces=None):
     """Each found plan on the real surface (``transfers``, ``transfer_depth`` columns of
     ``q``, in place): its grasps with every finger moved to the closest point of the mesh
     ``in_mesh`` on its facet's side (:mod:`regrasp.continuous.transfer`; the normals of the elements
-    ``el``, facets ``ids``). A polygon's edges are the object itself: its plans transfer
-    as they are."""
+    ``el``, facets ``ids``), or with ``faces`` (each facet's mesh faces: elements of the
+    surface) to the closest point of its facet's own faces. A polygon's edges are the
+    object itself: its plans transfer as they are."""
     from ...continuous import transfer
 
     normals = None
@@ -108,10 +130,10 @@ def _transfer(q, pl, el, ids, friction, in_mesh, planar):
         pos = np.asarray(pl["positions"][row], dtype=np.float64).reshape(len(ids), -1)
         steps.setdefault(pl["query"][row], []).append(
             (pl["step"][row], pl["action"][row], pos,
-             None if normals is None else normals[ids], pl["depth"][row]))
+             None if normals is None else normals[ids], pl["depth"][row], ids))
     found = [i for i, f in enumerate(q["found"]) if f and q["query"][i] in steps]
-    plans = [[(a, x) if n is None else (a, x, n)
-              for _, a, x, n, _ in sorted(steps[q["query"][i]], key=lambda t: t[0])]
+    plans = [[(a, x) if n is None else (a, x, n) if faces is None else (a, x, n, e)
+              for _, a, x, n, _, e in sorted(steps[q["query"][i]], key=lambda t: t[0])]
              for i in found]
     q["transfers"] = [None] * len(q["query"])
     q["transfer_depth"] = [None] * len(q["query"])
@@ -119,16 +141,30 @@ def _transfer(q, pl, el, ids, friction, in_mesh, planar):
         return
     if planar:
         ok = [True] * len(found)
-        depth = [min(d for *_, d in steps[q["query"][i]]) for i in found]
+        depth = [min(t[4] for t in steps[q["query"][i]]) for i in found]
     else:
         from ..io.artifacts import read_mesh_arrays
 
         v, f = read_mesh_arrays(in_mesh)
         ok, depth, _ = transfer.transfer(v, f, plans, friction["mu"], friction["cone_edges"],
-                                         friction["margin"], el.center, el.radius)
+                                         friction["margin"], el.center, el.radius, faces)
     for j, i in enumerate(found):
         q["transfers"][i] = bool(ok[j])
         q["transfer_depth"][i] = float(depth[j])
+
+
+def _surface_share(in_mesh, bounds, ids):
+    """The share of the mesh's area under the graph's elements (None: not elements of the
+    surface)."""
+    if bounds is None or in_mesh is None:
+        return None
+    from ..io.artifacts import read_mesh_arrays
+
+    v, f = read_mesh_arrays(in_mesh)
+    area = 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]),
+                                axis=1)
+    under = np.unique(np.concatenate([bounds[1][i] for i in ids] or [np.zeros(0, np.int64)]))
+    return float(area[under].sum() / area.sum()) if area.sum() > 0 else None
 
 
 def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_queries=None,
@@ -170,8 +206,12 @@ def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_qu
         # with more than max_facets, the largest ones are the graph's elements
         # (fingers on the others are not planned: a smaller graph, still exact)
         el, ids, share, note = _largest(el, params["max_facets"])
+        bounds = _bounds(in_facets) if status.get("facet_method") == "surface" else None
+        # elements of the surface: cones narrowed by the largest deviation among them, and
+        # each finger lands on its element's own faces
+        narrow = float(bounds[0][ids].max()) if bounds is not None else 0.0
         t1 = time.perf_counter()
-        g, cov = _build(el, params, friction, seed)
+        g, cov = _build(el, params, friction, seed, narrow)
         t2 = time.perf_counter()
         pos = answers.node_positions(g)
         nodes, edges = tables.facet_graph_tables(g, ids, pos)
@@ -185,7 +225,8 @@ def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_qu
         q, pl = answers.answer_continuous(g, jobs, ids, hand)
         times = q.pop("seconds")
         t3 = time.perf_counter()
-        _transfer(q, pl, el, ids, friction, in_mesh, v is not None)
+        _transfer(q, pl, el, ids, friction, in_mesh, v is not None,
+                  None if bounds is None else bounds[1])
         t_transfer = time.perf_counter() - t3
         tables.write_table(tables.table("facet_queries", q),
                            outs["facet_queries"], params=meta)
@@ -201,7 +242,11 @@ def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_qu
         coarse = (("polygon", 0.0) if v is not None else
                   (status.get("coarse_method"), status.get("coarse_error")))
         st = dict(_stats(g, cov, (len(el), total, share, note), q), coarse_method=coarse[0],
-                  coarse_error=coarse[1], facet_user_query_error=user_note)
+                  coarse_error=coarse[1], facet_user_query_error=user_note,
+                  facet_method="polygon" if v is not None else status.get("facet_method",
+                                                                          "coarse"),
+                  facet_narrowing_deg=narrow,
+                  facet_surface_share=_surface_share(in_mesh, bounds, ids))
         tables.write_table(tables.one_row("facet_stats", st), outs["facet_stats"], params=meta)
         gs = g.stats
         tables.write_timings(outs.get("timings"), "continuous", [

@@ -54,6 +54,9 @@ def run(in_mesh, in_json, params, out_parts, out_labels, out_facets, out_coarse,
             min_area_frac=params["facet_min_area"], seed=params["seed"])
         # the report's coarse model panel: where the model parts from the surface
         deviation = mesh.face_deviation(unit, coarse)
+        if params.get("elements", "coarse") == "surface":
+            # the continuous graph's elements: patches of the surface itself
+            facets = mesh.surface_facets(unit, params["max_deviation_deg"])
         # how far the surface under each facet departs from it (normals, distance)
         angle, dist, under = mesh.facet_bounds(unit, facets)
         t2 = time.perf_counter()
@@ -69,6 +72,7 @@ def run(in_mesh, in_json, params, out_parts, out_labels, out_facets, out_coarse,
             (angle, dist * size, under)), out_facets, params=params)
         return dict(status, parts=len(parts), facets=len(facets), coarse_faces=len(coarse.faces),
                     coarse_method=chosen.method, coarse_error=chosen.error,
+                    facet_method=params.get("elements", "coarse"),
                     coarse_tried=[list(t) for t in chosen.tried],
                     part_volumes=[float(p.volume) for p in parts], coacd_seconds=t1 - t0,
                     facet_seconds=t2 - t1, seconds=time.perf_counter() - t0)
