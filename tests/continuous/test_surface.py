@@ -34,17 +34,27 @@ def flat_capsule():
     return c
 
 
-SHAPES = {"rounded box": rounded_box, "bumpy sphere": bumpy_sphere, "flat capsule": flat_capsule}
+def dome():
+    """A half ellipsoid on a flat base: a facet of no deviation beside curved ones."""
+    s = trimesh.creation.icosphere(subdivisions=3)
+    v = s.vertices * [1.0, 0.8, 0.7]
+    v[:, 2] = np.maximum(v[:, 2], -0.3)  # the base: every vertex below pressed onto it
+    return trimesh.Trimesh(v, s.faces, process=True)
+
+
+SHAPES = {"rounded box": rounded_box, "bumpy sphere": bumpy_sphere, "flat capsule": flat_capsule,
+          "dome": dome}
 
 
 def surface_graph(m, count, narrowed=True, deviation=10.0):
-    """The graph over the ``count`` largest surface elements of mesh ``m``, the cones
-    narrowed by their largest deviation (or not), and those elements' faces."""
+    """The graph over the ``count`` largest surface elements of mesh ``m``, each cone
+    narrowed by its element's deviation (or not), the narrowing (degrees, per element) and
+    those elements' faces."""
     fac = gmesh.surface_facets(m, deviation)
     angle, _, faces = gmesh.facet_bounds(m, fac)
     el = continuous.facet_elements(fac.normals, fac.polygons, center=m.vertices.mean(axis=0))
     el, ids, _ = el.largest(count)
-    narrow = float(angle[ids].max()) if narrowed else 0.0
+    narrow = angle[ids] if narrowed else np.zeros(len(ids))
     g = continuous.build_graph(el, **FRICTION, narrow=np.radians(narrow), seed=0)
     return g, narrow, [faces[i] for i in ids]
 
@@ -101,13 +111,37 @@ def test_every_face_under_a_surface_element_is_within_its_bounds():
             assert d.max() <= dist[f] * (1 + 1e-9) + 1e-12
 
 
+def test_each_element_s_balance_cone_lies_in_the_exact_pyramid_of_every_normal_it_allows():
+    """The construction itself: every extreme ray of element e's narrowed balance cone lies
+    in the exact test's pyramid about every normal at e's narrowing from e's normal (200
+    random ones an element), for narrowings that differ from element to element."""
+    m = dome()
+    g, narrow, _ = surface_graph(m, 10)
+    assert narrow.max() - narrow.min() > 5  # a flat base beside curved elements
+    rays = g.cones.balance_rays
+    el = g.elements
+    rng = np.random.default_rng(4)
+    for e in range(len(el)):
+        n = np.repeat(el.normal[e][None], 200, axis=0)
+        e1, e2 = contact.tangent_basis(n)
+        phi = rng.uniform(0, 2 * np.pi, (200, 1))
+        t = np.radians(narrow[e])
+        turned = np.cos(t) * n + np.sin(t) * (np.cos(phi) * e1 + np.sin(phi) * e2)
+        edges = contact.cone_edges(turned, FRICTION["mu"], FRICTION["cone_edges"],
+                                   FRICTION["margin"])
+        h = np.cross(edges, np.roll(edges, -1, axis=1))  # the pyramid's facets
+        h *= np.sign(np.einsum("pkd,pd->pk", h, turned))[:, :, None]
+        r = rays[e] / np.linalg.norm(rays[e], axis=1, keepdims=True)
+        assert (np.einsum("pkd,rd->prk", h, r) >= -1e-12).all(), e
+
+
 @pytest.mark.parametrize("name", sorted(SHAPES))
 def test_narrowed_pieces_hold_with_any_normal_within_the_narrowing(name):
     """Every grasp a narrowed piece holds stays force closure (HiGHS) with each finger's
-    normal turned to anywhere at exactly the narrowing from its element's."""
+    normal turned to anywhere at exactly its element's narrowing from its element's."""
     m = SHAPES[name]()
     g, narrow, _ = surface_graph(m, 10)
-    assert narrow > 0
+    assert narrow.max() > 0
     elements, u = contained_grasps(g, 4000, seed=1)
     assert len(elements) >= 100
     el = g.elements
@@ -115,7 +149,7 @@ def test_narrowed_pieces_hold_with_any_normal_within_the_narrowing(name):
     n = el.normal[elements].reshape(-1, 3)
     e1, e2 = contact.tangent_basis(n)
     phi = rng.uniform(0, 2 * np.pi, len(n))[:, None]
-    t = np.radians(narrow)
+    t = np.radians(narrow[elements].reshape(-1, 1))
     turned = np.cos(t) * n + np.sin(t) * (np.cos(phi) * e1 + np.sin(phi) * e2)
     w = contact.primitive_wrenches(el.world(elements, u).reshape(-1, 3), turned,
                                    mu=FRICTION["mu"], edges=FRICTION["cone_edges"],

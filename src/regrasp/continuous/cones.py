@@ -140,13 +140,15 @@ def cone_options(el, mu, cone_edges=constants.CONE_EDGES, margin=constants.MARGI
     whole sub-cone's inscribed pyramid (the representation before; for
     benchmarks).
 
-    ``narrow`` (radians) narrows every sub-cone: the whole cone's half-angle is ``alpha -
-    narrow``, and the balance cone is its inscribed pyramid (a circle: the exact
-    pyramid's orientation depends on the normal). A force that lies in a cone so narrowed
+    ``narrow`` (radians, one for all elements or one each; 3D) narrows the cones: the
+    balance cone of element ``e`` is the inscribed pyramid of the circle of half-angle
+    ``alpha - narrow[e]`` (a circle: the exact pyramid's orientation depends on the normal),
+    and the options are those of ``alpha - max(narrow)``. A force in a cone so narrowed
     about the element's normal lies in the exact test's pyramid about any normal within
-    ``narrow`` of it (the circle of half-angle ``alpha`` about that normal is inside its
-    pyramid): the elements of a real surface whose normals deviate up to ``narrow``
-    (docs/design.md §7).
+    ``narrow[e]`` of it (the circle of half-angle ``alpha`` about that normal is inside its
+    pyramid): elements of a real surface whose normals deviate up to ``narrow[e]``
+    (docs/design.md §7). ``balance_alpha`` is then the widest balance cone's half-angle
+    (what the tuple screens need: a wider cone rejects fewer tuples).
     """
     if balance not in ("pyramid", "circle"):
         raise ValueError(f"balance must be 'pyramid' or 'circle', got {balance!r}")
@@ -159,13 +161,15 @@ def cone_options(el, mu, cone_edges=constants.CONE_EDGES, margin=constants.MARGI
         tangents.append(-tangents[0])
         tilts = TILTS_2D
     else:
-        alpha = math.atan(shrink * mu_eff * math.cos(math.pi / int(cone_edges)))
-        if narrow > 0:
-            alpha -= float(narrow)
+        whole = math.atan(shrink * mu_eff * math.cos(math.pi / int(cone_edges)))
+        narrow = np.broadcast_to(np.asarray(narrow, dtype=np.float64), (E,))
+        alpha = wide = whole
+        if E and narrow.max() > 0:
             balance = "circle"
-            if alpha <= 0.0:
-                raise ValueError(f"cones narrowed by {math.degrees(narrow):.1f} degrees "
-                                 f"leave none at friction {mu}")
+            if whole - narrow.max() <= 0.0:
+                raise ValueError(f"cones narrowed by {math.degrees(narrow.max()):.1f} "
+                                 f"degrees leave none at friction {mu}")
+            alpha, wide = whole - float(narrow.max()), whole - float(narrow.min())
         u, v = el.basis[:, :, 0], el.basis[:, :, 1]
         tangents = [u, v, -u, -v]
         tilts = TILTS_3D
@@ -197,21 +201,30 @@ def cone_options(el, mu, cone_edges=constants.CONE_EDGES, margin=constants.MARGI
         # the exact 2D cone shrunk is option 0 already
         return Cones(axis, theta, rows, contains, alpha, rows[:, 0].copy(), alpha)
     rows = np.zeros((E, O, sides, 3))
-    phi = 2 * np.pi * np.arange(sides) / sides
     for o in range(O):
-        a = axis[:, o]
-        e1, e2 = contact.tangent_basis(a)
-        tan = math.tan(theta[o])
-        g = a[:, None, :] + tan * (np.cos(phi)[None, :, None] * e1[:, None, :]
-                                   + np.sin(phi)[None, :, None] * e2[:, None, :])
-        h = np.cross(g, np.roll(g, -1, axis=1))
-        h *= np.sign(np.einsum("ekd,ed->ek", h, a))[:, :, None]
-        rows[:, o] = h / np.linalg.norm(h, axis=2, keepdims=True)
+        rows[:, o] = _circle_pyramid(axis[:, o], np.full(E, theta[o]), sides)
     if balance == "circle":
-        return Cones(axis, theta, rows, contains, alpha, rows[:, 0].copy(), alpha)
+        if wide == alpha:
+            return Cones(axis, theta, rows, contains, alpha, rows[:, 0].copy(), alpha)
+        # each element's own narrowed cone
+        own = _circle_pyramid(n, whole - narrow, sides)
+        return Cones(axis, theta, rows, contains, alpha, own, wide)
     mu_b = shrink * mu_eff
     return Cones(axis, theta, rows, contains, alpha,
                  _balance_pyramid(n, mu_b, int(cone_edges), sides), math.atan(mu_b))
+
+
+def _circle_pyramid(a, theta, sides):
+    """Facet rows (E, sides, 3) of the ``sides``-sided pyramid inscribed in the circular
+    cone of half-angle ``theta (E,)`` about each unit axis ``a (E, 3)``."""
+    phi = 2 * np.pi * np.arange(sides) / sides
+    e1, e2 = contact.tangent_basis(a)
+    tan = np.tan(np.asarray(theta, dtype=np.float64))[:, None, None]
+    g = a[:, None, :] + tan * (np.cos(phi)[None, :, None] * e1[:, None, :]
+                               + np.sin(phi)[None, :, None] * e2[:, None, :])
+    h = np.cross(g, np.roll(g, -1, axis=1))
+    h *= np.sign(np.einsum("ekd,ed->ek", h, a))[:, :, None]
+    return h / np.linalg.norm(h, axis=2, keepdims=True)
 
 
 def _balance_pyramid(n, mu_b, edges, sides):

@@ -220,9 +220,10 @@ def build_graph(el, mu=constants.MU, cone_edges=constants.CONE_EDGES, margin=con
         True were the representation before, kept for benchmarks.
     adapt : bool
         Raise the effort per tuple of objects with few tuples.
-    narrow : float
-        Radians every sub-cone is narrowed by (3D; :func:`.cones.cone_options`): the
-        pieces then hold with each normal anywhere within ``narrow`` of its element's.
+    narrow : float or (E,) float
+        Radians the cones are narrowed by, one for all elements or one each (3D;
+        :func:`.cones.cone_options`): the pieces then hold with each finger's normal
+        anywhere within its element's ``narrow`` of the element's normal.
 
     Returns
     -------

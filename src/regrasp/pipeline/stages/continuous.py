@@ -53,7 +53,7 @@ def _largest(el, max_facets):
 
 def _build(el, params, friction, seed, narrow=0.0):
     """The graph and its coverage; a false claim or a failing witness is a bug (RuntimeError).
-    ``narrow``: degrees the cones are narrowed by (the elements' largest deviation)."""
+    ``narrow``: degrees each element's cone is narrowed by (its deviation)."""
     from ... import continuous
 
     try:
@@ -64,7 +64,7 @@ def _build(el, params, friction, seed, narrow=0.0):
                                    fit_samples=params["fit_samples"], seed=seed,
                                    narrow=np.radians(narrow))
     except ValueError as e:
-        if narrow <= 0:
+        if not np.any(np.asarray(narrow) > 0):
             raise
         raise Rejected(f"{e} (continuous.max_deviation_deg="
                        f"{params.get('max_deviation_deg')})") from None
@@ -207,9 +207,9 @@ def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_qu
         # (fingers on the others are not planned: a smaller graph, still exact)
         el, ids, share, note = _largest(el, params["max_facets"])
         bounds = _bounds(in_facets) if status.get("facet_method") == "surface" else None
-        # elements of the surface: cones narrowed by the largest deviation among them, and
-        # each finger lands on its element's own faces
-        narrow = float(bounds[0][ids].max()) if bounds is not None else 0.0
+        # elements of the surface: each one's cone narrowed by its deviation, and each
+        # finger lands on its element's own faces
+        narrow = bounds[0][ids] if bounds is not None else np.zeros(len(el))
         t1 = time.perf_counter()
         g, cov = _build(el, params, friction, seed, narrow)
         t2 = time.perf_counter()
@@ -245,7 +245,7 @@ def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_qu
                   coarse_error=coarse[1], facet_user_query_error=user_note,
                   facet_method="polygon" if v is not None else status.get("facet_method",
                                                                           "coarse"),
-                  facet_narrowing_deg=narrow,
+                  facet_narrowing_deg=float(np.max(narrow, initial=0.0)),
                   facet_surface_share=_surface_share(in_mesh, bounds, ids))
         tables.write_table(tables.one_row("facet_stats", st), outs["facet_stats"], params=meta)
         gs = g.stats
