@@ -54,7 +54,9 @@ def surface(folder, src, cfg):
                  p["decimated.ply"], p["decimate.json"])
     segment.run(p["decimated.ply"], p["decimate.json"],
                 {**cfg["segment"], "seed": cfg["seed"],
-                 "max_facets": cfg["continuous"]["max_facets"]},
+                 "max_facets": cfg["continuous"]["max_facets"],
+                 "elements": cfg["continuous"]["elements"],
+                 "max_deviation_deg": cfg["continuous"]["max_deviation_deg"]},
                 p["parts.ply"], p["labels.npz"], p["facets.parquet"], p["coarse.ply"],
                 p["segment.json"])
     return p

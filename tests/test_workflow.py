@@ -535,15 +535,21 @@ def test_user_query_file_beside_an_object_is_answered(plain):
 
 @pytest.mark.slow
 def test_facets_are_planar_convex_pieces_covering_the_surface(plain):
+    """The facets (continuous.elements: surface) are planar convex patches of the decimated
+    mesh: their faces partition it, every face is within the facet's recorded angle, and
+    every corner within the recorded distance of its faces' plane."""
     import trimesh
 
     for name in NAMES:
         rows = pq.read_table(plain.table("facets", name)).to_pylist()
-        # facets are those of the coarse model the continuous graph uses
-        surface = trimesh.load(plain.results / "objects" / name / "coarse.ply", process=False)
+        assert plain.status(name, "segment")["facet_method"] == "surface"
+        surface = trimesh.load(plain.results / "objects" / name / "decimated.ply",
+                               process=False)
         assert [r["facet"] for r in rows] == list(range(len(rows)))
-        # (coarse.ply stores float32 coordinates)
-        assert sum(r["area"] for r in rows) == pytest.approx(surface.area, rel=1e-6)
+        faces = np.concatenate([r["faces"] for r in rows])
+        assert np.array_equal(np.sort(faces), np.arange(len(surface.faces)))  # a partition
+        assert sum(r["area"] for r in rows) == pytest.approx(surface.area, rel=1e-5)
+        fn = np.asarray(surface.face_normals)
         for r in rows:
             n = np.array([r["nx"], r["ny"], r["nz"]])
             assert np.linalg.norm(n) == pytest.approx(1.0) and r["area"] > 0
@@ -551,8 +557,11 @@ def test_facets_are_planar_convex_pieces_covering_the_surface(plain):
             assert len(r["vertices"]) % 3 == 0 and len(corners) >= 3
             offsets = (corners - corners[0]) @ n
             assert np.abs(offsets).max() < 1e-6 * surface.scale  # planar
-            _, dist, _ = trimesh.proximity.closest_point(surface, corners)
-            assert dist.max() < 1e-6 * surface.scale
+            ang = np.degrees(np.arccos(np.clip(fn[r["faces"]] @ -n, -1, 1)))
+            assert ang.max() <= r["max_angle_deg"] + 1e-3  # (the mesh is stored in float32)
+            verts = np.asarray(surface.vertices)[np.unique(surface.faces[r["faces"]])]
+            height = np.abs((verts - corners[0]) @ n).max()
+            assert height <= r["max_distance"] + 1e-6 * surface.scale
     assert len(pq.read_table(plain.table("facets", "box"))) == 6
     assert len(pq.read_table(plain.table("facets", "tet"))) == 4
 
