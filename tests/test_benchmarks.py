@@ -118,12 +118,22 @@ def check_slides(out):
     assert r["certified"] <= r["found"] <= 6, out
 
 
+def check_facets(out):
+    rows = {line.split()[1]: line.split() for line in out.splitlines()
+            if line.startswith("011_banana ")}
+    assert set(rows) == {"coarse", "surface@10"}, out
+    found, queries = map(int, rows["surface@10"][4].split("/"))
+    assert 0 < found <= queries and int(rows["surface@10"][5]) == found, out  # all transfer
+    assert float(rows["surface@10"][3]) > 0 == float(rows["coarse"][3]), out  # the narrowing
+
+
 #: extra arguments (given the test's temporary folder) and the check of the output
 KNOWN = {
     "bench_closure": (None, check_closure),
     "bench_coarse": (None, check_coarse),
     "bench_continuous": (None, check_continuous),
     "bench_dataset": (dataset_args, check_dataset),
+    "bench_facets": (None, check_facets),
     "bench_fits": (None, check_fits),
     "bench_friction": (None, check_friction),
     "bench_graph": (None, check_graph),
