@@ -697,15 +697,30 @@ def _page_tolerance(results, name):
     return 10.0 ** -(render.DIGITS - math.ceil(math.log10(size)))
 
 
+def _landed(results, name, facets, pos):
+    """Finger positions on facets moved to the closest point of their facets' own faces of
+    the decimated mesh (continuous.transfer.to_surface, as the transfer check does)."""
+    import trimesh
+
+    from regrasp.continuous import transfer
+
+    m = trimesh.load(results / "objects" / name / "decimated.ply", process=False)
+    faces = [np.asarray(f) for f in
+             pq.read_table(results / "facets" / f"object={name}" / "part-0.parquet")
+             .column("faces").to_pylist()]
+    return transfer.to_surface(m.vertices, m.faces, pos, on=(np.asarray(facets), faces))[0]
+
+
 def _check_viewer(results, name):
     """A viewer page against its object's tables: every discrete plan's fingers at every
     step are the contacts of the plan's grasp, a switch's landing and lifting fingers are
     its placed and released contacts, a slide's paths run from the fingers it moves to the
-    contacts they reach; every coarse model plan's fingers are its witness grasps.
+    contacts they reach; every facet plan's fingers are its witness grasps, on a polygon
+    as they are, on a solid where they land on the mesh (its facets of the surface).
     Returns the plans checked."""
     data = _payload(results / "report" / "objects" / f"{name}.html")
     plans = {"mesh": [p for p in data["plans"] if p["model"] == "mesh"],
-             "coarse": [p for p in data["plans"] if p["model"] == "coarse"]}
+             "coarse": [p for p in data["plans"] if p["model"] in ("coarse", "facets")]}
     table = results / "plans" / f"object={name}" / "part-0.parquet"
     if table.exists():
         ct = pq.read_table(results / "contacts" / f"object={name}" / "part-0.parquet")
@@ -743,12 +758,16 @@ def _check_viewer(results, name):
     rows = pq.read_table(table).to_pandas()
     assert len(plans["coarse"]) == rows["query"].nunique()
     tol = _page_tolerance(results, name)
+    mesh = results / "objects" / name / "decimated.ply"
     for plan, (q, steps) in zip(plans["coarse"], rows.groupby("query", sort=True)):
         steps = steps.sort_values("step").to_dict("records")
         assert len(plan["steps"]) == len(steps)
+        assert plan["model"] == ("facets" if mesh.exists() else "coarse"), plan["label"]
         for got, want in zip(plan["steps"], steps):
             pos = np.asarray(want["positions"], dtype=float).reshape(len(want["facets"]), -1)
             pos = np.column_stack([pos, np.zeros((len(pos), 3 - pos.shape[1]))])
+            if plan["model"] == "facets":  # landed as the transfer check lands them
+                pos = _landed(results, name, want["facets"], pos)
             assert np.allclose(_xyz(got["fingers"]), pos, atol=tol)
             assert (got["land"] != [[], [], []]) == (want["action"] == "switch")
     return len(data["plans"])
@@ -872,13 +891,16 @@ def test_bundled_viewer_in_a_headless_browser(bundled, tmp_path):
                 assert page.locator("#caption").text_content() == steps[k]["text"]
                 seen.append(_xyz([got["x"], got["y"], got["z"]]))
             assert any(not np.allclose(a, b) for a, b in zip(seen, seen[1:]))
-            # a coarse model plan shows the coarse model, not the mesh
-            coarse = next(k for k, p in enumerate(data["plans"]) if p["model"] == "coarse")
-            page.locator("#plan").select_option(str(coarse))
+            # a facet plan (facets of the surface) shows the mesh, not the coarse model
+            facet = next(k for k, p in enumerate(data["plans"]) if p["model"] == "facets")
+            page.locator("#plan").select_option(str(facet))
             vis = page.evaluate("() => document.getElementById('viewer').data.map("
                                 "t => t.visible === undefined ? true : t.visible)")
-            assert all(vis[i] is True for i in ix["coarse"])
-            assert all(vis[i] is False for i in ix["mesh"] + ix["contacts"])
+            assert all(vis[i] is False for i in ix["coarse"])
+            assert all(vis[i] is True for i in ix["mesh"] + ix["contacts"])
+            got = page.evaluate(fingers)
+            assert np.allclose(_xyz([got["x"], got["y"], got["z"]]),
+                               _xyz(data["plans"][facet]["steps"][0]["fingers"]))
             assert errors == [] and leaving == [], (errors, leaving)
         finally:
             browser.close()

@@ -1,6 +1,7 @@
 """Tests of regrasp.report.figures: the report's coarse model panel."""
 
 import numpy as np
+import pytest
 import trimesh
 
 from regrasp.report import figures
@@ -80,3 +81,28 @@ def test_face_deviation_of_nested_boxes():
     dev = M.face_deviation(inner, outer)
     # every face centre of the inner box is 0.1 below a face of the outer one
     np.testing.assert_allclose(dev, 0.1 / np.sqrt(3), rtol=1e-5)
+
+
+def test_the_facets_panel_gives_each_face_its_angle_and_draws_the_facets_borders():
+    """Surface facets: a face's angle to its facet is what facet_bounds records as the
+    facet's largest (exactly, at the facet's worst face), and the borders are the edges
+    between two facets, each an edge of the mesh."""
+    surface = shapes.mesh("sphere")
+    fac = M.surface_facets(surface, 10.0)
+    angle, _, faces = M.facet_bounds(surface, fac)
+    v, f = np.asarray(surface.vertices), np.asarray(surface.faces)
+    got = figures.face_angles(v, f, fac.face_facet)
+    for k, under in enumerate(faces):
+        assert got[under].max() == pytest.approx(angle[k], abs=1e-4)  # arccos near 0
+    borders = figures.facet_borders(v, f, fac.face_facet)
+    edges = {tuple(sorted(map(tuple, np.round(v[e], 12)))) for e in surface.edges_unique}
+    assert len(borders) and all(tuple(sorted(map(tuple, np.round(s, 12)))) in edges
+                                for s in borders)
+    adj = surface.face_adjacency
+    assert len(borders) == int((fac.face_facet[adj[:, 0]] != fac.face_facet[adj[:, 1]]).sum())
+    plt = figures._plt()
+    fig = plt.figure()
+    figures._facets_panel(fig.add_subplot(projection="3d"), (v, f), fac.face_facet,
+                          {"facets": len(fac)})
+    fig.canvas.draw()
+    plt.close(fig)

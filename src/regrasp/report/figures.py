@@ -1,9 +1,10 @@
 """Figures for the workflow report (matplotlib, no screen needed).
 
-- :func:`object_figure`: an object with its contacts, its coarse model over
-  the mesh (coloured by where they part), and one regrasp plan drawn step by
-  step (the grasp after each step; the placed finger green, the released one
-  red);
+- :func:`object_figure`: an object with its contacts, its facets over the mesh
+  (surface facets: their borders, each face coloured by its angle to its facet, what
+  the facet's cone is narrowed by; coarse facets: the coarse model, coloured by where
+  it parts from the mesh), and one regrasp plan drawn step by step (the grasp after
+  each step; the placed finger green, the released one red);
 - :func:`overview_figure`: graph size, components and plan lengths across
   the objects of a run.
 """
@@ -51,6 +52,58 @@ def sharp_edges(vertices, faces, angle_deg=1.0):
     n /= np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
     cos = np.clip((n[face[pair]] * n[face[pair + 1]]).sum(axis=1), -1.0, 1.0)
     return v[edge[pair[np.arccos(cos) > np.radians(angle_deg)]]]
+
+
+def facet_borders(vertices, faces, label):
+    """Segments (S, 2, 3) of the edges between faces of different ``label`` (numpy alone):
+    the borders of the surface's facets."""
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    edge = np.sort(f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    face = np.repeat(np.arange(len(f)), 3)
+    order = np.lexsort((edge[:, 1], edge[:, 0]))
+    edge, face = edge[order], face[order]
+    pair = np.flatnonzero((edge[1:] == edge[:-1]).all(axis=1))
+    lab = np.asarray(label)
+    return v[edge[pair[lab[face[pair]] != lab[face[pair + 1]]]]]
+
+
+def face_angles(vertices, faces, label):
+    """Each face's angle (degrees) to its facet's normal (the area-weighted mean of the
+    facet's faces' normals, as :func:`regrasp.geometry.mesh.planar_facets` makes it); 0 for
+    a face in no facet (label -1)."""
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    lab = np.asarray(label, dtype=np.int64)
+    cross = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    n = cross / np.maximum(np.linalg.norm(cross, axis=1), 1e-300)[:, None]
+    mean = np.zeros((int(lab.max(initial=-1)) + 1, 3))
+    ok = lab >= 0
+    np.add.at(mean, lab[ok], cross[ok] / 2)  # area-weighted
+    mean /= np.maximum(np.linalg.norm(mean, axis=1), 1e-300)[:, None]
+    out = np.zeros(len(f))
+    out[ok] = np.degrees(np.arccos(np.clip((n[ok] * mean[lab[ok]]).sum(axis=1), -1.0, 1.0)))
+    return out
+
+
+def _facets_panel(ax, mesh, face_facet, segment):
+    """The surface's facets: their borders (black) over the mesh, each face coloured by its
+    angle to its facet's normal (what that facet's cone is narrowed by at most)."""
+    from matplotlib import colormaps
+    from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
+
+    vertices, faces = mesh
+    ang = face_angles(vertices, faces, face_facet)
+    top = max(float(ang.max()) if len(ang) else 0.0, 1e-6)
+    colours = colormaps["magma_r"](np.clip(ang / top, 0.0, 1.0))
+    colours[:, 3] = 0.55
+    _surface(ax, mesh, alpha=0.0)
+    ax.add_collection3d(Poly3DCollection(vertices[faces], facecolors=colours, linewidths=0,
+                                         shade=False))
+    ax.add_collection3d(Line3DCollection(facet_borders(vertices, faces, face_facet),
+                                         colors="k", linewidths=0.5))
+    ax.set_title(f"facets of the surface: {segment.get('facets', '?')}\n"
+                 f"faces within {top:.1f} deg of their facet (dark)", fontsize=8)
 
 
 def _coarse_panel(ax, mesh, coarse_path, segment, deviation=None):
@@ -151,10 +204,13 @@ def object_figure(name, mesh_path, contacts_path, plans_path, status, out_png, m
     if coarse_path:
         from ..pipeline.io.artifacts import read_labels
 
-        # computed here when the labels lack them (written before they were added)
-        deviation = read_labels(labels_path).get("face_deviation") if labels_path else None
-        _coarse_panel(fig.add_subplot(1, panels, 2, projection="3d"), mesh, coarse_path,
-                      segment or {}, deviation)
+        labels = read_labels(labels_path) if labels_path else {}
+        panel = fig.add_subplot(1, panels, 2, projection="3d")
+        if (segment or {}).get("facet_method") == "surface" and "face_facet" in labels:
+            _facets_panel(panel, mesh, labels["face_facet"], segment)
+        else:  # computed here when the labels lack them (written before they were added)
+            _coarse_panel(panel, mesh, coarse_path, segment or {},
+                          labels.get("face_deviation"))
     for i, st in enumerate(steps):
         ax = fig.add_subplot(1, panels, i + 2 + extra, projection="3d")
         _surface(ax, mesh, alpha=0.08)

@@ -176,11 +176,13 @@ def page(scene, library="embed"):
         n = len(ct["sizes"])
         parts.append(f"{len(ct['points'])} contacts, {sum(ct['sizes'].values())} FC grasps "
                      f"in {n} component{'' if n == 1 else 's'}")
-    kinds = {"mesh": 0, "coarse": 0}
+    kinds = {"mesh": 0, "coarse": 0, "facets": 0}
     for p in scene["plans"]:
         kinds[p["model"]] += 1
-    parts.append(f"{kinds['mesh']} plans on the contacts, {kinds['coarse']} on the coarse "
-                 "model" if ct is not None else f"{kinds['coarse']} plans on the polygon")
+    facet = (f"{kinds['facets']} on the facets, landed on the mesh" if kinds["facets"] else
+             f"{kinds['coarse']} on the coarse model")
+    parts.append(f"{kinds['mesh']} plans on the contacts, {facet}" if ct is not None
+                 else f"{kinds['coarse']} plans on the polygon")
     parts.append("drag to turn the object, scroll to zoom, click the legend to hide a part")
     options = "".join(f'<option value="{k}">{html.escape(p["label"])}</option>'
                       for k, p in enumerate(scene["plans"]))

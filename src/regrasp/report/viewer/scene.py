@@ -100,12 +100,14 @@ def load(name, files):
     from ...pipeline.io.artifacts import read_json, read_mesh_arrays
 
     notes = []
-    hand = None
-    for key, what in (("status", "discrete plans"), ("facet_status", "coarse model plans")):
+    hand = method = None
+    for key, what in (("status", "discrete plans"), ("facet_status", "facet plans")):
         if _present(files.get(key)):
             st = read_json(files[key])
             if key == "status":
                 hand = st.get("hand")
+            else:
+                method = st.get("facet_method")
             if st.get("status") != "ok":
                 notes.append(f"{what}: {st.get('status', 'rejected')} ({st.get('reason', '')})")
     surfaces = []
@@ -128,7 +130,13 @@ def load(name, files):
     meshes = [x["vertices"] for x in surfaces if x["kind"] == "mesh"]
     surfaces += _hand_planes(hand, meshes[0] if meshes else None)
     contacts = _contacts(files)
-    plans = _discrete_plans(files, contacts) + _coarse_plans(files)
+    landing = None
+    real = [x for x in surfaces if x["name"] == "decimated mesh"]
+    if method == "surface" and real and facets and "faces" in facets[0]:
+        # facets of the surface: the plans on the mesh, each finger where it lands
+        landing = (real[0]["vertices"], real[0]["faces"],
+                   [np.asarray(r["faces"], dtype=np.int64) for r in facets])
+    plans = _discrete_plans(files, contacts) + _coarse_plans(files, landing)
     return {"name": name, "notes": notes, "surfaces": surfaces, "contacts": contacts,
             "plans": plans}
 
@@ -250,41 +258,66 @@ def _grasp_mu(files, plans, n):
     return out
 
 
-def _coarse_plans(files):
+def _landed(landing, facets, pos):
+    """Finger positions ``pos (m, 3)`` on ``facets (m,)`` moved where they land on the mesh:
+    the closest point of each one's facet's faces (as the transfer check moves them)."""
+    from ...continuous.transfer import to_surface
+
+    v, f, faces = landing
+    return to_surface(v, f, pos, on=(np.asarray(facets, dtype=np.int64), faces))[0]
+
+
+def _coarse_plans(files, landing=None):
+    """The facet plans: on the coarse model (or the polygon), or with ``landing`` (the
+    mesh, its faces and each facet's faces) on the mesh, every finger, slide sample and
+    landing where it touches the mesh (model ``facets``)."""
+    from ...continuous.plans import SLIDE_SAMPLES
+
     plans = _by_query(_rows(files.get("facet_plans")))
     info = {int(r["query"]): r for r in _rows(files.get("facet_queries"))}
     out = []
+    ts = np.linspace(0.0, 1.0, SLIDE_SAMPLES + 2)
     for q, rows in plans.items():
-        steps, before = [], None
+        steps, before, before_on = [], None, None
         for r in rows:
             pos = np.asarray(r["positions"], dtype=np.float64)
             k = len(r["facets"])
             pos = pos.reshape(k, -1)
             if pos.shape[1] == 2:
                 pos = np.column_stack([pos, np.zeros(k)])
+            on = pos
+            if landing is not None:
+                on = _landed(landing, r["facets"], pos)
             facets = " ".join(str(int(f)) for f in r["facets"])
-            step = {"fingers": pos, "land": None, "lift": None, "paths": [],
+            step = {"fingers": on, "land": None, "lift": None, "paths": [],
                     "depth": float(r["depth"])}
             if r["action"] == "switch" and before is not None:
                 land, lift = _moved(before, pos)
-                step["land"] = pos[land[0]] if land else None
-                step["lift"] = before[lift[0]] if lift else None
+                step["land"] = on[land[0]] if land else None
+                step["lift"] = before_on[lift[0]] if lift else None
                 text = (f"switch: a finger lands on facet {int(r['place'])} (green), then the "
                         f"one on facet {int(r['release'])} lifts (red)")
             elif r["action"] == "slide" and before is not None:
-                step["paths"] = [np.stack([a, b]) for a, b in zip(before, pos)
-                                 if np.abs(a - b).max() > 0]
+                moving = [i for i in range(k) if np.abs(before[i] - pos[i]).max() > 0]
+                for i in moving:
+                    line = (1 - ts)[:, None] * before[i] + ts[:, None] * pos[i]
+                    step["paths"].append(
+                        line if landing is None else
+                        _landed(landing, [r["facets"][i]] * len(ts), line))
                 text = "slide within the facets (orange)"
             else:
                 text = "start grasp (a witness grasp of the plan's first node)"
-            step["text"] = f"{text}; facets {facets}, LP depth {r['depth']:.4g}"
+            where = "; each finger where it lands on the mesh" if landing is not None else ""
+            step["text"] = f"{text}; facets {facets}, LP depth {r['depth']:.4g}{where}"
             steps.append(step)
-            before = pos
-        label = _label("coarse model plan", q, info.get(q))
+            before, before_on = pos, on
+        kind = "facet plan" if landing is not None else "coarse model plan"
+        label = _label(kind, q, info.get(q))
         held = (info.get(q) or {}).get("transfers")
         if held is not None:  # regrasp.continuous.transfer: the plan on the real surface
             label += "; holds on the mesh" if held else "; fails on the mesh"
-        out.append({"label": label, "model": "coarse", "steps": steps})
+        out.append({"label": label, "model": "coarse" if landing is None else "facets",
+                    "steps": steps})
     return out
 
 
