@@ -142,7 +142,7 @@ def test_narrowed_pieces_hold_with_any_normal_within_the_narrowing(name):
     m = SHAPES[name]()
     g, narrow, _ = surface_graph(m, 10)
     assert narrow.max() > 0
-    elements, u = contained_grasps(g, 4000, seed=1)
+    elements, u = contained_grasps(g, 6000, seed=1)
     assert len(elements) >= 100
     el = g.elements
     rng = np.random.default_rng(2)
