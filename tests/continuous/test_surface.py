@@ -160,18 +160,20 @@ def test_narrowed_pieces_hold_with_any_normal_within_the_narrowing(name):
     assert all(fc), f"{len(fc) - sum(fc)} of {len(fc)} fail"
 
 
-def test_narrowed_pieces_land_on_the_real_surface_and_unnarrowed_ones_do_not():
-    """The guarantee as a robot meets it: grasps of narrowed pieces on three curved shapes,
+@pytest.mark.parametrize("samples, least", [
+    (2000, 600), pytest.param(24000, 10000, marks=pytest.mark.slow)])
+def test_narrowed_pieces_land_on_the_real_surface_and_unnarrowed_ones_do_not(samples, least):
+    """The guarantee as a robot meets it: grasps of narrowed pieces on four curved shapes,
     each finger moved to the closest point of its element's faces with that face's normal,
     are force closure by HiGHS, with no failure. The same graphs with cones not narrowed
     hold grasps of which some fail there (few of the random ones, deep in their pieces;
     plans, whose switches sit at the pieces' borders, fail far more often: the stage's
-    transfer share, docs/design.md §7)."""
+    transfer share, docs/design.md §7). The slow case: 10,000 grasps or more."""
     held = unheld = total = 0
     for seed, make in enumerate(SHAPES.values()):
         m = make()
         g, _, faces = surface_graph(m, 10)
-        elements, u = contained_grasps(g, 2000, seed=seed)
+        elements, u = contained_grasps(g, samples, seed=seed)
         fc = landed_fc(g, faces, m, elements, u)
         assert fc.all(), f"{int((~fc).sum())} of {len(fc)} fail"
         total += len(fc)
@@ -180,5 +182,5 @@ def test_narrowed_pieces_land_on_the_real_surface_and_unnarrowed_ones_do_not():
         fc0 = landed_fc(g0, faces0, m, elements, u)
         held += int(fc0.sum())
         unheld += int((~fc0).sum())
-    assert total >= 600
-    assert unheld >= 1, (held, unheld)  # 3 of 710 at seed 0
+    assert total >= least
+    assert unheld >= 1, (held, unheld)

@@ -101,7 +101,7 @@ def _facets_panel(ax, mesh, face_facet, segment):
     ax.add_collection3d(Poly3DCollection(vertices[faces], facecolors=colours, linewidths=0,
                                          shade=False))
     ax.add_collection3d(Line3DCollection(facet_borders(vertices, faces, face_facet),
-                                         colors="k", linewidths=0.5))
+                                         colors="0.2", linewidths=0.25))
     ax.set_title(f"facets of the surface: {segment.get('facets', '?')}\n"
                  f"faces within {top:.1f} deg of their facet (dark)", fontsize=8)
 
