@@ -121,7 +121,7 @@ MORE = {
               "slides_status", "slides_reason", "slide_neighbours", "slide_radius", "slide_step", "slide_paths",
               "slide_paths_along_edge", "slide_states", "slide1_candidates", "slide1_edges",
               "slide1_tests", "slide1_undecided", "slide1_held", "slide1_states_held", "slide_regions", "slide_largest_region",
-              "slide_components", "slide_merged_components"),
+              "slide_components", "slide_merged_components", "hand_grasps", "hand_components"),
 }
 # the documented order where docs/design.md §8 gives one
 FIRST = {t: list(TYPES[t]) for t in ("contacts", "grasps", "sweep", "plans", "plan_paths",

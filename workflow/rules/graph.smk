@@ -92,6 +92,8 @@ rule slides:
         grasps=rules.graph.output.grasps,
         stats=rules.graph.output.stats,
         status=rules.graph.output.status,
+        # the stats table's hand_grasps and hand_components
+        hand=user_hand,
     output:
         slides=f"{RESULTS}/objects/{{name}}/slides.npz",
         stats=f"{RESULTS}/stats/object={{name}}/part-0.parquet",

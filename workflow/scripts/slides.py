@@ -8,4 +8,5 @@ from regrasp.pipeline.stages import slides  # noqa: E402
 
 inp, out = snakemake.input, snakemake.output
 slides.run(inp.mesh, inp.contacts, inp.grasps, inp.stats, inp.status, dict(snakemake.params.slides),
-           dict(snakemake.params.hand), out.slides, out.stats, out.status, out.timings)
+           dict(snakemake.params.hand), out.slides, out.stats, out.status, out.timings,
+           user_hand=inp.hand[0] if inp.hand else None)

@@ -40,6 +40,18 @@ def hand_of(hand_cfg, user_hand, diagonal, in_mesh, points):
     return _hand.Hand(cfg, float(diagonal), vertices)
 
 
+def held_counts(graph, hand, points):
+    """The grasps the hand's constraints leave, and their components (null without)."""
+    if hand is None:
+        return {"hand_grasps": None, "hand_components": None}
+    from ..discrete.hinges import hinge_counts
+
+    ok = hand.grasps_ok(np.asarray(points)[graph.grasps])
+    comps = hinge_counts(graph.grasps[ok], graph.n_points).labels if ok.any() else []
+    return {"hand_grasps": int(ok.sum()),
+            "hand_components": int(np.max(comps)) + 1 if len(comps) else 0}
+
+
 def discrete_jobs(graph, points, plans_cfg, seed, user_path=None, constraints=None):
     """The queries to answer on a discrete graph: random ones, then the user's.
 

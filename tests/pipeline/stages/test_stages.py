@@ -966,6 +966,7 @@ def test_slides_stage_adds_its_columns_to_the_graphs_stats(box_stages, tmp_path)
     assert {k: stats[k] for k in graph} == graph  # the graph's own figures, unchanged
     assert stats["slides_status"] == "ok" and stats["slide1_edges"] == st["slide1_edges"]
     assert stats["slide_components"] == graph["n_components"]
+    assert stats["hand_grasps"] is None and stats["hand_components"] is None  # no hand
     queries, plans, paths, status = _plan_with(p, tmp_path, out)
     assert status["status"] == "ok" and status["slides_status"] == "ok"
     assert queries.found.all() and queries.verified.all()
@@ -973,6 +974,49 @@ def test_slides_stage_adds_its_columns_to_the_graphs_stats(box_stages, tmp_path)
     slides = plans[plans.action == "slide"]
     assert len(slides) and set(paths.path) >= set(slides.path.astype(int))
     no_temp_files(tmp_path)
+
+
+def test_the_stats_count_the_grasps_the_hand_leaves_as_the_plan_status_does(box_stages,
+                                                                            tmp_path):
+    """With a hand file beside the object, the slides stage's stats carry hand_grasps and
+    hand_components: the grasps whose contacts keep the constraints (checked here
+    geometrically) and their components, equal to the plan stage's; a malformed file
+    leaves them null and the slides are kept."""
+    from regrasp.pipeline.stages import slides as s_slides
+
+    p = box_stages
+    hand = tmp_path / "box.hand.yaml"
+    hand.write_text("min_separation: 0.3\ntable: {up: [0, 0, 1], clearance: 0.1}\n")
+    out = {n: str(tmp_path / n) for n in ("slides.npz", "stats.parquet", "slides.json")}
+    s_slides.run(p["decimated.ply"], p["contacts.parquet"], p["grasps.parquet"],
+                 p["stats.parquet"], p["graph.json"], SLIDES, HAND, out["slides.npz"],
+                 out["stats.parquet"], out["slides.json"], user_hand=str(hand))
+    stats = pq.read_table(out["stats.parquet"]).to_pylist()[0]
+    pts = pq.read_table(p["contacts.parquet"]).select(["x", "y", "z"]).to_pandas().to_numpy()
+    grasps = np.array(pq.read_table(p["grasps.parquet"]).column("points").to_pylist())
+    v = meshmod.load_object(p["decimated.ply"]).mesh.vertices
+    diag = read_status(p["graph.json"])["diagonal"]
+    floor = np.asarray(v)[:, 2].min() + 0.1 * diag
+    x = pts[grasps]
+    gaps = np.linalg.norm(x[:, :, None] - x[:, None], axis=-1)
+    gaps[:, np.arange(4), np.arange(4)] = np.inf
+    keep = (x[:, :, 2] >= floor).all(axis=1) & (gaps.min(axis=(1, 2)) >= 0.3 * diag)
+    assert 0 < stats["hand_grasps"] == int(keep.sum()) < len(grasps)
+    assert stats["hand_components"] >= 1
+    q, pl, st = (str(tmp_path / n) for n in ("q.parquet", "p.parquet", "plan.json"))
+    run_plan(p["contacts.parquet"], p["grasps.parquet"], out["stats.parquet"], p["graph.json"],
+             PLANS, 0, None, q, pl, st, out_paths=str(tmp_path / "pp.parquet"),
+             slides={"npz": out["slides.npz"], "status": out["slides.json"], "cfg": SLIDES},
+             in_mesh=p["decimated.ply"], user_hand=str(hand))
+    plan = read_status(st)
+    assert (plan["hand_grasps"], plan["hand_components"]) == (stats["hand_grasps"],
+                                                              stats["hand_components"])
+    hand.write_text("min_separation: 1.5\n")  # out of range: the plan stage names it
+    s_slides.run(p["decimated.ply"], p["contacts.parquet"], p["grasps.parquet"],
+                 p["stats.parquet"], p["graph.json"], SLIDES, HAND, out["slides.npz"],
+                 out["stats.parquet"], out["slides.json"], user_hand=str(hand))
+    stats = pq.read_table(out["stats.parquet"]).to_pylist()[0]
+    assert stats["hand_grasps"] is None and stats["slides_status"] == "ok"
 
 
 @pytest.mark.parametrize("bad", ["off-surface", "non-manifold"])

@@ -70,7 +70,7 @@ def run(in_contacts, in_grasps, in_stats, in_json, plans_cfg, seed, user_queries
         done = dict(status, queries=len(qcols["query"]), found=int(found.sum()),
                      unverified=sum(v is False for v in qcols["verified"]),
                      switches_median=float(np.median(switches)) if switches else None,
-                     **_held(graph, hand, points), hand=_drawn(hand),
+                     **answers.held_counts(graph, hand, points), hand=_drawn(hand),
                      robust_budget=int(sum(budget)),
                      **_medians(qcols, found),
                      slides_status=slides_status.get("status"),
@@ -99,18 +99,6 @@ def _drawn(hand):
             "table_up": None if hand.up is None else hand.up.tolist(),
             "table_floor": None if hand.up is None else float(hand.floor),
             "min_separation": float(hand.separation)}
-
-
-def _held(graph, hand, points):
-    """The grasps the hand's constraints leave, and their components (null without)."""
-    if hand is None:
-        return {"hand_grasps": None, "hand_components": None}
-    from ...discrete.hinges import hinge_counts
-
-    ok = hand.grasps_ok(np.asarray(points)[graph.grasps])
-    comps = hinge_counts(graph.grasps[ok], graph.n_points).labels if ok.any() else []
-    return {"hand_grasps": int(ok.sum()),
-            "hand_components": int(np.max(comps)) + 1 if len(comps) else 0}
 
 
 def _medians(qcols, found):

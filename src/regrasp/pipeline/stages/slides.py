@@ -12,8 +12,27 @@ from ..progress import Progress
 from ..status import guard
 
 
+def _hand_counts(in_contacts, in_grasps, in_stats, in_mesh, status, hand_cfg, user_hand):
+    """``hand_grasps hand_components`` of the ``stats`` table: the grasps the hand's
+    constraints leave and their components (null without constraints, without a graph,
+    or with a hand file that cannot be read: the plan stage says why)."""
+    from .. import answers
+
+    none = {"hand_grasps": None, "hand_components": None}
+    if status.get("status") != "ok":
+        return none
+    try:
+        points = tables.read_contacts(in_contacts)[0]
+        hand = answers.hand_of(hand_cfg, user_hand, status.get("diagonal"), in_mesh, points)
+    except ValueError:
+        return none
+    if hand is None:
+        return none
+    return answers.held_counts(tables.read_graph(in_grasps, in_stats), hand, points)
+
+
 def run(in_mesh, in_contacts, in_grasps, in_stats, in_json, slides_cfg, hand_cfg,
-        out_slides, out_stats, out_json, out_timings=None):
+        out_slides, out_stats, out_json, out_timings=None, user_hand=None):
     """Slide paths and one-finger slide edges; the ``stats`` table with the slide columns.
 
     The ``timings`` hold the ``paths`` (geodesics and their samples), the ``edges`` (the
@@ -30,10 +49,14 @@ def run(in_mesh, in_contacts, in_grasps, in_stats, in_json, slides_cfg, hand_cfg
 
     status = read_json(in_json)
     graph_stats = read_parquet(in_stats)
+    held = _hand_counts(in_contacts, in_grasps, in_stats, in_mesh, status, hand_cfg,
+                        user_hand) if graph_stats.num_rows else {}
 
     def write_stats(row):
         t = graph_stats
-        for name, typ in edges_mod.STATS:
+        row = dict(row, **held)
+        for name, typ in edges_mod.STATS + [("hand_grasps", "int64"),
+                                            ("hand_components", "int64")]:
             col = tables.column([row.get(name)] * t.num_rows, typ)
             t = t.append_column(name, col)
         tables.write_table(t, out_stats, params=tables.read_params(in_stats))
