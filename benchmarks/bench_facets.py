@@ -21,7 +21,8 @@ plans that transfer and their share, coverage, the share of the surface under th
 the stage's wall time and the process's peak memory; then per route the least transfer
 share over the objects and the median coverage.
 
-``--quick``: the bundled banana only, the default deviation and ``coarse``.
+``--quick``: the bundled banana only, the default deviation and ``coarse``, with at most
+16 facets (``continuous.max_facets``; 1,820 tuples instead of 91,390).
 
 Usage::
 
@@ -152,6 +153,8 @@ def main():
     ap.add_argument("--ycb", action="store_true", help="the 12 YCB objects too")
     args = ap.parse_args()
     cfg = _config()
+    if args.quick:
+        cfg["continuous"]["max_facets"] = 16
     names = args.names or (["011_banana"] if args.quick else
                            list(BUNDLED) + (list(YCB) if args.ycb else []))
     devs = [cfg["continuous"]["max_deviation_deg"]] if args.quick else args.deviations
