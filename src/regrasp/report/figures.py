@@ -69,20 +69,25 @@ def facet_borders(vertices, faces, label):
 
 
 def face_angles(vertices, faces, label):
-    """Each face's angle (degrees) to its facet's normal (the area-weighted mean of the
-    facet's faces' normals, as :func:`regrasp.geometry.mesh.planar_facets` makes it); 0 for
-    a face in no facet (label -1)."""
+    """Each face's angle (degrees) to its facet's normal, as
+    :func:`regrasp.geometry.mesh.surface_facets` makes it (the centre of the least cap of
+    its faces' normals, :func:`~regrasp.geometry.mesh.facets.cap_centre`; a lone face's own);
+    0 for a face in no facet (label -1). Numpy alone (the draw job loads no trimesh)."""
+    from ..geometry.mesh.facets import cap_centre
+
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
     lab = np.asarray(label, dtype=np.int64)
     cross = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
     n = cross / np.maximum(np.linalg.norm(cross, axis=1), 1e-300)[:, None]
-    mean = np.zeros((int(lab.max(initial=-1)) + 1, 3))
-    ok = lab >= 0
-    np.add.at(mean, lab[ok], cross[ok] / 2)  # area-weighted
-    mean /= np.maximum(np.linalg.norm(mean, axis=1), 1e-300)[:, None]
     out = np.zeros(len(f))
-    out[ok] = np.degrees(np.arccos(np.clip((n[ok] * mean[lab[ok]]).sum(axis=1), -1.0, 1.0)))
+    order = np.argsort(lab, kind="stable")
+    cuts = np.searchsorted(lab[order], np.arange(int(lab.max(initial=-1)) + 2))
+    for k in range(len(cuts) - 1):
+        fid = order[cuts[k]:cuts[k + 1]]
+        if len(fid):
+            c = cap_centre(n[fid]) if len(fid) > 1 else n[fid[0]]
+            out[fid] = np.degrees(np.arccos(np.clip(n[fid] @ c, -1.0, 1.0)))
     return out
 
 

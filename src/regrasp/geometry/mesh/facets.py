@@ -75,7 +75,7 @@ class _Faces:
 
 
 def planar_facets(mesh, angle_tol_deg=FACET_ANGLE_TOL_DEG, plane_rtol=FACET_PLANE_RTOL,
-                  min_area_frac=0.0, convex_rtol=FACET_CONVEX_RTOL):
+                  min_area_frac=0.0, convex_rtol=FACET_CONVEX_RTOL, minimax=False):
     """Groups of coplanar adjacent triangles, split into convex planar facets.
 
     Planar regions grow from the largest face not yet in a region, across
@@ -102,6 +102,10 @@ def planar_facets(mesh, angle_tol_deg=FACET_ANGLE_TOL_DEG, plane_rtol=FACET_PLAN
     convex_rtol : float
         A piece counts as convex while its triangles' area is within this share of their
         convex hull's (a curved surface's projected triangles are never exactly convex).
+    minimax : bool
+        A facet's normal is the centre of the least cap holding its faces' normals
+        (:func:`cap_centre`) instead of their area-weighted mean: the largest angle of a
+        face to its facet is then least.
 
     Returns
     -------
@@ -125,7 +129,8 @@ def planar_facets(mesh, angle_tol_deg=FACET_ANGLE_TOL_DEG, plane_rtol=FACET_PLAN
     found = []  # (inward normal, polygon, area, faces, region) of every facet
     for r, members in enumerate(regions):
         found += [facet + (r,) for facet in
-                  _region_facets(members, data, start, nbr, label, min_area, convex_rtol)]
+                  _region_facets(members, data, start, nbr, label, min_area, convex_rtol,
+                                 minimax)]
     face_facet = np.full(n_faces, -1, dtype=np.int64)
     for k, facet in enumerate(found):
         face_facet[facet[3]] = k
@@ -144,7 +149,25 @@ def surface_facets(mesh, max_deviation_deg):
     bounds of each (:func:`regrasp.geometry.mesh.coarse.facet_bounds`) are what the
     graph's cones are narrowed by."""
     return planar_facets(mesh, angle_tol_deg=max_deviation_deg, plane_rtol=SURFACE_PLANE_RTOL,
-                         convex_rtol=SURFACE_CONVEX_RTOL)
+                         convex_rtol=SURFACE_CONVEX_RTOL, minimax=True)
+
+
+def cap_centre(normals, rounds=400):
+    """A unit vector whose largest angle to the unit ``normals (m, 3)`` is about the least
+    (Badoiu and Clarkson's iteration towards the farthest normal, from their mean: within
+    about 1 / rounds of the least cap's radius; any unit vector gives exact bounds, the
+    least only the smallest)."""
+    n = np.asarray(normals, dtype=np.float64)
+    c = n.mean(axis=0)
+    c /= np.linalg.norm(c)
+    best, worst = c, float((n @ c).min())
+    for i in range(1, int(rounds)):
+        c = c + (n[np.argmin(n @ c)] - c) / (i + 1)
+        c /= np.linalg.norm(c)
+        w = float((n @ c).min())
+        if w > worst:
+            best, worst = c, w
+    return best
 
 
 def _face_neighbours(mesh, mask_edges=None):
@@ -204,7 +227,7 @@ def _planar_regions(mesh, data, angle_tol_deg, plane_rtol):
 
 
 def _region_facets(members, data, start, nbr, label, min_area,
-                   convex_rtol=FACET_CONVEX_RTOL):
+                   convex_rtol=FACET_CONVEX_RTOL, minimax=False):
     """The convex facets of one planar region of at least ``min_area``.
 
     Returns a list of ``(inward normal, polygon, area, faces)``.
@@ -240,7 +263,7 @@ def _region_facets(members, data, start, nbr, label, min_area,
         piece_area = float(data.area[fid].sum())
         if piece_area < min_area:
             continue
-        n, ring = _piece_polygon(data, fid, u, v)
+        n, ring = _piece_polygon(data, fid, u, v, minimax)
         out.append((0.0 - n, np.ascontiguousarray(ring), piece_area, fid))  # 0.0 - x: no -0
     return out
 
@@ -255,16 +278,20 @@ def _hull_area(pts):
         return 0.0
 
 
-def _piece_polygon(data, fid, u, v):
+def _piece_polygon(data, fid, u, v, minimax=False):
     """Outward unit normal and polygon of a convex piece (faces ``fid``).
 
-    The piece's vertices are projected on its mean plane; ``u, v`` span the
-    region's plane. The polygon runs counter-clockwise about the outward normal.
+    The piece's vertices are projected on its mean plane (with ``minimax``, the plane
+    through their mean whose normal is the :func:`cap_centre` of the faces' normals);
+    ``u, v`` span the region's plane. The polygon runs counter-clockwise about the
+    outward normal.
     """
     from scipy.spatial import ConvexHull
 
     n = (data.normals[fid] * data.area[fid, None]).sum(axis=0)
     n /= np.linalg.norm(n)
+    if minimax and len(fid) > 1:
+        n = cap_centre(data.normals[fid])
     vid = np.unique(data.faces[fid])
     pts = data.vertices[vid]
     d = float(np.mean(pts @ n))
