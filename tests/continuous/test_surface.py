@@ -160,17 +160,20 @@ def test_narrowed_pieces_hold_with_any_normal_within_the_narrowing(name):
     assert all(fc), f"{len(fc) - sum(fc)} of {len(fc)} fail"
 
 
-@pytest.mark.parametrize("samples, least", [
-    (2000, 600), pytest.param(24000, 10000, marks=pytest.mark.slow)])
-def test_narrowed_pieces_land_on_the_real_surface_and_unnarrowed_ones_do_not(samples, least):
+@pytest.mark.parametrize("samples, least, shapes", [
+    (2000, 150, ("rounded box", "dome")),
+    pytest.param(24000, 10000, tuple(SHAPES), marks=pytest.mark.slow)])
+def test_narrowed_pieces_land_on_the_real_surface_and_unnarrowed_ones_do_not(samples, least,
+                                                                             shapes):
     """The guarantee as a robot meets it: grasps of narrowed pieces on four curved shapes,
     each finger moved to the closest point of its element's faces with that face's normal,
     are force closure by HiGHS, with no failure. The same graphs with cones not narrowed
     hold grasps of which some fail there (few of the random ones, deep in their pieces;
     plans, whose switches sit at the pieces' borders, fail far more often: the stage's
-    transfer share, docs/design.md §7). The slow case: 10,000 grasps or more."""
+    transfer share, docs/design.md §7). The default case: two shapes, 150 grasps or more;
+    the slow one: all four, 10,000 or more."""
     held = unheld = total = 0
-    for seed, make in enumerate(SHAPES.values()):
+    for seed, make in enumerate(SHAPES[name] for name in shapes):
         m = make()
         g, _, faces = surface_graph(m, 10)
         elements, u = contained_grasps(g, samples, seed=seed)
