@@ -38,34 +38,36 @@ def _surface(ax, mesh, alpha=0.15):
     ax.set_axis_off()
 
 
-def sharp_edges(vertices, faces, angle_deg=1.0):
-    """Segments (S, 2, 3) of the edges whose two faces' normals are more than ``angle_deg``
-    apart: a polyhedral model's facet borders (numpy alone; the draw job loads no trimesh)."""
-    v = np.asarray(vertices, dtype=np.float64)
+def _shared_edges(faces):
+    """Every edge two faces share: ``(edge (S, 2) vertex ids, face_a (S,), face_b (S,))``
+    (numpy alone; the draw job loads no trimesh)."""
     f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
     edge = np.sort(f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
     face = np.repeat(np.arange(len(f)), 3)
     order = np.lexsort((edge[:, 1], edge[:, 0]))
     edge, face = edge[order], face[order]
     pair = np.flatnonzero((edge[1:] == edge[:-1]).all(axis=1))  # an edge's two faces
+    return edge[pair], face[pair], face[pair + 1]
+
+
+def sharp_edges(vertices, faces, angle_deg=1.0):
+    """Segments (S, 2, 3) of the edges whose two faces' normals are more than ``angle_deg``
+    apart: a polyhedral model's facet borders."""
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    edge, a, b = _shared_edges(f)
     n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
     n /= np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
-    cos = np.clip((n[face[pair]] * n[face[pair + 1]]).sum(axis=1), -1.0, 1.0)
-    return v[edge[pair[np.arccos(cos) > np.radians(angle_deg)]]]
+    cos = np.clip((n[a] * n[b]).sum(axis=1), -1.0, 1.0)
+    return v[edge[np.arccos(cos) > np.radians(angle_deg)]]
 
 
 def facet_borders(vertices, faces, label):
-    """Segments (S, 2, 3) of the edges between faces of different ``label`` (numpy alone):
-    the borders of the surface's facets."""
-    v = np.asarray(vertices, dtype=np.float64)
-    f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
-    edge = np.sort(f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
-    face = np.repeat(np.arange(len(f)), 3)
-    order = np.lexsort((edge[:, 1], edge[:, 0]))
-    edge, face = edge[order], face[order]
-    pair = np.flatnonzero((edge[1:] == edge[:-1]).all(axis=1))
+    """Segments (S, 2, 3) of the edges between faces of different ``label``: the borders of
+    the surface's facets."""
+    edge, a, b = _shared_edges(faces)
     lab = np.asarray(label)
-    return v[edge[pair[lab[face[pair]] != lab[face[pair + 1]]]]]
+    return np.asarray(vertices, dtype=np.float64)[edge[lab[a] != lab[b]]]
 
 
 def face_angles(vertices, faces, label):

@@ -73,16 +73,9 @@ def robust(sg, s, g, extra_lifts=None):
     w = node_levels(graph, s, g)
     if sg.allowed is not None:
         w[~sg.allowed] = np.inf  # grasps the hand may not hold
-    far = sg.far if sg.far is not None else np.ones((graph.n_points,) * 2, bool)
-    reg = sg.edges.region.astype(np.int64)
+    far = _far(sg)
     hinge = sg.hinge_arrays()
-    if sg.spare_finger:
-        rl = sg.region_lifts(int(reg[g]))
-        lifts = int(rl[reg[s]])
-        hl = np.maximum(rl, 0)[reg]
-    else:
-        lifts = 0 if reg[s] == reg[g] else -1
-        hl = np.zeros(len(w), np.int64)
+    lifts, hl = _lift_bounds(sg, s, g)
     if lifts < 0:  # only a two-finger slide can join the ends: the lifts objective's plan
         r = plan(sg, s, g)
         r.level, r.rounds, r.budget = None, 0, False
@@ -151,21 +144,33 @@ def fewest_lifts(sg, s, g):
     w = np.zeros(len(graph.grasps))
     if sg.allowed is not None:
         w[~sg.allowed] = np.inf
-    far = sg.far if sg.far is not None else np.ones((graph.n_points,) * 2, bool)
-    reg = sg.edges.region.astype(np.int64)
-    if sg.spare_finger:
-        hl = np.maximum(sg.region_lifts(int(reg[g])), 0)[reg]
-    elif reg[s] != reg[g]:
+    lifts, hl = _lift_bounds(sg, s, g)
+    if lifts < 0:
         return None
-    else:
-        hl = np.zeros(len(w), np.int64)
     status, nodes, edges, rounds = _fewest_at(sg, w, float(sg.sp.friction["mu"]), hl, s, g,
-                                              far)
+                                              _far(sg))
     if status != _search.FOUND:
         return None
     r = SlidePlan(True, _route_moves(sg, nodes, edges))
     r.level, r.rounds, r.budget = None, rounds, True
     return r
+
+
+def _far(sg):
+    """The contact pairs two fingers may hold at once (all without ``min_separation``)."""
+    n = sg.graph.n_points
+    return sg.far if sg.far is not None else np.ones((n, n), bool)
+
+
+def _lift_bounds(sg, s, g):
+    """The fewest lifts from grasp row ``s`` to ``g`` over the slide regions (-1: only a
+    two-finger slide joins them) and every grasp's lower bound on the lifts left to ``g``
+    (the searches' heuristic)."""
+    reg = sg.edges.region.astype(np.int64)
+    if sg.spare_finger:
+        rl = sg.region_lifts(int(reg[g]))
+        return int(rl[reg[s]]), np.maximum(rl, 0)[reg]
+    return (0 if reg[s] == reg[g] else -1), np.zeros(len(sg.graph.grasps), np.int64)
 
 
 class _AtLevel:

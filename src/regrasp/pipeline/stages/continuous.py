@@ -7,7 +7,7 @@ import numpy as np
 from ...geometry import formats
 from ..io import tables
 from ...errors import Rejected
-from ..io.artifacts import read_json
+from ..io.artifacts import read_json, read_mesh_arrays
 from ..status import guard
 
 #: The tables this stage writes (``facets`` too for polygons).
@@ -111,10 +111,10 @@ def _stats(g, cov, used, queries):
                 facet_transfers=held, facet_transfer_share=held / tried if tried else None)
 
 
-def _transfer(q, pl, el, ids, friction, in_mesh, planar, faces=None):
+def _transfer(q, pl, el, ids, friction, mesh, planar, faces=None):
     """Each found plan on the real surface (``transfers``, ``transfer_depth`` columns of
     ``q``, in place): its grasps with every finger moved to the closest point of the mesh
-    ``in_mesh`` on its facet's side (:mod:`regrasp.continuous.transfer`; the normals of the elements
+    ``mesh`` (vertices, faces) on its facet's side (:mod:`regrasp.continuous.transfer`; the normals of the elements
     ``el``, facets ``ids``), or with ``faces`` (each facet's mesh faces: elements of the
     surface) to the closest point of its facet's own faces. A polygon's edges are the
     object itself: its plans transfer as they are."""
@@ -137,30 +137,25 @@ def _transfer(q, pl, el, ids, friction, in_mesh, planar, faces=None):
              for i in found]
     q["transfers"] = [None] * len(q["query"])
     q["transfer_depth"] = [None] * len(q["query"])
-    if not planar and in_mesh is None:
+    if not planar and mesh is None:
         return
     if planar:
         ok = [True] * len(found)
         depth = [min(t[4] for t in steps[q["query"][i]]) for i in found]
     else:
-        from ..io.artifacts import read_mesh_arrays
-
-        v, f = read_mesh_arrays(in_mesh)
-        ok, depth, _ = transfer.transfer(v, f, plans, friction["mu"], friction["cone_edges"],
+        ok, depth, _ = transfer.transfer(*mesh, plans, friction["mu"], friction["cone_edges"],
                                          friction["margin"], el.center, el.radius, faces)
     for j, i in enumerate(found):
         q["transfers"][i] = bool(ok[j])
         q["transfer_depth"][i] = float(depth[j])
 
 
-def _surface_share(in_mesh, bounds, ids):
-    """The share of the mesh's area under the graph's elements (None: not elements of the
-    surface)."""
-    if bounds is None or in_mesh is None:
+def _surface_share(mesh, bounds, ids):
+    """The share of the mesh's (vertices, faces) area under the graph's elements (None: not
+    elements of the surface)."""
+    if bounds is None or mesh is None:
         return None
-    from ..io.artifacts import read_mesh_arrays
-
-    v, f = read_mesh_arrays(in_mesh)
+    v, f = mesh
     area = 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]),
                                 axis=1)
     under = np.unique(np.concatenate([bounds[1][i] for i in ids] or [np.zeros(0, np.int64)]))
@@ -225,7 +220,9 @@ def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_qu
         q, pl = answers.answer_continuous(g, jobs, ids, hand)
         times = q.pop("seconds")
         t3 = time.perf_counter()
-        _transfer(q, pl, el, ids, friction, in_mesh, v is not None,
+        # the real surface, read once (the transfer check and the surface share)
+        mesh = read_mesh_arrays(in_mesh) if in_mesh and v is None else None
+        _transfer(q, pl, el, ids, friction, mesh, v is not None,
                   None if bounds is None else bounds[1])
         t_transfer = time.perf_counter() - t3
         tables.write_table(tables.table("facet_queries", q),
@@ -246,7 +243,7 @@ def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_qu
                   facet_method="polygon" if v is not None else status.get("facet_method",
                                                                           "coarse"),
                   facet_narrowing_deg=float(np.max(narrow, initial=0.0)),
-                  facet_surface_share=_surface_share(in_mesh, bounds, ids))
+                  facet_surface_share=_surface_share(mesh, bounds, ids))
         tables.write_table(tables.one_row("facet_stats", st), outs["facet_stats"], params=meta)
         gs = g.stats
         tables.write_timings(outs.get("timings"), "continuous", [
