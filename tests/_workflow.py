@@ -102,7 +102,8 @@ TYPES = {
                     "facet_missed": I64, "facet_missed_share": F64,
                     "facet_transfers": I64, "facet_transfer_share": F64,
                     "facet_method": pa.string(), "facet_narrowing_deg": F64,
-                    "facet_surface_share": F64,
+                    "facet_surface_share": F64, "facet_depth_margin": F64,
+                    "facet_landing_share": F64,
                     "coarse_method": pa.string(), "coarse_error": F64,
                     "facet_user_query_error": pa.string()},
 }

@@ -258,7 +258,9 @@ def _row_values(el, cones, tuples, pieces, z):
     from the definitions with world positions (not from the assembly):
     region rows ``A_e u - b_e``, then per finger ``-H g`` for the force
     direction g the piece's kind asks to be in the cone (``H g >= 0``), and
-    for balanced pieces ``push - n . g``. NaN marks padding rows."""
+    for balanced pieces ``push - n . g``, each plus the depth margin of the elements'
+    ``delta``: ``|H_r|`` times the most g can change with every contact moved by its
+    delta. NaN marks padding rows."""
     k, D = el.fingers, el.dim
     d1 = D - 1
     R = el.region_A.shape[1]
@@ -277,26 +279,35 @@ def _row_values(el, cones, tuples, pieces, z):
             real = el.region_A[e].any(axis=1)
             out[p, r0:r0 + R][real] = (el.region_A[e] @ u[i] - el.region_b[e])[real]
         kind = pieces.kind[p]
+        dl = el.delta[tup[p]]
         for i in range(k):
             e = tup[p, i]
             rows = slice(i * (R + h1) + R, i * (R + h1) + R + h)
             if kind == C.KIND_CONCURRENT:
+                H = cones.rows[e, pieces.choice[p, i]]
                 g = pieces.sides[p, i] * (q - x[i])
-                out[p, rows] = -cones.rows[e, pieces.choice[p, i]] @ g
+                out[p, rows] = -H @ g + np.linalg.norm(H, axis=1) * dl[i]
             elif kind == C.KIND_PAIR and i in pieces.pair[p]:
                 other = pieces.pair[p][1] if i == pieces.pair[p][0] else pieces.pair[p][0]
-                out[p, rows] = -cones.balance[e] @ (x[other] - x[i])
+                H = cones.balance[e]
+                out[p, rows] = (-H @ (x[other] - x[i])
+                                + np.linalg.norm(H, axis=1) * (dl[i] + dl[other]))
             elif kind == C.KIND_BALANCED:
                 S = pieces.stresses[pieces.weight[p]]
+                H = cones.balance[e]
                 g = pieces.sides[p, 0] * sum(S[i, j] * (x[j] - x[i]) for j in range(k))
-                out[p, rows] = -cones.balance[e] @ g
-                out[p, i * (R + h1) + R + h] = C.MIN_PUSH - el.normal[e] @ g
+                rho = sum(abs(S[i, j]) * (dl[i] + dl[j]) for j in range(k) if j != i)
+                out[p, rows] = -H @ g + np.linalg.norm(H, axis=1) * rho
+                out[p, i * (R + h1) + R + h] = C.MIN_PUSH - el.normal[e] @ g + rho
     return out
 
 
-def test_compiled_piece_rows_match_their_definition():
+@pytest.mark.parametrize("margin", [False, True])
+def test_compiled_piece_rows_match_their_definition(margin):
     rng = np.random.default_rng(3)
     for el in (poly(LSHAPE), solid(trimesh.convex.convex_hull(rng.normal(size=(12, 3))))):
+        if margin:  # each element its own depth margin
+            el.delta = rng.uniform(0.0, 0.05, size=len(el))
         cones = C.cone_options(el, 0.5)
         tuples = np.array(list(itertools.combinations(range(len(el)), el.fingers)))
         cand = PC._candidate_pieces(el, cones, tuples, 4, fixed=True)
@@ -386,6 +397,61 @@ def test_fitted_stresses_match_highs_and_their_grasps_are_force_closure():
     g = C.build_graph(el)
     fc, _ = C.exact_fc(g, elements[good], u[good], reference=True)
     assert fc.all()
+
+
+def test_fitted_stresses_with_depth_margins_match_highs_and_hold_their_grasps():
+    """With elements' depth margins, a fitted stress is the Chebyshev centre (HiGHS, the LP
+    written out with the first fit's signs kept) of the stresses whose forces keep
+    ``|H_r| sum_j |c_ij| (delta_i + delta_j)`` to spare, so its balanced piece, margin
+    included, holds the grasp it was fitted to; without margins it is the plain fit."""
+    from regrasp.continuous import lp
+    from regrasp.kernels import pieces as _kpieces
+
+    rng = np.random.default_rng(9)
+    el = solid(trimesh.creation.box((2, 2, 2)))
+    cones = C.cone_options(el, 0.5)
+    tuples = np.array(list(itertools.combinations(range(len(el)), 4)))
+    n = 300
+    elements = np.ascontiguousarray(tuples[rng.integers(0, len(tuples), n)])
+    u = EL._sample_region(el, elements.reshape(-1), rng).reshape(n, 4, 2)
+    x = np.ascontiguousarray(el.origin[elements]
+                             + np.einsum("lkij,lkj->lki", el.basis[elements], u))
+    out = []
+    for delta in (np.zeros(len(el)), rng.uniform(0.0, 0.03, len(el))):
+        el.delta = delta
+        st, r, cv = np.zeros(n, np.int8), np.zeros(n), np.zeros((n, 6))
+        _kpieces.fit_stresses(PC._geometry(el, cones), np.zeros((len(el), 0, 3)), elements, x,
+                              lp.CAP, st, r, cv)
+        out.append((st, r, cv))
+    (st0, r0, c0), (st1, r1, c1) = out
+    assert (st0 == 1).all() and (st1 == 1).all()
+    assert (r1 <= r0 + 1e-12).all() and ((r1 > C.FIT_MIN_RADIUS).sum() > 30)
+    assert ((r0 > C.FIT_MIN_RADIUS) & (r1 <= 0)).any()  # the margin costs some grasps
+    pairs = list(itertools.combinations(range(4), 2))
+    h = cones.balance.shape[1]
+    for t in np.flatnonzero(r1 > C.FIT_MIN_RADIUS)[:40]:
+        A, b = _stress_lp(el, cones, elements[t], x[t])
+        sig = np.where(c0[t] >= 0, 1.0, -1.0)
+        for i in range(4):
+            H = np.vstack([cones.balance[elements[t, i]], el.normal[elements[t, i]]])
+            for q, (a, c) in enumerate(pairs):
+                if i in (a, c):
+                    A[i * (h + 1):(i + 1) * (h + 1), q] += (np.linalg.norm(H, axis=1) * sig[q]
+                                                          * el.delta[elements[t, [a, c]]].sum())
+        A = np.vstack([A, -np.diag(sig)])
+        b = np.r_[b, np.zeros(6)]
+        ref, _ = lp.chebyshev_reference(A, b)
+        assert abs(ref - r1[t]) < 1e-9
+        # the piece of that stress holds its grasp with the margin (fill_piece's rows)
+        S = np.zeros((4, 4))
+        S[np.triu_indices(4, 1)] = c1[t]
+        S = S + S.T
+        for i in range(4):
+            F = sum(S[i, j] * (x[t, j] - x[t, i]) for j in range(4))
+            rho = sum(abs(S[i, j]) * (el.delta[elements[t, i]] + el.delta[elements[t, j]])
+                      for j in range(4) if j != i)
+            H = cones.balance[elements[t, i]]
+            assert (H @ F >= np.linalg.norm(H, axis=1) * rho - 1e-12).all()
 
 
 def _stress_lp(el, cones, elements, x):

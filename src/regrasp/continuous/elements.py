@@ -43,6 +43,11 @@ class Elements:
         Normalisation: ``x_world = center + radius * x``.
     vertices : list of (v, D) float64
         Each element's vertices in world coordinates (an edge's two ends).
+    delta : (E,) float64
+        How far (normalised) a finger's real contact may lie from its position on the
+        element (0: the element is the surface). The pieces keep a depth margin for it:
+        their grasps hold with every finger moved anywhere within its element's
+        ``delta`` (:func:`regrasp.kernels.pieces.fill_piece`).
     """
 
     dim: int
@@ -54,6 +59,13 @@ class Elements:
     center: np.ndarray
     radius: float
     vertices: list = field(default_factory=list)
+    delta: np.ndarray = None
+
+    def __post_init__(self):
+        if self.delta is None:
+            self.delta = np.zeros(len(self.origin))
+        self.delta = np.broadcast_to(np.asarray(self.delta, dtype=np.float64),
+                                     (len(self.origin),)).copy()
 
     def __len__(self):
         return len(self.origin)
@@ -85,7 +97,7 @@ class Elements:
         idx = np.asarray(idx, dtype=np.int64)
         return Elements(self.dim, self.origin[idx], self.basis[idx], self.normal[idx],
                         self.region_A[idx], self.region_b[idx], self.center, self.radius,
-                        [self.vertices[i] for i in idx])
+                        [self.vertices[i] for i in idx], self.delta[idx])
 
     def sizes(self):
         """Length (2D) or area (3D) of every element, in world units."""

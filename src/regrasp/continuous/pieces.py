@@ -331,7 +331,7 @@ def _geometry(el, cones, stresses=None):
     return (f(el.region_A, dtype=np.float64), f(el.region_b, dtype=np.float64),
             f(el.basis, dtype=np.float64), f(el.origin, dtype=np.float64),
             f(el.normal, dtype=np.float64), cones.kernel_rows,
-            f(stresses, dtype=np.float64), float(MIN_PUSH))
+            f(stresses, dtype=np.float64), float(MIN_PUSH), f(el.delta, dtype=np.float64))
 
 
 def _piece_args(tuples, pieces):

@@ -13,6 +13,8 @@ A switch's five-finger moment needs no test of its own: it holds the grasps befo
 after, and a superset of a force-closure grasp is force closure.
 """
 
+import math
+
 import numpy as np
 
 from ..grasp import closure, contact
@@ -87,9 +89,31 @@ def to_surface(vertices, faces, points, facing=None, on=None):
     face = np.empty(len(y), dtype=np.int64)
     for sub, pts in groups:
         mesh = trimesh.Trimesh((v - lo) / size, f[sub], process=False)
-        c, d, t = trimesh.proximity.closest_point(mesh, y[pts])
-        closest[pts], distance[pts], face[pts] = c, d, sub[np.asarray(t)]
+        c, d, t = _closest_point(mesh, y[pts])
+        closest[pts], distance[pts], face[pts] = c, d, sub[t]
     return closest * size + lo, inward[face], distance * size, face
+
+
+def _closest_point(mesh, points):
+    """The closest point of a mesh to each point, its distance and face: the least over
+    trimesh's candidate faces (:func:`trimesh.proximity.nearby_faces`). Not
+    :func:`trimesh.proximity.closest_point`, which takes two candidates whose squared
+    distances differ by less than an absolute ``1e-8`` as a tie and keeps the one whose
+    normal faces the point: a point 3e-4 from the surface then lands up to 5 % farther
+    than the closest one."""
+    import trimesh
+
+    cand = trimesh.proximity.nearby_faces(mesh, points)
+    count = np.array([len(c) for c in cand], dtype=np.int64)
+    flat = np.concatenate(cand).astype(np.int64)
+    query = np.repeat(np.asarray(points, dtype=np.float64), count, axis=0)
+    close = trimesh.triangles.closest_point(mesh.triangles[flat], query)
+    d2 = ((close - query) ** 2).sum(axis=1)
+    start = np.r_[0, np.cumsum(count)[:-1]]
+    # the least of each point's candidates (the first on a tie)
+    best = start + np.array([int(np.argmin(d2[a:a + n])) for a, n in zip(start, count)],
+                            dtype=np.int64)
+    return close[best], np.sqrt(d2[best]), flat[best]
 
 
 def transfer(vertices, faces, plans, mu, cone_edges, margin, center, radius, on=None):
@@ -145,3 +169,112 @@ def transfer(vertices, faces, plans, mu, cone_edges, margin, center, radius, on=
             row += k
     return transfers, depth, moved
 
+
+
+def landing_regions(el, vertices, faces, on, steps=30):
+    """Elements of the surface that a finger can land from with a known bound.
+
+    A finger at ``x`` on element ``e`` lands at the closest point of ``e``'s own mesh
+    faces ``on[e]`` (:func:`to_surface`). When ``x`` lies over one of those faces (in the
+    projection on the element's plane), the point of the face straight over ``x`` is no
+    farther than the height between them, so the landing moves the finger no farther.
+    So each element's region is first cut down (shrunk about a point deep in the covered
+    part, by bisection) until the faces' projection covers it; then the element's plane
+    is moved along its normal to the middle of the heights of the faces over the region,
+    and its ``delta`` set to half their range (normalised; exact: each face's part over
+    the region is a convex polygon, and a height is largest at one of its corners). The
+    depth margin the pieces then keep (:func:`regrasp.kernels.pieces.fill_piece`) makes
+    every grasp of the graph hold at the landed contacts, the narrowed cones covering the
+    faces' normals.
+
+    Parameters
+    ----------
+    el : Elements
+        3D elements whose planes the faces lie over.
+    vertices, faces
+        The decimated mesh.
+    on : list of (f_e,) int
+        Each element's faces.
+
+    Returns
+    -------
+    elements : Elements
+        With the regions cut down, the planes moved and ``delta`` set.
+    kept : (E,) float64
+        The scale each region kept (1: the faces covered it; 0: no part of it).
+    """
+    import shapely
+    from shapely import affinity
+    from shapely.ops import polylabel
+
+    v = (np.asarray(vertices, dtype=np.float64) - el.center) / el.radius
+    f = np.asarray(faces, dtype=np.int64)
+    out = el.take(np.arange(len(el)))
+    kept = np.ones(len(el))
+    for e in range(len(el)):
+        tri = v[f[np.asarray(on[e], dtype=np.int64)]]  # (t, 3, 3)
+        rel = tri - el.origin[e]
+        height = rel @ el.normal[e]  # (t, 3)
+        loc = rel @ el.basis[e]  # (t, 3, 2)
+        cross = ((loc[:, 1, 0] - loc[:, 0, 0]) * (loc[:, 2, 1] - loc[:, 0, 1])
+                 - (loc[:, 1, 1] - loc[:, 0, 1]) * (loc[:, 2, 0] - loc[:, 0, 0]))
+        flat = np.abs(cross) > 0
+        polys = shapely.polygons(np.concatenate([loc, loc[:, :1]], axis=1)[flat])
+        cover = shapely.union_all(polys)
+        region = _region_polygon(el.region_A[e], el.region_b[e])
+        if not region.is_empty and not cover.covers(region):
+            inner = region.intersection(cover)
+            if inner.is_empty or inner.area <= 0:
+                kept[e] = 0.0
+                out.region_A[e] = 0.0
+                out.region_A[e, 0, 0] = 1.0
+                out.region_b[e] = 1.0
+                out.region_b[e, 0] = -1.0  # empty
+                continue
+            part = max(getattr(inner, "geoms", [inner]), key=lambda g: g.area)
+            c = np.asarray(polylabel(part, tolerance=1e-4 * math.sqrt(part.area)).coords[0])
+            lo, hi = 0.0, 1.0
+            for _ in range(steps):
+                s = 0.5 * (lo + hi)
+                if cover.covers(affinity.scale(region, s, s, origin=tuple(c))):
+                    lo = s
+                else:
+                    hi = s
+            kept[e] = lo
+            # u in c + s (R - c)  <=>  A u <= s b + (1 - s) A c
+            A, b = el.region_A[e], el.region_b[e]
+            rows = np.flatnonzero(A.any(axis=1))
+            out.region_b[e, rows] = lo * b[rows] + (1.0 - lo) * (A[rows] @ c)
+            region = _region_polygon(out.region_A[e], out.region_b[e])
+        # the heights of the faces' parts over the region: at the corners of each
+        # part (affine on a face), and every corner of a face flat in projection
+        clip = shapely.intersection(polys, region)
+        xy, which = shapely.get_coordinates(clip, return_index=True)
+        M = np.concatenate([loc, np.ones((len(loc), 3, 1))], axis=2)
+        coef = np.linalg.solve(M[flat], height[flat][:, :, None])[:, :, 0]  # h = a . (u, 1)
+        hs = np.concatenate([np.einsum("ij,ij->i", np.c_[xy, np.ones(len(xy))],
+                                       coef[which]),
+                             height[~flat].ravel()])
+        if len(hs) == 0:
+            continue
+        mid = 0.5 * (hs.max() + hs.min())
+        out.origin[e] = el.origin[e] + mid * el.normal[e]
+        out.vertices[e] = np.asarray(el.vertices[e]) + mid * el.radius * el.normal[e]
+        # (a hair over: the landing's own rounding)
+        out.delta[e] = 0.5 * float(hs.max() - hs.min()) * (1 + 1e-9) + 1e-12
+    return out, kept
+
+
+def _region_polygon(A, b):
+    """The polygon ``{u : A u <= b}`` (zero rows ignored) of a bounded 2D region."""
+    from shapely.geometry import Polygon, box
+
+    region = box(-4.0, -4.0, 4.0, 4.0)
+    for a, c in zip(A, b):
+        if not a.any():
+            continue
+        t = np.array([-a[1], a[0]])
+        p = a * c / (a @ a)
+        region = region.intersection(Polygon([p + 16 * t, p + 16 * t - 16 * a,
+                                              p - 16 * t - 16 * a, p - 16 * t]))
+    return region

@@ -18,10 +18,13 @@ HiGHS references the tests compare them with.
 The geometry comes as one tuple ``geo = (region_A (E, R, d1), region_b (E,
 R), basis (E, D, d1), origin (E, D), normal (E, D), cone_rows (E, O + 1, h, D)
 (every sub-cone option, then the balance pyramid of balanced and pair pieces),
-stresses (n, k, k), min_push)``; a piece as its elements ``tup (k,)``, kind,
+stresses (n, k, k), min_push, delta (E,))``: ``delta`` how far (normalised) each
+element's real contact may lie from the element (the rows keep that much to spare); a piece as its elements ``tup (k,)``, kind,
 sub-cone choice ``(k,)``, sides ``(k,)``, pair ``(2,)`` and weight row (see
 :class:`regrasp.continuous.Pieces`).
 """
+
+import math
 
 import numba as nb
 import numpy as np
@@ -43,8 +46,14 @@ def fill_piece(geo, tup, kind, choice, sides, pair, weight, A, b):
     a's block) ``x_b - x_a in K_a``, or (a balanced piece) ``g_i = s
     sign(w_i) (q - x_i) in K_i`` and ``n_i . g_i >= push`` with ``q = sum_j
     w_j x_j``. Rows left zero get ``b = max(b, 1)`` (padding).
+
+    With ``delta`` every cone row keeps ``|row| rho`` to spare, ``rho`` the most that
+    finger's force can change when every finger ``j`` moves by up to ``delta[e_j]``: a
+    concurrent piece's ``delta[e_i]``, a pair's ``delta[e_a] + delta[e_b]``, a balanced
+    piece's ``sum_j |S_ij| (delta[e_i] + delta[e_j])`` (also on the push row). Its
+    forces at the moved contacts then stay in the cones (docs/design.md §7).
     """
-    region_A, region_b, basis, origin, normal, crow, stress, push = geo
+    region_A, region_b, basis, origin, normal, crow, stress, push, delta = geo
     k = tup.shape[0]
     R = region_A.shape[1]
     d1 = region_A.shape[2]
@@ -77,10 +86,12 @@ def fill_piece(geo, tup, kind, choice, sides, pair, weight, A, b):
                         t += crow[e, o, r, d] * basis[e, d, c]
                     A[row, i * d1 + c] = s * t
                 t = 0.0
+                nr = 0.0
                 for d in range(D):
                     A[row, qs + d] = -s * crow[e, o, r, d]
                     t += crow[e, o, r, d] * origin[e, d]
-                b[row] = -s * t
+                    nr += crow[e, o, r, d] * crow[e, o, r, d]
+                b[row] = -s * t - math.sqrt(nr) * delta[e]
     if kind == KIND_PAIR:
         for side in range(2):
             fa = pair[side]
@@ -98,18 +109,27 @@ def fill_piece(geo, tup, kind, choice, sides, pair, weight, A, b):
                     A[row, fa * d1 + c] = ta
                     A[row, fb * d1 + c] = -tb
                 t = 0.0
+                nr = 0.0
                 for d in range(D):
                     t += crow[ea, bal, r, d] * (origin[eb, d] - origin[ea, d])
-                b[row] = t
+                    nr += crow[ea, bal, r, d] * crow[ea, bal, r, d]
+                b[row] = t - math.sqrt(nr) * (delta[ea] + delta[eb])
     elif kind == KIND_BALANCED:
         sg = float(sides[0])
         Hr = np.empty(D)
         for i in range(k):
             e = tup[i]
+            # the most finger i's force changes with every contact moved by its delta
+            rho = 0.0
+            for j in range(k):
+                if j != i:
+                    rho += abs(stress[weight, i, j]) * (delta[e] + delta[tup[j]])
             for r in range(h1):
                 row = i * (R + h1) + R + r
+                nr = 0.0
                 for d in range(D):
                     Hr[d] = crow[e, bal, r, d] if r < h else normal[e, d]
+                    nr += Hr[d] * Hr[d]
                 # -H g_i <= 0 with g_i = s sum_j S_ij (o_j + B_j u_j - o_i - B_i u_i)
                 t = 0.0
                 for j in range(k):
@@ -129,7 +149,7 @@ def fill_piece(geo, tup, kind, choice, sides, pair, weight, A, b):
                         t += coef * Hr[d] * (origin[ej, d] - origin[e, d])
                 if r == h:
                     t -= push
-                b[row] = t
+                b[row] = t - math.sqrt(nr) * rho
     # rows the piece's kind does not use pad (b = 1); rows it uses keep their
     # b even where the coefficients vanish (a constant row: the LP kernels
     # treat b < 0 as infeasible)
@@ -289,8 +309,13 @@ def fit_stresses(geo, rays, tup, x, cap, status, radius, cvec):
     ``rays (E, R, 3)``, the balance pyramids' rays (3D; ``R = 0``: none), let
     :func:`rotation_frees` prove a grasp stress-free first: status
     :data:`NO_STRESS`, radius 0 and no LP.
+
+    With the elements' depth margins ``delta`` (:func:`fill_piece`), a stress found
+    is fitted again with its signs kept and every cone row keeping ``|H_r| sum_j
+    |c_ij| (delta_i + delta_j)`` to spare (linear in ``c`` there): the most robust
+    stress whose balanced piece holds the grasp with its margin; radius 0 when none.
     """
-    region_A, region_b, basis, origin, normal, crow, stress, push = geo
+    region_A, region_b, basis, origin, normal, crow, stress, push, delta = geo
     L = tup.shape[0]
     k = tup.shape[1]
     D = x.shape[2]
@@ -299,12 +324,26 @@ def fit_stresses(geo, rays, tup, x, cap, status, radius, cvec):
     npairs = k * (k - 1) // 2
     M = k * (h + 1) + 2 * npairs
     screen = D == 3 and rays.shape[1] > 0
+    margined = delta.max() > 0.0 if delta.shape[0] else False
+    pi = np.zeros(npairs, dtype=np.int64)
+    pj = np.zeros(npairs, dtype=np.int64)
+    q = 0
+    for i in range(k):
+        for j in range(i + 1, k):
+            pi[q] = i
+            pj[q] = j
+            q += 1
     chunk = 64
     for ch in nb.prange((L + chunk - 1) // chunk):
         A = np.zeros((M, npairs))
         b = np.zeros(M)
         work = cheb_work(M, npairs)
         F = np.zeros((k, D, npairs))
+        A2 = np.zeros((M + npairs, npairs))
+        b2 = np.zeros(M + npairs)
+        work2 = cheb_work(M + npairs, npairs)
+        c2 = np.zeros(npairs)
+        sig = np.zeros(npairs)
         for t in range(ch * chunk, min(L, ch * chunk + chunk)):
             if screen and rotation_frees(rays, tup, x, t):
                 status[t] = NO_STRESS
@@ -345,6 +384,53 @@ def fit_stresses(geo, rays, tup, x, cap, status, radius, cvec):
                 b[row + 1] = 1.0
                 row += 2
             status[t], radius[t] = cheb_one(A, b, cap, work, cvec[t])
+            if not margined or status[t] != 1 or radius[t] <= 0.0:
+                continue
+            # again with the depth margin, the signs of the stress kept: with
+            # sigma_q c_q = |c_q| >= 0, finger i's rows keep |H_r| sum_j |c_ij|
+            # (delta_i + delta_j) to spare, linear in c
+            live = False
+            for i in range(k):
+                if delta[tup[t, i]] > 0.0:
+                    live = True
+            if not live:
+                continue
+            for q in range(npairs):
+                sig[q] = 1.0 if cvec[t, q] >= 0.0 else -1.0
+            row = 0
+            for i in range(k):
+                e = tup[t, i]
+                for r in range(h + 1):
+                    nr = 0.0
+                    for d in range(D):
+                        hd = crow[e, bal, r, d] if r < h else normal[e, d]
+                        nr += hd * hd
+                    nr = math.sqrt(nr)
+                    for q in range(npairs):
+                        v = A[row, q]
+                        if pi[q] == i or pj[q] == i:
+                            v += nr * (delta[tup[t, pi[q]]] + delta[tup[t, pj[q]]]) * sig[q]
+                        A2[row, q] = v
+                    b2[row] = 0.0
+                    row += 1
+            for r in range(2 * npairs):
+                for q in range(npairs):
+                    A2[row + r, q] = A[row + r, q]
+                b2[row + r] = b[row + r]
+            row += 2 * npairs
+            for q in range(npairs):
+                for q2 in range(npairs):
+                    A2[row, q2] = 0.0
+                A2[row, q] = -sig[q]
+                b2[row] = 0.0
+                row += 1
+            st2, r2 = cheb_one(A2, b2, cap, work2, c2)
+            if st2 == 1 and r2 > 0.0:
+                radius[t] = r2
+                for q in range(npairs):
+                    cvec[t, q] = c2[q]
+            else:
+                radius[t] = 0.0
 
 
 # ---------------------------------------------------------------------------

@@ -1,9 +1,8 @@
 """Parquet tables of the project and their schemas (docs/design.md §8).
 
-Every writer goes through :func:`write_table`, which writes to a temporary
-file beside the target and renames it into place, so a killed job never
-leaves a partial Parquet file. Schema metadata records the parameters and
-the versions of the packages that made the table.
+Every writer goes through :func:`write_table`, which writes to a temporary file beside the
+target and renames it into place, so a killed job never leaves a partial Parquet file.
+Schema metadata records the parameters and the versions of the packages that made the table.
 """
 
 import json
@@ -75,6 +74,7 @@ FACET_STATS = [
     ("facet_missed", "int64"), ("facet_missed_share", "float64"), ("facet_transfers", "int64"),
     ("facet_transfer_share", "float64"), ("facet_method", "string"),
     ("facet_narrowing_deg", "float64"), ("facet_surface_share", "float64"),
+    ("facet_depth_margin", "float64"), ("facet_landing_share", "float64"),
     ("coarse_method", "string"), ("coarse_error", "float64"), ("facet_user_query_error", "string"),
 ]
 

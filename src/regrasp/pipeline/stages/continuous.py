@@ -162,6 +162,15 @@ def _surface_share(mesh, bounds, ids):
     return float(area[under].sum() / area.sum()) if area.sum() > 0 else None
 
 
+def _landing_share(el, kept):
+    """The share of the elements' area left to fingers once each region is cut to where its
+    own faces lie under it (``kept``: the scale of each; None: not elements of the surface)."""
+    if kept is None:
+        return None
+    size = el.sizes()
+    return float((size * kept ** 2).sum() / size.sum()) if size.sum() > 0 else None
+
+
 def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_queries=None,
         in_mesh=None, hand_cfg=None, user_hand=None):
     """The continuous switching graph, its coverage and switch-and-slide queries.
@@ -179,6 +188,7 @@ def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_qu
     ``user_hand``) are checked at every plan (:func:`regrasp.pipeline.answers.answer_continuous`).
     """
     from .. import answers
+    from ...continuous import transfer
     from ...geometry import polygon
 
     status = read_json(in_json) if in_json else {"status": "ok", "source": src}
@@ -202,9 +212,15 @@ def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_qu
         # (fingers on the others are not planned: a smaller graph, still exact)
         el, ids, share, note = _largest(el, params["max_facets"])
         bounds = _bounds(in_facets) if status.get("facet_method") == "surface" else None
-        # elements of the surface: each one's cone narrowed by its deviation, and each
-        # finger lands on its element's own faces
+        # the real surface, read once (landing, the transfer check and the surface share)
+        mesh = read_mesh_arrays(in_mesh) if in_mesh and v is None else None
+        # elements of the surface: each one's cone narrowed by its deviation, its region
+        # cut to where its own faces lie under it and a depth margin for their height,
+        # so that each finger lands on its element's own faces within the certificate
         narrow = bounds[0][ids] if bounds is not None else np.zeros(len(el))
+        kept = None
+        if bounds is not None and mesh is not None:
+            el, kept = transfer.landing_regions(el, *mesh, [bounds[1][i] for i in ids])
         t1 = time.perf_counter()
         g, cov = _build(el, params, friction, seed, narrow)
         t2 = time.perf_counter()
@@ -220,8 +236,6 @@ def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_qu
         q, pl = answers.answer_continuous(g, jobs, ids, hand)
         times = q.pop("seconds")
         t3 = time.perf_counter()
-        # the real surface, read once (the transfer check and the surface share)
-        mesh = read_mesh_arrays(in_mesh) if in_mesh and v is None else None
         _transfer(q, pl, el, ids, friction, mesh, v is not None,
                   None if bounds is None else bounds[1])
         t_transfer = time.perf_counter() - t3
@@ -243,6 +257,9 @@ def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_qu
                   facet_method="polygon" if v is not None else status.get("facet_method",
                                                                           "coarse"),
                   facet_narrowing_deg=float(np.max(narrow, initial=0.0)),
+                  facet_depth_margin=(float(el.delta.max(initial=0.0) * el.radius)
+                                      if kept is not None else None),
+                  facet_landing_share=_landing_share(el, kept),
                   facet_surface_share=_surface_share(mesh, bounds, ids))
         tables.write_table(tables.one_row("facet_stats", st), outs["facet_stats"], params=meta)
         gs = g.stats
