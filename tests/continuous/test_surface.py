@@ -302,7 +302,7 @@ def test_narrowed_pieces_hold_with_any_normal_within_the_narrowing(name):
 
 
 @pytest.mark.parametrize("samples, least, shapes", [
-    (2000, 150, ("rounded box", "dome")),
+    (3000, 150, ("rounded box", "dome")),
     pytest.param(24000, 10000, tuple(SHAPES), marks=pytest.mark.slow)])
 def test_narrowed_pieces_land_on_the_real_surface_and_unnarrowed_ones_do_not(samples, least,
                                                                              shapes):

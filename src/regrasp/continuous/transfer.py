@@ -178,8 +178,9 @@ def landing_regions(el, vertices, faces, on, steps=30):
     faces ``on[e]`` (:func:`to_surface`). When ``x`` lies over one of those faces (in the
     projection on the element's plane), the point of the face straight over ``x`` is no
     farther than the height between them, so the landing moves the finger no farther.
-    So each element's region is first cut down (shrunk about a point deep in the covered
-    part, by bisection) until the faces' projection covers it; then the element's plane
+    So each element's region is first cut down (by half-planes at the notches of the
+    faces' outline, or shrunk about a point deep in the covered part, whichever keeps
+    more: :func:`_cut_region`) until the faces' projection covers it; then the element's plane
     is moved along its normal to the middle of the heights of the faces over the region,
     and its ``delta`` set to half their range (normalised; exact: each face's part over
     the region is a convex polygon, and a height is largest at one of its corners). The
@@ -201,15 +202,16 @@ def landing_regions(el, vertices, faces, on, steps=30):
     elements : Elements
         With the regions cut down, the planes moved and ``delta`` set.
     kept : (E,) float64
-        The scale each region kept (1: the faces covered it; 0: no part of it).
+        The share of each region's area kept (1: the faces covered it; 0: no part of it).
     """
     import shapely
-    from shapely import affinity
-    from shapely.ops import polylabel
 
     v = (np.asarray(vertices, dtype=np.float64) - el.center) / el.radius
     f = np.asarray(faces, dtype=np.int64)
     out = el.take(np.arange(len(el)))
+    E, R = el.region_A.shape[:2]
+    out.region_A = np.concatenate([el.region_A, np.zeros((E, MAX_CUTS, 2))], axis=1)
+    out.region_b = np.concatenate([el.region_b, np.ones((E, MAX_CUTS))], axis=1)
     kept = np.ones(len(el))
     for e in range(len(el)):
         tri = v[f[np.asarray(on[e], dtype=np.int64)]]  # (t, 3, 3)
@@ -222,30 +224,21 @@ def landing_regions(el, vertices, faces, on, steps=30):
         polys = shapely.polygons(np.concatenate([loc, loc[:, :1]], axis=1)[flat])
         cover = shapely.union_all(polys)
         region = _region_polygon(el.region_A[e], el.region_b[e])
-        if not region.is_empty and not cover.covers(region):
-            inner = region.intersection(cover)
-            if inner.is_empty or inner.area <= 0:
+        if not region.is_empty and not _covers(cover, region):
+            cut = _cut_region(region, cover, el.region_A[e], el.region_b[e], steps)
+            if cut is None:
                 kept[e] = 0.0
                 out.region_A[e] = 0.0
                 out.region_A[e, 0, 0] = 1.0
                 out.region_b[e] = 1.0
                 out.region_b[e, 0] = -1.0  # empty
                 continue
-            part = max(getattr(inner, "geoms", [inner]), key=lambda g: g.area)
-            c = np.asarray(polylabel(part, tolerance=1e-4 * math.sqrt(part.area)).coords[0])
-            lo, hi = 0.0, 1.0
-            for _ in range(steps):
-                s = 0.5 * (lo + hi)
-                if cover.covers(affinity.scale(region, s, s, origin=tuple(c))):
-                    lo = s
-                else:
-                    hi = s
-            kept[e] = lo
-            # u in c + s (R - c)  <=>  A u <= s b + (1 - s) A c
-            A, b = el.region_A[e], el.region_b[e]
-            rows = np.flatnonzero(A.any(axis=1))
-            out.region_b[e, rows] = lo * b[rows] + (1.0 - lo) * (A[rows] @ c)
-            region = _region_polygon(out.region_A[e], out.region_b[e])
+            A, b, region = cut
+            kept[e] = region.area / _region_polygon(el.region_A[e], el.region_b[e]).area
+            out.region_A[e] = 0.0
+            out.region_b[e] = 1.0
+            out.region_A[e, :len(A)] = A
+            out.region_b[e, :len(A)] = b
         # the heights of the faces' parts over the region: at the corners of each
         # part (affine on a face), and every corner of a face flat in projection
         clip = shapely.intersection(polys, region)
@@ -262,7 +255,67 @@ def landing_regions(el, vertices, faces, on, steps=30):
         out.vertices[e] = np.asarray(el.vertices[e]) + mid * el.radius * el.normal[e]
         # (a hair over: the landing's own rounding)
         out.delta[e] = 0.5 * float(hs.max() - hs.min()) * (1 + 1e-9) + 1e-12
+    used = out.region_A.any(axis=(0, 2))
+    last = int(np.flatnonzero(used).max(initial=R - 1)) + 1
+    out.region_A, out.region_b = out.region_A[:, :last].copy(), out.region_b[:, :last].copy()
     return out, kept
+
+
+#: A region cut down to where its faces lie under it gets at most this many new sides.
+MAX_CUTS = 4
+
+
+def _covers(cover, region):
+    """Whether ``cover`` covers ``region`` up to rounding (what is left out has no area
+    above 1e-14 of the region's: shapely's ``covers`` fails on shared borders)."""
+    rest = region.difference(cover)
+    return rest.is_empty or rest.area <= 1e-14 * region.area
+
+
+def _cut_region(region, cover, A, b, steps):
+    """The larger of two convex parts of ``region`` (``A u <= b``) that ``cover`` covers:
+    the region cut by up to :data:`MAX_CUTS` half-planes, each through the uncovered point
+    nearest a pole of the covered part and square to the way there (a notch in the
+    faces' outline is cut off at its deepest point), and the region shrunk about that pole
+    (by bisection, ``steps``). Returns (rows, b, polygon), or None when no part is covered."""
+    from shapely import affinity
+    from shapely.geometry import Point, Polygon
+    from shapely.ops import nearest_points, polylabel
+
+    inner = region.intersection(cover)
+    if inner.is_empty or inner.area <= 0:
+        return None
+    part = max(getattr(inner, "geoms", [inner]), key=lambda g: g.area)
+    c = np.asarray(polylabel(part, tolerance=1e-4 * math.sqrt(part.area)).coords[0])
+    real = np.flatnonzero(A.any(axis=1))
+    best = None
+    rows, rhs, poly = list(A[real]), list(b[real]), region
+    for _ in range(MAX_CUTS):
+        rest = poly.difference(cover)
+        if rest.is_empty or rest.area <= 1e-14 * poly.area:
+            best = (np.array(rows), np.array(rhs), poly)
+            break
+        p = np.asarray(nearest_points(rest, Point(c))[0].coords[0])
+        a = p - c
+        if a @ a <= 1e-24:
+            break
+        rows.append(a)
+        rhs.append(float(a @ p))
+        w = a / math.sqrt(a @ a)  # the half-plane w . u <= w . p, as a polygon
+        t = np.array([-w[1], w[0]]) * 16.0
+        poly = poly.intersection(Polygon([p + t, p + t - 16.0 * w, p - t - 16.0 * w, p - t]))
+    lo, hi = 0.0, 1.0
+    for _ in range(steps):
+        s = 0.5 * (lo + hi)
+        if _covers(cover, affinity.scale(region, s, s, origin=tuple(c))):
+            lo = s
+        else:
+            hi = s
+    if best is None or lo * lo * region.area > best[2].area:
+        # u in c + s (R - c)  <=>  A u <= s b + (1 - s) A c
+        best = (A[real], lo * b[real] + (1.0 - lo) * (A[real] @ c),
+                affinity.scale(region, lo, lo, origin=tuple(c)))
+    return best
 
 
 def _region_polygon(A, b):

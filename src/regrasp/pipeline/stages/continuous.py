@@ -164,11 +164,11 @@ def _surface_share(mesh, bounds, ids):
 
 def _landing_share(el, kept):
     """The share of the elements' area left to fingers once each region is cut to where its
-    own faces lie under it (``kept``: the scale of each; None: not elements of the surface)."""
+    own faces lie under it (``kept``: the share of each one's area; None: not of the surface)."""
     if kept is None:
         return None
     size = el.sizes()
-    return float((size * kept ** 2).sum() / size.sum()) if size.sum() > 0 else None
+    return float((size * kept).sum() / size.sum()) if size.sum() > 0 else None
 
 
 def run(src, in_facets, in_json, params, friction, seed, outs, out_json, user_queries=None,
