@@ -324,7 +324,7 @@ def fit_stresses(geo, rays, tup, x, cap, status, radius, cvec):
     npairs = k * (k - 1) // 2
     M = k * (h + 1) + 2 * npairs
     screen = D == 3 and rays.shape[1] > 0
-    margined = delta.max() > 0.0 if delta.shape[0] else False
+    margined = delta.max() > 1e-9 if delta.shape[0] else False
     pi = np.zeros(npairs, dtype=np.int64)
     pj = np.zeros(npairs, dtype=np.int64)
     q = 0
@@ -389,9 +389,11 @@ def fit_stresses(geo, rays, tup, x, cap, status, radius, cvec):
             # again with the depth margin, the signs of the stress kept: with
             # sigma_q c_q = |c_q| >= 0, finger i's rows keep |H_r| sum_j |c_ij|
             # (delta_i + delta_j) to spare, linear in c
+            # (not for margins of rounding size: the fit only picks the stress, and the
+            # piece's own rows keep every margin)
             live = False
             for i in range(k):
-                if delta[tup[t, i]] > 0.0:
+                if delta[tup[t, i]] > 1e-9:
                     live = True
             if not live:
                 continue
