@@ -309,7 +309,7 @@ def test_narrowed_pieces_land_on_the_real_surface_and_unnarrowed_ones_do_not(sam
     """The guarantee as a robot meets it: grasps of narrowed pieces on four curved shapes,
     each finger moved to the closest point of its element's faces with that face's normal,
     are force closure by HiGHS, with no failure. The same graphs with cones not narrowed
-    hold grasps of which some fail there (few of the random ones, deep in their pieces;
+    (and no depth margin) hold grasps of which some fail there (few of the random ones, deep in their pieces;
     plans, whose switches sit at the pieces' borders, fail far more often: the stage's
     transfer share, docs/design.md §7). The default case: two shapes, 150 grasps or more;
     the slow one: all four, 10,000 or more."""
@@ -321,7 +321,7 @@ def test_narrowed_pieces_land_on_the_real_surface_and_unnarrowed_ones_do_not(sam
         fc = landed_fc(g, faces, m, elements, u)
         assert fc.all(), f"{int((~fc).sum())} of {len(fc)} fail"
         total += len(fc)
-        g0, _, faces0 = surface_graph(m, 10, narrowed=False)
+        g0, _, faces0 = surface_graph(m, 10, narrowed=False, margin=False)
         elements, u = contained_grasps(g0, 1000, seed=seed)
         fc0 = landed_fc(g0, faces0, m, elements, u)
         held += int(fc0.sum())

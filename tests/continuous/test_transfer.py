@@ -17,6 +17,22 @@ def test_a_plan_holds_its_steps_and_the_samples_of_its_slides():
     assert np.all(np.diff(ts) > 0) and 0 < ts[0] and ts[-1] < 1  # strictly inside
 
 
+def test_the_landing_is_the_closest_point_over_every_face():
+    """to_surface against a brute-force closest point over every face, on points near a
+    dome's flat base and its rim (where trimesh's own closest_point took a farther face)."""
+    s = trimesh.creation.icosphere(subdivisions=3)
+    v = s.vertices * [1.0, 0.8, 0.7]
+    v[:, 2] = np.maximum(v[:, 2], -0.3)
+    dome = trimesh.Trimesh(v, s.faces, process=True)
+    rng = np.random.default_rng(0)
+    pts = dome.sample(400, seed=1) + rng.normal(scale=3e-4, size=(400, 3))
+    _, _, dist, _ = transfer.to_surface(dome.vertices, dome.faces, pts)
+    T = dome.triangles
+    best = np.array([np.linalg.norm(trimesh.triangles.closest_point(
+        T, np.repeat(p[None], len(T), 0)) - p, axis=1).min() for p in pts])
+    assert np.allclose(dist, best, rtol=0, atol=1e-12)
+
+
 def test_points_move_to_the_closest_face_with_its_inward_normal():
     box = trimesh.creation.box(extents=(2.0, 2.0, 2.0))
     pts = np.array([[1.3, 0.2, -0.1], [0.1, -0.4, 0.9], [-2.0, 0.0, 0.0]])
@@ -41,7 +57,17 @@ def test_transfer_agrees_with_highs_on_the_moved_grasps():
     ok, depth, moved = transfer.transfer(sphere.vertices, sphere.faces, plans, 0.5, 8, 0.01,
                                          np.zeros(3), 1.0)
     for (_, x), o, d in zip((p[0] for p in plans), ok, depth):
-        c, _, tri = trimesh.proximity.closest_point(sphere, x)
+        # the closest point over every face (not trimesh.proximity.closest_point, whose
+        # absolute tie rule can keep a farther face)
+        T = sphere.triangles
+        close = np.array([trimesh.triangles.closest_point(T, np.repeat(q[None], len(T), 0))
+                          for q in x])
+        dist = np.linalg.norm(close - x[:, None], axis=2)
+        # a tie (an edge or a corner): the face facing the point most
+        facing = np.einsum("fd,pfd->pf", sphere.face_normals, x[:, None] - close)
+        tie = dist <= dist.min(axis=1, keepdims=True) * (1 + 1e-9) + 1e-15
+        tri = np.argmax(np.where(tie, facing, -np.inf), axis=1)
+        c = close[np.arange(4), tri]
         tri_v = sphere.vertices[sphere.faces[tri]]
         n = -np.cross(tri_v[:, 1] - tri_v[:, 0], tri_v[:, 2] - tri_v[:, 0])
         w = contact.primitive_wrenches(c, n, mu=0.5, edges=8, margin=0.01,

@@ -96,7 +96,8 @@ def to_surface(vertices, faces, points, facing=None, on=None):
 
 def _closest_point(mesh, points):
     """The closest point of a mesh to each point, its distance and face: the least over
-    trimesh's candidate faces (:func:`trimesh.proximity.nearby_faces`). Not
+    trimesh's candidate faces (:func:`trimesh.proximity.nearby_faces`; of faces as close
+    within rounding, the one facing the point most, as trimesh does). Not
     :func:`trimesh.proximity.closest_point`, which takes two candidates whose squared
     distances differ by less than an absolute ``1e-8`` as a tie and keeps the one whose
     normal faces the point: a point 3e-4 from the surface then lands up to 5 % farther
@@ -110,9 +111,14 @@ def _closest_point(mesh, points):
     close = trimesh.triangles.closest_point(mesh.triangles[flat], query)
     d2 = ((close - query) ** 2).sum(axis=1)
     start = np.r_[0, np.cumsum(count)[:-1]]
-    # the least of each point's candidates (the first on a tie)
-    best = start + np.array([int(np.argmin(d2[a:a + n])) for a, n in zip(start, count)],
-                            dtype=np.int64)
+    # the least of each point's candidates; on a tie (the closest point on an edge or a
+    # corner, within rounding) the face whose outward normal points most at the point
+    facing = np.einsum("ij,ij->i", mesh.face_normals[flat], query - close)
+    best = np.empty(len(count), dtype=np.int64)
+    for i, (a, n) in enumerate(zip(start, count)):
+        d = d2[a:a + n]
+        tie = np.flatnonzero(d <= d.min() * (1 + 1e-9) + 1e-30)
+        best[i] = a + tie[np.argmax(facing[a:a + n][tie])]
     return close[best], np.sqrt(d2[best]), flat[best]
 
 
@@ -180,10 +186,10 @@ def landing_regions(el, vertices, faces, on, steps=30):
     farther than the height between them, so the landing moves the finger no farther.
     So each element's region is first cut down (by half-planes at the notches of the
     faces' outline, or shrunk about a point deep in the covered part, whichever keeps
-    more: :func:`_cut_region`) until the faces' projection covers it; then the element's plane
-    is moved along its normal to the middle of the heights of the faces over the region,
-    and its ``delta`` set to half their range (normalised; exact: each face's part over
-    the region is a convex polygon, and a height is largest at one of its corners). The
+    more: :func:`_cut_region`) until the faces' projection covers it; then its ``delta`` is
+    set to the largest height of the faces' parts over the region (normalised; exact: each
+    face's part over the region is a convex polygon, and a height is largest at one of its
+    corners; the surface facets' planes lie midway between their farthest vertices). The
     depth margin the pieces then keep (:func:`regrasp.kernels.pieces.fill_piece`) makes
     every grasp of the graph hold at the landed contacts, the narrowed cones covering the
     faces' normals.
@@ -200,7 +206,7 @@ def landing_regions(el, vertices, faces, on, steps=30):
     Returns
     -------
     elements : Elements
-        With the regions cut down, the planes moved and ``delta`` set.
+        With the regions cut down and ``delta`` set.
     kept : (E,) float64
         The share of each region's area kept (1: the faces covered it; 0: no part of it).
     """
@@ -250,11 +256,8 @@ def landing_regions(el, vertices, faces, on, steps=30):
                              height[~flat].ravel()])
         if len(hs) == 0:
             continue
-        mid = 0.5 * (hs.max() + hs.min())
-        out.origin[e] = el.origin[e] + mid * el.normal[e]
-        out.vertices[e] = np.asarray(el.vertices[e]) + mid * el.radius * el.normal[e]
         # (a hair over: the landing's own rounding)
-        out.delta[e] = 0.5 * float(hs.max() - hs.min()) * (1 + 1e-9) + 1e-12
+        out.delta[e] = float(np.abs(hs).max()) * (1 + 1e-9) + 1e-12
     used = out.region_A.any(axis=(0, 2))
     last = int(np.flatnonzero(used).max(initial=R - 1)) + 1
     out.region_A, out.region_b = out.region_A[:, :last].copy(), out.region_b[:, :last].copy()

@@ -145,7 +145,7 @@ def surface_facets(mesh, max_deviation_deg):
     """Convex planar elements over patches of the (decimated) surface itself, for the
     continuous graph: regions of faces whose normals are within ``max_deviation_deg`` of
     their seed's (:func:`planar_facets` with :data:`SURFACE_PLANE_RTOL` and
-    :data:`SURFACE_CONVEX_RTOL`), each with its polygon on the patch's mean plane. The
+    :data:`SURFACE_CONVEX_RTOL`), each with its polygon on the patch's middle plane. The
     bounds of each (:func:`regrasp.geometry.mesh.coarse.facet_bounds`) are what the
     graph's cones are narrowed by."""
     return planar_facets(mesh, angle_tol_deg=max_deviation_deg, plane_rtol=SURFACE_PLANE_RTOL,
@@ -282,7 +282,8 @@ def _piece_polygon(data, fid, u, v, minimax=False):
     """Outward unit normal and polygon of a convex piece (faces ``fid``).
 
     The piece's vertices are projected on its mean plane (with ``minimax``, the plane
-    through their mean whose normal is the :func:`cap_centre` of the faces' normals);
+    whose normal is the :func:`cap_centre` of the faces' normals, midway between its
+    farthest vertices on either side);
     ``u, v`` span the region's plane. The polygon runs counter-clockwise about the
     outward normal.
     """
@@ -294,7 +295,10 @@ def _piece_polygon(data, fid, u, v, minimax=False):
         n = cap_centre(data.normals[fid])
     vid = np.unique(data.faces[fid])
     pts = data.vertices[vid]
-    d = float(np.mean(pts @ n))
+    h = pts @ n
+    # with minimax, the plane midway between the farthest vertices on either side: the
+    # least largest distance of the faces from a plane of that normal
+    d = float(0.5 * (h.min() + h.max()) if minimax else np.mean(h))
     pts = pts - (pts @ n - d)[:, None] * n
     if len(fid) == 1:
         return n, pts[np.searchsorted(vid, data.faces[fid[0]])]
