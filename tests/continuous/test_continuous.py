@@ -356,37 +356,25 @@ def test_balance_stresses_balance():
             assert np.abs(M @ res.x).max() < 1e-7
 
 
-def _random_grasps(el, n, rng):
-    """``n`` uniform random grasps on random 4-tuples of ``el``'s facets: (elements, u,
-    normalised positions x), contiguous as the kernels take them."""
-    tuples = np.array(list(itertools.combinations(range(len(el)), 4)))
-    elements = np.ascontiguousarray(tuples[rng.integers(0, len(tuples), n)])
-    u = EL._sample_region(el, elements.reshape(-1), rng).reshape(n, 4, 2)
-    x = np.ascontiguousarray(el.origin[elements]
-                             + np.einsum("lkij,lkj->lki", el.basis[elements], u))
-    return elements, u, x
-
-
-def _fit(el, cones, rays, elements, x):
-    """The compiled stress fit of grasps ``x``: (status, radius, stress vector)."""
-    from regrasp.continuous import lp
-    from regrasp.kernels import pieces as _kpieces
-
-    n = len(elements)
-    st, r, cv = np.zeros(n, np.int8), np.zeros(n), np.zeros((n, 6))
-    _kpieces.fit_stresses(PC._geometry(el, cones), rays, elements, x, lp.CAP, st, r, cv)
-    return st, r, cv
-
-
 def test_fitted_stresses_match_highs_and_their_grasps_are_force_closure():
     from regrasp.continuous import lp
+    from regrasp.kernels import pieces as _kpieces
 
     rng = np.random.default_rng(8)
     el = solid(trimesh.creation.box((2, 2, 2)))
     cones = C.cone_options(el, 0.5)
-    elements, u, x = _random_grasps(el, 300, rng)
+    tuples = np.array(list(itertools.combinations(range(len(el)), 4)))
+    which = rng.integers(0, len(tuples), 300)
+    elements = tuples[which]
+    u = EL._sample_region(el, elements.reshape(-1), rng).reshape(300, 4, 2)
+    x = el.origin[elements] + np.einsum("lkij,lkj->lki", el.basis[elements], u)
+    st = np.zeros(300, np.int8)
+    r = np.zeros(300)
+    cv = np.zeros((300, 6))
     # without the rotation screen: every grasp gets its LP
-    st, r, cv = _fit(el, cones, np.zeros((len(el), 0, 3)), elements, x)
+    _kpieces.fit_stresses(PC._geometry(el, cones), np.zeros((len(el), 0, 3)),
+                          np.ascontiguousarray(elements), np.ascontiguousarray(x), lp.CAP, st,
+                          r, cv)
     assert (st == 1).all()
     pairs = list(itertools.combinations(range(4), 2))
     for t in range(60):
@@ -417,15 +405,24 @@ def test_fitted_stresses_with_depth_margins_match_highs_and_hold_their_grasps():
     ``|H_r| sum_j |c_ij| (delta_i + delta_j)`` to spare, so its balanced piece, margin
     included, holds the grasp it was fitted to; without margins it is the plain fit."""
     from regrasp.continuous import lp
+    from regrasp.kernels import pieces as _kpieces
 
     rng = np.random.default_rng(9)
     el = solid(trimesh.creation.box((2, 2, 2)))
     cones = C.cone_options(el, 0.5)
-    elements, _, x = _random_grasps(el, 300, rng)
+    tuples = np.array(list(itertools.combinations(range(len(el)), 4)))
+    n = 300
+    elements = np.ascontiguousarray(tuples[rng.integers(0, len(tuples), n)])
+    u = EL._sample_region(el, elements.reshape(-1), rng).reshape(n, 4, 2)
+    x = np.ascontiguousarray(el.origin[elements]
+                             + np.einsum("lkij,lkj->lki", el.basis[elements], u))
     out = []
     for delta in (np.zeros(len(el)), rng.uniform(0.0, 0.03, len(el))):
         el.delta = delta
-        out.append(_fit(el, cones, np.zeros((len(el), 0, 3)), elements, x))
+        st, r, cv = np.zeros(n, np.int8), np.zeros(n), np.zeros((n, 6))
+        _kpieces.fit_stresses(PC._geometry(el, cones), np.zeros((len(el), 0, 3)), elements, x,
+                              lp.CAP, st, r, cv)
+        out.append((st, r, cv))
     (st0, r0, c0), (st1, r1, c1) = out
     assert (st0 == 1).all() and (st1 == 1).all()
     assert (r1 <= r0 + 1e-12).all() and ((r1 > C.FIT_MIN_RADIUS).sum() > 30)
@@ -499,10 +496,17 @@ def test_rotation_screen_sets_aside_only_grasps_without_a_stress():
         pts = rng.normal(size=(10 + shape, 3)) * rng.uniform(0.3, 1.5, size=3)
         el = solid(trimesh.convex.convex_hull(pts))
         cones = C.cone_options(el, rng.uniform(0.2, 0.8))
+        tuples = np.array(list(itertools.combinations(range(len(el)), 4)))
         n = 400
-        elements, u, x = _random_grasps(el, n, rng)
-        out = [_fit(el, cones, rays, elements, x)
-               for rays in (np.zeros((len(el), 0, 3)), cones.balance_rays)]
+        elements = np.ascontiguousarray(tuples[rng.integers(0, len(tuples), n)])
+        u = EL._sample_region(el, elements.reshape(-1), rng).reshape(n, 4, 2)
+        x = np.ascontiguousarray(el.origin[elements]
+                                 + np.einsum("lkij,lkj->lki", el.basis[elements], u))
+        out = []
+        for rays in (np.zeros((len(el), 0, 3)), cones.balance_rays):
+            st, r, cv = np.zeros(n, np.int8), np.zeros(n), np.zeros((n, 6))
+            _kpieces.fit_stresses(PC._geometry(el, cones), rays, elements, x, lp.CAP, st, r, cv)
+            out.append((st, r, cv))
         (st0, r0, c0), (st1, r1, c1) = out
         cut = st1 == _kpieces.NO_STRESS
         assert not (st0 == _kpieces.NO_STRESS).any()

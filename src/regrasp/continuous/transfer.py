@@ -230,7 +230,6 @@ def landing_regions(el, vertices, faces, on, steps=30):
         polys = shapely.polygons(np.concatenate([loc, loc[:, :1]], axis=1)[flat])
         cover = shapely.union_all(polys)
         region = _region_polygon(el.region_A[e], el.region_b[e])
-        whole = region.area
         if not region.is_empty and not _covers(cover, region):
             cut = _cut_region(region, cover, el.region_A[e], el.region_b[e], steps)
             if cut is None:
@@ -241,7 +240,7 @@ def landing_regions(el, vertices, faces, on, steps=30):
                 out.region_b[e, 0] = -1.0  # empty
                 continue
             A, b, region = cut
-            kept[e] = region.area / whole
+            kept[e] = region.area / _region_polygon(el.region_A[e], el.region_b[e]).area
             out.region_A[e] = 0.0
             out.region_b[e] = 1.0
             out.region_A[e, :len(A)] = A
@@ -283,7 +282,7 @@ def _cut_region(region, cover, A, b, steps):
     faces' outline is cut off at its deepest point), and the region shrunk about that pole
     (by bisection, ``steps``). Returns (rows, b, polygon), or None when no part is covered."""
     from shapely import affinity
-    from shapely.geometry import Point
+    from shapely.geometry import Point, Polygon
     from shapely.ops import nearest_points, polylabel
 
     inner = region.intersection(cover)
@@ -303,10 +302,11 @@ def _cut_region(region, cover, A, b, steps):
         a = p - c
         if a @ a <= 1e-24:
             break
-        w = a / math.sqrt(a @ a)  # the half-plane w . u <= w . p
-        rows.append(w)
-        rhs.append(float(w @ p))
-        poly = poly.intersection(_half_plane(w, rhs[-1]))
+        rows.append(a)
+        rhs.append(float(a @ p))
+        w = a / math.sqrt(a @ a)  # the half-plane w . u <= w . p, as a polygon
+        t = np.array([-w[1], w[0]]) * 16.0
+        poly = poly.intersection(Polygon([p + t, p + t - 16.0 * w, p - t - 16.0 * w, p - t]))
     lo, hi = 0.0, 1.0
     for _ in range(steps):
         s = 0.5 * (lo + hi)
@@ -323,21 +323,14 @@ def _cut_region(region, cover, A, b, steps):
 
 def _region_polygon(A, b):
     """The polygon ``{u : A u <= b}`` (zero rows ignored) of a bounded 2D region."""
-    from shapely.geometry import box
+    from shapely.geometry import Polygon, box
 
     region = box(-4.0, -4.0, 4.0, 4.0)
     for a, c in zip(A, b):
-        if a.any():
-            region = region.intersection(_half_plane(a, c))
+        if not a.any():
+            continue
+        t = np.array([-a[1], a[0]])
+        p = a * c / (a @ a)
+        region = region.intersection(Polygon([p + 16 * t, p + 16 * t - 16 * a,
+                                              p - 16 * t - 16 * a, p - 16 * t]))
     return region
-
-
-def _half_plane(a, c):
-    """``{u : a . u <= c}`` as a polygon, 16 units either way of its border point nearest
-    the origin (the regions' coordinates are normalised by the object's radius)."""
-    from shapely.geometry import Polygon
-
-    n = math.sqrt(a @ a)
-    w, p = a / n, a * c / (n * n)
-    t = 16.0 * np.array([-w[1], w[0]])
-    return Polygon([p + t, p + t - 16.0 * w, p - t - 16.0 * w, p - t])

@@ -18,10 +18,10 @@ HiGHS references the tests compare them with.
 The geometry comes as one tuple ``geo = (region_A (E, R, d1), region_b (E,
 R), basis (E, D, d1), origin (E, D), normal (E, D), cone_rows (E, O + 1, h, D)
 (every sub-cone option, then the balance pyramid of balanced and pair pieces),
-stresses (n, k, k), min_push, delta (E,))``, ``delta`` how far (normalised)
-each element's real contact may lie from the element (the rows keep that much to
-spare); a piece as its elements ``tup (k,)``, kind, sub-cone choice ``(k,)``,
-sides ``(k,)``, pair ``(2,)`` and weight row (see :class:`regrasp.continuous.Pieces`).
+stresses (n, k, k), min_push, delta (E,))``: ``delta`` how far (normalised) each
+element's real contact may lie from the element (the rows keep that much to spare); a piece as its elements ``tup (k,)``, kind,
+sub-cone choice ``(k,)``, sides ``(k,)``, pair ``(2,)`` and weight row (see
+:class:`regrasp.continuous.Pieces`).
 """
 
 import math
